@@ -1,0 +1,92 @@
+"""The weight update of the networks (paper eq. 44, sigma-modification).
+
+    W_i' = gamma_i e_ai Phi_i(X, U, Us) - gamma_i sigma_i W_i,  e_ai = x_i - xa_i
+
+The Lyapunov argument gives ultimate boundedness of ``e_a`` and ``W``.
+"""
+
+import numpy as np
+import control as ct
+
+from ._validation import per_channel
+from ._signals import labels
+from .networks import ChannelNetworks
+
+__all__ = ['create_adaptive_law']
+
+
+def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
+                        name='adaptive_law'):
+    """Create the adaptive law block, whose states are the weights.
+
+    Parameters
+    ----------
+    networks : ChannelNetworks
+        The networks to train.
+    ninputs, nslack : int
+        Sizes of ``U`` and ``Us``.
+    gamma : float or array_like
+        Learning rate, scalar or one per channel (positive).  Parameter
+        ``nac_gamma`` overrides it.
+    sigma : float or array_like
+        Sigma-modification (leakage) gain, scalar or one per channel
+        (non-negative).  Parameter ``nac_sigma`` overrides it.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        States and outputs ``W[k]`` (the flat weights, channel after
+        channel, see `ChannelNetworks.split`); inputs ``x[i], xa[i], u[j],
+        us[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    >>> law = nac.create_adaptive_law(nets, ninputs=1, gamma=2.0, sigma=0.5)
+    >>> # x = 0, xa = -1 (e_a = 1), u = 0, W = [1, 0, 0]: 2 * ([1, 0, 1] - 0.5 W)
+    >>> law.dynamics(0, [1.0, 0.0, 0.0], [0.0, -1.0, 0.0])
+    array([1., 0., 2.])
+    """
+    if not isinstance(networks, ChannelNetworks):
+        raise ct.ControlArgument(
+            f"networks: expected a ChannelNetworks, got {networks!r}")
+    n = networks.nstates
+    networks.check_sizes(n, ninputs, nslack)
+    m, ns = ninputs, nslack
+    defaults = {'nac_gamma': per_channel(gamma, 'gamma', n, positive=True),
+                'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
+    ix, ixa = slice(0, n), slice(n, 2 * n)
+    iu, ius = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + m + ns)
+    active = [(i, basis, s) for i, (basis, s) in
+              enumerate(zip(networks.bases, networks.slices))
+              if basis is not None]
+    parsed = {'params': None}
+
+    def gains(params):
+        if parsed['params'] is not params:
+            gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
+                                'nac_gamma', n, positive=True)
+            sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),
+                                'nac_sigma', n, nonnegative=True)
+            parsed.update(params=params, gamma=gamma, leak=gamma * sigma)
+        return parsed['gamma'], parsed['leak']
+
+    def update(t, W, inputs, params):
+        gamma, leak = gains(params)
+        x, xa, u, us = inputs[ix], inputs[ixa], inputs[iu], inputs[ius]
+        error = x - xa
+        dW = np.empty_like(W)
+        for i, basis, s in active:
+            dW[s] = gamma[i] * error[i] * basis(x, u, us) - leak[i] * W[s]
+        return dW
+
+    nw = networks.nweights
+    return ct.nlsys(
+        update, None, name=name, params=defaults,
+        inputs=labels('x', n) + labels('xa', n) + labels('u', m)
+        + labels('us', ns),
+        states=labels('W', nw), outputs=labels('W', nw))

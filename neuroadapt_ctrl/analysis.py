@@ -1,0 +1,102 @@
+"""Reading results: signals by name, weight histories, error measures."""
+
+import re
+
+import numpy as np
+import control as ct
+
+__all__ = ['signal', 'signals', 'weight_history', 'rms']
+
+
+def _labelled(resp):
+    """(label, row) pairs of outputs, then states, then inputs."""
+    out = []
+    for labels, data in ((resp.output_labels, resp.outputs),
+                         (resp.state_labels, resp.states),
+                         (resp.input_labels, resp.inputs)):
+        if labels and data is not None:
+            data = np.atleast_2d(data)
+            out += [(label, data[k]) for k, label in enumerate(labels)]
+    return out
+
+
+def signal(resp, name):
+    """The history of one signal of a `TimeResponseData`, by label.
+
+    Outputs are searched first, then states (``'sysname_label'`` in an
+    interconnected system), then inputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> sys = ct.nlsys(lambda t, x, u, p: -x, None, states=['x[0]'],
+    ...                outputs=['y'], inputs=0)
+    >>> resp = ct.input_output_response(sys, [0, 1], 0, [1.0])
+    >>> nac.signal(resp, 'y').round(2)
+    array([1.  , 0.37])
+    """
+    for label, row in _labelled(resp):
+        if label == name:
+            return row
+    raise ct.ControlArgument(
+        f"name: no signal {name!r} in the response; outputs are "
+        f"{list(resp.output_labels)}")
+
+
+def signals(resp, base):
+    """All signals ``base[0], base[1], ...`` stacked, shape (count, ntimes).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> sys = ct.nlsys(lambda t, x, u, p: -x, None, states=2, inputs=0)
+    >>> resp = ct.input_output_response(sys, [0, 1], 0, [1.0, 2.0])
+    >>> nac.signals(resp, 'x').shape
+    (2, 2)
+    """
+    pattern = re.compile(re.escape(base) + r"\[(\d+)\]$")
+    found = {}
+    for label, row in _labelled(resp):
+        match = pattern.match(label)
+        if match and int(match.group(1)) not in found:
+            found[int(match.group(1))] = row
+    if not found:
+        raise ct.ControlArgument(
+            f"base: no signals {base!r}[i] in the response; outputs are "
+            f"{list(resp.output_labels)}")
+    if sorted(found) != list(range(len(found))):
+        raise ct.ControlArgument(
+            f"base: signals {base!r}[i] are not numbered 0..{len(found) - 1}")
+    return np.array([found[i] for i in range(len(found))])
+
+
+def weight_history(resp, loop):
+    """Per-channel weight histories of a simulated `AdaptiveLoop`.
+
+    Returns
+    -------
+    list of ndarray or None
+        Entry ``i`` has shape ``(p_i, ntimes)``; None for a channel with no
+        network.
+    """
+    prefix = f"{loop.adaptive_law.name}_W"
+    W = signals(resp, prefix)
+    return [None if basis is None else piece
+            for basis, piece in zip(loop.networks.bases,
+                                    loop.networks.split(W))]
+
+
+def rms(values, axis=-1):
+    """Root mean square along `axis`.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> float(nac.rms([3.0, -3.0]))
+    3.0
+    """
+    values = np.asarray(values, dtype=float)
+    return np.sqrt(np.mean(values ** 2, axis=axis))

@@ -1,0 +1,100 @@
+"""The online approximate system (paper eqs. 3 and 29).
+
+    Xa' = f0(X) + g0(X) U + C(X) Us + dhat + (X - Xa)
+
+The ``X - Xa`` term drives the approximate state to the plant's; the
+networks' training error is ``e_a = X - Xa``.
+"""
+
+import warnings
+
+import numpy as np
+import control as ct
+
+from ._validation import choice
+from ._signals import labels
+from .model import ModelSplit
+from .solver import ControlSolveError, SolverStatus, failure_message
+
+__all__ = ['create_approximate_system', 'FAILURE_POLICIES']
+
+#: What a failed control solve does during a simulation
+FAILURE_POLICIES = ('raise', 'warn', 'ignore')
+
+
+def create_approximate_system(split, keep_residual=False, on_failure='raise',
+                              name='approximate'):
+    """Create the approximate system block.
+
+    Parameters
+    ----------
+    split : ModelSplit
+        The known model ``f0, g0`` and slack matrix ``C``.
+    keep_residual : bool
+        Add the known non-affine remainder ``f(X,U) - f0 - g0 U``, so the
+        approximate system uses ``f(X, U)`` itself and the networks learn
+        only the unknown part.
+    on_failure : {'raise', 'warn', 'ignore'}
+        What a failed control solve (the ``solver_status`` input non-zero)
+        does: raise `ControlSolveError` with the time and state, warn, or
+        go on with the controller's last iterate.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        States ``xa[i]``; inputs ``x[i], u[j], us[k], dhat[i],
+        solver_status``; outputs ``xa[i]``.
+
+    Notes
+    -----
+    The failure policy is applied here, not in the controller's output
+    function, because `interconnect` also evaluates outputs with
+    provisional inputs while it propagates signals; update functions see
+    only the settled ones.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> split = nac.ModelSplit(lambda t, x, p: -x, [[0.0], [1.0]], 2, 1,
+    ...                        slack=[[1.0], [0.0]])
+    >>> approx = nac.create_approximate_system(split)
+    >>> # x = [1, 2], u = 3, us = 4, dhat = [5, 6], status 0, xa = [0, 0]
+    >>> approx.dynamics(0, [0, 0], [1, 2, 3, 4, 5, 6, 0])
+    array([9., 9.])
+    """
+    if not isinstance(split, ModelSplit):
+        raise ct.ControlArgument(
+            f"split: expected a ModelSplit, got {split!r}")
+    choice(on_failure, 'on_failure', FAILURE_POLICIES)
+    if keep_residual and split.f is None:
+        raise ct.ControlArgument(
+            "keep_residual: needs the full known model; build the split "
+            "with split_model or pass f= to ModelSplit")
+    n, m, ns = split.nstates, split.ninputs, split.nslack
+    ix, iu, ius = slice(0, n), slice(n, n + m), slice(n + m, n + m + ns)
+    idhat, istatus = slice(n + m + ns, 2 * n + m + ns), 2 * n + m + ns
+
+    def update(t, xa, inputs, params):
+        x, u, us, dhat = inputs[ix], inputs[iu], inputs[ius], inputs[idhat]
+        status = inputs[istatus]
+        if status != SolverStatus.CONVERGED and on_failure != 'ignore':
+            message = failure_message(int(status), t, x)
+            if on_failure == 'raise':
+                raise ControlSolveError(message)
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
+        if keep_residual:
+            known = split.f(t, x, u, params)
+        else:
+            known = split.f0(t, x, params) + split.g0(t, x, params) @ u
+        if ns:
+            known = known + split.slack(t, x, params) @ us
+        return known + dhat + (x - xa)
+
+    return ct.nlsys(
+        update, None, name=name,
+        inputs=labels('x', n) + labels('u', m) + labels('us', ns)
+        + labels('dhat', n) + ['solver_status'],
+        states=labels('xa', n), outputs=labels('xa', n))

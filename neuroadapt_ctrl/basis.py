@@ -1,0 +1,321 @@
+"""Basis functions of the linear-in-weights networks.
+
+The paper's basis (eqs. 35-36) is a Kronecker product of small factor
+vectors, one per chosen input: ``[1, sin z, cos z]`` or ``[1, sin z]``.
+Factor families are classes with ``size``, ``__call__`` and ``derivative``;
+a new family (polynomial, radial basis) is a new subclass of `Factor`.
+
+Because the state factors come first, the basis separates as
+``Phi(X, V) = kron(Phi_x(X), Phi_v(V))``.  The control solver relies on it:
+for a fixed state, a network output is ``Phi_x(X)^T M Phi_v(V)`` with ``M``
+the reshaped weights, so an iteration only evaluates the small ``Phi_v``.
+"""
+
+import numpy as np
+import control as ct
+
+__all__ = ['Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
+           'KroneckerBasis']
+
+
+class Factor:
+    """A factor vector ``c(z)`` of a scalar input ``z``.
+
+    Subclasses set `size` and `lipschitz` and implement `__call__` and
+    `derivative`, both vectorised: an input of shape ``s`` gives an output
+    of shape ``s + (size,)``.
+
+    Attributes
+    ----------
+    size : int
+        Length of the factor vector.
+    lipschitz : float
+        A Lipschitz constant of ``z -> c(z)`` in the 2-norm (a bound on
+        ``||c'(z)||_2`` over all ``z``).
+    """
+
+    size = 0
+    lipschitz = np.inf
+
+    def __call__(self, z):
+        raise NotImplementedError
+
+    def derivative(self, z):
+        """Derivative ``dc/dz``, same shape as ``self(z)``."""
+        raise NotImplementedError
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+    def __eq__(self, other):
+        return type(self) is type(other) and vars(self) == vars(other)
+
+    def __hash__(self):
+        return hash((type(self), tuple(sorted(vars(self).items()))))
+
+
+class TrigFactor(Factor):
+    """The paper's factor ``[1, sin z, cos z]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl import TrigFactor
+    >>> TrigFactor()(np.pi / 2).round(12)
+    array([1., 1., 0.])
+    """
+
+    size = 3
+    lipschitz = 1.0     # ||(0, cos z, -sin z)|| = 1
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.ones_like(z), np.sin(z), np.cos(z)], axis=-1)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.zeros_like(z), np.cos(z), -np.sin(z)], axis=-1)
+
+
+class SineFactor(Factor):
+    """The paper's factor ``[1, sin z]``.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl import SineFactor
+    >>> SineFactor()(0.0)
+    array([1., 0.])
+    """
+
+    size = 2
+    lipschitz = 1.0
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.ones_like(z), np.sin(z)], axis=-1)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.zeros_like(z), np.cos(z)], axis=-1)
+
+
+class PolynomialFactor(Factor):
+    """Monomials ``[1, z, z**2, ..., z**degree]``.
+
+    Not globally Lipschitz for ``degree > 1`` (`lipschitz` is ``inf``).
+
+    Parameters
+    ----------
+    degree : int
+        Highest power, at least 1.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl import PolynomialFactor
+    >>> PolynomialFactor(2)(3.0)
+    array([1., 3., 9.])
+    """
+
+    def __init__(self, degree):
+        if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
+                or degree < 1:
+            raise ct.ControlArgument(
+                f"degree: expected a positive integer, got {degree!r}")
+        self.degree = int(degree)
+        self.size = self.degree + 1
+        self.lipschitz = 1.0 if self.degree == 1 else np.inf
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return z[..., None] ** np.arange(self.size)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        powers = np.arange(self.size)
+        return powers * z[..., None] ** np.maximum(powers - 1, 0)
+
+    def __repr__(self):
+        return f"PolynomialFactor({self.degree})"
+
+
+_NAMED_FACTORS = {'trig': TrigFactor, 'sin': SineFactor}
+
+
+def _as_factor(spec, where):
+    if isinstance(spec, Factor):
+        return spec
+    if isinstance(spec, str) and spec in _NAMED_FACTORS:
+        return _NAMED_FACTORS[spec]()
+    raise ct.ControlArgument(
+        f"{where}: expected a Factor or one of {sorted(_NAMED_FACTORS)}, "
+        f"got {spec!r}")
+
+
+def _as_factor_list(spec, signal):
+    """Normalise ``{index: factor}`` or ``[(index, factor), ...]``."""
+    if spec is None:
+        return []
+    items = spec.items() if isinstance(spec, dict) else spec
+    out = []
+    try:
+        items = list(items)
+        for index, factor in items:
+            if isinstance(index, bool) or not isinstance(index, (int, np.integer)) \
+                    or index < 0:
+                raise ct.ControlArgument(
+                    f"{signal}: expected non-negative integer indices, "
+                    f"got {index!r}")
+            out.append((int(index), _as_factor(factor, f"{signal}[{index}]")))
+    except (TypeError, ValueError):
+        raise ct.ControlArgument(
+            f"{signal}: expected a dict {{index: factor}} or a list of "
+            f"(index, factor) pairs, got {spec!r}") from None
+    indices = [i for i, _ in out]
+    if len(set(indices)) != len(indices):
+        raise ct.ControlArgument(
+            f"{signal}: each index may appear once, got {indices}")
+    return out
+
+
+def _kron_chain(vectors):
+    """Row-wise ``kron(v1, kron(v2, ...))`` by outer products.
+
+    Each vector has shape ``batch + (p_k,)``; the result ``batch + (prod p_k,)``.
+    """
+    out = vectors[0]
+    for vec in vectors[1:]:
+        out = (out[..., :, None] * vec[..., None, :]).reshape(
+            out.shape[:-1] + (-1,))
+    return out
+
+
+class KroneckerBasis:
+    """Kronecker product basis ``Phi(X, U, Us)`` of one network channel.
+
+    The product is taken in the order: state factors, then control factors,
+    then slack factors, each group in the order given, as in the paper's
+    eqs. (71) and (79-80).
+
+    Parameters
+    ----------
+    x, u, us : dict or list of (int, factor), optional
+        The factors of each input: ``{index: factor}`` where ``factor`` is
+        ``'trig'`` (``[1, sin z, cos z]``), ``'sin'`` (``[1, sin z]``) or a
+        `Factor` instance.  ``u`` indexes the plant control, ``us`` the slack
+        controls.
+
+    Attributes
+    ----------
+    size : int
+        Number of basis functions (length of the weight vector).
+    state_size, control_size : int
+        Lengths of the state part ``Phi_x`` and control part ``Phi_v``,
+        ``size = state_size * control_size``.
+    depends_on_control : bool
+        True when ``u`` or ``us`` factors are present (the control solve
+        then needs an iteration).
+
+    Notes
+    -----
+    ``Phi(X, V) = kron(Phi_x(X), Phi_v(V))`` where ``Phi_x`` is the product
+    of the state factors and ``Phi_v`` of the control and slack factors
+    (``[1]`` when there are none).
+
+    Examples
+    --------
+    The Van der Pol basis of the paper (eq. 71), 27 terms:
+
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> basis = nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'})
+    >>> basis.size, basis.state_size, basis.control_size
+    (27, 9, 3)
+    >>> phi = basis([0.0, 0.0], u=[0.0], us=[0.0])
+    >>> phi[:4]
+    array([1., 0., 1., 0.])
+    """
+
+    def __init__(self, x=None, u=None, us=None):
+        self._x = _as_factor_list(x, 'x')
+        self._u = _as_factor_list(u, 'u')
+        self._us = _as_factor_list(us, 'us')
+        if not (self._x or self._u or self._us):
+            raise ct.ControlArgument(
+                "KroneckerBasis: expected at least one factor in x, u or us")
+        self.state_indices = np.array([i for i, _ in self._x], dtype=int)
+        self.u_indices = np.array([i for i, _ in self._u], dtype=int)
+        self.us_indices = np.array([i for i, _ in self._us], dtype=int)
+        self._state_factors = [f for _, f in self._x]
+        self._control_factors = [f for _, f in self._u + self._us]
+        self.state_size = int(np.prod([f.size for f in self._state_factors]))
+        self.control_size = int(np.prod(
+            [f.size for f in self._control_factors]))
+        self.size = self.state_size * self.control_size
+        self.depends_on_control = bool(self._control_factors)
+
+    def __repr__(self):
+        def fmt(items):
+            return "{" + ", ".join(f"{i}: {f!r}" for i, f in items) + "}"
+        parts = [f"{name}={fmt(items)}" for name, items in
+                 (('x', self._x), ('u', self._u), ('us', self._us)) if items]
+        return f"KroneckerBasis({', '.join(parts)})"
+
+    def check_sizes(self, nstates, ninputs, nslack, name='basis'):
+        """Raise if an index is out of range for the given signal sizes."""
+        for signal, indices, size in (('x', self.state_indices, nstates),
+                                      ('u', self.u_indices, ninputs),
+                                      ('us', self.us_indices, nslack)):
+            if indices.size and indices.max() >= size:
+                raise ct.ControlDimension(
+                    f"{name}: {signal} index {indices.max()} out of range "
+                    f"for a signal of size {size}")
+
+    def state_features(self, x):
+        """State part ``Phi_x(X)``: shape ``x.shape[:-1] + (state_size,)``."""
+        x = np.asarray(x, dtype=float)
+        if not self._state_factors:
+            return np.ones(x.shape[:-1] + (1,))
+        return _kron_chain([f(x[..., i]) for i, f in self._x])
+
+    def _control_inputs(self, u, us):
+        parts = []
+        if self._u:
+            parts.append(np.asarray(u, dtype=float)[..., self.u_indices])
+        if self._us:
+            parts.append(np.asarray(us, dtype=float)[..., self.us_indices])
+        return np.concatenate(parts, axis=-1)
+
+    def control_features(self, u=None, us=None):
+        """Control part ``Phi_v(U, Us)``: shape ``batch + (control_size,)``."""
+        if not self._control_factors:
+            batch = np.shape(u)[:-1] if u is not None else ()
+            return np.ones(batch + (1,))
+        z = self._control_inputs(u, us)
+        return _kron_chain(
+            [f(z[..., k]) for k, f in enumerate(self._control_factors)])
+
+    def control_jacobian(self, u=None, us=None):
+        """Derivative of ``Phi_v`` with respect to its inputs.
+
+        Returns
+        -------
+        jac : ndarray, shape ``batch + (control_size, len(u_indices) + len(us_indices))``
+            Column ``k`` is the derivative with respect to the ``k``-th
+            control input the basis uses (the ``u`` indices, then ``us``).
+        """
+        if not self._control_factors:
+            raise ct.ControlArgument(
+                "control_jacobian: the basis has no control factors")
+        z = self._control_inputs(u, us)
+        values = [f(z[..., k]) for k, f in enumerate(self._control_factors)]
+        derivs = [f.derivative(z[..., k])
+                  for k, f in enumerate(self._control_factors)]
+        columns = [_kron_chain(values[:k] + [derivs[k]] + values[k + 1:])
+                   for k in range(len(values))]
+        return np.stack(columns, axis=-1)
+
+    def __call__(self, x, u=None, us=None):
+        """Full basis ``Phi(X, U, Us)``: shape ``batch + (size,)``."""
+        return _kron_chain([self.state_features(x),
+                            self.control_features(u, us)]) \
+            if self.depends_on_control else self.state_features(x)

@@ -1,0 +1,189 @@
+"""The model-following controller: a static block that solves for V = [U; Us].
+
+It imposes ``(Xa' - Xd') + K (Xa - Xd) = 0`` (paper eq. 4) on the
+approximate system, which with ``G = [g0(X)  C(X)]`` and
+
+    H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)
+
+means ``G V = H - dhat(X, V)`` (eq. 83).  The iteration lives in the output
+function: python-control's `interconnect` cannot solve algebraic loops.
+"""
+
+import numpy as np
+import control as ct
+
+from ._signals import labels
+from ._validation import gain_matrix, positive_float, positive_int
+from .model import ModelSplit
+from .networks import ChannelNetworks
+from .solver import SolverStatus, invert_control_map, solve_fixed_point
+
+__all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
+
+#: Diagnostic outputs of the model-following controller, after u, us, dhat
+DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status']
+
+
+def check_nominal_model(nominal_model, split):
+    """The nominal model must be a state-output system of the split's sizes."""
+    if not isinstance(nominal_model, ct.NonlinearIOSystem) \
+            or not nominal_model.isctime():
+        raise ct.ControlArgument(
+            f"nominal_model: expected a continuous-time NonlinearIOSystem, "
+            f"got {nominal_model!r}")
+    if (nominal_model.nstates, nominal_model.ninputs) != \
+            (split.nstates, split.ninputs):
+        raise ct.ControlDimension(
+            f"nominal_model: expected {split.nstates} states and "
+            f"{split.ninputs} inputs, got {nominal_model.nstates} states and "
+            f"{nominal_model.ninputs} inputs")
+
+
+def create_model_following_controller(
+        nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
+        keep_residual=False, name='controller'):
+    """Create the model-following controller block.
+
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model ``Xd' = f*(Xd, Ud)``; its update function gives
+        ``f*`` (with its own `params` as defaults).
+    split : ModelSplit
+        The known model ``f0, g0`` and slack matrix ``C``.
+    networks : ChannelNetworks
+        The networks whose weights arrive on the ``W[k]`` inputs.
+    K : float, array_like
+        Positive definite gain (scalar, diagonal or matrix), usually
+        ``diag(1/tau_i)``.  Parameter ``nac_K`` overrides it.
+    tol : float
+        Residual tolerance of the solve, relative to ``max(1, ||H||_inf)``.
+        Parameter ``nac_tol`` overrides it.
+    maxiter : int
+        Iteration limit.  Parameter ``nac_maxiter`` overrides it.
+    keep_residual : bool
+        Keep the known non-affine remainder ``f(X,U) - f0 - g0 U`` in the
+        solve (it must match the approximate system's option).
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        Static system with inputs ``x[i], xa[i], xd[i], ud[j], W[k]`` and
+        outputs ``u[j], us[k], dhat[i], solver_iterations,
+        solver_residual, solver_status`` (see `SolverStatus`).
+
+    Notes
+    -----
+    The solve starts from ``V0 = [Ud; 0]``.  It never raises: a failed
+    solve returns its last iterate (``[Ud; 0]`` when ``G`` is singular or
+    an input is not finite) with a non-zero ``solver_status``, and the
+    approximate system, which sees only consistent inputs, applies the
+    failure policy.  A solve for the same time, inputs and parameters as
+    the previous call is returned from a one-entry cache, since
+    `interconnect` evaluates outputs several times per step.
+
+    Examples
+    --------
+    A square, affine scalar system ``x' = u`` with nominal ``xd' = ud``:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> nominal = ct.nlsys(lambda t, x, u, p: u, None, states=1, inputs=1)
+    >>> split = nac.ModelSplit(lambda t, x, p: np.zeros(1), [[1.0]], 1, 1)
+    >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'sin'})])
+    >>> ctrl = nac.create_model_following_controller(nominal, split, nets, K=2)
+    >>> # x = 0.5, xa = 0.4, xd = 0, ud = 1, W = 0: u = 1 - 2*0.4 - 0.1
+    >>> ctrl.output(0, [], [0.5, 0.4, 0.0, 1.0, 0.0, 0.0])[:1].round(12)
+    array([0.1])
+    """
+    if not isinstance(split, ModelSplit):
+        raise ct.ControlArgument(
+            f"split: expected a ModelSplit, got {split!r}")
+    if not isinstance(networks, ChannelNetworks):
+        raise ct.ControlArgument(
+            f"networks: expected a ChannelNetworks, got {networks!r}")
+    check_nominal_model(nominal_model, split)
+    n, m, ns = split.nstates, split.ninputs, split.nslack
+    networks.check_sizes(n, m, ns)
+    if keep_residual and split.f is None:
+        raise ct.ControlArgument(
+            "keep_residual: needs the full known model; build the split "
+            "with split_model or pass f= to ModelSplit")
+    defaults = {
+        'nac_K': gain_matrix(K, 'K', n),
+        'nac_tol': positive_float(tol, 'tol'),
+        'nac_maxiter': positive_int(maxiter, 'maxiter'),
+    }
+    nominal_rhs, nominal_params = nominal_model.updfcn, nominal_model.params
+    nw = networks.nweights
+    iterative = networks.depends_on_control or keep_residual
+    constant_G = split.G(0.0, np.zeros(n), {}) if split.G_is_constant else None
+    constant_Ginv = None if constant_G is None else invert_control_map(constant_G)
+    # Input layout: x, xa, xd, ud, W
+    ix, ixa, ixd = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
+    iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
+    parsed = {'params': None}
+    cache = {'key': None}
+
+    def parse(params):
+        # Parameters are fixed during a simulation: validate them once
+        if parsed['params'] is not params:
+            parsed.update(
+                params=params,
+                K=gain_matrix(params.get('nac_K', defaults['nac_K']),
+                              'nac_K', n),
+                tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
+                                   'nac_tol'),
+                maxiter=positive_int(
+                    params.get('nac_maxiter', defaults['nac_maxiter']),
+                    'nac_maxiter'),
+                nominal={**nominal_params, **params})
+        return parsed
+
+    def solve(t, inputs, params):
+        p = parse(params)
+        x, xa, xd, ud, W = (inputs[ix], inputs[ixa], inputs[ixd],
+                            inputs[iud], inputs[iW])
+        V0 = np.concatenate([ud, np.zeros(ns)])
+        if not np.all(np.isfinite(inputs)):
+            return V0, np.zeros(n), 0, np.inf, SolverStatus.NONFINITE
+        if constant_G is None:
+            G = split.G(t, x, params)
+            Ginv = invert_control_map(G)
+        else:
+            G, Ginv = constant_G, constant_Ginv
+        if Ginv is None:
+            return V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR
+        fstar = np.asarray(nominal_rhs(t, xd, ud, p['nominal']), dtype=float)
+        H = fstar - p['K'] @ (xa - xd) - (x - xa) - split.f0(t, x, params)
+        folded = networks.at_state(W, x)
+        if keep_residual:
+            def dhat(V):
+                return networks.output_folded(folded, V[:m], V[m:]) + \
+                    split.residual(t, x, V[:m], params)
+        else:
+            def dhat(V):
+                return networks.output_folded(folded, V[:m], V[m:])
+        return solve_fixed_point(Ginv, G, H, dhat, V0, p['tol'],
+                                 p['maxiter'], iterative=iterative)
+
+    def output(t, x, u, params):
+        key = (t, u.tobytes())
+        if cache['key'] != key or cache['params'] is not params:
+            V, d, iterations, residual, status = solve(t, u, params)
+            # dhat output: the network estimate only, without the residual
+            if keep_residual and status <= SolverStatus.NOT_CONVERGED:
+                d = d - split.residual(t, u[ix], V[:m], params)
+            cache.update(key=key, params=params, y=np.concatenate(
+                [V, d, [iterations, residual, int(status)]]))
+        return cache['y']
+
+    return ct.nlsys(
+        None, output, name=name, params=defaults,
+        inputs=labels('x', n) + labels('xa', n) + labels('xd', n)
+        + labels('ud', m) + labels('W', nw),
+        outputs=labels('u', m) + labels('us', ns) + labels('dhat', n)
+        + DIAGNOSTIC_OUTPUTS)

@@ -1,0 +1,283 @@
+"""The closed-loop builder: plant, nominal loop and adaptive blocks, wired.
+
+Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
+signals and returns them with the closed loop built by `ct.interconnect`.
+"""
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+import control as ct
+
+from ._signals import labels
+from ._validation import as_finite_array
+from .adaptive_law import create_adaptive_law
+from .approximate import create_approximate_system
+from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
+from .model import ModelSplit, split_model
+from .networks import ChannelNetworks
+
+__all__ = ['AdaptiveLoop', 'create_adaptive_loop']
+
+
+@dataclass(frozen=True)
+class AdaptiveLoop:
+    """The closed loop and its blocks (see `create_adaptive_loop`).
+
+    Attributes
+    ----------
+    sys : InterconnectedSystem
+        The closed loop.
+    plant, nominal_model, nominal_controller, controller, approximate, \
+adaptive_law : NonlinearIOSystem
+        The blocks, as wired.
+    reference : NonlinearIOSystem or None
+        The reference block, if any.
+    split : ModelSplit
+    networks : ChannelNetworks
+    """
+
+    sys: ct.InterconnectedSystem
+    plant: ct.NonlinearIOSystem
+    nominal_model: ct.NonlinearIOSystem
+    nominal_controller: ct.InputOutputSystem
+    controller: ct.NonlinearIOSystem
+    approximate: ct.NonlinearIOSystem
+    adaptive_law: ct.NonlinearIOSystem
+    split: ModelSplit
+    networks: ChannelNetworks
+    reference: Optional[ct.InputOutputSystem] = None
+    _blocks: tuple = field(default=(), repr=False)
+
+    def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
+        """Initial state of the closed loop, block by block.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Plant state.
+        xd0, xa0 : array_like, optional
+            Nominal model and approximate system states; default `x0`
+            (the paper's ``Xa(0) = X(0)``).
+        W0 : array_like, optional
+            Flat weights; default zero.
+        **others : array_like
+            States of the nominal controller or reference block, by system
+            name; default zero.
+
+        Returns
+        -------
+        ndarray
+            In the order of ``sys.state_labels``.
+        """
+        n = self.split.nstates
+        x0 = as_finite_array(x0, 'x0', (n,))
+        given = {
+            self.plant.name: x0,
+            self.nominal_model.name: x0 if xd0 is None else
+            as_finite_array(xd0, 'xd0', (n,)),
+            self.approximate.name: x0 if xa0 is None else
+            as_finite_array(xa0, 'xa0', (n,)),
+            self.adaptive_law.name: np.zeros(self.networks.nweights)
+            if W0 is None else as_finite_array(
+                W0, 'W0', (self.networks.nweights,)),
+        }
+        names = [sys.name for sys in self._blocks]
+        for key in others:
+            if key not in names or key in given:
+                raise TypeError(
+                    f"initial_state() got an unexpected keyword {key!r}; "
+                    f"expected one of {[k for k in names if k not in given]}")
+        parts = []
+        for sys in self._blocks:
+            value = given.get(sys.name, others.get(sys.name))
+            parts.append(np.zeros(sys.nstates) if value is None else
+                         as_finite_array(value, sys.name, (sys.nstates,)))
+        return np.concatenate(parts)
+
+
+def _check_state_output(sys, name, n, m):
+    """A plant or nominal model must have n states, m inputs and y = x."""
+    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
+        raise ct.ControlArgument(
+            f"{name}: expected a continuous-time NonlinearIOSystem, got "
+            f"{sys!r}")
+    if (sys.nstates, sys.ninputs, sys.noutputs) != (n, m, n):
+        raise ct.ControlDimension(
+            f"{name}: expected {n} states, {m} inputs and {n} outputs (the "
+            f"state), got {sys.nstates} states, {sys.ninputs} inputs and "
+            f"{sys.noutputs} outputs")
+    probe = np.linspace(0.3, 0.9, n)
+    if not np.allclose(sys.output(0.0, probe, np.zeros(m)), probe):
+        raise ct.ControlArgument(
+            f"{name}: expected the outputs to be the state (y = x)")
+
+
+def create_adaptive_loop(
+        plant, nominal_model, nominal_controller, networks, split=None,
+        slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
+        tol=1e-10, maxiter=100, keep_residual=False, on_failure='raise',
+        name='adaptive_loop'):
+    """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
+
+    Parameters
+    ----------
+    plant : NonlinearIOSystem
+        The actual plant ``X' = f(X, U) + d(X)``, outputs its state.
+    nominal_model : NonlinearIOSystem
+        The nominal model ``Xd' = f*(Xd, Ud)``, outputs its state.
+    nominal_controller : InputOutputSystem
+        Any python-control system computing ``Ud``: its inputs are
+        connected by name to the nominal model's outputs and the
+        reference's outputs; its outputs, in order, to the nominal model's
+        inputs.
+    networks : ChannelNetworks
+        The networks, one per state channel.
+    split : ModelSplit, optional
+        The known model split; by default `split_model` of the nominal
+        model with `slack`.
+    slack : array_like or callable, optional
+        Slack matrix ``C`` when `split` is not given.
+    reference : InputOutputSystem, optional
+        A block with no inputs whose outputs feed the nominal controller.
+    K, tol, maxiter, keep_residual
+        See `create_model_following_controller`.
+    gamma, sigma
+        See `create_adaptive_law`.
+    on_failure : {'raise', 'warn', 'ignore'}
+        See `create_approximate_system`.
+    name : str
+        Name of the closed loop.
+
+    Returns
+    -------
+    AdaptiveLoop
+        ``.sys`` is the closed loop, with no inputs, outputs ``x[i]``,
+        ``u[j]``, ``us[k]``, ``xd[i]``, ``ud[j]``, ``xa[i]``, ``dhat[i]``,
+        the solver diagnostics and the reference outputs; the blocks are
+        attributes.  ``.initial_state(x0)`` builds the state vector.
+
+    Examples
+    --------
+    A scalar plant ``x' = -x + u + 0.5`` whose model lacks the constant:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> def model(t, x, u, p):
+    ...     return -x + u
+    >>> plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.5, None,
+    ...                  states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+    ...                  name='plant')
+    >>> nominal = ct.nlsys(model, None, states=['xd[0]'], inputs=['ud[0]'],
+    ...                    outputs=['xd[0]'], name='nominal_model')
+    >>> lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
+    >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    >>> loop = nac.create_adaptive_loop(plant, nominal, lqr, nets, gamma=20)
+    >>> resp = ct.input_output_response(
+    ...     loop.sys, np.linspace(0, 20, 201), 0, loop.initial_state([1.0]))
+    >>> x = nac.signal(resp, 'x[0]')
+    >>> bool(abs(x[-1]) < 1e-2)
+    True
+    """
+    if not isinstance(networks, ChannelNetworks):
+        raise ct.ControlArgument(
+            f"networks: expected a ChannelNetworks, got {networks!r}")
+    if split is None:
+        split = split_model(nominal_model, slack=slack)
+    elif slack is not None:
+        raise ct.ControlArgument(
+            "slack: give the slack matrix in split, not both")
+    if not isinstance(split, ModelSplit):
+        raise ct.ControlArgument(
+            f"split: expected a ModelSplit, got {split!r}")
+    n, m, ns = split.nstates, split.ninputs, split.nslack
+    _check_state_output(plant, 'plant', n, m)
+    _check_state_output(nominal_model, 'nominal_model', n, m)
+    if not isinstance(nominal_controller, ct.InputOutputSystem) \
+            or nominal_controller.noutputs != m:
+        raise ct.ControlDimension(
+            f"nominal_controller: expected an InputOutputSystem with {m} "
+            f"outputs, got {nominal_controller!r}")
+    if reference is not None and (
+            not isinstance(reference, ct.InputOutputSystem)
+            or reference.ninputs):
+        raise ct.ControlArgument(
+            f"reference: expected an InputOutputSystem with no inputs, got "
+            f"{reference!r}")
+    controller = create_model_following_controller(
+        nominal_model, split, networks, K=K, tol=tol, maxiter=maxiter,
+        keep_residual=keep_residual)
+    approximate = create_approximate_system(
+        split, keep_residual=keep_residual, on_failure=on_failure)
+    law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma)
+
+    blocks = [plant, nominal_model, nominal_controller, controller,
+              approximate, law] + ([reference] if reference is not None else [])
+    names = [sys.name for sys in blocks]
+    if len(set(names)) != len(names):
+        raise ct.ControlArgument(
+            f"system names must be unique in the loop, got {names}; rename "
+            f"the plant, nominal model or nominal controller (name=...)")
+    P, N, NC, R = (plant.name, nominal_model.name, nominal_controller.name,
+                   reference.name if reference is not None else None)
+    C, A, L = controller.name, approximate.name, law.name
+    px, pu = plant.output_labels, plant.input_labels
+    nx, nu = nominal_model.output_labels, nominal_model.input_labels
+    cu = nominal_controller.output_labels
+
+    connections = []
+    for i in range(n):
+        xi, xai = f"x[{i}]", f"xa[{i}]"
+        connections += [[f"{C}.{xi}", f"{P}.{px[i]}"],
+                        [f"{A}.{xi}", f"{P}.{px[i]}"],
+                        [f"{L}.{xi}", f"{P}.{px[i]}"],
+                        [f"{C}.xd[{i}]", f"{N}.{nx[i]}"],
+                        [f"{C}.{xai}", f"{A}.{xai}"],
+                        [f"{L}.{xai}", f"{A}.{xai}"],
+                        [f"{A}.dhat[{i}]", f"{C}.dhat[{i}]"]]
+    for j in range(m):
+        uj = f"u[{j}]"
+        connections += [[f"{P}.{pu[j]}", f"{C}.{uj}"],
+                        [f"{A}.{uj}", f"{C}.{uj}"],
+                        [f"{L}.{uj}", f"{C}.{uj}"],
+                        [f"{N}.{nu[j]}", f"{NC}.{cu[j]}"],
+                        [f"{C}.ud[{j}]", f"{NC}.{cu[j]}"]]
+    for k in range(ns):
+        connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
+                        [f"{L}.us[{k}]", f"{C}.us[{k}]"]]
+    for k in range(networks.nweights):
+        connections.append([f"{C}.W[{k}]", f"{L}.W[{k}]"])
+    connections.append([f"{A}.solver_status", f"{C}.solver_status"])
+    sources = {label: N for label in nx}
+    if reference is not None:
+        sources.update({label: R for label in reference.output_labels})
+    for label in nominal_controller.input_labels:
+        if label not in sources:
+            raise ct.ControlArgument(
+                f"nominal_controller: input {label!r} matches no output of "
+                f"the nominal model {list(nx)} or the reference; name the "
+                f"controller's inputs after them")
+        connections.append([f"{NC}.{label}", f"{sources[label]}.{label}"])
+
+    outlist = [f"{P}.{label}" for label in px] \
+        + [f"{C}.u[{j}]" for j in range(m)] \
+        + [f"{C}.us[{k}]" for k in range(ns)] \
+        + [f"{N}.{label}" for label in nx] \
+        + [f"{NC}.{label}" for label in cu] \
+        + [f"{A}.xa[{i}]" for i in range(n)] \
+        + [f"{C}.dhat[{i}]" for i in range(n)] \
+        + [f"{C}.{label}" for label in DIAGNOSTIC_OUTPUTS]
+    outputs = labels('x', n) + labels('u', m) + labels('us', ns) \
+        + labels('xd', n) + labels('ud', m) + labels('xa', n) \
+        + labels('dhat', n) + DIAGNOSTIC_OUTPUTS
+    if reference is not None:
+        outlist += [f"{R}.{label}" for label in reference.output_labels]
+        outputs += list(reference.output_labels)
+    closed = ct.interconnect(
+        blocks, connections=connections, inplist=[], outlist=outlist,
+        outputs=outputs, name=name)
+    return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,
+                        controller, approximate, law, split, networks,
+                        reference, tuple(blocks))

@@ -1,0 +1,232 @@
+"""The known model split into an affine part, and the slack matrix.
+
+``f(X, U) = f0(X) + g0(X) U + r(X, U)`` with ``f0(X) = f(X, 0)`` and
+``g0(X) = df/dU (X, 0)`` (paper eqs. 23-24); ``r`` is zero for a
+control-affine model.  With fewer controls than states, a slack matrix
+``C(X)`` (n x (n-m)) squares the control map: ``G(X) = [g0(X)  C(X)]``.
+"""
+
+import numpy as np
+import control as ct
+
+from ._validation import as_finite_array, positive_float
+
+__all__ = ['ModelSplit', 'split_model', 'control_case']
+
+
+def _constant_or_callable(value, name, shape):
+    """Return ``fun(t, x, params)``: a constant matrix or the user's callable."""
+    if callable(value):
+        return value, False
+    matrix = as_finite_array(value, name)
+    if matrix.ndim == 1 and shape[1] == 1:
+        matrix = matrix.reshape(-1, 1)
+    if matrix.shape != shape:
+        raise ct.ControlDimension(
+            f"{name}: expected shape {shape}, got shape {matrix.shape}")
+    matrix = matrix.copy()
+    return (lambda t, x, params: matrix), True
+
+
+class ModelSplit:
+    """Known model ``f0(X) + g0(X) U`` (+ residual), with its slack matrix.
+
+    Parameters
+    ----------
+    f0 : callable
+        ``f0(t, x, params) -> (nstates,)``, the drift ``f(X, 0)``.
+    g0 : callable or array_like
+        ``g0(t, x, params) -> (nstates, ninputs)``, the control map
+        ``df/dU(X, 0)``, or a constant matrix.
+    nstates, ninputs : int
+        Sizes of X and U.  ``ninputs <= nstates``.
+    slack : callable or array_like, optional
+        Slack matrix ``C(X)``, shape ``(nstates, nstates - ninputs)``, as a
+        constant or ``C(t, x, params)``.  Required when
+        ``ninputs < nstates``, not allowed when they are equal.
+    f : callable, optional
+        The full known model ``f(t, x, u, params)``.  Only needed to keep
+        the non-affine residual in the approximate system.
+
+    Attributes
+    ----------
+    nslack : int
+        Number of slack controls, ``nstates - ninputs``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> split = nac.ModelSplit(lambda t, x, p: -x, [[0.0], [1.0]], 2, 1,
+    ...                        slack=[[1.0], [0.0]])
+    >>> split.G(0, np.zeros(2), {})
+    array([[0., 1.],
+           [1., 0.]])
+    """
+
+    def __init__(self, f0, g0, nstates, ninputs, slack=None, f=None):
+        for name, value in (('nstates', nstates), ('ninputs', ninputs)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+                    or value < 1:
+                raise ct.ControlArgument(
+                    f"{name}: expected a positive integer, got {value!r}")
+        if ninputs > nstates:
+            raise ct.ControlDimension(
+                f"ninputs: expected at most nstates={nstates} controls, got "
+                f"{ninputs} (more controls than states needs control "
+                f"allocation, which this library does not do)")
+        if not callable(f0):
+            raise ct.ControlArgument(
+                f"f0: expected a callable f0(t, x, params), got {f0!r}")
+        if f is not None and not callable(f):
+            raise ct.ControlArgument(
+                f"f: expected a callable f(t, x, u, params), got {f!r}")
+        self.nstates, self.ninputs = int(nstates), int(ninputs)
+        self.nslack = self.nstates - self.ninputs
+        self.f0 = f0
+        self.g0, self._g0_constant = _constant_or_callable(
+            g0, 'g0', (self.nstates, self.ninputs))
+        if self.nslack and slack is None:
+            raise ct.ControlArgument(
+                f"slack: expected a ({self.nstates}, {self.nslack}) slack "
+                f"matrix, since the system has {self.ninputs} controls for "
+                f"{self.nstates} states")
+        if not self.nslack and slack is not None:
+            raise ct.ControlArgument(
+                "slack: expected None for a square system (as many controls "
+                "as states)")
+        if self.nslack:
+            self.slack, self._slack_constant = _constant_or_callable(
+                slack, 'slack', (self.nstates, self.nslack))
+        else:
+            self.slack, self._slack_constant = None, True
+        self.f = f
+        # G is a constant when g0 and C are: factor it once
+        self.G_is_constant = self._g0_constant and self._slack_constant
+
+    def G(self, t, x, params):
+        """The square control map ``[g0(X)  C(X)]``."""
+        g0 = np.asarray(self.g0(t, x, params), dtype=float)
+        if not self.nslack:
+            return g0
+        return np.hstack([g0, np.asarray(self.slack(t, x, params), dtype=float)])
+
+    def residual(self, t, x, u, params):
+        """Non-affine remainder ``f(X, U) - f0(X) - g0(X) U`` of the known model."""
+        if self.f is None:
+            raise ct.ControlArgument(
+                "f: the residual needs the full known model f; pass f= "
+                "(or build the split with split_model)")
+        return (np.asarray(self.f(t, x, u, params), dtype=float)
+                - np.asarray(self.f0(t, x, params), dtype=float)
+                - np.asarray(self.g0(t, x, params), dtype=float) @ u)
+
+    def check(self, t, x, params, *, max_condition=1e12):
+        """Check sizes, finiteness and conditioning of the split at a state.
+
+        Raises `ct.ControlDimension` for wrong sizes and `ct.ControlArgument`
+        for non-finite values or a singular (or badly conditioned) ``G``.
+        """
+        x = as_finite_array(x, 'x', (self.nstates,))
+        as_finite_array(self.f0(t, x, params), 'f0(t, x, params)',
+                        (self.nstates,))
+        G = as_finite_array(self.G(t, x, params), 'G = [g0 C]',
+                            (self.nstates, self.nstates))
+        cond = np.linalg.cond(G)
+        if not cond < max_condition:
+            raise ct.ControlArgument(
+                f"slack: G = [g0(X) C(X)] is singular or badly conditioned "
+                f"at X = {np.array2string(x, precision=4)} (condition number "
+                f"{cond:.3g}); choose C so that G is nonsingular")
+        if self.f is not None:
+            as_finite_array(self.f(t, x, np.zeros(self.ninputs), params),
+                            'f(t, x, u, params)', (self.nstates,))
+
+
+def split_model(sys, slack=None, g0=None, eps=1e-6):
+    """Split a known model, given as a python-control system, at ``U = 0``.
+
+    ``f0(X) = f(X, 0)`` and ``g0(X) = df/dU(X, 0)`` (paper eq. 24); the
+    derivative is the user's `g0` if given, otherwise central differences.
+
+    Parameters
+    ----------
+    sys : NonlinearIOSystem
+        The known model ``X' = f(X, U)`` (continuous time).  Its `params`
+        are the defaults, updated by the params of each call.
+    slack : array_like or callable, optional
+        The slack matrix, see `ModelSplit`.
+    g0 : array_like or callable, optional
+        Analytic ``g0(t, x, params)``, or a constant matrix.
+    eps : float
+        Central-difference step for ``g0``.
+
+    Returns
+    -------
+    ModelSplit
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> sys = ct.nlsys(lambda t, x, u, p: [x[1], np.sin(x[0]) + np.tanh(u[0])],
+    ...                None, states=2, inputs=1)
+    >>> split = nac.split_model(sys, slack=[[1.0], [0.0]])
+    >>> split.g0(0, np.zeros(2), {}).round(8)
+    array([[0.],
+           [1.]])
+    """
+    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
+        raise ct.ControlArgument(
+            f"sys: expected a continuous-time NonlinearIOSystem, got {sys!r}")
+    eps = positive_float(eps, 'eps')
+    defaults = sys.params
+    updfcn = sys.updfcn
+    nstates, ninputs = sys.nstates, sys.ninputs
+
+    def f(t, x, u, params):
+        return np.asarray(updfcn(t, x, u, {**defaults, **params}),
+                          dtype=float).reshape(-1)
+
+    zero = np.zeros(ninputs)
+    steps = eps * np.eye(ninputs)
+
+    def f0(t, x, params):
+        return f(t, x, zero, params)
+
+    if g0 is None:
+        def g0(t, x, params):
+            return np.column_stack([
+                (f(t, x, h, params) - f(t, x, -h, params)) / (2 * eps)
+                for h in steps])
+
+    return ModelSplit(f0, g0, nstates, ninputs, slack=slack, f=f)
+
+
+def control_case(split, networks):
+    """Which of the paper's four cases a design falls in.
+
+    Returns
+    -------
+    dict
+        ``square`` (no slack), ``depends_on_u`` and ``depends_on_slack``
+        (the network inputs), and ``iterative`` (whether the control
+        solution needs an iteration; false when no basis takes a control).
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> split = nac.ModelSplit(lambda t, x, p: x, [[0.0], [1.0]], 2, 1,
+    ...                        slack=[[1.0], [0.0]])
+    >>> nets = nac.ChannelNetworks(nac.KroneckerBasis(x={0: 'trig'}), 2)
+    >>> nac.control_case(split, nets)['iterative']
+    False
+    """
+    active = [b for b in networks.bases if b is not None]
+    return {
+        'square': split.nslack == 0,
+        'depends_on_u': any(b.u_indices.size for b in active),
+        'depends_on_slack': any(b.us_indices.size for b in active),
+        'iterative': networks.depends_on_control,
+    }

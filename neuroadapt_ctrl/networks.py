@@ -1,0 +1,135 @@
+"""Per-channel linear-in-weights networks (paper section 2.3.1).
+
+Channel ``i`` estimates ``dhat_i = W_i^T Phi_i(X, U, Us)``.  The weight
+vectors of all channels travel as one flat vector ``W = [W_1; ...; W_n]``
+(signals ``W[k]``), so that python-control can wire them by base name.
+"""
+
+import numpy as np
+import control as ct
+
+from .basis import KroneckerBasis
+
+__all__ = ['ChannelNetworks']
+
+
+class ChannelNetworks:
+    """The networks of all state channels and the layout of their weights.
+
+    Parameters
+    ----------
+    bases : list of KroneckerBasis or None
+        One entry per state channel; ``None`` for a channel with no network
+        (its estimate is zero).  A single basis is used for every channel.
+    nstates : int, optional
+        Number of channels, needed when `bases` is a single basis.
+
+    Attributes
+    ----------
+    nstates : int
+        Number of channels ``n``.
+    nweights : int
+        Length of the flat weight vector.
+    depends_on_control : bool
+        True when some channel's basis has control or slack factors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> basis = nac.KroneckerBasis(x={0: 'trig'})
+    >>> nets = nac.ChannelNetworks([None, basis])
+    >>> nets.nweights, nets.slices
+    (3, [slice(0, 0, None), slice(0, 3, None)])
+    >>> nets.output(np.array([1.0, 2.0, 3.0]), [0.0, 0.0])
+    array([0., 4.])
+    """
+
+    def __init__(self, bases, nstates=None):
+        if isinstance(bases, KroneckerBasis):
+            if nstates is None:
+                raise ct.ControlArgument(
+                    "nstates: expected the number of channels when a single "
+                    "basis is given")
+            bases = [bases] * int(nstates)
+        try:
+            bases = list(bases)
+        except TypeError:
+            raise ct.ControlArgument(
+                f"bases: expected a list of KroneckerBasis or None, got "
+                f"{bases!r}") from None
+        for i, basis in enumerate(bases):
+            if basis is not None and not isinstance(basis, KroneckerBasis):
+                raise ct.ControlArgument(
+                    f"bases[{i}]: expected a KroneckerBasis or None, got "
+                    f"{basis!r}")
+        if nstates is not None and len(bases) != nstates:
+            raise ct.ControlDimension(
+                f"bases: expected {nstates} entries (one per state), got "
+                f"{len(bases)}")
+        if not bases:
+            raise ct.ControlArgument("bases: expected at least one channel")
+        self.bases = bases
+        self.nstates = len(bases)
+        sizes = [0 if b is None else b.size for b in bases]
+        edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self.slices = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+        self.nweights = int(edges[-1])
+        self.depends_on_control = any(
+            b is not None and b.depends_on_control for b in bases)
+        # The channels that have a network, with their weight slices
+        self._active = [(i, b, self.slices[i]) for i, b in enumerate(bases)
+                        if b is not None]
+
+    def check_sizes(self, nstates, ninputs, nslack):
+        """Raise if the channels or basis indices do not fit the system."""
+        if self.nstates != nstates:
+            raise ct.ControlDimension(
+                f"networks: expected {nstates} channels (one per state), "
+                f"got {self.nstates}")
+        for i, basis, _ in self._active:
+            basis.check_sizes(nstates, ninputs, nslack, name=f"bases[{i}]")
+
+    def split(self, W):
+        """Per-channel weight vectors (views) of a flat weight vector.
+
+        `W` may carry trailing axes (a time history of shape
+        ``(nweights, ntimes)``); each piece keeps them.
+        """
+        W = np.asarray(W)
+        if W.shape[0] != self.nweights:
+            raise ct.ControlDimension(
+                f"W: expected {self.nweights} weights along the first axis, "
+                f"got shape {W.shape}")
+        return [W[s] for s in self.slices]
+
+    def features(self, x, u=None, us=None):
+        """List of the channels' basis vectors ``Phi_i`` (None if no network)."""
+        return [None if b is None else b(x, u, us) for b in self.bases]
+
+    def output(self, W, x, u=None, us=None):
+        """Network outputs ``dhat_i = W_i^T Phi_i(X, U, Us)``, shape (n,)."""
+        dhat = np.zeros(self.nstates)
+        for i, basis, s in self._active:
+            dhat[i] = W[s] @ basis(x, u, us)
+        return dhat
+
+    def at_state(self, W, x):
+        """Fold the weights with the state features at a fixed state.
+
+        Returns, per active channel, ``a_i = M_i^T Phi_x,i(X)`` with ``M_i``
+        the weights reshaped to ``(state_size, control_size)``, so that
+        ``dhat_i(V) = a_i . Phi_v,i(V)``: the work the control solver does
+        once per solve instead of once per iteration.
+        """
+        return [(i, basis, basis.state_features(x) @
+                 W[s].reshape(basis.state_size, basis.control_size))
+                for i, basis, s in self._active]
+
+    def output_folded(self, folded, u=None, us=None):
+        """Network outputs from `at_state`, for new controls."""
+        dhat = np.zeros(self.nstates)
+        for i, basis, a in folded:
+            dhat[i] = a @ basis.control_features(u, us) \
+                if basis.depends_on_control else a[0]
+        return dhat

@@ -1,0 +1,131 @@
+"""The control solution: solve ``G V = H - dhat(V)`` for the augmented control.
+
+Fixed-point iteration (paper eq. 84), ``V_{k+1} = G^-1 (H - dhat(V_k))``,
+or in closed form when ``dhat`` does not depend on ``V`` (eq. 10).
+"""
+
+import enum
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
+           'solve_fixed_point']
+
+
+class SolverStatus(enum.IntEnum):
+    """Outcome of one control solve, as reported on ``solver_status``."""
+
+    CONVERGED = 0       #: residual within tolerance
+    NOT_CONVERGED = 1   #: iteration limit reached
+    SINGULAR = 2        #: ``G`` singular or badly conditioned
+    NONFINITE = 3       #: non-finite inputs or iterates
+
+
+class SolveResult(NamedTuple):
+    """Result of one control solve."""
+
+    V: np.ndarray           #: augmented control [U; Us]
+    dhat: np.ndarray        #: everything but G V on the left, at V
+    iterations: int         #: number of G^-1 applications
+    residual: float         #: ||G V + dhat(V) - H||_inf
+    status: SolverStatus    #: outcome
+
+
+#: Condition number (1-norm) above which G counts as singular
+MAX_CONDITION = 1e12
+
+
+def invert_control_map(G):
+    """Inverse of ``G``, or None when it is singular or badly conditioned."""
+    if not np.all(np.isfinite(G)):
+        return None
+    try:
+        Ginv = np.linalg.inv(G)
+    except np.linalg.LinAlgError:
+        return None
+    # 1-norm condition number: cheap for the small G of this method
+    cond = np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
+    return Ginv if np.isfinite(cond) and cond < MAX_CONDITION else None
+
+
+def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
+    """Solve ``G V + dhat(V) = H`` by fixed-point iteration.
+
+    Parameters
+    ----------
+    Ginv, G : (n, n) ndarray
+        The control map and its inverse (see `invert_control_map`).
+    H : (n,) ndarray
+        Right-hand side.
+    dhat : callable
+        ``dhat(V) -> (n,)``, everything on the left that is not ``G V``.
+    V0 : (n,) ndarray
+        First iterate.
+    tol : float
+        Stop when ``||G V + dhat(V) - H||_inf <= tol * max(1, ||H||_inf)``.
+    maxiter : int
+        Iteration limit.
+    iterative : bool
+        False when `dhat` does not depend on ``V``: one step is exact.
+
+    Returns
+    -------
+    SolveResult
+        The last iterate, ``dhat`` there, the number of ``G^-1``
+        applications, the residual norm and the `SolverStatus`.
+
+    Examples
+    --------
+    A scalar contraction, ``2 v + 0.5 sin v = 1``:
+
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.solver import solve_fixed_point
+    >>> G = np.array([[2.0]])
+    >>> res = solve_fixed_point(np.linalg.inv(G), G, np.array([1.0]),
+    ...                         lambda v: 0.5 * np.sin(v), np.zeros(1),
+    ...                         1e-12, 50)
+    >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-12)
+    True
+    """
+    scale = tol * max(1.0, float(np.max(np.abs(H))))
+    V = V0
+    d = dhat(V)
+    if not iterative:
+        V = Ginv @ (H - d)
+        residual = float(np.max(np.abs(G @ V + d - H)))
+        status = SolverStatus.CONVERGED if residual <= scale else \
+            SolverStatus.NOT_CONVERGED
+        return SolveResult(V, d, 1, residual, status)
+    for k in range(maxiter + 1):
+        residual = float(np.max(np.abs(G @ V + d - H)))
+        if not np.isfinite(residual):
+            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE)
+        if residual <= scale:
+            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED)
+        if k == maxiter:
+            break
+        V = Ginv @ (H - d)
+        d = dhat(V)
+    return SolveResult(V, d, maxiter, residual, SolverStatus.NOT_CONVERGED)
+
+
+class ControlSolveError(RuntimeError):
+    """A control solve failed during a simulation (see `SolverStatus`)."""
+
+
+_FAILURE_TEXT = {
+    SolverStatus.NOT_CONVERGED: "the control solve did not converge "
+    "(iteration limit reached; raise nac_maxiter or check that the map "
+    "contracts)",
+    SolverStatus.SINGULAR: "G = [g0(X) C(X)] is singular or badly "
+    "conditioned (choose another slack matrix C)",
+    SolverStatus.NONFINITE: "a non-finite value reached the controller "
+    "(the loop has diverged)",
+}
+
+
+def failure_message(status, t, x):
+    """Text of a failed solve, with the time and state."""
+    return (f"{_FAILURE_TEXT[SolverStatus(status)]} at t = {t:.6g}, "
+            f"X = {np.array2string(np.asarray(x), precision=5)}")

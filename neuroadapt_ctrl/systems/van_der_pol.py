@@ -1,0 +1,157 @@
+"""The paper's first example (section 3.1): a Van der Pol oscillator.
+
+Nominal model (eq. 63), ``n = 2``, ``m = 1``, control affine::
+
+    x1' = x2
+    x2' = a (1 - x1^2) x2 - x1 + (1 + x1^2 + x2^2) u
+
+The actual plant (eq. 65) adds ``d(X) = [0, -cos x2]``.  The nominal
+controller is LQR on the linearisation at the origin (``Q = I``, ``r = 1``),
+standing in for the paper's adaptive critic.  Design: ``C = [-10, 10]^T``,
+``K = I``, ``gamma = 10``, ``sigma = 1e-6``, basis ``kron(c(x1), c(x2), c(us))``
+with ``c(z) = [1, sin z, cos z]`` (eq. 71).
+"""
+
+import numpy as np
+import control as ct
+
+from .._signals import labels
+from ..basis import KroneckerBasis
+from ..loop import create_adaptive_loop
+from ..networks import ChannelNetworks
+from ..nominal import create_lqr_controller
+from ._cases import Case, PaperExample
+
+__all__ = ['A', 'SLACK', 'X0', 'TFINAL', 'vector_field', 'disturbance',
+           'create_nominal_model', 'create_plant', 'create_nominal_controller',
+           'create_networks', 'paper_example']
+
+A = 1.0                                 #: the nominal model's ``a``
+SLACK = np.array([[-10.0], [10.0]])     #: slack matrix C
+X0 = np.array([1.0, 1.0])               #: initial state
+TFINAL = 15.0                           #: run length (s)
+
+
+def vector_field(x, u, a=A):
+    """Nominal model ``f*(X, U)`` (eq. 63)."""
+    x1, x2 = x[0], x[1]
+    return np.array([x2, a * (1 - x1 ** 2) * x2 - x1
+                     + (1 + x1 ** 2 + x2 ** 2) * u[0]])
+
+
+def disturbance(x):
+    """The plant's unknown term ``d(X) = [0, -cos x2]`` (eq. 65)."""
+    return np.array([0.0, -np.cos(x[1])])
+
+
+def create_nominal_model(a=A, name='nominal_model'):
+    """The nominal model, states ``xd[i]``, input ``ud[0]``, output the state.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.create_nominal_model().dynamics(0, [1.0, 1.0], [1.0])
+    array([1., 2.])
+    """
+    return ct.nlsys(lambda t, x, u, params: vector_field(x, u, a), None,
+                    states=labels('xd', 2), inputs=['ud[0]'],
+                    outputs=labels('xd', 2), name=name)
+
+
+def create_plant(a=A, name='plant'):
+    """The actual plant ``f*(X, U) + d(X)``, states ``x[i]``, input ``u[0]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.create_plant().dynamics(0, [1.0, 0.0], [0.0])
+    array([ 0., -2.])
+    """
+    return ct.nlsys(
+        lambda t, x, u, params: vector_field(x, u, a) + disturbance(x),
+        None, states=labels('x', 2), inputs=['u[0]'], outputs=labels('x', 2),
+        name=name)
+
+
+def create_nominal_controller(nominal_model, inputs=None, outputs=None,
+                              name='nominal_controller'):
+    """LQR at the origin with ``Q = I``, ``r = 1``.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> ctrl = vdp.create_nominal_controller(vdp.create_nominal_model())
+    >>> ctrl.params['lqr_gain'].round(4)
+    array([[0.4142, 2.6818]])
+    """
+    return create_lqr_controller(nominal_model, Q=np.eye(2), R=1.0,
+                                 inputs=inputs, outputs=outputs, name=name)
+
+
+def create_networks():
+    """Both channels with the basis of eq. (71), 27 terms each."""
+    return ChannelNetworks(
+        KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'}), nstates=2)
+
+
+def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
+    """The paper's Van der Pol example, ready to simulate.
+
+    Parameters
+    ----------
+    a : float
+        The Van der Pol parameter (not given in the paper).
+    X0 : array_like
+        Initial state (not given in the paper).
+    tfinal : float
+        Run length (s).
+    npoints : int
+        Points of the time grid.
+    **loop_options
+        Passed to `create_adaptive_loop` (``K``, ``gamma``, ``sigma``, ...);
+        the paper's values by default.
+
+    Returns
+    -------
+    PaperExample
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example()
+    >>> resp = ct.input_output_response(ex.adaptive.sys, ex.timepts, 0,
+    ...                                 ex.adaptive.X0)
+    >>> bool(np.all(np.abs(nac.signals(resp, 'x')[:, -1]) < 1e-3))
+    True
+    """
+    X0 = np.asarray(X0, dtype=float)
+    timepts = np.linspace(0.0, tfinal, npoints)
+    plant = create_plant(a)
+    nominal_model = create_nominal_model(a)
+    nominal_controller = create_nominal_controller(nominal_model)
+    options = dict(slack=SLACK, K=1.0, gamma=10.0, sigma=1e-6)
+    options.update(loop_options)
+    loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
+                                create_networks(), name='adaptive', **options)
+    adaptive = Case(loop.sys, loop.initial_state(X0))
+
+    # The nominal controller alone, on the actual plant
+    direct = create_nominal_controller(
+        nominal_model, inputs=plant.output_labels,
+        outputs=plant.input_labels, name='lqr')
+    nominal = Case(ct.interconnect(
+        [plant, direct], inplist=[], outlist=['plant.x[0]', 'plant.x[1]',
+                                              'lqr.u[0]'],
+        outputs=labels('x', 2) + ['u[0]'], name='nominal'), X0)
+
+    # The nominal controller on the nominal model
+    ideal = Case(ct.interconnect(
+        [create_nominal_model(a), create_nominal_controller(nominal_model)],
+        inplist=[], outlist=['nominal_model.xd[0]', 'nominal_model.xd[1]',
+                             'nominal_controller.ud[0]'],
+        outputs=labels('x', 2) + ['u[0]'], name='ideal'), X0)
+    return PaperExample(timepts, adaptive, nominal, ideal, loop)
