@@ -17,7 +17,7 @@ from .approximate import create_approximate_system
 from .adaptive_law import create_adaptive_law
 from .nominal import create_lqr_controller
 from .loop import AdaptiveLoop, create_adaptive_loop
-from .analysis import signal, signals, weight_history, rms
+from .analysis import signal, signals, weight_history, learning_target, rms
 
 __version__ = '0.1.0'
 
@@ -28,5 +28,5 @@ __all__ = [
     'solve_fixed_point', 'create_model_following_controller',
     'create_approximate_system', 'create_adaptive_law',
     'create_lqr_controller', 'AdaptiveLoop', 'create_adaptive_loop',
-    'signal', 'signals', 'weight_history', 'rms',
+    'signal', 'signals', 'weight_history', 'learning_target', 'rms',
 ]

@@ -61,9 +61,6 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
     ix, ixa = slice(0, n), slice(n, 2 * n)
     iu, ius = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + m + ns)
-    active = [(i, basis, s) for i, (basis, s) in
-              enumerate(zip(networks.bases, networks.slices))
-              if basis is not None]
     parsed = {'params': None}
 
     def gains(params):
@@ -79,9 +76,11 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         gamma, leak = gains(params)
         x, xa, u, us = inputs[ix], inputs[ixa], inputs[iu], inputs[ius]
         error = x - xa
-        dW = np.empty_like(W)
-        for i, basis, s in active:
-            dW[s] = gamma[i] * error[i] * basis(x, u, us) - leak[i] * W[s]
+        dW = np.zeros_like(W)
+        for basis, idx, slices in networks.groups:
+            phi = basis(x, u, us)
+            for i, s in zip(idx, slices):
+                dW[s] = gamma[i] * error[i] * phi - leak[i] * W[s]
         return dW
 
     nw = networks.nweights

@@ -5,7 +5,7 @@ import re
 import numpy as np
 import control as ct
 
-__all__ = ['signal', 'signals', 'weight_history', 'rms']
+__all__ = ['signal', 'signals', 'weight_history', 'learning_target', 'rms']
 
 
 def _labelled(resp):
@@ -87,6 +87,50 @@ def weight_history(resp, loop):
     return [None if basis is None else piece
             for basis, piece in zip(loop.networks.bases,
                                     loop.networks.split(W))]
+
+
+def learning_target(resp, loop, params=None):
+    """What the networks should learn, along a simulated `AdaptiveLoop`.
+
+    Channel ``i`` learns whatever the approximate system's known part
+    misses of the plant: ``f(X, U) + d(X) - f0(X) - g0(X) U - C(X) Us``
+    (without ``- r(X, U)`` when the loop keeps the known residual).  That
+    is the true uncertainty plus the non-affine remainder minus the slack
+    term; comparing the network outputs with ``d(X)`` alone is wrong
+    wherever a slack or remainder is present.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation of ``loop.sys``.
+    loop : AdaptiveLoop
+        The loop that was simulated.
+    params : dict, optional
+        The parameters of the simulation.
+
+    Returns
+    -------
+    ndarray, shape (nstates, ntimes)
+        Compare row ``i`` with ``signal(resp, f'dhat[{i}]')``.
+    """
+    params = {} if params is None else params
+    x, u = signals(resp, 'x'), signals(resp, 'u')
+    split = loop.split
+    us = signals(resp, 'us') if split.nslack else np.zeros((0, x.shape[1]))
+    target = np.empty_like(x)
+    plant_params = {**loop.plant.params, **params}
+    for k, t in enumerate(resp.time):
+        actual = np.asarray(loop.plant.updfcn(t, x[:, k], u[:, k], plant_params),
+                            dtype=float)
+        if loop.keep_residual:
+            known = split.f(t, x[:, k], u[:, k], params)
+        else:
+            known = split.f0(t, x[:, k], params) + \
+                split.g0(t, x[:, k], params) @ u[:, k]
+        if split.nslack:
+            known = known + split.slack(t, x[:, k], params) @ us[:, k]
+        target[:, k] = actual - known
+    return target
 
 
 def rms(values, axis=-1):

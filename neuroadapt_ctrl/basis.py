@@ -11,6 +11,8 @@ for a fixed state, a network output is ``Phi_x(X)^T M Phi_v(V)`` with ``M``
 the reshaped weights, so an iteration only evaluates the small ``Phi_v``.
 """
 
+import math
+
 import numpy as np
 import control as ct
 
@@ -69,6 +71,8 @@ class TrigFactor(Factor):
     lipschitz = 1.0     # ||(0, cos z, -sin z)|| = 1
 
     def __call__(self, z):
+        if np.ndim(z) == 0:     # the solver's case: skip np.stack
+            return np.array([1.0, math.sin(z), math.cos(z)])
         z = np.asarray(z, dtype=float)
         return np.stack([np.ones_like(z), np.sin(z), np.cos(z)], axis=-1)
 
@@ -91,6 +95,8 @@ class SineFactor(Factor):
     lipschitz = 1.0
 
     def __call__(self, z):
+        if np.ndim(z) == 0:
+            return np.array([1.0, math.sin(z)])
         z = np.asarray(z, dtype=float)
         return np.stack([np.ones_like(z), np.sin(z)], axis=-1)
 
@@ -155,21 +161,21 @@ def _as_factor_list(spec, signal):
     """Normalise ``{index: factor}`` or ``[(index, factor), ...]``."""
     if spec is None:
         return []
-    items = spec.items() if isinstance(spec, dict) else spec
-    out = []
     try:
-        items = list(items)
-        for index, factor in items:
-            if isinstance(index, bool) or not isinstance(index, (int, np.integer)) \
-                    or index < 0:
-                raise ct.ControlArgument(
-                    f"{signal}: expected non-negative integer indices, "
-                    f"got {index!r}")
-            out.append((int(index), _as_factor(factor, f"{signal}[{index}]")))
+        items = [(index, factor) for index, factor in
+                 (spec.items() if isinstance(spec, dict) else spec)]
     except (TypeError, ValueError):
         raise ct.ControlArgument(
             f"{signal}: expected a dict {{index: factor}} or a list of "
             f"(index, factor) pairs, got {spec!r}") from None
+    out = []
+    for index, factor in items:
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) \
+                or index < 0:
+            raise ct.ControlArgument(
+                f"{signal}: expected non-negative integer indices, got "
+                f"{index!r}")
+        out.append((int(index), _as_factor(factor, f"{signal}[{index}]")))
     indices = [i for i, _ in out]
     if len(set(indices)) != len(indices):
         raise ct.ControlArgument(
@@ -278,12 +284,13 @@ class KroneckerBasis:
         return _kron_chain([f(x[..., i]) for i, f in self._x])
 
     def _control_inputs(self, u, us):
-        parts = []
-        if self._u:
-            parts.append(np.asarray(u, dtype=float)[..., self.u_indices])
-        if self._us:
-            parts.append(np.asarray(us, dtype=float)[..., self.us_indices])
-        return np.concatenate(parts, axis=-1)
+        if not self._us:
+            return np.asarray(u, dtype=float)[..., self.u_indices]
+        if not self._u:
+            return np.asarray(us, dtype=float)[..., self.us_indices]
+        return np.concatenate(
+            [np.asarray(u, dtype=float)[..., self.u_indices],
+             np.asarray(us, dtype=float)[..., self.us_indices]], axis=-1)
 
     def control_features(self, u=None, us=None):
         """Control part ``Phi_v(U, Us)``: shape ``batch + (control_size,)``."""

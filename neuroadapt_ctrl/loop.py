@@ -36,6 +36,8 @@ adaptive_law : NonlinearIOSystem
         The reference block, if any.
     split : ModelSplit
     networks : ChannelNetworks
+    keep_residual : bool
+        Whether the known non-affine remainder stays in the model.
     """
 
     sys: ct.InterconnectedSystem
@@ -48,6 +50,7 @@ adaptive_law : NonlinearIOSystem
     split: ModelSplit
     networks: ChannelNetworks
     reference: Optional[ct.InputOutputSystem] = None
+    keep_residual: bool = False
     _blocks: tuple = field(default=(), repr=False)
 
     def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
@@ -70,9 +73,15 @@ adaptive_law : NonlinearIOSystem
         -------
         ndarray
             In the order of ``sys.state_labels``.
+
+        Raises
+        ------
+        ControlArgument
+            If ``G = [g0 C]`` is singular or badly conditioned at `x0`.
         """
         n = self.split.nstates
         x0 = as_finite_array(x0, 'x0', (n,))
+        self.split.check(0.0, x0, self.sys.params)
         given = {
             self.plant.name: x0,
             self.nominal_model.name: x0 if xd0 is None else
@@ -280,4 +289,4 @@ def create_adaptive_loop(
         outputs=outputs, name=name)
     return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,
                         controller, approximate, law, split, networks,
-                        reference, tuple(blocks))
+                        reference, bool(keep_residual), tuple(blocks))

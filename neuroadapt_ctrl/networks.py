@@ -32,6 +32,9 @@ class ChannelNetworks:
         Length of the flat weight vector.
     depends_on_control : bool
         True when some channel's basis has control or slack factors.
+    groups : list of (KroneckerBasis, ndarray, list of slice)
+        Channels sharing one basis object: the basis, their indices and
+        their weight slices (features are evaluated once per group).
 
     Examples
     --------
@@ -80,6 +83,13 @@ class ChannelNetworks:
         # The channels that have a network, with their weight slices
         self._active = [(i, b, self.slices[i]) for i, b in enumerate(bases)
                         if b is not None]
+        # Channels sharing a basis share its feature evaluations
+        groups = {}
+        for i, b, s in self._active:
+            groups.setdefault(id(b), (b, [], []))
+            groups[id(b)][1].append(i)
+            groups[id(b)][2].append(s)
+        self.groups = [(b, np.array(idx), sl) for b, idx, sl in groups.values()]
 
     def check_sizes(self, nstates, ninputs, nslack):
         """Raise if the channels or basis indices do not fit the system."""
@@ -110,26 +120,34 @@ class ChannelNetworks:
     def output(self, W, x, u=None, us=None):
         """Network outputs ``dhat_i = W_i^T Phi_i(X, U, Us)``, shape (n,)."""
         dhat = np.zeros(self.nstates)
-        for i, basis, s in self._active:
-            dhat[i] = W[s] @ basis(x, u, us)
+        for basis, idx, slices in self.groups:
+            phi = basis(x, u, us)
+            for i, s in zip(idx, slices):
+                dhat[i] = W[s] @ phi
         return dhat
 
     def at_state(self, W, x):
         """Fold the weights with the state features at a fixed state.
 
-        Returns, per active channel, ``a_i = M_i^T Phi_x,i(X)`` with ``M_i``
-        the weights reshaped to ``(state_size, control_size)``, so that
-        ``dhat_i(V) = a_i . Phi_v,i(V)``: the work the control solver does
+        Returns, per group of channels sharing a basis, the rows
+        ``a_i = M_i^T Phi_x(X)`` with ``M_i`` the weights of channel ``i``
+        reshaped to ``(state_size, control_size)``, so that
+        ``dhat_i(V) = a_i . Phi_v(V)``: the work the control solver does
         once per solve instead of once per iteration.
         """
-        return [(i, basis, basis.state_features(x) @
-                 W[s].reshape(basis.state_size, basis.control_size))
-                for i, basis, s in self._active]
+        folded = []
+        for basis, idx, slices in self.groups:
+            phi_x = basis.state_features(x)
+            rows = np.array([phi_x @ W[s].reshape(basis.state_size,
+                                                  basis.control_size)
+                             for s in slices])
+            folded.append((basis, idx, rows))
+        return folded
 
     def output_folded(self, folded, u=None, us=None):
         """Network outputs from `at_state`, for new controls."""
         dhat = np.zeros(self.nstates)
-        for i, basis, a in folded:
-            dhat[i] = a @ basis.control_features(u, us) \
-                if basis.depends_on_control else a[0]
+        for basis, idx, rows in folded:
+            dhat[idx] = rows @ basis.control_features(u, us) \
+                if basis.depends_on_control else rows[:, 0]
         return dhat

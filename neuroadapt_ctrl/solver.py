@@ -127,5 +127,6 @@ _FAILURE_TEXT = {
 
 def failure_message(status, t, x):
     """Text of a failed solve, with the time and state."""
-    return (f"{_FAILURE_TEXT[SolverStatus(status)]} at t = {t:.6g}, "
-            f"X = {np.array2string(np.asarray(x), precision=5)}")
+    return (f"at t = {t:.6g}, X = "
+            f"{np.array2string(np.asarray(x), precision=5)}: "
+            f"{_FAILURE_TEXT[SolverStatus(status)]}")

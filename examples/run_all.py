@@ -1,0 +1,27 @@
+"""Run every paper example: figures saved under --outdir, key figures printed.
+
+    python examples/run_all.py [--outdir figures]
+"""
+
+import argparse
+import pathlib
+import runpy
+
+EXAMPLES = ['van_der_pol.py']
+
+
+def main(outdir='figures'):
+    here = pathlib.Path(__file__).parent
+    results = {}
+    for script in EXAMPLES:
+        module = runpy.run_path(str(here / script), run_name='example')
+        results[script] = module['main'](outdir)
+        print()
+    print(f"figures written to {pathlib.Path(outdir).resolve()}")
+    return results
+
+
+if __name__ == '__main__':
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--outdir', default='figures')
+    main(parser.parse_args().outdir)

@@ -1,0 +1,121 @@
+"""The paper's Van der Pol example (section 3.1): Figs. 1 and 2.
+
+Simulates, with python-control's default integrator, the nominal controller
+on the nominal model ("ideal"), the nominal controller alone on the actual
+plant ("nominal") and the adaptive controller on the actual plant
+("adaptive"), saves the figures and prints the figures that matter.
+
+    python examples/van_der_pol.py [--outdir figures]
+"""
+
+import argparse
+import pathlib
+
+import numpy as np
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt     # noqa: E402
+
+import neuroadapt_ctrl as nac       # noqa: E402
+from neuroadapt_ctrl.systems import van_der_pol     # noqa: E402
+
+STYLES = {'ideal': dict(color='k', ls='--', label='nominal model, nominal control'),
+          'nominal': dict(color='tab:red', ls=':', label='plant, nominal control'),
+          'adaptive': dict(color='tab:blue', label='plant, adaptive control')}
+
+
+def simulate():
+    """Simulate the three cases; return the example and the responses."""
+    ex = van_der_pol.paper_example()
+    responses = {name: getattr(ex, name).simulate(ex.timepts)
+                 for name in STYLES}
+    return ex, responses
+
+
+def summary(ex, responses):
+    """The key figures, as a dict."""
+    adaptive = responses['adaptive']
+    t = adaptive.time
+    x, xd = nac.signals(adaptive, 'x'), nac.signals(adaptive, 'xd')
+    dhat = nac.signals(adaptive, 'dhat')
+    target = nac.learning_target(adaptive, ex.loop)
+    late = t >= t[-1] / 2
+    d2 = np.array([van_der_pol.disturbance(xk)[1] for xk in x.T])
+    return {
+        'final_x': {name: nac.signals(r, 'x')[:, -1]
+                    for name, r in responses.items()},
+        'rms_x_minus_xd': nac.rms(x - xd),
+        'rms_network_error_late': nac.rms((dhat - target)[:, late]),
+        'rms_sum_dhat_minus_d_late': float(nac.rms(dhat.sum(0)[late] - d2[late])),
+        'max_iterations': int(nac.signal(adaptive, 'solver_iterations').max()),
+    }
+
+
+def plot(ex, responses, outdir):
+    """Figs. 1 and 2 of the paper, as PNG files in `outdir`."""
+    outdir = pathlib.Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    adaptive = responses['adaptive']
+    t = adaptive.time
+
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    for i, ax in enumerate(axes):
+        for name, resp in responses.items():
+            ax.plot(resp.time, nac.signal(resp, f'x[{i}]'), **STYLES[name])
+        ax.set_ylabel(f'$x_{i + 1}$')
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc='upper right', fontsize=8)
+    axes[0].set_title('Van der Pol: state histories (paper Fig. 1)')
+    axes[-1].set_xlabel('time (s)')
+    fig.tight_layout()
+    fig.savefig(outdir / 'van_der_pol_fig1_states.png', dpi=120)
+    plt.close(fig)
+
+    target = nac.learning_target(adaptive, ex.loop)
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(10, 6))
+    ax = axes[0, 0]
+    for name, resp in responses.items():
+        ax.plot(resp.time, nac.signal(resp, 'u[0]'), **STYLES[name])
+    ax.set_ylabel('$u$')
+    ax.legend(fontsize=8)
+    ax.set_title('controls (paper Fig. 2)')
+    axes[1, 0].plot(t, nac.signal(adaptive, 'us[0]'), color='tab:blue')
+    axes[1, 0].set_ylabel('slack $u_s$')
+    for i in range(2):
+        ax = axes[i, 1]
+        ax.plot(t, target[i], 'k--', label='should learn')
+        ax.plot(t, nac.signal(adaptive, f'dhat[{i}]'), color='tab:blue',
+                label='network output')
+        ax.set_ylabel(f'$\\hat d_{i + 1}$')
+        ax.legend(fontsize=8)
+    axes[0, 1].set_title('network outputs: $d_i - [C u_s]_i$')
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel('time (s)')
+    fig.tight_layout()
+    fig.savefig(outdir / 'van_der_pol_fig2_controls_networks.png', dpi=120)
+    plt.close(fig)
+
+
+def main(outdir='figures'):
+    ex, responses = simulate()
+    plot(ex, responses, outdir)
+    figures = summary(ex, responses)
+    print("Van der Pol (paper section 3.1), default integrator, 15 s")
+    for name, x in figures['final_x'].items():
+        print(f"  final x1 {name:9s}: {x[0]: .3e}   final x2: {x[1]: .3e}")
+    print("  RMS x - xd (adaptive):        ",
+          np.array2string(figures['rms_x_minus_xd'], precision=4))
+    print("  RMS network error, 2nd half:  ",
+          np.array2string(figures['rms_network_error_late'], precision=4))
+    print(f"  RMS sum(dhat) - d2, 2nd half:  "
+          f"{figures['rms_sum_dhat_minus_d_late']:.4f}")
+    print(f"  most solver iterations:        {figures['max_iterations']}")
+    return figures
+
+
+if __name__ == '__main__':
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--outdir', default='figures')
+    main(parser.parse_args().outdir)

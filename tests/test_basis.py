@@ -1,0 +1,120 @@
+"""Basis functions against hand-computed values and np.kron."""
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+
+
+@pytest.mark.parametrize("factor, z, expected", [
+    (nac.TrigFactor(), 0.0, [1.0, 0.0, 1.0]),
+    (nac.TrigFactor(), np.pi / 6, [1.0, 0.5, np.sqrt(3) / 2]),
+    (nac.SineFactor(), -np.pi / 2, [1.0, -1.0]),
+    (nac.PolynomialFactor(3), 2.0, [1.0, 2.0, 4.0, 8.0]),
+])
+def test_factor_values(factor, z, expected):
+    np.testing.assert_allclose(factor(z), expected, atol=1e-15)
+    # vectorised: a batch gives one row per point
+    batch = factor(np.array([z, z]))
+    np.testing.assert_allclose(batch, [expected, expected], atol=1e-15)
+    assert factor.size == len(expected)
+
+
+@pytest.mark.parametrize("factor", [nac.TrigFactor(), nac.SineFactor(),
+                                    nac.PolynomialFactor(3)])
+def test_factor_derivative_matches_central_difference(factor):
+    z, h = 0.7, 1e-6
+    numeric = (factor(z + h) - factor(z - h)) / (2 * h)
+    np.testing.assert_allclose(factor.derivative(z), numeric, atol=1e-8)
+
+
+def test_van_der_pol_basis_is_the_papers_kron_product():
+    # eq. (71): kron(c(x1), kron(c(x2), c(us)))
+    basis = nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'})
+    x, us = np.array([0.3, -1.2]), np.array([0.8])
+    c = nac.TrigFactor()
+    expected = np.kron(c(x[0]), np.kron(c(x[1]), c(us[0])))
+    np.testing.assert_allclose(basis(x, u=[5.0], us=us), expected, rtol=1e-15)
+    assert basis.size == 27 and expected.size == 27
+
+
+def test_pendulum_basis_order_and_size():
+    # eq. (79): kron(c(x1), c(x2), s(u1), s(u2), s(us1), s(us2)), 144 terms
+    basis = nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}, u={0: 'sin', 1: 'sin'},
+                               us={0: 'sin', 1: 'sin'})
+    x, u, us = np.array([0.1, 0.2, 9, 9]), np.array([0.3, 0.4]), np.array([0.5, 0.6])
+    c, s = nac.TrigFactor(), nac.SineFactor()
+    expected = c(0.1)
+    for vec in (c(0.2), s(0.3), s(0.4), s(0.5), s(0.6)):
+        expected = np.kron(expected, vec)
+    np.testing.assert_allclose(basis(x, u, us), expected, rtol=1e-15)
+    assert (basis.size, basis.state_size, basis.control_size) == (144, 9, 16)
+
+
+def test_basis_factorises_into_state_and_control_parts():
+    basis = nac.KroneckerBasis(x={1: 'trig'}, u={0: 'sin'}, us={0: 'trig'})
+    x, u, us = [0.4, -0.9], [1.1], [0.2]
+    np.testing.assert_allclose(
+        basis(x, u, us),
+        np.kron(basis.state_features(x), basis.control_features(u, us)))
+
+
+def test_basis_is_vectorised_over_leading_axes():
+    basis = nac.KroneckerBasis(x={0: 'trig', 1: 'sin'}, us={0: 'trig'})
+    rng = np.random.default_rng(0)
+    x, us = rng.normal(size=(5, 2)), rng.normal(size=(5, 1))
+    batch = basis(x, None, us)
+    assert batch.shape == (5, basis.size)
+    for k in range(5):
+        np.testing.assert_allclose(batch[k], basis(x[k], None, us[k]))
+
+
+def test_state_only_basis_has_unit_control_part():
+    basis = nac.KroneckerBasis(x={0: 'trig'})
+    assert not basis.depends_on_control and basis.control_size == 1
+    np.testing.assert_allclose(basis([0.0]), [1.0, 0.0, 1.0])
+
+
+def test_control_jacobian_matches_central_difference():
+    basis = nac.KroneckerBasis(x={0: 'trig'}, u={0: 'sin', 1: 'sin'},
+                               us={0: 'trig'})
+    u, us, h = np.array([0.3, -0.5]), np.array([0.9]), 1e-6
+    jac = basis.control_jacobian(u, us)
+    assert jac.shape == (basis.control_size, 3)
+    for k in range(3):
+        step = np.zeros(3)
+        step[k] = h
+        plus = basis.control_features(u + step[:2], us + step[2:])
+        minus = basis.control_features(u - step[:2], us - step[2:])
+        np.testing.assert_allclose(jac[:, k], (plus - minus) / (2 * h),
+                                   atol=1e-8)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({}, "at least one factor"),
+    ({'x': {0: 'cosine'}}, r"x\[0\]: expected a Factor or one of"),
+    ({'x': {-1: 'trig'}}, "x: expected non-negative integer indices"),
+    ({'x': [(0, 'trig'), (0, 'sin')]}, "x: each index may appear once"),
+    ({'u': 'trig'}, "u: expected a dict"),
+])
+def test_basis_bad_arguments(kwargs, match):
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.KroneckerBasis(**kwargs)
+
+
+def test_basis_index_out_of_range():
+    basis = nac.KroneckerBasis(x={0: 'trig'}, us={1: 'trig'})
+    with pytest.raises(ct.ControlDimension,
+                       match="us index 1 out of range for a signal of size 1"):
+        basis.check_sizes(2, 1, 1)
+
+
+def test_polynomial_factor_bad_degree():
+    with pytest.raises(ct.ControlArgument, match="degree: expected a positive"):
+        nac.PolynomialFactor(0)
+
+
+def test_control_jacobian_of_state_only_basis():
+    with pytest.raises(ct.ControlArgument, match="no control factors"):
+        nac.KroneckerBasis(x={0: 'trig'}).control_jacobian([0.0])

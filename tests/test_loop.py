@@ -1,0 +1,179 @@
+"""The closed-loop builder: wiring, analytic properties, errors."""
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.systems import van_der_pol as vdp
+
+TIGHT = dict(solve_ivp_kwargs={'rtol': 1e-10, 'atol': 1e-12})
+
+
+def vdp_loop(**options):
+    nominal = vdp.create_nominal_model()
+    return nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), slack=vdp.SLACK, **options)
+
+
+def test_initial_state_follows_state_labels():
+    loop = vdp_loop()
+    X0 = loop.initial_state([1.0, 2.0], xa0=[3.0, 4.0], W0=np.arange(54.0))
+    labels = loop.sys.state_labels
+    assert labels[:6] == ['plant_x[0]', 'plant_x[1]', 'nominal_model_xd[0]',
+                          'nominal_model_xd[1]', 'approximate_xa[0]',
+                          'approximate_xa[1]']
+    np.testing.assert_array_equal(X0[:6], [1, 2, 1, 2, 3, 4])
+    np.testing.assert_array_equal(X0[6:], np.arange(54.0))
+
+
+def test_approximate_state_equals_nominal_state_when_started_together():
+    # With Xd(0) = Xa(0) the control solution keeps Xa = Xd (method.md)
+    loop = vdp_loop()
+    resp = ct.input_output_response(loop.sys, np.linspace(0, 3, 31), 0,
+                                    loop.initial_state([1.0, 1.0]), **TIGHT)
+    xa, xd = nac.signals(resp, 'xa'), nac.signals(resp, 'xd')
+    assert np.max(np.abs(xa - xd)) < 1e-8
+    assert np.max(np.abs(nac.signals(resp, 'x') - xd)) > 1e-3
+
+
+@pytest.mark.parametrize("K", [1.0, 2.5])
+def test_approximate_error_decays_with_gain_K(K):
+    # (Xa - Xd)' = -K (Xa - Xd) exactly: an exponential at rate K
+    loop = vdp_loop(K=K)
+    e0 = np.array([0.2, -0.1])
+    X0 = loop.initial_state([1.0, 1.0], xa0=np.array([1.0, 1.0]) + e0)
+    t = np.linspace(0, 2, 21)
+    resp = ct.input_output_response(loop.sys, t, 0, X0, **TIGHT)
+    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xd')
+    np.testing.assert_allclose(error, np.outer(e0, np.exp(-K * t)),
+                               rtol=1e-6, atol=1e-10)
+
+
+def test_gain_K_from_params():
+    loop = vdp_loop(K=1.0)
+    e0 = np.array([0.2, -0.1])
+    X0 = loop.initial_state([1.0, 1.0], xa0=np.array([1.0, 1.0]) + e0)
+    t = np.linspace(0, 1, 11)
+    resp = ct.input_output_response(loop.sys, t, 0, X0, params={'nac_K': 3.0},
+                                    **TIGHT)
+    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xd')
+    np.testing.assert_allclose(error, np.outer(e0, np.exp(-3.0 * t)),
+                               rtol=1e-6, atol=1e-10)
+
+
+def swapped_loops():
+    """The same LQR gain as the helper, as statefbk and as a plain nlsys."""
+    nominal = vdp.create_nominal_model()
+    lqr = vdp.create_nominal_controller(nominal)
+    gain = lqr.params['lqr_gain']
+    statefbk, _ = ct.create_statefbk_iosystem(
+        nominal, gain, xd_labels='xref[{i}]', ud_labels='uref[{i}]',
+        inputs=['xref[0]', 'xref[1]', 'uref[0]', 'xd[0]', 'xd[1]'],
+        outputs=['ud[0]'], name='statefbk')
+    regulation = ct.nlsys(None, lambda t, x, u, p: np.zeros(3),
+                          inputs=0, outputs=['xref[0]', 'xref[1]', 'uref[0]'],
+                          name='setpoint')
+    plain = ct.nlsys(None, lambda t, x, u, p: -gain @ u, inputs=['xd[0]', 'xd[1]'],
+                     outputs=['ud[0]'], name='plain')
+    return [(lqr, None), (statefbk, regulation), (plain, None)]
+
+
+def test_nominal_controllers_swap_without_touching_adaptive_blocks():
+    t = np.linspace(0, 2, 21)
+    finals = []
+    for controller, reference in swapped_loops():
+        nominal = vdp.create_nominal_model()
+        loop = nac.create_adaptive_loop(
+            vdp.create_plant(), nominal, controller, vdp.create_networks(),
+            slack=vdp.SLACK, reference=reference)
+        resp = ct.input_output_response(loop.sys, t, 0,
+                                        loop.initial_state([1.0, 1.0]), **TIGHT)
+        finals.append(nac.signals(resp, 'x'))
+    np.testing.assert_allclose(finals[1], finals[0], atol=1e-8)
+    np.testing.assert_allclose(finals[2], finals[0], atol=1e-8)
+
+
+def test_failed_solve_raises_with_time_and_state():
+    loop = vdp_loop(maxiter=1, tol=1e-14)
+    with pytest.raises(nac.ControlSolveError,
+                       match=r"at t = .*, X = .*: the control solve did not"):
+        ct.input_output_response(loop.sys, np.linspace(0, 5, 11), 0,
+                                 loop.initial_state([1.0, 1.0]))
+
+
+def test_failed_solve_ignored_is_visible_in_status():
+    loop = vdp_loop(maxiter=1, tol=1e-14, on_failure='ignore')
+    resp = ct.input_output_response(loop.sys, np.linspace(0, 2, 21), 0,
+                                    loop.initial_state([1.0, 1.0]))
+    status = nac.signal(resp, 'solver_status')
+    assert np.any(status == nac.SolverStatus.NOT_CONVERGED)
+    assert np.all(nac.signal(resp, 'solver_iterations') <= 1)
+
+
+def test_singular_slack_at_initial_state():
+    # C parallel to g0 at X = 0: G = [[0, 0], [1, 1]] is singular
+    nominal = vdp.create_nominal_model()
+    loop = nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), slack=[[0.0], [1.0]])
+    with pytest.raises(ct.ControlArgument,
+                       match="slack: G = .* singular or badly conditioned"):
+        loop.initial_state([0.0, 0.0])
+
+
+def test_initial_state_bad_arguments():
+    loop = vdp_loop()
+    with pytest.raises(ct.ControlDimension, match=r"x0: expected shape \(2,\)"):
+        loop.initial_state([1.0])
+    with pytest.raises(ct.ControlDimension, match=r"W0: expected shape \(54,\)"):
+        loop.initial_state([1.0, 1.0], W0=np.zeros(3))
+    with pytest.raises(TypeError, match="unexpected keyword 'plant'"):
+        loop.initial_state([1.0, 1.0], plant=[0.0, 0.0])
+    with pytest.raises(ct.ControlArgument, match="x0: expected finite"):
+        loop.initial_state([np.nan, 1.0])
+
+
+def builder_args():
+    nominal = vdp.create_nominal_model()
+    return dict(plant=vdp.create_plant(), nominal_model=nominal,
+                nominal_controller=vdp.create_nominal_controller(nominal),
+                networks=vdp.create_networks(), slack=vdp.SLACK)
+
+
+@pytest.mark.parametrize("change, error, match", [
+    (dict(plant=vdp.create_plant(name='controller')), ct.ControlArgument,
+     "system names must be unique"),
+    (dict(plant=ct.nlsys(lambda t, x, u, p: -x, None, states=3, inputs=1,
+                         name='p3')), ct.ControlDimension,
+     "plant: expected 2 states, 1 inputs and 2 outputs"),
+    (dict(plant=ct.nlsys(lambda t, x, u, p: -x, lambda t, x, u, p: 2 * x,
+                         states=2, inputs=1, outputs=2, name='p2')),
+     ct.ControlArgument, r"plant: expected the outputs to be the state"),
+    (dict(nominal_controller=ct.nlsys(None, lambda t, x, u, p: u,
+                                      inputs=['q'], outputs=['ud[0]'],
+                                      name='nc')),
+     ct.ControlArgument, "nominal_controller: input 'q' matches no output"),
+    (dict(nominal_controller=ct.nlsys(None, lambda t, x, u, p: u,
+                                      inputs=['xd[0]', 'xd[1]'], outputs=2,
+                                      name='nc')),
+     ct.ControlDimension, "nominal_controller: expected an InputOutputSystem "
+     "with 1 outputs"),
+    (dict(reference=ct.nlsys(None, lambda t, x, u, p: u, inputs=1, outputs=1,
+                             name='r')),
+     ct.ControlArgument, "reference: expected an InputOutputSystem with no"),
+    (dict(split=nac.split_model(vdp.create_nominal_model(), slack=vdp.SLACK)),
+     ct.ControlArgument, "slack: give the slack matrix in split, not both"),
+    (dict(networks=[None, None]), ct.ControlArgument,
+     "networks: expected a ChannelNetworks"),
+    (dict(slack=None), ct.ControlArgument, r"slack: expected a \(2, 1\)"),
+    (dict(gamma=-1.0), ct.ControlArgument, "gamma: expected positive values"),
+    (dict(on_failure='panic'), ct.ControlArgument,
+     "on_failure: expected one of"),
+])
+def test_builder_bad_arguments(change, error, match):
+    args = builder_args()
+    args.update(change)
+    with pytest.raises(error, match=match):
+        nac.create_adaptive_loop(**args)
