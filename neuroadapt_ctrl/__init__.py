@@ -3,30 +3,27 @@
 The method of Padhi, Unnikrishnan and Balakrishnan (2007): a nominal
 controller designed for a nominal model, an online approximate system, and
 per-channel linear-in-weights networks trained by a Lyapunov-based law, so
-the actual plant follows the nominal model.
+the actual plant follows the nominal model.  Every public name is
+re-exported here, flat, so that ``nac.<name>`` sits beside ``ct.<name>``.
 """
 
-from .basis import (Factor, TrigFactor, SineFactor, PolynomialFactor,
-                    KroneckerBasis)
-from .networks import ChannelNetworks
-from .model import ModelSplit, split_model, control_case
-from .solver import (SolverStatus, SolveResult, ControlSolveError,
-                     solve_fixed_point)
-from .controller import create_model_following_controller
-from .approximate import create_approximate_system
-from .adaptive_law import create_adaptive_law
-from .nominal import create_lqr_controller
-from .loop import AdaptiveLoop, create_adaptive_loop
-from .analysis import signal, signals, weight_history, learning_target, rms
+from . import (basis, networks, model, solver, controller, approximate,
+               adaptive_law, nominal, reference, loop, analysis)
+from .basis import *            # noqa: F401,F403
+from .networks import *         # noqa: F401,F403
+from .model import *            # noqa: F401,F403
+from .solver import *           # noqa: F401,F403
+from .controller import *       # noqa: F401,F403
+from .approximate import *      # noqa: F401,F403
+from .adaptive_law import *     # noqa: F401,F403
+from .nominal import *          # noqa: F401,F403
+from .reference import *        # noqa: F401,F403
+from .loop import *             # noqa: F401,F403
+from .analysis import *         # noqa: F401,F403
 
 __version__ = '0.1.0'
 
-__all__ = [
-    'Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
-    'KroneckerBasis', 'ChannelNetworks', 'ModelSplit', 'split_model',
-    'control_case', 'SolverStatus', 'SolveResult', 'ControlSolveError',
-    'solve_fixed_point', 'create_model_following_controller',
-    'create_approximate_system', 'create_adaptive_law',
-    'create_lqr_controller', 'AdaptiveLoop', 'create_adaptive_loop',
-    'signal', 'signals', 'weight_history', 'learning_target', 'rms',
-]
+__all__ = [name for module in (basis, networks, model, solver, controller,
+                               approximate, adaptive_law, nominal, reference,
+                               loop, analysis)
+           for name in module.__all__]

@@ -258,6 +258,8 @@ class KroneckerBasis:
             [f.size for f in self._control_factors]))
         self.size = self.state_size * self.control_size
         self.depends_on_control = bool(self._control_factors)
+        # Bases with equal keys have equal control parts Phi_v
+        self.control_key = (tuple(self._u), tuple(self._us))
 
     def __repr__(self):
         def fmt(items):

@@ -13,10 +13,11 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import gain_matrix, positive_float, positive_int
+from ._validation import choice, gain_matrix, positive_float, positive_int
 from .model import ModelSplit
 from .networks import ChannelNetworks
-from .solver import SolverStatus, invert_control_map, solve_fixed_point
+from .solver import (SOLVERS, SolverStatus, invert_control_map,
+                     solve_fixed_point, solve_newton)
 
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
 
@@ -41,7 +42,7 @@ def check_nominal_model(nominal_model, split):
 
 def create_model_following_controller(
         nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
-        keep_residual=False, name='controller'):
+        solver='fixed-point', keep_residual=False, name='controller'):
     """Create the model-following controller block.
 
     Parameters
@@ -61,6 +62,10 @@ def create_model_following_controller(
         Parameter ``nac_tol`` overrides it.
     maxiter : int
         Iteration limit.  Parameter ``nac_maxiter`` overrides it.
+    solver : {'fixed-point', 'newton'}
+        Fixed-point iteration (paper eq. 84) or Newton-Raphson with the
+        analytic Jacobian of the basis (and a finite-difference one of the
+        known residual).  Both start from ``V0 = [Ud; 0]``.
     keep_residual : bool
         Keep the known non-affine remainder ``f(X,U) - f0 - g0 U`` in the
         solve (it must match the approximate system's option).
@@ -112,6 +117,7 @@ def create_model_following_controller(
         raise ct.ControlArgument(
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
+    choice(solver, 'solver', SOLVERS)
     defaults = {
         'nac_K': gain_matrix(K, 'K', n),
         'nac_tol': positive_float(tol, 'tol'),
@@ -167,8 +173,23 @@ def create_model_following_controller(
         else:
             def dhat(V):
                 return networks.output_folded(folded, V[:m], V[m:])
-        return solve_fixed_point(Ginv, G, H, dhat, V0, p['tol'],
-                                 p['maxiter'], iterative=iterative)
+        if solver == 'fixed-point' or not iterative:
+            return solve_fixed_point(Ginv, G, H, dhat, V0, p['tol'],
+                                     p['maxiter'], iterative=iterative)
+
+        def jacobian(V):
+            jac = networks.jacobian_folded(folded, V[:m], V[m:], m)
+            if keep_residual:
+                jac[:, :m] += residual_jacobian(t, x, V[:m], params)
+            return jac
+        return solve_newton(G, H, dhat, jacobian, V0, p['tol'], p['maxiter'])
+
+    def residual_jacobian(t, x, u, params, step=1e-6):
+        # central differences: the residual is the user's f, no derivative
+        return np.column_stack([
+            (split.residual(t, x, u + h, params)
+             - split.residual(t, x, u - h, params)) / (2 * step)
+            for h in step * np.eye(m)])
 
     def output(t, x, u, params):
         key = (t, u.tobytes())

@@ -126,8 +126,8 @@ def _check_state_output(sys, name, n, m):
 def create_adaptive_loop(
         plant, nominal_model, nominal_controller, networks, split=None,
         slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
-        tol=1e-10, maxiter=100, keep_residual=False, on_failure='raise',
-        name='adaptive_loop'):
+        tol=1e-10, maxiter=100, solver='fixed-point', keep_residual=False,
+        on_failure='raise', name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -139,8 +139,10 @@ def create_adaptive_loop(
     nominal_controller : InputOutputSystem
         Any python-control system computing ``Ud``: its inputs are
         connected by name to the nominal model's outputs and the
-        reference's outputs; its outputs, in order, to the nominal model's
-        inputs.
+        reference's outputs; its outputs named as the nominal model's
+        inputs feed them (or, if it has exactly as many outputs as the
+        model has inputs, in order), and its other outputs become outputs
+        of the loop.
     networks : ChannelNetworks
         The networks, one per state channel.
     split : ModelSplit, optional
@@ -150,7 +152,7 @@ def create_adaptive_loop(
         Slack matrix ``C`` when `split` is not given.
     reference : InputOutputSystem, optional
         A block with no inputs whose outputs feed the nominal controller.
-    K, tol, maxiter, keep_residual
+    K, tol, maxiter, solver, keep_residual
         See `create_model_following_controller`.
     gamma, sigma
         See `create_adaptive_law`.
@@ -204,11 +206,22 @@ def create_adaptive_loop(
     n, m, ns = split.nstates, split.ninputs, split.nslack
     _check_state_output(plant, 'plant', n, m)
     _check_state_output(nominal_model, 'nominal_model', n, m)
-    if not isinstance(nominal_controller, ct.InputOutputSystem) \
-            or nominal_controller.noutputs != m:
+    if not isinstance(nominal_controller, ct.InputOutputSystem):
+        raise ct.ControlArgument(
+            f"nominal_controller: expected an InputOutputSystem, got "
+            f"{nominal_controller!r}")
+    nu = nominal_model.input_labels
+    cu = nominal_controller.output_labels
+    if set(nu) <= set(cu):
+        # by name; any other outputs (diagnostics) become loop outputs
+        control_outputs = list(nu)
+    elif len(cu) == m:
+        control_outputs = list(cu)
+    else:
         raise ct.ControlDimension(
-            f"nominal_controller: expected an InputOutputSystem with {m} "
-            f"outputs, got {nominal_controller!r}")
+            f"nominal_controller: expected outputs named {list(nu)} (the "
+            f"nominal model's inputs) or exactly {m} outputs, got {cu}")
+    extra_outputs = [label for label in cu if label not in control_outputs]
     if reference is not None and (
             not isinstance(reference, ct.InputOutputSystem)
             or reference.ninputs):
@@ -217,7 +230,7 @@ def create_adaptive_loop(
             f"{reference!r}")
     controller = create_model_following_controller(
         nominal_model, split, networks, K=K, tol=tol, maxiter=maxiter,
-        keep_residual=keep_residual)
+        solver=solver, keep_residual=keep_residual)
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
     law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma)
@@ -233,8 +246,7 @@ def create_adaptive_loop(
                    reference.name if reference is not None else None)
     C, A, L = controller.name, approximate.name, law.name
     px, pu = plant.output_labels, plant.input_labels
-    nx, nu = nominal_model.output_labels, nominal_model.input_labels
-    cu = nominal_controller.output_labels
+    nx = nominal_model.output_labels
 
     connections = []
     for i in range(n):
@@ -251,8 +263,8 @@ def create_adaptive_loop(
         connections += [[f"{P}.{pu[j]}", f"{C}.{uj}"],
                         [f"{A}.{uj}", f"{C}.{uj}"],
                         [f"{L}.{uj}", f"{C}.{uj}"],
-                        [f"{N}.{nu[j]}", f"{NC}.{cu[j]}"],
-                        [f"{C}.ud[{j}]", f"{NC}.{cu[j]}"]]
+                        [f"{N}.{nu[j]}", f"{NC}.{control_outputs[j]}"],
+                        [f"{C}.ud[{j}]", f"{NC}.{control_outputs[j]}"]]
     for k in range(ns):
         connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
                         [f"{L}.us[{k}]", f"{C}.us[{k}]"]]
@@ -274,13 +286,15 @@ def create_adaptive_loop(
         + [f"{C}.u[{j}]" for j in range(m)] \
         + [f"{C}.us[{k}]" for k in range(ns)] \
         + [f"{N}.{label}" for label in nx] \
-        + [f"{NC}.{label}" for label in cu] \
+        + [f"{NC}.{label}" for label in control_outputs] \
         + [f"{A}.xa[{i}]" for i in range(n)] \
         + [f"{C}.dhat[{i}]" for i in range(n)] \
         + [f"{C}.{label}" for label in DIAGNOSTIC_OUTPUTS]
     outputs = labels('x', n) + labels('u', m) + labels('us', ns) \
         + labels('xd', n) + labels('ud', m) + labels('xa', n) \
         + labels('dhat', n) + DIAGNOSTIC_OUTPUTS
+    outlist += [f"{NC}.{label}" for label in extra_outputs]
+    outputs += extra_outputs
     if reference is not None:
         outlist += [f"{R}.{label}" for label in reference.output_labels]
         outputs += list(reference.output_labels)

@@ -90,6 +90,11 @@ class ChannelNetworks:
             groups[id(b)][1].append(i)
             groups[id(b)][2].append(s)
         self.groups = [(b, np.array(idx), sl) for b, idx, sl in groups.values()]
+        # Channels whose bases have equal control parts share Phi_v(V)
+        control = {}
+        for i, b, _ in self._active:
+            control.setdefault(b.control_key, (b, []))[1].append(i)
+        self._control_groups = [(b, np.array(idx)) for b, idx in control.values()]
 
     def check_sizes(self, nstates, ninputs, nslack):
         """Raise if the channels or basis indices do not fit the system."""
@@ -129,20 +134,20 @@ class ChannelNetworks:
     def at_state(self, W, x):
         """Fold the weights with the state features at a fixed state.
 
-        Returns, per group of channels sharing a basis, the rows
-        ``a_i = M_i^T Phi_x(X)`` with ``M_i`` the weights of channel ``i``
-        reshaped to ``(state_size, control_size)``, so that
+        Returns, per group of channels whose bases have the same control
+        part, the rows ``a_i = M_i^T Phi_x,i(X)`` with ``M_i`` the weights
+        of channel ``i`` reshaped to ``(state_size, control_size)``, so that
         ``dhat_i(V) = a_i . Phi_v(V)``: the work the control solver does
         once per solve instead of once per iteration.
         """
-        folded = []
+        rows = {}
         for basis, idx, slices in self.groups:
             phi_x = basis.state_features(x)
-            rows = np.array([phi_x @ W[s].reshape(basis.state_size,
-                                                  basis.control_size)
-                             for s in slices])
-            folded.append((basis, idx, rows))
-        return folded
+            for i, s in zip(idx, slices):
+                rows[i] = phi_x @ W[s].reshape(basis.state_size,
+                                               basis.control_size)
+        return [(basis, idx, np.array([rows[i] for i in idx]))
+                for basis, idx in self._control_groups]
 
     def output_folded(self, folded, u=None, us=None):
         """Network outputs from `at_state`, for new controls."""
@@ -151,3 +156,18 @@ class ChannelNetworks:
             dhat[idx] = rows @ basis.control_features(u, us) \
                 if basis.depends_on_control else rows[:, 0]
         return dhat
+
+    def jacobian_folded(self, folded, u, us, ninputs):
+        """Derivative of the outputs with respect to ``V = [U; Us]``.
+
+        Returns an ``(n, ninputs + nslack)`` matrix; `folded` is from
+        `at_state`.
+        """
+        nv = len(u) + len(us)
+        jac = np.zeros((self.nstates, nv))
+        for basis, idx, rows in folded:
+            if basis.depends_on_control:
+                columns = np.concatenate([basis.u_indices,
+                                          ninputs + basis.us_indices])
+                jac[np.ix_(idx, columns)] = rows @ basis.control_jacobian(u, us)
+        return jac

@@ -9,9 +9,10 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import as_finite_array
+from ._validation import (as_finite_array, gain_matrix, positive_float,
+                          positive_int)
 
-__all__ = ['create_lqr_controller']
+__all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
 
 def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
@@ -84,3 +85,158 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
             f"{len(inputs)} and {len(outputs)}")
     return ct.nlsys(None, output, name=name, params={'lqr_gain': gain},
                     inputs=inputs, outputs=outputs)
+
+
+#: Input maps with a known inverse: (forward, inverse, bound on |forward|)
+INPUT_MAPS = {'tanh': (np.tanh, np.arctanh, 1.0)}
+
+
+def create_dynamic_inversion_controller(
+        nominal_model, positions, velocities, Kp=1.0, Kd=1.0,
+        input_map=None, clip=1e-3, tol=1e-10, maxiter=50,
+        name='nominal_controller'):
+    """Dynamic inversion for second-order tracking of a reference.
+
+    For each pair ``k`` (position ``p_k``, velocity ``v_k = p_k'``) of the
+    nominal model, impose
+
+        (p_k'' - R_k'') + Kd (p_k' - R_k') + Kp (p_k - R_k) = 0
+
+    and solve the velocity rows of the nominal model,
+    ``f*_v(Xd, Ud) = R'' - Kd (v - R') - Kp (p - R)``, for ``Ud``.
+
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model, outputs its state; as many pairs as inputs.
+    positions, velocities : list of int
+        State indices of each pair.
+    Kp, Kd : float, array_like
+        Positive definite gains (scalar, diagonal or matrix over pairs).
+    input_map : 'tanh', (forward, inverse, bound) or None
+        When the velocity rows are affine in ``w = forward(U)`` (as
+        ``tanh`` in the paper's pendulum), the solve is closed form:
+        ``w`` from the affine rows, clipped to ``|w| <= bound (1 - clip)``,
+        then ``U = inverse(w)``.  None: Newton's method on ``U`` with a
+        finite-difference Jacobian, from ``U = 0``.
+    clip : float
+        Relative margin of the clipping below `bound`.
+    tol, maxiter : float, int
+        Tolerance and iteration limit of the Newton solve.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        Static, inputs the nominal model's outputs and ``r[k], rdot[k],
+        rddot[k]`` (see `create_reference`); outputs ``ud[j]``,
+        ``di_clipped`` (number of clipped channels) and ``di_residual``
+        (``max |f*_v - desired|``, non-zero when clipped or unsolved).
+
+    Examples
+    --------
+    A double integrator ``p' = v, v' = 2 tanh(u)`` at rest, reference
+    ``R = 0.1, R' = R'' = 0``, ``Kp = Kd = 1``: ``2 tanh(u) = 0.1``.
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> model = ct.nlsys(lambda t, x, u, p: [x[1], 2 * np.tanh(u[0])], None,
+    ...                  states=2, inputs=1, outputs=2)
+    >>> di = nac.create_dynamic_inversion_controller(model, [0], [1],
+    ...                                              input_map='tanh')
+    >>> y = di.output(0, [], [0.0, 0.0, 0.1, 0.0, 0.0])
+    >>> bool(np.isclose(y[0], np.arctanh(0.05)))
+    True
+    """
+    if not isinstance(nominal_model, ct.NonlinearIOSystem):
+        raise ct.ControlArgument(
+            f"nominal_model: expected a NonlinearIOSystem, got "
+            f"{nominal_model!r}")
+    n, m = nominal_model.nstates, nominal_model.ninputs
+    pos = _indices(positions, 'positions', n)
+    vel = _indices(velocities, 'velocities', n)
+    if len(pos) != m or len(vel) != m:
+        raise ct.ControlDimension(
+            f"positions, velocities: expected {m} pairs (one per input), got "
+            f"{len(pos)} and {len(vel)}")
+    Kp, Kd = gain_matrix(Kp, 'Kp', m), gain_matrix(Kd, 'Kd', m)
+    if isinstance(input_map, str):
+        if input_map not in INPUT_MAPS:
+            raise ct.ControlArgument(
+                f"input_map: expected one of {sorted(INPUT_MAPS)} or a "
+                f"(forward, inverse, bound) tuple, got {input_map!r}")
+        input_map = INPUT_MAPS[input_map]
+    if input_map is not None:
+        try:
+            forward, inverse, bound = input_map
+        except (TypeError, ValueError):
+            raise ct.ControlArgument(
+                f"input_map: expected a (forward, inverse, bound) tuple, got "
+                f"{input_map!r}") from None
+        if not (callable(forward) and callable(inverse)):
+            raise ct.ControlArgument(
+                "input_map: forward and inverse must be callables")
+        limit = np.inf if bound is None else \
+            positive_float(bound, 'bound') * (1 - positive_float(clip, 'clip'))
+        probe = 0.5 if bound is None else 0.5 * bound
+    tol, maxiter = positive_float(tol, 'tol'), positive_int(maxiter, 'maxiter')
+    rhs, defaults = nominal_model.updfcn, nominal_model.params
+    ir = slice(n, n + m)
+    ird, irdd = slice(n + m, n + 2 * m), slice(n + 2 * m, n + 3 * m)
+
+    def velocity_rows(t, x, u, params):
+        return np.asarray(rhs(t, x, u, params), dtype=float)[vel]
+
+    def output(t, _, inputs, params):
+        params = {**defaults, **params}
+        x, r, rdot, rddot = inputs[:n], inputs[ir], inputs[ird], inputs[irdd]
+        desired = rddot - Kd @ (x[vel] - rdot) - Kp @ (x[pos] - r)
+        clipped = 0
+        if input_map is not None:
+            # The rows are affine in w = forward(u): q + B w
+            q = velocity_rows(t, x, inverse(np.zeros(m)), params)
+            B = np.column_stack([
+                (velocity_rows(t, x, inverse(probe * e), params) - q) / probe
+                for e in np.eye(m)])
+            try:
+                w = np.linalg.solve(B, desired - q)
+            except np.linalg.LinAlgError:
+                w = np.zeros(m)
+            clipped = int(np.sum(np.abs(w) > limit))
+            u = inverse(np.clip(w, -limit, limit))
+        else:
+            u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
+                        np.zeros(m), tol, maxiter)
+        residual = np.max(np.abs(velocity_rows(t, x, u, params) - desired))
+        return np.concatenate([u, [clipped, residual]])
+
+    inputs = list(nominal_model.output_labels) + labels('r', m) \
+        + labels('rdot', m) + labels('rddot', m)
+    return ct.nlsys(None, output, name=name, inputs=inputs,
+                    outputs=labels('ud', m) + ['di_clipped', 'di_residual'])
+
+
+def _indices(value, name, size):
+    idx = np.atleast_1d(np.asarray(value))
+    if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) \
+            or np.any(idx < 0) or np.any(idx >= size):
+        raise ct.ControlArgument(
+            f"{name}: expected state indices in 0..{size - 1}, got {value!r}")
+    return idx
+
+
+def _newton(fun, u, tol, maxiter, step=1e-7):
+    """Newton's method with a forward-difference Jacobian; last iterate."""
+    for _ in range(maxiter):
+        F = fun(u)
+        if np.max(np.abs(F)) <= tol:
+            break
+        J = np.column_stack([(fun(u + step * e) - F) / step
+                             for e in np.eye(len(u))])
+        try:
+            u = u - np.linalg.solve(J, F)
+        except np.linalg.LinAlgError:
+            break
+    return u

@@ -1,7 +1,8 @@
 """The control solution: solve ``G V = H - dhat(V)`` for the augmented control.
 
 Fixed-point iteration (paper eq. 84), ``V_{k+1} = G^-1 (H - dhat(V_k))``,
-or in closed form when ``dhat`` does not depend on ``V`` (eq. 10).
+or in closed form when ``dhat`` does not depend on ``V`` (eq. 10); or
+Newton-Raphson, the alternative the paper names (section 2.4).
 """
 
 import enum
@@ -10,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
-           'solve_fixed_point']
+           'solve_fixed_point', 'solve_newton', 'SOLVERS']
 
 
 class SolverStatus(enum.IntEnum):
@@ -31,6 +32,9 @@ class SolveResult(NamedTuple):
     residual: float         #: ||G V + dhat(V) - H||_inf
     status: SolverStatus    #: outcome
 
+
+#: The solvers a model-following controller can use
+SOLVERS = ('fixed-point', 'newton')
 
 #: Condition number (1-norm) above which G counts as singular
 MAX_CONDITION = 1e12
@@ -130,3 +134,49 @@ def failure_message(status, t, x):
     return (f"at t = {t:.6g}, X = "
             f"{np.array2string(np.asarray(x), precision=5)}: "
             f"{_FAILURE_TEXT[SolverStatus(status)]}")
+
+
+def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
+    """Solve ``G V + dhat(V) = H`` by Newton-Raphson.
+
+    Parameters
+    ----------
+    G, H, dhat, V0, tol, maxiter
+        As in `solve_fixed_point`.
+    jacobian : callable
+        ``jacobian(V) -> (n, n)``, the derivative of `dhat`.
+
+    Returns
+    -------
+    SolveResult
+        ``iterations`` counts Newton steps.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.solver import solve_newton
+    >>> G = np.array([[2.0]])
+    >>> res = solve_newton(G, np.array([1.0]), lambda v: 0.5 * np.sin(v),
+    ...                    lambda v: np.diag(0.5 * np.cos(v)), np.zeros(1),
+    ...                    1e-14, 20)
+    >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-14)
+    True
+    """
+    scale = tol * max(1.0, float(np.max(np.abs(H))))
+    V = V0
+    d = dhat(V)
+    for k in range(maxiter + 1):
+        F = G @ V + d - H
+        residual = float(np.max(np.abs(F)))
+        if not np.isfinite(residual):
+            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE)
+        if residual <= scale:
+            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED)
+        if k == maxiter:
+            break
+        try:
+            V = V - np.linalg.solve(G + jacobian(V), F)
+        except np.linalg.LinAlgError:
+            break
+        d = dhat(V)
+    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED)

@@ -158,8 +158,7 @@ def builder_args():
     (dict(nominal_controller=ct.nlsys(None, lambda t, x, u, p: u,
                                       inputs=['xd[0]', 'xd[1]'], outputs=2,
                                       name='nc')),
-     ct.ControlDimension, "nominal_controller: expected an InputOutputSystem "
-     "with 1 outputs"),
+     ct.ControlDimension, r"nominal_controller: expected outputs named \['ud\[0\]'\]"),
     (dict(reference=ct.nlsys(None, lambda t, x, u, p: u, inputs=1, outputs=1,
                              name='r')),
      ct.ControlArgument, "reference: expected an InputOutputSystem with no"),

@@ -18,11 +18,13 @@ import control as ct
 from .._signals import labels
 from ..basis import KroneckerBasis
 from ..loop import create_adaptive_loop
+from ..model import split_model
 from ..networks import ChannelNetworks
 from ..nominal import create_lqr_controller
 from ._cases import Case, PaperExample
 
 __all__ = ['A', 'SLACK', 'X0', 'TFINAL', 'vector_field', 'disturbance',
+           'control_map', 'create_split',
            'create_nominal_model', 'create_plant', 'create_nominal_controller',
            'create_networks', 'paper_example']
 
@@ -42,6 +44,16 @@ def vector_field(x, u, a=A):
 def disturbance(x):
     """The plant's unknown term ``d(X) = [0, -cos x2]`` (eq. 65)."""
     return np.array([0.0, -np.cos(x[1])])
+
+
+def control_map(t, x, params):
+    """The known ``g0(X) = [0, 1 + x1^2 + x2^2]^T`` (the model is affine)."""
+    return np.array([[0.0], [1.0 + x[0] ** 2 + x[1] ** 2]])
+
+
+def create_split(nominal_model):
+    """The known-model split with the analytic ``g0`` and ``C``."""
+    return split_model(nominal_model, slack=SLACK, g0=control_map)
 
 
 def create_nominal_model(a=A, name='nominal_model'):
@@ -133,7 +145,8 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
     plant = create_plant(a)
     nominal_model = create_nominal_model(a)
     nominal_controller = create_nominal_controller(nominal_model)
-    options = dict(slack=SLACK, K=1.0, gamma=10.0, sigma=1e-6)
+    options = dict(split=create_split(nominal_model), K=1.0, gamma=10.0,
+                   sigma=1e-6)
     options.update(loop_options)
     loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
                                 create_networks(), name='adaptive', **options)

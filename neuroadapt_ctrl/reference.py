@@ -1,0 +1,104 @@
+"""Reference blocks: ``R(t)`` and its first two derivatives as signals.
+
+A tracking loop then needs no external input: the reference is a block of
+the diagram, and another reference is another block.
+"""
+
+import numpy as np
+import control as ct
+
+from ._signals import labels
+from ._validation import positive_float, positive_int
+
+__all__ = ['create_reference', 'create_sinusoid_reference']
+
+
+def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
+                     name='reference'):
+    """A block with no inputs whose outputs are ``R(t), R'(t), R''(t)``.
+
+    Parameters
+    ----------
+    r : callable
+        ``r(t) -> (size,)``.
+    rdot, rddot : callable, optional
+        The derivatives; central differences of `r` (step `step`) if not
+        given.
+    size : int
+        Number of reference channels.
+    step : float
+        Difference step for missing derivatives.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        Static, no inputs, outputs ``r[k], rdot[k], rddot[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> ref = nac.create_reference(lambda t: [t ** 2])
+    >>> ref.output(1.0, [], []).round(6)
+    array([1., 2., 2.])
+    """
+    for fun, what in ((r, 'r'), (rdot, 'rdot'), (rddot, 'rddot')):
+        if fun is not None and not callable(fun):
+            raise ct.ControlArgument(
+                f"{what}: expected a callable of time, got {fun!r}")
+    if r is None:
+        raise ct.ControlArgument("r: expected a callable of time, got None")
+    size = positive_int(size, 'size')
+    h = positive_float(step, 'step')
+
+    def value(t):
+        return np.asarray(r(t), dtype=float).reshape(size)
+
+    def first(t):
+        if rdot is not None:
+            return np.asarray(rdot(t), dtype=float).reshape(size)
+        return (value(t + h) - value(t - h)) / (2 * h)
+
+    def second(t):
+        if rddot is not None:
+            return np.asarray(rddot(t), dtype=float).reshape(size)
+        if rdot is not None:
+            return (first(t + h) - first(t - h)) / (2 * h)
+        return (value(t + h) - 2 * value(t) + value(t - h)) / h ** 2
+
+    def output(t, x, u, params):
+        return np.concatenate([value(t), first(t), second(t)])
+
+    try:
+        output(0.0, None, None, {})
+    except (TypeError, ValueError) as exc:
+        raise ct.ControlDimension(
+            f"r: expected r(t) (and its derivatives) to return {size} "
+            f"values ({exc})") from None
+    return ct.nlsys(None, output, inputs=0, name=name,
+                    outputs=labels('r', size) + labels('rdot', size)
+                    + labels('rddot', size))
+
+
+def create_sinusoid_reference(period, amplitude=1.0, size=1,
+                              name='reference'):
+    """``R(t) = amplitude sin(2 pi t / period)`` on every channel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> ref = nac.create_sinusoid_reference(period=4.0)
+    >>> ref.output(1.0, [], []).round(6)   # R = 1, R' = 0, R'' = -(pi/2)^2
+    array([ 1.      ,  0.      , -2.467401])
+    """
+    period = positive_float(period, 'period')
+    omega = 2 * np.pi / period
+    ones = np.ones(positive_int(size, 'size'))
+    return create_reference(
+        lambda t: amplitude * np.sin(omega * t) * ones,
+        lambda t: amplitude * omega * np.cos(omega * t) * ones,
+        lambda t: -amplitude * omega ** 2 * np.sin(omega * t) * ones,
+        size=size, name=name)

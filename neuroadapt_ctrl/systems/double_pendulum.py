@@ -1,0 +1,215 @@
+"""The paper's second example (section 3.2): a double inverted pendulum.
+
+Two pendulums coupled by a spring, each driven through ``tanh``
+(non-affine), ``n = 4``, ``m = 2``.  Nominal model (eq. 72)::
+
+    x1' = x2,  x2' = a1 sin x1 + b1 + xi1 tanh(u1) + s1 sin x4
+    x3' = x4,  x4' = a2 sin x3 + b2 + xi2 tanh(u2) + s2 sin x2
+
+(the coupling terms are printed as sin x4 and sin x2; the paper is
+followed).  The actual plant (eq. 74) has ``a_i + 0.2 a_i`` and adds
+``Km exp(alpha x1)`` to x2' and ``Km exp(alpha x3)`` to x4'.  The nominal
+controller is dynamic inversion so that x1 and x3 track
+``R = sin(2 pi t / T)``, ``T = 10``.  Design: the slack matrix ``C`` of
+``method.md``, ``K = 5 I``, ``gamma = 20``, ``sigma = 1e-6`` and the 144-term
+bases of eqs. (79-80).
+"""
+
+import numpy as np
+import control as ct
+
+from .._signals import labels
+from ..basis import KroneckerBasis
+from ..loop import create_adaptive_loop
+from ..model import split_model
+from ..networks import ChannelNetworks
+from ..nominal import create_dynamic_inversion_controller
+from ..reference import create_sinusoid_reference
+from ._cases import Case, PaperExample
+
+__all__ = ['TABLE2', 'parameters', 'COEFFICIENTS', 'SLACK', 'G0', 'PERIOD',
+           'TFINAL', 'vector_field', 'disturbance', 'create_split',
+           'create_nominal_model', 'create_plant',
+           'create_reference', 'create_nominal_controller', 'create_networks',
+           'paper_example']
+
+#: Table 2 of the paper
+TABLE2 = dict(m1=2.0, m2=2.5, J1=0.5, J2=0.625, k=100.0, r=0.5, l=0.5,
+              g=9.81, b=0.4, u_max=20.0)
+#: Slack matrix, decoded with its minus signs (method.md)
+SLACK = np.array([[-10.0, -10.0], [10.0, 10.0], [0.0, -10.0], [0.0, 10.0]])
+PERIOD = 10.0           #: reference period T (s)
+TFINAL = 30.0           #: run length (s), three periods
+
+
+def parameters(m1, m2, J1, J2, k, r, l, g, b, u_max):
+    """The model coefficients of eq. (73) from the physical parameters.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> p = dp.parameters(**dp.TABLE2)
+    >>> [round(p[key], 4) for key in ('a1', 'a2', 'b1', 'b2', 'xi1', 's2')]
+    [7.12, 9.62, 5.0, 4.0, 40.0, 10.0]
+    """
+    out = {}
+    for i, (mass, J) in enumerate(((m1, J1), (m2, J2)), start=1):
+        out[f'a{i}'] = mass * g * r / J - k * r ** 2 / (4 * J)
+        out[f'b{i}'] = k * r * (l - b) / (2 * J)
+        out[f'xi{i}'] = u_max / J
+        out[f's{i}'] = k * r ** 2 / (4 * J)
+    return out
+
+
+COEFFICIENTS = parameters(**TABLE2)
+
+
+def vector_field(x, u, c=COEFFICIENTS):
+    """Nominal model ``f*(X, U)`` (eq. 72) with coefficients `c`."""
+    return np.array([
+        x[1],
+        c['a1'] * np.sin(x[0]) + c['b1'] + c['xi1'] * np.tanh(u[0])
+        + c['s1'] * np.sin(x[3]),
+        x[3],
+        c['a2'] * np.sin(x[2]) + c['b2'] + c['xi2'] * np.tanh(u[1])
+        + c['s2'] * np.sin(x[1])])
+
+
+def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
+    """The plant's unknown terms (eq. 74): parameter errors and exponentials."""
+    return np.array([
+        0.0, delta * c['a1'] * np.sin(x[0]) + Km * np.exp(alpha * x[0]),
+        0.0, delta * c['a2'] * np.sin(x[2]) + Km * np.exp(alpha * x[2])])
+
+
+#: The known control map g0 = df*/dU (X, 0) (eq. 75), constant
+G0 = np.array([[0.0, 0.0], [COEFFICIENTS['xi1'], 0.0], [0.0, 0.0],
+               [0.0, COEFFICIENTS['xi2']]])
+
+
+def create_split(nominal_model):
+    """The known-model split of eq. (75), with the analytic ``g0``."""
+    return split_model(nominal_model, slack=SLACK, g0=G0)
+
+
+def create_nominal_model(name='nominal_model'):
+    """The nominal model, states ``xd[i]``, inputs ``ud[j]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.create_nominal_model().dynamics(0, np.zeros(4), np.zeros(2))
+    array([0., 5., 0., 4.])
+    """
+    return ct.nlsys(lambda t, x, u, params: vector_field(x, u), None,
+                    states=labels('xd', 4), inputs=labels('ud', 2),
+                    outputs=labels('xd', 4), name=name)
+
+
+def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
+    """The actual plant, states ``x[i]``, inputs ``u[j]``.
+
+    Parameters
+    ----------
+    delta : float
+        Relative error of ``a_i`` (``Delta a_i = delta a_i``).
+    Km, alpha : float
+        The unmodelled ``Km exp(alpha x)`` terms.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.create_plant().dynamics(0, np.zeros(4), np.zeros(2))
+    array([0. , 5.1, 0. , 4.1])
+    """
+    return ct.nlsys(
+        lambda t, x, u, params: vector_field(x, u)
+        + disturbance(x, delta, Km, alpha),
+        None, states=labels('x', 4), inputs=labels('u', 2),
+        outputs=labels('x', 4), name=name)
+
+
+def create_reference(name='reference'):
+    """``R = sin(2 pi t / T)`` for both pendulums."""
+    return create_sinusoid_reference(PERIOD, size=2, name=name)
+
+
+def create_nominal_controller(nominal_model, name='nominal_controller'):
+    """Dynamic inversion with ``Kp = Kd = I``, closed form through atanh."""
+    return create_dynamic_inversion_controller(
+        nominal_model, positions=[0, 2], velocities=[1, 3], Kp=1.0, Kd=1.0,
+        input_map='tanh', name=name)
+
+
+def create_networks():
+    """The bases of eqs. (79-80), 144 terms per channel."""
+    controls = dict(u={0: 'sin', 1: 'sin'}, us={0: 'sin', 1: 'sin'})
+    first = KroneckerBasis(x={0: 'trig', 1: 'trig'}, **controls)
+    second = KroneckerBasis(x={2: 'trig', 3: 'trig'}, **controls)
+    return ChannelNetworks([first, first, second, second])
+
+
+def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
+                  **loop_options):
+    """The paper's double inverted pendulum example, ready to simulate.
+
+    Parameters
+    ----------
+    tfinal : float
+        Run length (s); the plant starts at rest.
+    npoints : int
+        Points of the time grid.
+    plant_options : dict, optional
+        Passed to `create_plant` (``delta``, ``Km``, ``alpha``).
+    **loop_options
+        Passed to `create_adaptive_loop` (``K``, ``gamma``, ``solver``,
+        ``keep_residual``, ...); the paper's values by default.
+
+    Returns
+    -------
+    PaperExample
+        Cases ``adaptive``, ``nominal`` and ``ideal``; each outputs
+        ``x[i]``, ``u[j]`` and the reference ``r[k]``.
+    """
+    timepts = np.linspace(0.0, tfinal, npoints)
+    X0 = np.zeros(4)
+    plant = create_plant(**(plant_options or {}))
+    nominal_model = create_nominal_model()
+    options = dict(split=create_split(nominal_model), K=5.0, gamma=20.0,
+                   sigma=1e-6)
+    options.update(loop_options)
+    loop = create_adaptive_loop(
+        plant, nominal_model, create_nominal_controller(nominal_model),
+        create_networks(), reference=create_reference(), name='adaptive',
+        **options)
+    adaptive = Case(loop.sys, loop.initial_state(X0))
+
+    def nominal_loop(model, name):
+        # The dynamic inversion controller reads the state by the names of
+        # the nominal model's outputs; rename the plant's to match
+        ctrl = create_dynamic_inversion_controller(
+            nominal_model, positions=[0, 2], velocities=[1, 3],
+            input_map='tanh', name='di')
+        mp = model.name
+        connections = [[f"di.{ctrl.input_labels[i]}", f"{mp}.{model.output_labels[i]}"]
+                       for i in range(4)]
+        connections += [[f"{mp}.{model.input_labels[j]}", f"di.ud[{j}]"]
+                        for j in range(2)]
+        connections += [[f"di.{label}", f"reference.{label}"]
+                        for label in create_reference().output_labels]
+        return ct.interconnect(
+            [model, ctrl, create_reference()], connections=connections,
+            inplist=[], outlist=[f"{mp}.{label}" for label in model.output_labels]
+            + ['di.ud[0]', 'di.ud[1]', 'di.di_clipped', 'di.di_residual',
+               'reference.r[0]',
+               'reference.r[1]'],
+            outputs=labels('x', 4) + labels('u', 2)
+            + ['di_clipped', 'di_residual']
+            + labels('r', 2), name=name)
+
+    nominal = Case(nominal_loop(create_plant(**(plant_options or {})),
+                                'nominal'), X0)
+    ideal = Case(nominal_loop(create_nominal_model(), 'ideal'), X0)
+    return PaperExample(timepts, adaptive, nominal, ideal, loop)
