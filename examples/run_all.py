@@ -7,7 +7,7 @@ import argparse
 import pathlib
 import runpy
 
-EXAMPLES = ['van_der_pol.py']
+EXAMPLES = ['van_der_pol.py', 'double_pendulum.py']
 
 
 def main(outdir='figures'):
