@@ -1,0 +1,107 @@
+"""Fixed-step integrators that `scipy.integrate.solve_ivp` accepts.
+
+The paper integrates with fixed-step fourth-order Runge-Kutta, ``dt = 0.01``.
+`RK4` is an `OdeSolver` subclass, so python-control uses it as it is:
+``ct.input_output_response(sys, T, U, X0, solve_ivp_method=nac.RK4,
+solve_ivp_kwargs={'step': 0.01})``.
+"""
+
+import numpy as np
+from scipy.integrate import OdeSolver, DenseOutput
+from scipy.integrate._ivp.common import warn_extraneous
+
+__all__ = ['RK4']
+
+
+class RK4(OdeSolver):
+    """Classical fourth-order Runge-Kutta with a fixed step.
+
+    Steps land on ``t0 + k * step`` (the last one is shortened to end at
+    ``t_bound``), so a time grid with spacing `step` is hit exactly.  Dense
+    output is cubic Hermite interpolation, exact at the step ends.  The
+    derivative at the end of a step is the first stage of the next one, so
+    a step costs four evaluations.
+
+    Parameters
+    ----------
+    fun, t0, y0, t_bound, vectorized
+        As for every `scipy.integrate.OdeSolver`.
+    step : float
+        The step size (positive), default 0.01, the paper's.
+    **extraneous
+        Other `solve_ivp` options (``rtol``, ``atol``, ...) are ignored with
+        a warning, as scipy's solvers do.
+
+    Examples
+    --------
+    ``y' = -y`` to ``t = 1``: RK4's error is of order ``step**4``.
+
+    >>> import numpy as np
+    >>> from scipy.integrate import solve_ivp
+    >>> import neuroadapt_ctrl as nac
+    >>> sol = solve_ivp(lambda t, y: -y, (0, 1), [1.0], method=nac.RK4,
+    ...                 step=0.1, t_eval=[0.5, 1.0])
+    >>> bool(abs(sol.y[0, -1] - np.exp(-1)) < 1e-6)
+    True
+    """
+
+    def __init__(self, fun, t0, y0, t_bound, vectorized=False, step=0.01,
+                 **extraneous):
+        warn_extraneous(extraneous)
+        super().__init__(fun, t0, y0, t_bound, vectorized)
+        try:
+            step = float(step)
+        except (TypeError, ValueError):
+            step = np.nan
+        if not np.isfinite(step) or step <= 0:
+            raise ValueError(
+                f"step: expected a positive step size, got {step!r}")
+        self._h = step
+        self.h_abs = step     # what OdeSolver.step_size reports
+        self._t0 = t0
+        self._count = 0
+        self.f = self.fun(self.t, self.y)
+        self._previous = None
+
+    def _step_impl(self):
+        t, y, f = self.t, self.y, self.f
+        self._count += 1
+        t_new = self._t0 + self.direction * self._count * self._h
+        if self.direction * (t_new - self.t_bound) > 0:
+            t_new = self.t_bound
+        h = t_new - t
+        k2 = self.fun(t + h / 2, y + h / 2 * f)
+        k3 = self.fun(t + h / 2, y + h / 2 * k2)
+        k4 = self.fun(t + h, y + h * k3)
+        y_new = y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+        f_new = self.fun(t_new, y_new)
+        if not np.all(np.isfinite(y_new)):
+            return False, f"non-finite state at t = {t_new:.6g}"
+        self._previous = (t, y, f)
+        self.t, self.y, self.f = t_new, y_new, f_new
+        return True, None
+
+    def _dense_output_impl(self):
+        t, y, f = self._previous
+        return _Hermite(t, self.t, y, self.y, f, self.f)
+
+
+class _Hermite(DenseOutput):
+    """Cubic Hermite interpolation on one step."""
+
+    def __init__(self, t_old, t, y_old, y, f_old, f):
+        super().__init__(t_old, t)
+        self.h = t - t_old
+        self.y_old, self.y_new = y_old, y
+        self.f_old, self.f_new = f_old, f
+
+    def _call_impl(self, t):
+        s = (np.asarray(t) - self.t_old) / self.h
+        h00 = (1 + 2 * s) * (1 - s) ** 2
+        h10 = s * (1 - s) ** 2
+        h01 = s ** 2 * (3 - 2 * s)
+        h11 = s ** 2 * (s - 1)
+        return (np.multiply.outer(self.y_old, h00)
+                + self.h * np.multiply.outer(self.f_old, h10)
+                + np.multiply.outer(self.y_new, h01)
+                + self.h * np.multiply.outer(self.f_new, h11))
