@@ -53,5 +53,6 @@ def test_rk4_bad_step(step):
 
 def test_rk4_reports_divergence():
     with np.errstate(over='ignore', invalid='ignore'):
-                lambda t, y: y ** 2, (0, 5), [10.0], method=nac.RK4, step=0.1)
+        sol = solve_ivp(lambda t, y: y ** 2, (0, 5), [10.0], method=nac.RK4,
+                        step=0.1)
     assert not sol.success and 'non-finite state' in sol.message
