@@ -26,6 +26,17 @@ def signal(resp, name):
     Outputs are searched first, then states (``'sysname_label'`` in an
     interconnected system), then inputs.
 
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation result.
+    name : str
+        The signal's label, for example ``'x[0]'``.
+
+    Returns
+    -------
+    ndarray, shape (ntimes,)
+
     Examples
     --------
     >>> import numpy as np
@@ -46,7 +57,18 @@ def signal(resp, name):
 
 
 def signals(resp, base):
-    """All signals ``base[0], base[1], ...`` stacked, shape (count, ntimes).
+    """All signals ``base[0], base[1], ...`` stacked.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation result.
+    base : str
+        The base name, for example ``'x'`` for ``x[0], x[1], ...``.
+
+    Returns
+    -------
+    ndarray, shape (count, ntimes)
 
     Examples
     --------
@@ -76,11 +98,28 @@ def signals(resp, base):
 def weight_history(resp, loop):
     """Per-channel weight histories of a simulated `AdaptiveLoop`.
 
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation of ``loop.sys``.
+    loop : AdaptiveLoop
+        The loop that was simulated.
+
     Returns
     -------
     list of ndarray or None
         Entry ``i`` has shape ``(p_i, ntimes)``; None for a channel with no
         network.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example(tfinal=1.0, npoints=11)
+    >>> resp = ex.adaptive.simulate(ex.timepts)
+    >>> [w.shape for w in nac.weight_history(resp, ex.loop)]
+    [(27, 11), (27, 11)]
     """
     prefix = f"{loop.adaptive_law.name}_W"
     W = signals(resp, prefix)
@@ -112,6 +151,21 @@ def learning_target(resp, loop, params=None):
     -------
     ndarray, shape (nstates, ntimes)
         Compare row ``i`` with ``signal(resp, f'dhat[{i}]')``.
+
+    Examples
+    --------
+    In the Van der Pol example ``C = [-10, 10]``, so the targets of the
+    two channels add up to ``d2(X) = -cos x2``:
+
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example(tfinal=1.0, npoints=11)
+    >>> resp = ex.adaptive.simulate(ex.timepts)
+    >>> target = nac.learning_target(resp, ex.loop)
+    >>> x2 = nac.signal(resp, 'x[1]')
+    >>> bool(np.allclose(target.sum(axis=0), -np.cos(x2)))
+    True
     """
     params = {} if params is None else params
     x, u = signals(resp, 'x'), signals(resp, 'u')
@@ -135,6 +189,17 @@ def learning_target(resp, loop, params=None):
 
 def rms(values, axis=-1):
     """Root mean square along `axis`.
+
+    Parameters
+    ----------
+    values : array_like
+        The values.
+    axis : int
+        Axis to average over (the time axis of ``signals``, by default).
+
+    Returns
+    -------
+    ndarray or float
 
     Examples
     --------

@@ -34,6 +34,24 @@ class Factor:
     lipschitz : float
         A Lipschitz constant of ``z -> c(z)`` in the 2-norm (a bound on
         ``||c'(z)||_2`` over all ``z``).
+
+    Examples
+    --------
+    A factor of Gaussian bumps, usable in any `KroneckerBasis`:
+
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> class Bumps(nac.Factor):
+    ...     centres = np.array([-1.0, 0.0, 1.0])
+    ...     size = 3
+    ...     lipschitz = np.sqrt(3 * 2 / np.e)
+    ...     def __call__(self, z):
+    ...         return np.exp(-(np.asarray(z)[..., None] - self.centres) ** 2)
+    ...     def derivative(self, z):
+    ...         d = np.asarray(z)[..., None] - self.centres
+    ...         return -2 * d * np.exp(-d ** 2)
+    >>> nac.KroneckerBasis(x={0: Bumps()}, us={0: 'sin'}).size
+    6
     """
 
     size = 0

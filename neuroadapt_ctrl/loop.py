@@ -25,7 +25,7 @@ __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
 class AdaptiveLoop:
     """The closed loop and its blocks (see `create_adaptive_loop`).
 
-    Attributes
+    Parameters
     ----------
     sys : InterconnectedSystem
         The closed loop.
@@ -38,6 +38,17 @@ adaptive_law : NonlinearIOSystem
     networks : ChannelNetworks
     keep_residual : bool
         Whether the known non-affine remainder stays in the model.
+    _blocks : tuple
+        The blocks in the order of ``sys``'s states (internal).
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> loop = van_der_pol.paper_example().loop
+    >>> loop.controller.name, loop.networks.nweights
+    ('controller', 54)
+    >>> loop.initial_state([1.0, 1.0]).shape
+    (60,)
     """
 
     sys: ct.InterconnectedSystem

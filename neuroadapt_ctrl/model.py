@@ -207,6 +207,13 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
 def control_case(split, networks):
     """Which of the paper's four cases a design falls in.
 
+    Parameters
+    ----------
+    split : ModelSplit
+        The known model split (square when it has no slack).
+    networks : ChannelNetworks
+        The networks (their inputs decide whether the solve iterates).
+
     Returns
     -------
     dict

@@ -86,6 +86,22 @@ def create_sinusoid_reference(period, amplitude=1.0, size=1,
                               name='reference'):
     """``R(t) = amplitude sin(2 pi t / period)`` on every channel.
 
+    Parameters
+    ----------
+    period : float
+        Period (s), positive.
+    amplitude : float
+        Amplitude.
+    size : int
+        Number of channels.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        See `create_reference`; the derivatives are analytic.
+
     Examples
     --------
     >>> import numpy as np

@@ -15,7 +15,14 @@ __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
 
 
 class SolverStatus(enum.IntEnum):
-    """Outcome of one control solve, as reported on ``solver_status``."""
+    """Outcome of one control solve, as reported on ``solver_status``.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl import SolverStatus
+    >>> SolverStatus(1).name
+    'NOT_CONVERGED'
+    """
 
     CONVERGED = 0       #: residual within tolerance
     NOT_CONVERGED = 1   #: iteration limit reached
@@ -24,7 +31,29 @@ class SolverStatus(enum.IntEnum):
 
 
 class SolveResult(NamedTuple):
-    """Result of one control solve."""
+    """Result of one control solve (a named tuple).
+
+    Parameters
+    ----------
+    V : ndarray
+        Augmented control ``[U; Us]``.
+    dhat : ndarray
+        Everything but ``G V`` on the left, at ``V``.
+    iterations : int
+        Number of ``G^-1`` applications (or Newton steps).
+    residual : float
+        ``||G V + dhat(V) - H||_inf``.
+    status : SolverStatus
+        Outcome.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl import SolveResult, SolverStatus
+    >>> SolveResult(np.zeros(1), np.zeros(1), 3, 1e-12,
+    ...             SolverStatus.CONVERGED).iterations
+    3
+    """
 
     V: np.ndarray           #: augmented control [U; Us]
     dhat: np.ndarray        #: everything but G V on the left, at V
@@ -115,7 +144,17 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
 
 
 class ControlSolveError(RuntimeError):
-    """A control solve failed during a simulation (see `SolverStatus`)."""
+    """A control solve failed during a simulation (see `SolverStatus`).
+
+    Raised by the approximate system's update under ``on_failure='raise'``;
+    the message gives the time, the state and the reason.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> issubclass(nac.ControlSolveError, RuntimeError)
+    True
+    """
 
 
 _FAILURE_TEXT = {

@@ -6,7 +6,7 @@ from typing import Any
 import numpy as np
 import control as ct
 
-__all__ = ['Case', 'PaperExample']
+__all__ = ["Case", "PaperExample"]
 
 
 @dataclass(frozen=True)
@@ -14,13 +14,40 @@ class Case:
     """A closed loop with no external input and its initial state.
 
     ``ct.input_output_response(case.sys, timepts, 0, case.X0)`` simulates it.
+
+    Parameters
+    ----------
+    sys : InputOutputSystem
+        The closed loop, no inputs.
+    X0 : ndarray
+        Its initial state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> case = van_der_pol.paper_example().ideal
+    >>> case.simulate(np.linspace(0, 1, 3)).outputs.shape
+    (3, 3)
     """
 
     sys: ct.InputOutputSystem
     X0: np.ndarray
 
     def simulate(self, timepts, **kwargs):
-        """Shorthand for `ct.input_output_response` of this case."""
+        """Shorthand for `ct.input_output_response` of this case.
+
+        Parameters
+        ----------
+        timepts : array_like
+            Time grid.
+        **kwargs
+            Passed to `ct.input_output_response`.
+
+        Returns
+        -------
+        TimeResponseData
+        """
         return ct.input_output_response(self.sys, timepts, 0, self.X0, **kwargs)
 
 
@@ -28,7 +55,7 @@ class Case:
 class PaperExample:
     """One of the paper's examples, ready to simulate.
 
-    Attributes
+    Parameters
     ----------
     timepts : ndarray
         The default time grid.
@@ -40,6 +67,13 @@ class PaperExample:
         The nominal controller on the nominal model.
     loop : AdaptiveLoop
         The blocks of the adaptive case.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum
+    >>> ex = double_pendulum.paper_example()
+    >>> float(ex.timepts[-1]), ex.adaptive.sys.nstates   # 4 + 4 + 4 + 576
+    (30.0, 588)
     """
 
     timepts: np.ndarray

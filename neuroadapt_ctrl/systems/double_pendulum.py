@@ -45,6 +45,17 @@ TFINAL = 30.0           #: run length (s), three periods
 def parameters(m1, m2, J1, J2, k, r, l, g, b, u_max):
     """The model coefficients of eq. (73) from the physical parameters.
 
+    Parameters
+    ----------
+    m1, m2, J1, J2, k, r, l, g, b, u_max : float
+        Masses, inertias, spring constant, pendulum height, spring length,
+        gravity, pivot distance and torque limit (Table 2).
+
+    Returns
+    -------
+    dict
+        ``a1, a2, b1, b2, xi1, xi2, s1, s2``.
+
     Examples
     --------
     >>> from neuroadapt_ctrl.systems import double_pendulum as dp
@@ -65,7 +76,28 @@ COEFFICIENTS = parameters(**TABLE2)
 
 
 def vector_field(x, u, c=COEFFICIENTS):
-    """Nominal model ``f*(X, U)`` (eq. 72) with coefficients `c`."""
+    """Nominal model ``f*(X, U)`` (eq. 72) with coefficients `c`.
+
+    Parameters
+    ----------
+    x : array_like, shape (4,)
+        State.
+    u : array_like, shape (2,)
+        Control.
+    c : dict
+        Coefficients (see `parameters`).
+
+    Returns
+    -------
+    ndarray, shape (4,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.vector_field(np.zeros(4), [np.arctanh(0.5), 0.0])
+    array([ 0., 25.,  0.,  4.])
+    """
     return np.array([
         x[1],
         c['a1'] * np.sin(x[0]) + c['b1'] + c['xi1'] * np.tanh(u[0])
@@ -76,7 +108,30 @@ def vector_field(x, u, c=COEFFICIENTS):
 
 
 def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
-    """The plant's unknown terms (eq. 74): parameter errors and exponentials."""
+    """The plant's unknown terms (eq. 74): parameter errors and exponentials.
+
+    Parameters
+    ----------
+    x : array_like, shape (4,)
+        State.
+    delta : float
+        Relative error of ``a_i``.
+    Km, alpha : float
+        The ``Km exp(alpha x)`` terms.
+    c : dict
+        Coefficients (see `parameters`).
+
+    Returns
+    -------
+    ndarray, shape (4,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.disturbance(np.zeros(4))
+    array([0. , 0.1, 0. , 0.1])
+    """
     return np.array([
         0.0, delta * c['a1'] * np.sin(x[0]) + Km * np.exp(alpha * x[0]),
         0.0, delta * c['a2'] * np.sin(x[2]) + Km * np.exp(alpha * x[2])])
@@ -88,12 +143,37 @@ G0 = np.array([[0.0, 0.0], [COEFFICIENTS['xi1'], 0.0], [0.0, 0.0],
 
 
 def create_split(nominal_model):
-    """The known-model split of eq. (75), with the analytic ``g0``."""
+    """The known-model split of eq. (75), with the analytic ``g0``.
+
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model (gives ``f0`` and the residual).
+
+    Returns
+    -------
+    ModelSplit
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.create_split(dp.create_nominal_model()).G_is_constant
+    True
+    """
     return split_model(nominal_model, slack=SLACK, g0=G0)
 
 
 def create_nominal_model(name='nominal_model'):
     """The nominal model, states ``xd[i]``, inputs ``ud[j]``.
+
+    Parameters
+    ----------
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
 
     Examples
     --------
@@ -116,6 +196,12 @@ def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
         Relative error of ``a_i`` (``Delta a_i = delta a_i``).
     Km, alpha : float
         The unmodelled ``Km exp(alpha x)`` terms.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
 
     Examples
     --------
@@ -132,19 +218,71 @@ def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
 
 
 def create_reference(name='reference'):
-    """``R = sin(2 pi t / T)`` for both pendulums."""
+    """``R = sin(2 pi t / T)`` for both pendulums.
+
+    Parameters
+    ----------
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        Outputs ``r[k], rdot[k], rddot[k]``, ``k = 0, 1``.
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.create_reference().noutputs
+    6
+    """
     return create_sinusoid_reference(PERIOD, size=2, name=name)
 
 
 def create_nominal_controller(nominal_model, name='nominal_controller'):
-    """Dynamic inversion with ``Kp = Kd = I``, closed form through atanh."""
+    """Dynamic inversion with ``Kp = Kd = I``, closed form through atanh.
+
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model to invert.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+
+    Examples
+    --------
+    At rest on the reference, the controller cancels ``b_i``:
+    ``xi_i tanh(u_i) = -b_i``.
+
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> di = dp.create_nominal_controller(dp.create_nominal_model())
+    >>> u = di.output(0, [], np.zeros(10))[:2]
+    >>> np.tanh(u).round(6)
+    array([-0.125, -0.125])
+    """
     return create_dynamic_inversion_controller(
         nominal_model, positions=[0, 2], velocities=[1, 3], Kp=1.0, Kd=1.0,
         input_map='tanh', name=name)
 
 
 def create_networks():
-    """The bases of eqs. (79-80), 144 terms per channel."""
+    """The bases of eqs. (79-80), 144 terms per channel.
+
+    Returns
+    -------
+    ChannelNetworks
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> dp.create_networks().nweights
+    576
+    """
     controls = dict(u={0: 'sin', 1: 'sin'}, us={0: 'sin', 1: 'sin'})
     first = KroneckerBasis(x={0: 'trig', 1: 'trig'}, **controls)
     second = KroneckerBasis(x={2: 'trig', 3: 'trig'}, **controls)
@@ -172,6 +310,17 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
     PaperExample
         Cases ``adaptive``, ``nominal`` and ``ideal``; each outputs
         ``x[i]``, ``u[j]`` and the reference ``r[k]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import double_pendulum as dp
+    >>> ex = dp.paper_example()
+    >>> resp = ex.nominal.simulate(ex.timepts)
+    >>> error = nac.signal(resp, 'x[0]') - nac.signal(resp, 'r[0]')
+    >>> bool(np.abs(error).max() > 1)        # DI alone misses by > 1 rad
+    True
     """
     timepts = np.linspace(0.0, tfinal, npoints)
     X0 = np.zeros(4)

@@ -35,29 +35,116 @@ TFINAL = 15.0                           #: run length (s)
 
 
 def vector_field(x, u, a=A):
-    """Nominal model ``f*(X, U)`` (eq. 63)."""
+    """Nominal model ``f*(X, U)`` (eq. 63).
+
+    Parameters
+    ----------
+    x : array_like, shape (2,)
+        State.
+    u : array_like, shape (1,)
+        Control.
+    a : float
+        The Van der Pol parameter.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.vector_field([2.0, 1.0], [1.0])   # x2' = -3 - 2 + 6
+    array([1., 1.])
+    """
     x1, x2 = x[0], x[1]
     return np.array([x2, a * (1 - x1 ** 2) * x2 - x1
                      + (1 + x1 ** 2 + x2 ** 2) * u[0]])
 
 
 def disturbance(x):
-    """The plant's unknown term ``d(X) = [0, -cos x2]`` (eq. 65)."""
+    """The plant's unknown term ``d(X) = [0, -cos x2]`` (eq. 65).
+
+    Parameters
+    ----------
+    x : array_like, shape (2,)
+        State.
+
+    Returns
+    -------
+    ndarray, shape (2,)
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.disturbance([0.0, 0.0])
+    array([ 0., -1.])
+    """
     return np.array([0.0, -np.cos(x[1])])
 
 
 def control_map(t, x, params):
-    """The known ``g0(X) = [0, 1 + x1^2 + x2^2]^T`` (the model is affine)."""
+    """The known ``g0(X) = [0, 1 + x1^2 + x2^2]^T`` (the model is affine).
+
+    Parameters
+    ----------
+    t : float
+        Time (unused).
+    x : array_like, shape (2,)
+        State.
+    params : dict
+        Parameters (unused).
+
+    Returns
+    -------
+    ndarray, shape (2, 1)
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.control_map(0, [1.0, 2.0], {})
+    array([[0.],
+           [6.]])
+    """
     return np.array([[0.0], [1.0 + x[0] ** 2 + x[1] ** 2]])
 
 
 def create_split(nominal_model):
-    """The known-model split with the analytic ``g0`` and ``C``."""
+    """The known-model split with the analytic ``g0`` and ``C``.
+
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model (gives ``f0``).
+
+    Returns
+    -------
+    ModelSplit
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> split = vdp.create_split(vdp.create_nominal_model())
+    >>> split.G(0, np.zeros(2), {})
+    array([[  0., -10.],
+           [  1.,  10.]])
+    """
     return split_model(nominal_model, slack=SLACK, g0=control_map)
 
 
 def create_nominal_model(a=A, name='nominal_model'):
     """The nominal model, states ``xd[i]``, input ``ud[0]``, output the state.
+
+    Parameters
+    ----------
+    a : float
+        The Van der Pol parameter.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
 
     Examples
     --------
@@ -72,6 +159,17 @@ def create_nominal_model(a=A, name='nominal_model'):
 
 def create_plant(a=A, name='plant'):
     """The actual plant ``f*(X, U) + d(X)``, states ``x[i]``, input ``u[0]``.
+
+    Parameters
+    ----------
+    a : float
+        The Van der Pol parameter.
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
 
     Examples
     --------
@@ -90,6 +188,19 @@ def create_nominal_controller(nominal_model, inputs=None, outputs=None,
                               name='nominal_controller'):
     """LQR at the origin with ``Q = I``, ``r = 1``.
 
+    Parameters
+    ----------
+    nominal_model : NonlinearIOSystem
+        The nominal model to linearise.
+    inputs, outputs : list of str, optional
+        Signal names (see `create_lqr_controller`).
+    name : str
+        System name.
+
+    Returns
+    -------
+    NonlinearIOSystem
+
     Examples
     --------
     >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
@@ -102,7 +213,18 @@ def create_nominal_controller(nominal_model, inputs=None, outputs=None,
 
 
 def create_networks():
-    """Both channels with the basis of eq. (71), 27 terms each."""
+    """Both channels with the basis of eq. (71), 27 terms each.
+
+    Returns
+    -------
+    ChannelNetworks
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> vdp.create_networks().nweights
+    54
+    """
     return ChannelNetworks(
         KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'}), nstates=2)
 
