@@ -57,10 +57,9 @@ def simulate_variants():
     return results
 
 
-def plot(ex, responses, outdir):
-    """Figs. 3, 4 and 5 as PNG files in `outdir`."""
-    outdir = pathlib.Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+def figures(ex, responses):
+    """Figs. 3, 4 and 5, as matplotlib figures by file name."""
+    figs = {}
     adaptive = responses['adaptive']
     t = adaptive.time
 
@@ -78,8 +77,7 @@ def plot(ex, responses, outdir):
     for ax in axes[-1]:
         ax.set_xlabel('time (s)')
     fig.tight_layout()
-    fig.savefig(outdir / 'double_pendulum_fig3_states.png', dpi=120)
-    plt.close(fig)
+    figs['double_pendulum_fig3_states'] = fig
 
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
     for j, ax in enumerate(axes):
@@ -93,8 +91,7 @@ def plot(ex, responses, outdir):
     axes[0].set_title('controls (paper Fig. 4)')
     axes[-1].set_xlabel('time (s)')
     fig.tight_layout()
-    fig.savefig(outdir / 'double_pendulum_fig4_controls.png', dpi=120)
-    plt.close(fig)
+    figs['double_pendulum_fig4_controls'] = fig
 
     target = nac.learning_target(adaptive, ex.loop)
     fig, axes = plt.subplots(2, 2, sharex=True, figsize=(11, 6.5))
@@ -110,8 +107,17 @@ def plot(ex, responses, outdir):
     for ax in axes[-1]:
         ax.set_xlabel('time (s)')
     fig.tight_layout()
-    fig.savefig(outdir / 'double_pendulum_fig5_networks.png', dpi=120)
-    plt.close(fig)
+    figs['double_pendulum_fig5_networks'] = fig
+    return figs
+
+
+def plot(ex, responses, outdir):
+    """Save the figures as PNG files in `outdir`."""
+    outdir = pathlib.Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    for name, fig in figures(ex, responses).items():
+        fig.savefig(outdir / f'{name}.png', dpi=120)
+        plt.close(fig)
 
 
 def main(outdir='figures'):

@@ -51,10 +51,9 @@ def summary(ex, responses):
     }
 
 
-def plot(ex, responses, outdir):
-    """Figs. 1 and 2 of the paper, as PNG files in `outdir`."""
-    outdir = pathlib.Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+def figures(ex, responses):
+    """Figs. 1 and 2 of the paper,, as matplotlib figures by file name."""
+    figs = {}
     adaptive = responses['adaptive']
     t = adaptive.time
 
@@ -68,8 +67,7 @@ def plot(ex, responses, outdir):
     axes[0].set_title('Van der Pol: state histories (paper Fig. 1)')
     axes[-1].set_xlabel('time (s)')
     fig.tight_layout()
-    fig.savefig(outdir / 'van_der_pol_fig1_states.png', dpi=120)
-    plt.close(fig)
+    figs['van_der_pol_fig1_states'] = fig
 
     target = nac.learning_target(adaptive, ex.loop)
     fig, axes = plt.subplots(2, 2, sharex=True, figsize=(10, 6))
@@ -94,8 +92,17 @@ def plot(ex, responses, outdir):
     for ax in axes[-1]:
         ax.set_xlabel('time (s)')
     fig.tight_layout()
-    fig.savefig(outdir / 'van_der_pol_fig2_controls_networks.png', dpi=120)
-    plt.close(fig)
+    figs['van_der_pol_fig2_controls_networks'] = fig
+    return figs
+
+
+def plot(ex, responses, outdir):
+    """Save the figures as PNG files in `outdir`."""
+    outdir = pathlib.Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    for name, fig in figures(ex, responses).items():
+        fig.savefig(outdir / f'{name}.png', dpi=120)
+        plt.close(fig)
 
 
 def main(outdir='figures'):

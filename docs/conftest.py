@@ -1,0 +1,5 @@
+"""Run the documentation's examples with a non-interactive backend."""
+
+import matplotlib
+
+matplotlib.use('Agg')
