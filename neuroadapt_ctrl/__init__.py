@@ -8,7 +8,8 @@ re-exported here, flat, so that ``nac.<name>`` sits beside ``ct.<name>``.
 """
 
 from . import (basis, networks, model, solver, controller, approximate,
-               adaptive_law, nominal, reference, loop, analysis, integrators)
+               adaptive_law, nominal, reference, loop, analysis, integrators,
+               fused)
 from .basis import *            # noqa: F401,F403
 from .networks import *         # noqa: F401,F403
 from .model import *            # noqa: F401,F403
@@ -21,10 +22,11 @@ from .reference import *        # noqa: F401,F403
 from .loop import *             # noqa: F401,F403
 from .analysis import *         # noqa: F401,F403
 from .integrators import *      # noqa: F401,F403
+from .fused import *            # noqa: F401,F403
 
 __version__ = '0.1.0'
 
 __all__ = [name for module in (basis, networks, model, solver, controller,
                                approximate, adaptive_law, nominal, reference,
-                               loop, analysis, integrators)
+                               loop, analysis, integrators, fused)
            for name in module.__all__]

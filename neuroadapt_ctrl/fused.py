@@ -1,0 +1,154 @@
+"""Fused mode: a wired loop turned into one system evaluated in one pass.
+
+`ct.interconnect` evaluates every block's output several times per
+right-hand side (it iterates until the signals settle, up to one pass per
+block), so a static block with an expensive output, the model-following
+controller's solve, runs three or four times per evaluation, twice with
+provisional inputs.  `fuse` orders the blocks once, by their feedthrough
+dependencies, and evaluates each output once, then each update once: the
+same dynamics, in one pass.
+"""
+
+import numpy as np
+import scipy.sparse
+import control as ct
+
+__all__ = ['fuse']
+
+
+def _has_feedthrough(sys):
+    """Whether the block's output may depend on its input."""
+    if isinstance(sys, ct.StateSpace):
+        return bool(np.any(sys.D))
+    if isinstance(sys, ct.NonlinearIOSystem):
+        return sys.nstates == 0 or sys.outfcn is not None
+    return True
+
+
+def _gather(matrix):
+    """A function ``y -> matrix @ y``, an index gather when it can be."""
+    dense = np.asarray(matrix)
+    rows, cols = np.nonzero(dense)
+    if np.array_equal(rows, np.arange(dense.shape[0])) and \
+            np.all(dense[rows, cols] == 1):
+        return lambda y: y[cols]
+    if not rows.size:
+        zeros = np.zeros(dense.shape[0])
+        return lambda y: zeros
+    sparse = scipy.sparse.csr_array(dense)
+    return lambda y: sparse @ y
+
+
+def fuse(sys, name=None):
+    """Turn an interconnected system into one system evaluated in one pass.
+
+    Parameters
+    ----------
+    sys : InterconnectedSystem
+        A continuous-time interconnection (for example ``loop.sys`` of
+        `create_adaptive_loop`) whose static and feedthrough blocks form no
+        algebraic loop.
+    name : str, optional
+        Name of the fused system; default ``sys.name + '_fused'``.
+
+    Returns
+    -------
+    NonlinearIOSystem
+        Same inputs, outputs, states (in the same order) and parameters as
+        `sys`, and the same dynamics.
+
+    Notes
+    -----
+    A block counts as having no feedthrough when it is a
+    `NonlinearIOSystem` with states and no output function (its output is
+    its state) or a `StateSpace` with ``D = 0``; every other block is
+    evaluated after the blocks it reads.  The block functions are called
+    as `interconnect` calls them (their private ``_rhs`` and ``_out``, with
+    parameters merged the same way).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example()
+    >>> fused = nac.fuse(ex.adaptive.sys)
+    >>> x = ex.adaptive.X0 + 0.1
+    >>> bool(np.allclose(fused.dynamics(0.0, x, []),
+    ...                  ex.adaptive.sys.dynamics(0.0, x, []), atol=1e-12))
+    True
+    """
+    if not isinstance(sys, ct.InterconnectedSystem) or not sys.isctime():
+        raise ct.ControlArgument(
+            f"sys: expected a continuous-time InterconnectedSystem, got "
+            f"{sys!r}")
+    blocks = sys.syslist
+    nin = np.cumsum([0] + [b.ninputs for b in blocks])
+    nout = np.cumsum([0] + [b.noutputs for b in blocks])
+    nst = np.cumsum([0] + [b.nstates for b in blocks])
+    connect, inmap = np.asarray(sys.connect_map), np.asarray(sys.input_map)
+    feeds = [_has_feedthrough(b) for b in blocks]
+
+    # Order the feedthrough blocks so that each comes after those it reads
+    order, placed = [], [not f for f in feeds]
+    while len(order) < sum(feeds):
+        ready = [j for j, b in enumerate(blocks) if not placed[j] and all(
+            placed[i] or not np.any(connect[nin[j]:nin[j + 1],
+                                            nout[i]:nout[i + 1]])
+            for i in range(len(blocks)))]
+        if not ready:
+            raise ct.ControlArgument(
+                "sys: the static and feedthrough blocks "
+                f"{[b.name for b, p in zip(blocks, placed) if not p]} form "
+                "an algebraic loop; fuse cannot order them")
+        for j in ready:
+            placed[j] = True
+            order.append(j)
+
+    # Per block: its state slice, output slice and input gatherers
+    plan = []
+    for j, block in enumerate(blocks):
+        plan.append((block, slice(nst[j], nst[j + 1]),
+                     slice(nout[j], nout[j + 1]),
+                     _gather(connect[nin[j]:nin[j + 1]]),
+                     _gather(inmap[nin[j]:nin[j + 1]]) if sys.ninputs else None))
+    sources = [plan[j] for j in range(len(blocks)) if not feeds[j]]
+    ordered = [plan[j] for j in order]
+    stateful = [p for p in plan if p[0].nstates]
+    output_map = _gather(sys.output_map)
+    local = {'params': None}
+    y = np.zeros(nout[-1])
+
+    def inputs_of(entry, u):
+        _, _, _, from_outputs, from_inputs = entry
+        values = from_outputs(y)
+        return values if from_inputs is None else values + from_inputs(u)
+
+    def evaluate(t, x, u, params):
+        if local['params'] is not params:
+            # as InterconnectedSystem._update_params does, once per run
+            for block in blocks:
+                block._update_params({**block.params, **params})
+            local['params'] = params
+        for block, xs, ys, _, _ in sources:
+            y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
+        for entry in ordered:
+            block, xs, ys = entry[:3]
+            y[ys] = block._out(t, x[xs], inputs_of(entry, u))
+
+    def update(t, x, u, params):
+        evaluate(t, x, u, params)
+        dx = np.empty(nst[-1])
+        for entry in stateful:
+            block, xs = entry[:2]
+            dx[xs] = block._rhs(t, x[xs], inputs_of(entry, u))
+        return dx
+
+    def output(t, x, u, params):
+        evaluate(t, x, u, params)
+        return output_map(y).copy()
+
+    return ct.nlsys(update, output, name=name or f"{sys.name}_fused",
+                    inputs=sys.input_labels, outputs=sys.output_labels,
+                    states=sys.state_labels, params=sys.params)
