@@ -9,6 +9,7 @@ import numpy as np
 import control as ct
 
 from ._validation import per_channel
+from . import _kernels
 from ._signals import labels
 from .networks import ChannelNetworks
 
@@ -16,7 +17,7 @@ __all__ = ['create_adaptive_law']
 
 
 def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
-                        name='adaptive_law'):
+                        compiled=None, name='adaptive_law'):
     """Create the adaptive law block, whose states are the weights.
 
     Parameters
@@ -31,6 +32,10 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     sigma : float or array_like
         Sigma-modification (leakage) gain, scalar or one per channel
         (non-negative).  Parameter ``nac_sigma`` overrides it.
+    compiled : bool, optional
+        Compute the update in the compiled kernel (numba, bases of
+        ``'trig'``/``'sin'`` factors).  None (default): when it can; True:
+        raise if it cannot; False: numpy.  Both give the same numbers.
     name : str
         System name.
 
@@ -59,7 +64,16 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     m, ns = ninputs, nslack
     defaults = {'nac_gamma': per_channel(gamma, 'gamma', n, positive=True),
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
+    kernel = _kernels.Structure(networks, m) if _kernels.available() else None
+    can_compile = kernel is not None and kernel.supported
+    if compiled and not can_compile:
+        raise ct.ControlArgument(
+            "compiled: the compiled update needs numba (pip install "
+            "neuroadapt_ctrl[fast]) and bases of 'trig'/'sin' factors")
+    kernel_args = kernel.args() if can_compile and compiled is not False \
+        else None
     ix, ixa = slice(0, n), slice(n, 2 * n)
+    iv = slice(2 * n, 2 * n + m + ns)
     iu, ius = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + m + ns)
     parsed = {'params': None}
 
@@ -76,6 +90,9 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         gamma, leak = gains(params)
         x, xa, u, us = inputs[ix], inputs[ixa], inputs[iu], inputs[ius]
         error = x - xa
+        if kernel_args is not None:
+            return _kernels.weight_rates(x, inputs[iv], W, error, gamma, leak,
+                                         *kernel_args)
         dW = np.zeros_like(W)
         for basis, idx, slices in networks.groups:
             phi = basis(x, u, us)

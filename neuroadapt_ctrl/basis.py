@@ -89,10 +89,14 @@ class TrigFactor(Factor):
     lipschitz = 1.0     # ||(0, cos z, -sin z)|| = 1
 
     def __call__(self, z):
-        if np.ndim(z) == 0:     # the solver's case: skip np.stack
+        if np.ndim(z) == 0:     # the solver's case: skip array building
             return np.array([1.0, math.sin(z), math.cos(z)])
         z = np.asarray(z, dtype=float)
-        return np.stack([np.ones_like(z), np.sin(z), np.cos(z)], axis=-1)
+        out = np.empty(z.shape + (3,))
+        out[..., 0] = 1.0
+        np.sin(z, out=out[..., 1])
+        np.cos(z, out=out[..., 2])
+        return out
 
     def derivative(self, z):
         z = np.asarray(z, dtype=float)
@@ -116,7 +120,10 @@ class SineFactor(Factor):
         if np.ndim(z) == 0:
             return np.array([1.0, math.sin(z)])
         z = np.asarray(z, dtype=float)
-        return np.stack([np.ones_like(z), np.sin(z)], axis=-1)
+        out = np.empty(z.shape + (2,))
+        out[..., 0] = 1.0
+        np.sin(z, out=out[..., 1])
+        return out
 
     def derivative(self, z):
         z = np.asarray(z, dtype=float)
@@ -213,6 +220,50 @@ def _kron_chain(vectors):
     return out
 
 
+class _ProductTable:
+    """``kron(c_1(z_1), ..., c_k(z_k))`` at one point, by one gather and product.
+
+    Row ``j`` of `index` is the multi-index (C order, as ``np.kron``) of
+    term ``j``; the factor values sit in a ``(k, max size)`` matrix, filled
+    with one vectorised call per distinct factor.
+    """
+
+    def __init__(self, factors):
+        self.factors = factors
+        sizes = [f.size for f in factors]
+        self.index = np.indices(sizes).reshape(len(sizes), -1).T
+        self.rows = np.broadcast_to(np.arange(len(sizes)), self.index.shape)
+        self.width = max(sizes)
+        groups = {}
+        for k, f in enumerate(factors):
+            groups.setdefault(f, []).append(k)
+        self.groups = [(f, np.array(pos)) for f, pos in groups.items()]
+        self.single = len(self.groups) == 1
+
+    def matrix(self, z, derivative=False):
+        """Factor values (or derivatives) as a ``(k, width)`` matrix."""
+        if self.single:
+            f = self.groups[0][0]
+            return f.derivative(z) if derivative else f(z)
+        F = np.zeros((len(self.factors), self.width))
+        for f, pos in self.groups:
+            F[pos, :f.size] = f.derivative(z[pos]) if derivative else f(z[pos])
+        return F
+
+    def values(self, z):
+        return np.prod(self.matrix(z)[self.rows, self.index], axis=1)
+
+    def jacobian(self, z):
+        terms = self.matrix(z)[self.rows, self.index]
+        slopes = self.matrix(z, derivative=True)[self.rows, self.index]
+        columns = []
+        for k in range(terms.shape[1]):
+            mixed = terms.copy()
+            mixed[:, k] = slopes[:, k]
+            columns.append(np.prod(mixed, axis=1))
+        return np.stack(columns, axis=-1)
+
+
 class KroneckerBasis:
     """Kronecker product basis ``Phi(X, U, Us)`` of one network channel.
 
@@ -278,6 +329,11 @@ class KroneckerBasis:
         self.depends_on_control = bool(self._control_factors)
         # Bases with equal keys have equal control parts Phi_v
         self.control_key = (tuple(self._u), tuple(self._us))
+        self._state_table = _ProductTable(self._state_factors) \
+            if self._state_factors else None
+        self._control_table = _ProductTable(self._control_factors) \
+            if self._control_factors else None
+        self._v_index = {}
 
     def __repr__(self):
         def fmt(items):
@@ -301,6 +357,8 @@ class KroneckerBasis:
         x = np.asarray(x, dtype=float)
         if not self._state_factors:
             return np.ones(x.shape[:-1] + (1,))
+        if x.ndim == 1:
+            return self._state_table.values(x[self.state_indices])
         return _kron_chain([f(x[..., i]) for i, f in self._x])
 
     def _control_inputs(self, u, us):
@@ -318,8 +376,37 @@ class KroneckerBasis:
             batch = np.shape(u)[:-1] if u is not None else ()
             return np.ones(batch + (1,))
         z = self._control_inputs(u, us)
+        if z.ndim == 1:
+            return self._control_table.values(z)
         return _kron_chain(
             [f(z[..., k]) for k, f in enumerate(self._control_factors)])
+
+    def control_features_at(self, V, ninputs):
+        """``Phi_v`` at one augmented control ``V = [U; Us]`` (1-D).
+
+        The solver's hot path: one gather from `V`, no concatenation.
+        """
+        if not self._control_factors:
+            return np.ones(1)
+        index = self._v_index.get(ninputs)
+        if index is None:
+            index = self._v_index[ninputs] = np.concatenate(
+                [self.u_indices, ninputs + self.us_indices])
+        return self._control_table.values(V[index])
+
+    def control_jacobian_at(self, V, ninputs):
+        """Derivative of `control_features_at` with respect to ``V``.
+
+        Returns
+        -------
+        jac : ndarray, shape (control_size, len(V))
+        """
+        jac = np.zeros((self.control_size, len(V)))
+        if self._control_factors:
+            self.control_features_at(V, ninputs)     # fills the index cache
+            index = self._v_index[ninputs]
+            jac[:, index] = self._control_table.jacobian(V[index])
+        return jac
 
     def control_jacobian(self, u=None, us=None):
         """Derivative of ``Phi_v`` with respect to its inputs.

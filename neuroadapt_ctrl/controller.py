@@ -14,12 +14,15 @@ import control as ct
 
 from ._signals import labels
 from ._validation import choice, gain_matrix, positive_float, positive_int
+from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks
-from .solver import (SOLVERS, SolverStatus, invert_control_map,
+from .solver import (MAX_CONDITION, SOLVERS, SolverStatus, invert_control_map,
                      solve_fixed_point, solve_newton)
 
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
+
+NO_INVERSE = np.zeros((0, 0))   # tells the kernel to invert G itself
 
 #: Diagnostic outputs of the model-following controller, after u, us, dhat
 DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status']
@@ -42,7 +45,8 @@ def check_nominal_model(nominal_model, split):
 
 def create_model_following_controller(
         nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
-        solver='fixed-point', keep_residual=False, name='controller'):
+        solver='fixed-point', keep_residual=False, compiled=None,
+        name='controller'):
     """Create the model-following controller block.
 
     Parameters
@@ -69,6 +73,11 @@ def create_model_following_controller(
     keep_residual : bool
         Keep the known non-affine remainder ``f(X,U) - f0 - g0 U`` in the
         solve (it must match the approximate system's option).
+    compiled : bool, optional
+        Run the fixed-point solve in the compiled kernel (needs numba, the
+        ``fast`` extra, and bases of ``'trig'``/``'sin'`` factors only; not
+        with `keep_residual`).  None (default): when it can; True: raise if
+        it cannot; False: the numpy path.  Both give the same numbers.
     name : str
         System name.
 
@@ -118,6 +127,17 @@ def create_model_following_controller(
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     choice(solver, 'solver', SOLVERS)
+    kernel = _kernels.Structure(networks, m) if _kernels.available() else None
+    can_compile = (kernel is not None and kernel.supported
+                   and solver == 'fixed-point' and not keep_residual
+                   and networks.depends_on_control)
+    if compiled and not can_compile:
+        raise ct.ControlArgument(
+            "compiled: the compiled solve needs numba (pip install "
+            "neuroadapt_ctrl[fast]), solver='fixed-point', keep_residual="
+            "False and bases of 'trig'/'sin' factors with a control input")
+    kernel_args = kernel.args() if can_compile and compiled is not False \
+        else None
     defaults = {
         'nac_K': gain_matrix(K, 'K', n),
         'nac_tol': positive_float(tol, 'tol'),
@@ -128,6 +148,10 @@ def create_model_following_controller(
     iterative = networks.depends_on_control or keep_residual
     constant_G = split.G(0.0, np.zeros(n), {}) if split.G_is_constant else None
     constant_Ginv = None if constant_G is None else invert_control_map(constant_G)
+    if constant_G is not None and constant_Ginv is None:
+        raise ct.ControlArgument(
+            f"slack: G = [g0 C] is constant and singular or badly "
+            f"conditioned: {np.array2string(constant_G, precision=4)}")
     # Input layout: x, xa, xd, ud, W
     ix, ixa, ixd = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
     iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
@@ -156,29 +180,32 @@ def create_model_following_controller(
         V0 = np.concatenate([ud, np.zeros(ns)])
         if not np.all(np.isfinite(inputs)):
             return V0, np.zeros(n), 0, np.inf, SolverStatus.NONFINITE
-        if constant_G is None:
-            G = split.G(t, x, params)
-            Ginv = invert_control_map(G)
-        else:
-            G, Ginv = constant_G, constant_Ginv
-        if Ginv is None:
-            return V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR
+        G = split.G(t, x, params) if constant_G is None else constant_G
         fstar = np.asarray(nominal_rhs(t, xd, ud, p['nominal']), dtype=float)
         H = fstar - p['K'] @ (xa - xd) - (x - xa) - split.f0(t, x, params)
+        if kernel_args is not None:
+            V, d, iterations, residual, status = _kernels.solve(
+                x, W, H, np.asarray(G, dtype=float),
+                NO_INVERSE if constant_G is None else constant_Ginv, V0,
+                p['tol'], p['maxiter'], MAX_CONDITION, *kernel_args)
+            return V, d, iterations, residual, SolverStatus(status)
+        Ginv = constant_Ginv if constant_G is not None else invert_control_map(G)
+        if Ginv is None:
+            return V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR
         folded = networks.at_state(W, x)
         if keep_residual:
             def dhat(V):
-                return networks.output_folded(folded, V[:m], V[m:]) + \
+                return networks.output_folded(folded, V, m) + \
                     split.residual(t, x, V[:m], params)
         else:
             def dhat(V):
-                return networks.output_folded(folded, V[:m], V[m:])
+                return networks.output_folded(folded, V, m)
         if solver == 'fixed-point' or not iterative:
             return solve_fixed_point(Ginv, G, H, dhat, V0, p['tol'],
                                      p['maxiter'], iterative=iterative)
 
         def jacobian(V):
-            jac = networks.jacobian_folded(folded, V[:m], V[m:], m)
+            jac = networks.jacobian_folded(folded, V, m)
             if keep_residual:
                 jac[:, :m] += residual_jacobian(t, x, V[:m], params)
             return jac

@@ -134,11 +134,16 @@ def _check_state_output(sys, name, n, m):
             f"{name}: expected the outputs to be the state (y = x)")
 
 
+def _compiles(solver, keep_residual):
+    """Whether the controller's solve has a compiled kernel."""
+    return solver == 'fixed-point' and not keep_residual
+
+
 def create_adaptive_loop(
         plant, nominal_model, nominal_controller, networks, split=None,
         slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
         tol=1e-10, maxiter=100, solver='fixed-point', keep_residual=False,
-        on_failure='raise', name='adaptive_loop'):
+        on_failure='raise', compiled=None, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -169,6 +174,9 @@ def create_adaptive_loop(
         See `create_adaptive_law`.
     on_failure : {'raise', 'warn', 'ignore'}
         See `create_approximate_system`.
+    compiled : bool, optional
+        Use the compiled kernels (numba) in the controller and the adaptive
+        law; None: where they apply.
     name : str
         Name of the closed loop.
 
@@ -241,10 +249,13 @@ def create_adaptive_loop(
             f"{reference!r}")
     controller = create_model_following_controller(
         nominal_model, split, networks, K=K, tol=tol, maxiter=maxiter,
-        solver=solver, keep_residual=keep_residual)
+        solver=solver, keep_residual=keep_residual,
+        compiled=None if compiled is None else compiled and _compiles(
+            solver, keep_residual))
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
-    law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma)
+    law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma,
+                              compiled=compiled)
 
     blocks = [plant, nominal_model, nominal_controller, controller,
               approximate, law] + ([reference] if reference is not None else [])

@@ -185,8 +185,13 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     updfcn = sys.updfcn
     nstates, ninputs = sys.nstates, sys.ninputs
 
+    merged = {'given': None}
+
     def f(t, x, u, params):
-        return np.asarray(updfcn(t, x, u, {**defaults, **params}),
+        # merge the defaults once per parameter dict (once per simulation)
+        if merged['given'] is not params:
+            merged.update(given=params, value={**defaults, **params})
+        return np.asarray(updfcn(t, x, u, merged['value']),
                           dtype=float).reshape(-1)
 
     zero = np.zeros(ninputs)

@@ -149,25 +149,21 @@ class ChannelNetworks:
         return [(basis, idx, np.array([rows[i] for i in idx]))
                 for basis, idx in self._control_groups]
 
-    def output_folded(self, folded, u=None, us=None):
-        """Network outputs from `at_state`, for new controls."""
+    def output_folded(self, folded, V, ninputs):
+        """Network outputs from `at_state`, at the augmented control ``V``."""
         dhat = np.zeros(self.nstates)
         for basis, idx, rows in folded:
-            dhat[idx] = rows @ basis.control_features(u, us) \
+            dhat[idx] = rows @ basis.control_features_at(V, ninputs) \
                 if basis.depends_on_control else rows[:, 0]
         return dhat
 
-    def jacobian_folded(self, folded, u, us, ninputs):
-        """Derivative of the outputs with respect to ``V = [U; Us]``.
+    def jacobian_folded(self, folded, V, ninputs):
+        """Derivative of `output_folded` with respect to ``V = [U; Us]``.
 
-        Returns an ``(n, ninputs + nslack)`` matrix; `folded` is from
-        `at_state`.
+        Returns an ``(n, len(V))`` matrix; `folded` is from `at_state`.
         """
-        nv = len(u) + len(us)
-        jac = np.zeros((self.nstates, nv))
+        jac = np.zeros((self.nstates, len(V)))
         for basis, idx, rows in folded:
             if basis.depends_on_control:
-                columns = np.concatenate([basis.u_indices,
-                                          ninputs + basis.us_indices])
-                jac[np.ix_(idx, columns)] = rows @ basis.control_jacobian(u, us)
+                jac[idx] = rows @ basis.control_jacobian_at(V, ninputs)
         return jac

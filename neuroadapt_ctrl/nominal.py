@@ -189,8 +189,12 @@ def create_dynamic_inversion_controller(
     def velocity_rows(t, x, u, params):
         return np.asarray(rhs(t, x, u, params), dtype=float)[vel]
 
+    merged = {'given': None}
+
     def output(t, _, inputs, params):
-        params = {**defaults, **params}
+        if merged['given'] is not params:
+            merged.update(given=params, value={**defaults, **params})
+        params = merged['value']
         x, r, rdot, rddot = inputs[:n], inputs[ir], inputs[ird], inputs[irdd]
         desired = rddot - Kd @ (x[vel] - rdot) - Kp @ (x[pos] - r)
         clipped = 0

@@ -118,3 +118,20 @@ def test_polynomial_factor_bad_degree():
 def test_control_jacobian_of_state_only_basis():
     with pytest.raises(ct.ControlArgument, match="no control factors"):
         nac.KroneckerBasis(x={0: 'trig'}).control_jacobian([0.0])
+
+
+def test_solver_hot_path_matches_generic_evaluation():
+    # control_features_at gathers from V = [U; Us] directly
+    basis = nac.KroneckerBasis(x={0: 'trig'}, u={1: 'sin', 0: 'trig'},
+                               us={0: 'sin'})
+    u, us = np.array([0.3, -0.5]), np.array([0.9])
+    V = np.concatenate([u, us])
+    np.testing.assert_allclose(basis.control_features_at(V, 2),
+                               basis.control_features(u, us), rtol=1e-15)
+    c, s = nac.TrigFactor(), nac.SineFactor()
+    np.testing.assert_allclose(basis.control_features_at(V, 2),
+                               np.kron(s(-0.5), np.kron(c(0.3), s(0.9))),
+                               rtol=1e-15)
+    jac = basis.control_jacobian_at(V, 2)
+    generic = basis.control_jacobian(u, us)    # columns: u[1], u[0], us[0]
+    np.testing.assert_allclose(jac[:, [1, 0, 2]], generic, rtol=1e-14)

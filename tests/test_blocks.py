@@ -23,7 +23,7 @@ def test_networks_output_is_weights_times_basis():
     np.testing.assert_allclose(nets.output(W, x, None, us), expected)
     # the solver's folded form gives the same
     folded = nets.at_state(W, x)
-    np.testing.assert_allclose(nets.output_folded(folded, None, us), expected)
+    np.testing.assert_allclose(nets.output_folded(folded, us, 0), expected)
     pieces = nets.split(W)
     np.testing.assert_array_equal(pieces[1], [7.0, 8.0])
 

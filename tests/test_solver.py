@@ -133,15 +133,30 @@ def test_non_contracting_map_is_reported():
     assert status == SolverStatus.NOT_CONVERGED
 
 
-def test_singular_G_is_reported_and_returns_nominal_control():
+def test_constant_singular_G_is_refused():
     split = nac.ModelSplit(zero_drift(2), [[1.0], [1.0]], 2, 1,
                            slack=[[1.0], [1.0]])
     nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'sin'}), None])
-    ctrl = nac.create_model_following_controller(chain(), split, nets)
+    with pytest.raises(ct.ControlArgument,
+                       match="slack: G = .* is constant and singular"):
+        nac.create_model_following_controller(chain(), split, nets)
+
+
+@pytest.mark.parametrize("compiled", [False, None])
+def test_singular_G_is_reported_and_returns_nominal_control(compiled):
+    # C(X) = [[x0], [x0]]: G = [[0, x0], [1, x0]] is singular at x0 = 0
+    split = nac.ModelSplit(zero_drift(2), [[0.0], [1.0]], 2, 1,
+                           slack=lambda t, x, p: np.array([[x[0]], [x[0]]]))
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(us={0: 'sin'}), None])
+    ctrl = nac.create_model_following_controller(chain(), split, nets,
+                                                 compiled=compiled)
     V, _, _, residual, status = run(ctrl, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0],
-                                    [0.7], [0.0, 0.0])
+                                    [0.7], [0.0, 0.1])
     assert status == SolverStatus.SINGULAR and np.isinf(residual)
     np.testing.assert_array_equal(V, [0.7, 0.0])
+    *_, status = run(ctrl, [0.5, 0.0], [0.0, 0.0], [0.0, 0.0], [0.7],
+                     [0.0, 0.1])
+    assert status == SolverStatus.CONVERGED
 
 
 def test_non_finite_input_is_reported():

@@ -1,0 +1,188 @@
+"""Compiled kernel of the fixed-point control solve (optional, numba).
+
+With numba installed (the ``fast`` extra), a model-following controller
+whose bases use only the paper's factors (``'trig'``, ``'sin'``) folds the
+weights and runs the fixed-point iteration in one compiled call.  The numpy
+path computes the same numbers and is used everywhere else; setting the
+environment variable ``NEUROADAPT_NO_NUMBA=1`` forces it.
+"""
+
+import os
+
+import numpy as np
+
+from .basis import SineFactor, TrigFactor
+
+__all__ = []
+
+try:
+    if os.environ.get('NEUROADAPT_NO_NUMBA'):
+        raise ImportError
+    import numba
+except ImportError:     # pragma: no cover - depends on the machine
+    numba = None
+
+#: Factor classes the kernel knows, by code: values [1, sin z (, cos z)]
+_CODES = {TrigFactor: 0, SineFactor: 1}
+
+
+def available():
+    """Whether the compiled kernel can be used on this machine."""
+    return numba is not None
+
+
+class Structure:
+    """The networks' layout as flat arrays the kernel reads."""
+
+    def __init__(self, networks, ninputs):
+        active = [(i, b, s) for i, (b, s) in
+                  enumerate(zip(networks.bases, networks.slices))
+                  if b is not None]
+        factors = [f for _, b, _ in active
+                   for f in b._state_factors + b._control_factors]
+        self.supported = bool(active) and all(
+            type(f) in _CODES for f in factors)
+        if not self.supported:
+            return
+        count = len(active)
+        kmax = max(max(len(b._state_factors), len(b._control_factors), 1)
+                   for _, b, _ in active)
+        pmax = max(max(b.state_size, b.control_size) for _, b, _ in active)
+        self.channel = np.array([i for i, _, _ in active], dtype=np.int64)
+        self.offset = np.array([s.start for _, _, s in active], dtype=np.int64)
+        shape = (2, count, kmax)
+        self.nfactors = np.zeros((2, count), dtype=np.int64)
+        self.size = np.zeros((2, count), dtype=np.int64)
+        self.index = np.zeros(shape, dtype=np.int64)     # into x or V
+        self.code = np.zeros(shape, dtype=np.int64)
+        self.table = np.zeros((2, count, pmax, kmax), dtype=np.int64)
+        # channels with the same control part share one Phi_v per iteration
+        keys = {}
+        self.group = np.zeros(count, dtype=np.int64)
+        for r, (_, basis, _) in enumerate(active):
+            self.group[r] = keys.setdefault(basis.control_key, len(keys))
+            parts = ((basis._state_factors, basis.state_indices),
+                     (basis._control_factors, np.concatenate(
+                         [basis.u_indices, ninputs + basis.us_indices])))
+            for part, (facs, idx) in enumerate(parts):
+                k = len(facs)
+                self.nfactors[part, r] = k
+                self.size[part, r] = int(np.prod([f.size for f in facs]))
+                if k:
+                    self.index[part, r, :k] = idx
+                    self.code[part, r, :k] = [_CODES[type(f)] for f in facs]
+                    multi = np.indices([f.size for f in facs]).reshape(k, -1).T
+                    self.table[part, r, :len(multi), :k] = multi
+        self.ngroups = len(keys)
+        self.nstates = networks.nstates
+        self.pmax = pmax
+
+    def args(self):
+        return (self.channel, self.offset, self.nfactors, self.size,
+                self.index, self.code, self.table, self.group, self.ngroups,
+                self.nstates, self.pmax)
+
+
+if numba is not None:
+    @numba.njit(cache=True)
+    def _features(z, part, r, nfactors, size, index, code, table, out):
+        """Product-table features of channel row r, part 0 (x) or 1 (V)."""
+        k = nfactors[part, r]
+        sines = np.empty(k)
+        cosines = np.empty(k)
+        for l in range(k):
+            value = z[index[part, r, l]]
+            sines[l] = np.sin(value)
+            cosines[l] = np.cos(value)
+        for j in range(size[part, r]):
+            acc = 1.0
+            for l in range(k):
+                e = table[part, r, j, l]
+                if e == 1:
+                    acc *= sines[l]
+                elif e == 2:
+                    acc *= cosines[l]
+            out[j] = acc
+        return size[part, r]
+
+    @numba.njit(cache=True)
+    def _dhat(V, folded, channel, nfactors, size, index, code, table, group,
+              ngroups, nstates, pmax, out):
+        phi = np.empty((ngroups, pmax))
+        done = np.zeros(ngroups, dtype=np.bool_)
+        out[:] = 0.0
+        for r in range(channel.size):
+            g = group[r]
+            if not done[g]:
+                _features(V, 1, r, nfactors, size, index, code, table, phi[g])
+                done[g] = True
+            acc = 0.0
+            for v in range(size[1, r]):
+                acc += folded[r, v] * phi[g, v]
+            out[channel[r]] = acc
+
+    @numba.njit(cache=True)
+    def solve(x, W, H, G, Ginv, V0, tol, maxiter, max_condition, channel,
+              offset, nfactors, size, index, code, table, group, ngroups,
+              nstates, pmax):
+        """Fold the weights at X, iterate V = G^-1 (H - dhat(V)).
+
+        An empty `Ginv` means: invert `G` here, after checking it.
+        """
+        d = np.zeros(nstates)
+        if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
+            return V0.copy(), d, 0, np.inf, 3
+        if Ginv.size == 0:
+            if not np.linalg.cond(G) < max_condition:   # SVD: singular -> inf
+                return V0.copy(), d, 0, np.inf, 2
+            Ginv = np.ascontiguousarray(np.linalg.inv(G))
+        count = channel.size
+        folded = np.zeros((count, pmax))
+        phi_x = np.empty(pmax)
+        for r in range(count):
+            ps = _features(x, 0, r, nfactors, size, index, code, table, phi_x)
+            pv = size[1, r]
+            base = offset[r]
+            for s in range(ps):
+                for v in range(pv):
+                    folded[r, v] += phi_x[s] * W[base + s * pv + v]
+        n = V0.size
+        scale = tol * max(1.0, np.max(np.abs(H)))
+        V = V0.copy()
+        _dhat(V, folded, channel, nfactors, size, index, code, table, group,
+              ngroups, nstates, pmax, d)
+        residual = np.inf
+        for k in range(maxiter + 1):
+            residual = np.max(np.abs(G @ V + d - H))
+            if not np.isfinite(residual):
+                return V, d, k, residual, 3
+            if residual <= scale:
+                return V, d, k, residual, 0
+            if k == maxiter:
+                break
+            V = Ginv @ (H - d)
+            _dhat(V, folded, channel, nfactors, size, index, code, table,
+                  group, ngroups, nstates, pmax, d)
+        return V, d, maxiter, residual, 1
+
+    @numba.njit(cache=True)
+    def weight_rates(x, V, W, error, gamma, leak, channel, offset, nfactors,
+                     size, index, code, table, group, ngroups, nstates, pmax):
+        """The adaptive law: gamma_i e_i Phi_i(X, V) - gamma_i sigma_i W_i."""
+        dW = np.zeros(W.size)
+        phi_x = np.empty(pmax)
+        phi_v = np.empty(pmax)
+        for r in range(channel.size):
+            i = channel[r]
+            ps = _features(x, 0, r, nfactors, size, index, code, table, phi_x)
+            pv = _features(V, 1, r, nfactors, size, index, code, table, phi_v)
+            base = offset[r]
+            rate = gamma[i] * error[i]
+            for s in range(ps):
+                scaled = rate * phi_x[s]
+                for v in range(pv):
+                    k = base + s * pv + v
+                    dW[k] = scaled * phi_v[v] - leak[i] * W[k]
+        return dW
+else:   # pragma: no cover
+    solve = weight_rates = None
