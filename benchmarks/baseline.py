@@ -123,15 +123,19 @@ def double_pendulum(tfinal=dp.TFINAL):
         f0 = dp.vector_field(x, [0.0, 0.0])
         H = fstar - K @ (xa - xd) - (x - xa) - f0
 
+        def features(V):
+            # channels 1, 2 share a basis, and so do 3, 4
+            first, second = basis(x, V, 0), basis(x, V, 2)
+            return np.array([first, first, second, second])
+
         def dhat(V):
-            return np.array([W[i] @ basis(x, V, i) for i in range(4)])
+            return np.sum(W * features(V), axis=1)
 
         V, d = fixed_point(G, H, dhat, np.concatenate([ud, [0.0, 0.0]]))
         dx = dp.vector_field(x, V[:2]) + dp.disturbance(x)
         dxa = f0 + G @ V + d + (x - xa)
         e = x - xa
-        dW = np.array([gamma * e[i] * basis(x, V, i) - gamma * sigma * W[i]
-                       for i in range(4)])
+        dW = gamma * e[:, None] * features(V) - gamma * sigma * W
         return np.concatenate([dx, fstar, dxa, dW.ravel()])
 
     y0 = np.zeros(12 + 576)

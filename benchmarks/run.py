@@ -1,0 +1,239 @@
+"""Benchmark: the paper's loops in every mode, against a plain baseline.
+
+Times, in one run and on one machine, (a) the block diagram through
+``ct.interconnect`` and ``ct.input_output_response`` (fixed-step RK4,
+dt = 0.01, and the default integrator), (b) the fused mode and the numpy-
+only paths, and (c) the plain numpy script in ``baseline.py``; checks that
+they give the same trajectories; prints medians and ratios, the cost of one
+control solve, and how the cost grows with the basis size, the number of
+channels and the horizon.
+
+    python benchmarks/run.py [--repeat 3] [--horizon-scale 1.0]
+
+Timings go to stdout only; the tests check the trajectories, not the time.
+"""
+
+import argparse
+import statistics
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+import control as ct
+
+sys.path.insert(0, str(Path(__file__).parent))
+import baseline     # noqa: E402
+
+import neuroadapt_ctrl as nac   # noqa: E402
+from neuroadapt_ctrl import _kernels   # noqa: E402
+from neuroadapt_ctrl.systems import double_pendulum, van_der_pol  # noqa: E402
+
+RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+
+
+def median_time(fun, repeat):
+    times, result = [], None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = fun()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), result
+
+
+def grid(tfinal):
+    return np.arange(0.0, tfinal + 1e-9, 0.01)
+
+
+def simulate(sys, X0, T, **kwargs):
+    return ct.input_output_response(sys, T, 0, X0, **kwargs)
+
+
+def compare_loop(name, module, base, tfinal, repeat):
+    """All modes of one paper loop; returns the rows printed."""
+    T = grid(tfinal)
+    ex = module.paper_example(tfinal=tfinal)
+    slow = module.paper_example(tfinal=tfinal, compiled=False)
+    X0 = ex.adaptive.X0
+    fused = nac.fuse(ex.adaptive.sys)
+    fused_slow = nac.fuse(slow.adaptive.sys)
+    for sys in (ex.adaptive.sys, fused):         # compile the kernels first
+        simulate(sys, X0, T[:3], **RK4)
+
+    t_base, (tb, xb, *_) = median_time(lambda: base(tfinal), max(1, repeat // 2))
+    modes = [
+        ('block diagram, RK4', ex.adaptive.sys, RK4),
+        ('block diagram, RK4, numpy only', slow.adaptive.sys, RK4),
+        ('block diagram, default integrator', ex.adaptive.sys, {}),
+        ('fused, RK4', fused, RK4),
+        ('fused, RK4, numpy only', fused_slow, RK4),
+        ('fused, default integrator', fused, {}),
+    ]
+    results = {}
+    print(f"\n{name}, {tfinal:g} s (medians of {repeat}; baseline "
+          f"{max(1, repeat // 2)}):")
+    print(f"  {'mode':38s} {'time (s)':>9s} {'vs baseline':>12s}")
+    print(f"  {'plain numpy baseline, RK4':38s} {t_base:9.3f} {1.0:11.1f}x")
+    for label, sys, kwargs in modes:
+        seconds, resp = median_time(lambda: simulate(sys, X0, T, **kwargs),
+                                    repeat)
+        results[label] = (seconds, resp)
+        print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x")
+    x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')
+    checks = {
+        'baseline vs block diagram (RK4)': np.abs(xb - x_rk4).max(),
+        'fused vs block diagram (RK4)': np.abs(
+            nac.signals(results['fused, RK4'][1], 'x') - x_rk4).max(),
+        'numpy-only vs compiled (RK4)': np.abs(
+            nac.signals(results['block diagram, RK4, numpy only'][1], 'x')
+            - x_rk4).max(),
+        'default integrator vs RK4 (accuracy)': np.abs(
+            nac.signals(results['block diagram, default integrator'][1], 'x')
+            - x_rk4).max(),
+    }
+    for label, value in checks.items():
+        print(f"  max |x difference|, {label:38s} {value:.1e}")
+    return t_base, results
+
+
+def solve_cost(repeat):
+    """Microseconds of one pendulum control solve (controller output)."""
+    ex = double_pendulum.paper_example()
+    resp = simulate(nac.fuse(ex.adaptive.sys), ex.adaptive.X0,
+                    np.linspace(0, 20, 3))
+    sys = ex.adaptive.sys
+    sys._update_params({})
+    inputs, _ = sys._compute_static_io(20.0, resp.states[:, -1], np.zeros(0))
+    first = sum(s.ninputs for s in sys.syslist[:3])
+    rows = []
+    for compiled in (True, False):
+        if compiled and not _kernels.available():
+            continue
+        ctrl = nac.create_model_following_controller(
+            ex.loop.nominal_model, ex.loop.split, ex.loop.networks, K=5.0,
+            compiled=compiled)
+        u = inputs[first:first + ctrl.ninputs]
+        params = dict(ctrl.params)
+        clock = iter(range(10 ** 9))      # a new time each call: no cache hit
+        ctrl.outfcn(-1.0, [], u, params)
+        number = 300
+        samples = timeit.repeat(lambda: ctrl.outfcn(next(clock), [], u, params),
+                                number=number, repeat=max(3, repeat))
+        iterations = int(ctrl.outfcn(-2.0, [], u, params)[-3])
+        rows.append((compiled, 1e6 * statistics.median(samples) / number,
+                     iterations))
+    print("\none control solve of the pendulum (controller output: H, "
+          "network output and fixed-point solve), at t = 20 s:")
+    for compiled, micro, iterations in rows:
+        label = 'compiled kernel' if compiled else 'numpy only'
+        print(f"  {label:16s} {micro:8.1f} us  ({iterations} iterations)")
+
+
+def scaling_basis(repeat, tfinal):
+    """Fused pendulum loop, RK4, with bases from 144 to 6561 terms."""
+    print(f"\ncost against basis size (pendulum, fused, RK4, {tfinal:g} s):")
+    T = grid(tfinal)
+    specs = {
+        144: dict(state='first2', control='sin'),
+        1296: dict(state='all4', control='sin'),
+        6561: dict(state='all4', control='trig'),
+    }
+    base_time = None
+    for size, spec in specs.items():
+        ex = double_pendulum.paper_example(tfinal=tfinal)
+        nominal = ex.loop.nominal_model
+        networks = _pendulum_networks(**spec)
+        loop = nac.create_adaptive_loop(
+            double_pendulum.create_plant(), nominal,
+            double_pendulum.create_nominal_controller(nominal), networks,
+            split=double_pendulum.create_split(nominal),
+            reference=double_pendulum.create_reference(), K=5.0, gamma=20.0)
+        fused = nac.fuse(loop.sys)
+        X0 = loop.initial_state(np.zeros(4))
+        simulate(fused, X0, T[:3], **RK4)
+        seconds, _ = median_time(lambda: simulate(fused, X0, T, **RK4), repeat)
+        base_time = base_time or seconds / size
+        print(f"  {size:5d} terms x 4 channels: {seconds:7.3f} s   "
+              f"time/term relative to 144: {seconds / size / base_time:5.2f}")
+
+
+def _pendulum_networks(state, control):
+    states = [{0: 'trig', 1: 'trig'}, {2: 'trig', 3: 'trig'}]
+    if state == 'all4':
+        states = [{i: 'trig' for i in range(4)}] * 2
+    controls = dict(u={0: control, 1: control}, us={0: control, 1: control})
+    bases = [nac.KroneckerBasis(x=s, **controls) for s in states]
+    return nac.ChannelNetworks([bases[0], bases[0], bases[1], bases[1]])
+
+
+def scaling_channels(repeat, tfinal):
+    """n decoupled plants x_i' = -x_i + u_i + 0.5 sin x_i, n = 1 .. 16."""
+    print(f"\ncost against channels (n decoupled scalar plants, fused, RK4, "
+          f"{tfinal:g} s):")
+    T = grid(tfinal)
+    base_time = None
+    for n in (1, 4, 16):
+        def model(t, x, u, p):
+            return -x + u
+        names = [f'x[{i}]' for i in range(n)]
+        plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.5 * np.sin(x),
+                         None, states=names, outputs=names,
+                         inputs=[f'u[{i}]' for i in range(n)], name='plant')
+        nominal = ct.nlsys(model, None, states=[f'xd[{i}]' for i in range(n)],
+                           outputs=[f'xd[{i}]' for i in range(n)],
+                           inputs=[f'ud[{i}]' for i in range(n)],
+                           name='nominal_model')
+        ctrl = nac.create_lqr_controller(nominal, np.eye(n), np.eye(n))
+        nets = nac.ChannelNetworks([nac.KroneckerBasis(x={i: 'trig'},
+                                                       u={i: 'sin'})
+                                    for i in range(n)])
+        loop = nac.create_adaptive_loop(plant, nominal, ctrl, nets,
+                                        split=nac.ModelSplit(
+                                            lambda t, x, p: -x, np.eye(n),
+                                            n, n))
+        fused = nac.fuse(loop.sys)
+        X0 = loop.initial_state(np.ones(n))
+        simulate(fused, X0, T[:3], **RK4)
+        seconds, _ = median_time(lambda: simulate(fused, X0, T, **RK4), repeat)
+        base_time = base_time or seconds
+        print(f"  {n:3d} channels: {seconds:7.3f} s   relative to 1: "
+              f"{seconds / base_time:5.2f}")
+
+
+def scaling_horizon(repeat):
+    print("\ncost against horizon (Van der Pol, fused, RK4):")
+    per_second = None
+    for tfinal in (5.0, 10.0, 20.0):
+        ex = van_der_pol.paper_example(tfinal=tfinal)
+        fused = nac.fuse(ex.adaptive.sys)
+        T = grid(tfinal)
+        simulate(fused, ex.adaptive.X0, T[:3], **RK4)
+        seconds, _ = median_time(
+            lambda: simulate(fused, ex.adaptive.X0, T, **RK4), repeat)
+        per_second = per_second or seconds / tfinal
+        print(f"  {tfinal:5.1f} s: {seconds:7.3f} s   time per simulated "
+              f"second relative to 5 s: {seconds / tfinal / per_second:5.2f}")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeat', type=int, default=3)
+    parser.add_argument('--horizon-scale', type=float, default=1.0,
+                        help='scale the paper horizons (15 s, 30 s)')
+    args = parser.parse_args()
+    print(f"numba kernels: {'on' if _kernels.available() else 'off'}")
+    scale = args.horizon_scale
+    compare_loop('Van der Pol', van_der_pol, baseline.van_der_pol,
+                 van_der_pol.TFINAL * scale, args.repeat)
+    compare_loop('double inverted pendulum', double_pendulum,
+                 baseline.double_pendulum, double_pendulum.TFINAL * scale,
+                 args.repeat)
+    solve_cost(args.repeat)
+    scaling_basis(args.repeat, 2.0)
+    scaling_channels(args.repeat, 5.0)
+    scaling_horizon(args.repeat)
+
+
+if __name__ == '__main__':
+    main()
