@@ -11,7 +11,6 @@ model keeping it).  Saves the figures, prints the key figures.
 """
 
 import argparse
-import pathlib
 import time
 
 import numpy as np
@@ -111,22 +110,13 @@ def figures(ex, responses):
     return figs
 
 
-def plot(ex, responses, outdir):
-    """Save the figures as PNG files in `outdir`."""
-    outdir = pathlib.Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    for name, fig in figures(ex, responses).items():
-        fig.savefig(outdir / f'{name}.png', dpi=120)
-        plt.close(fig)
-
-
 def main(outdir='figures'):
     variants = simulate_variants()
     ex, adaptive, _ = variants['fixed point, networks learn tanh residual']
     responses = {'ideal': ex.ideal.simulate(ex.timepts),
                  'nominal': ex.nominal.simulate(ex.timepts),
                  'adaptive': adaptive}
-    plot(ex, responses, outdir)
+    nac.save_figures(figures(ex, responses), outdir)
 
     print("Double inverted pendulum (paper section 3.2), default integrator, "
           "30 s")

@@ -9,7 +9,6 @@ plant ("nominal") and the adaptive controller on the actual plant
 """
 
 import argparse
-import pathlib
 
 import numpy as np
 import matplotlib
@@ -96,18 +95,9 @@ def figures(ex, responses):
     return figs
 
 
-def plot(ex, responses, outdir):
-    """Save the figures as PNG files in `outdir`."""
-    outdir = pathlib.Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    for name, fig in figures(ex, responses).items():
-        fig.savefig(outdir / f'{name}.png', dpi=120)
-        plt.close(fig)
-
-
 def main(outdir='figures'):
     ex, responses = simulate()
-    plot(ex, responses, outdir)
+    nac.save_figures(figures(ex, responses), outdir)
     figures = summary(ex, responses)
     print("Van der Pol (paper section 3.1), default integrator, 15 s")
     for name, x in figures['final_x'].items():

@@ -1,11 +1,12 @@
-"""Reading results: signals by name, weight histories, error measures."""
+"""Reading results: signals by name, weight histories, error measures, figures."""
 
 import re
 
 import numpy as np
 import control as ct
 
-__all__ = ['signal', 'signals', 'weight_history', 'learning_target', 'rms']
+__all__ = ['signal', 'signals', 'weight_history', 'learning_target', 'rms',
+           'save_figures']
 
 
 def _labelled(resp):
@@ -209,3 +210,43 @@ def rms(values, axis=-1):
     """
     values = np.asarray(values, dtype=float)
     return np.sqrt(np.mean(values ** 2, axis=axis))
+
+
+def save_figures(figures, outdir, dpi=120):
+    """Save matplotlib figures as ``outdir/<name>.png`` and close them.
+
+    Parameters
+    ----------
+    figures : dict of str to matplotlib.figure.Figure
+        Figures by file name (without extension).
+    outdir : str or path
+        Folder, created if missing.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import matplotlib.pyplot as plt
+    >>> import neuroadapt_ctrl as nac
+    >>> fig, ax = plt.subplots()
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     [path.name for path in nac.save_figures({'demo': fig}, folder)]
+    ['demo.png']
+    """
+    import pathlib
+    import matplotlib.pyplot as plt
+
+    outdir = pathlib.Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figures.items():
+        paths.append(outdir / f'{name}.png')
+        fig.savefig(paths[-1], dpi=dpi)
+        plt.close(fig)
+    return paths
