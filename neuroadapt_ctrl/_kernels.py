@@ -131,10 +131,10 @@ if numba is not None:
         """
         d = np.zeros(nstates)
         if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
-            return V0.copy(), d, 0, np.inf, 3
+            return V0.copy(), d, 0, np.inf, 3, 0.0
         if Ginv.size == 0:
             if not np.linalg.cond(G) < max_condition:   # SVD: singular -> inf
-                return V0.copy(), d, 0, np.inf, 2
+                return V0.copy(), d, 0, np.inf, 2, 0.0
             Ginv = np.ascontiguousarray(np.linalg.inv(G))
         count = channel.size
         folded = np.zeros((count, pmax))
@@ -152,18 +152,24 @@ if numba is not None:
         _dhat(V, folded, channel, nfactors, size, index, code, table, group,
               ngroups, nstates, pmax, d)
         residual = np.inf
+        last = rate = 0.0
         for k in range(maxiter + 1):
             residual = np.max(np.abs(G @ V + d - H))
             if not np.isfinite(residual):
-                return V, d, k, residual, 3
+                return V, d, k, residual, 3, rate
             if residual <= scale:
-                return V, d, k, residual, 0
+                return V, d, k, residual, 0, rate
             if k == maxiter:
                 break
-            V = Ginv @ (H - d)
+            V_new = Ginv @ (H - d)
+            length = np.max(np.abs(V_new - V))
+            if last > 0 and np.isfinite(length):
+                rate = length / last
+            last = length
+            V = V_new
             _dhat(V, folded, channel, nfactors, size, index, code, table,
                   group, ngroups, nstates, pmax, d)
-        return V, d, maxiter, residual, 1
+        return V, d, maxiter, residual, 1, rate
 
     @numba.njit(cache=True)
     def weight_rates(x, V, W, error, gamma, leak, channel, offset, nfactors,

@@ -17,7 +17,8 @@ from ._validation import choice, gain_matrix, positive_float, positive_int
 from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks
-from .solver import (MAX_CONDITION, SOLVERS, SolverStatus, invert_control_map,
+from .solver import (MAX_CONDITION, SOLVERS, SolveResult, SolverStatus,
+                     invert_control_map,
                      solve_fixed_point, solve_newton)
 
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
@@ -25,7 +26,8 @@ __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
 NO_INVERSE = np.zeros((0, 0))   # tells the kernel to invert G itself
 
 #: Diagnostic outputs of the model-following controller, after u, us, dhat
-DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status']
+DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status',
+                      'solver_rate']
 
 
 def check_nominal_model(nominal_model, split):
@@ -86,7 +88,9 @@ def create_model_following_controller(
     NonlinearIOSystem
         Static system with inputs ``x[i], xa[i], xd[i], ud[j], W[k]`` and
         outputs ``u[j], us[k], dhat[i], solver_iterations,
-        solver_residual, solver_status`` (see `SolverStatus`).
+        solver_residual, solver_status`` (see `SolverStatus`) and
+        ``solver_rate`` (ratio of the last two step lengths, a local
+        contraction estimate).
 
     Notes
     -----
@@ -179,19 +183,20 @@ def create_model_following_controller(
                             inputs[iud], inputs[iW])
         V0 = np.concatenate([ud, np.zeros(ns)])
         if not np.all(np.isfinite(inputs)):
-            return V0, np.zeros(n), 0, np.inf, SolverStatus.NONFINITE
+            return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.NONFINITE)
         G = split.G(t, x, params) if constant_G is None else constant_G
         fstar = np.asarray(nominal_rhs(t, xd, ud, p['nominal']), dtype=float)
         H = fstar - p['K'] @ (xa - xd) - (x - xa) - split.f0(t, x, params)
         if kernel_args is not None:
-            V, d, iterations, residual, status = _kernels.solve(
+            V, d, iterations, residual, status, rate = _kernels.solve(
                 x, W, H, np.asarray(G, dtype=float),
                 NO_INVERSE if constant_G is None else constant_Ginv, V0,
                 p['tol'], p['maxiter'], MAX_CONDITION, *kernel_args)
-            return V, d, iterations, residual, SolverStatus(status)
+            return SolveResult(V, d, iterations, residual,
+                               SolverStatus(status), rate)
         Ginv = constant_Ginv if constant_G is not None else invert_control_map(G)
         if Ginv is None:
-            return V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR
+            return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR)
         folded = networks.at_state(W, x)
         if keep_residual:
             def dhat(V):
@@ -221,12 +226,12 @@ def create_model_following_controller(
     def output(t, x, u, params):
         key = (t, u.tobytes())
         if cache['key'] != key or cache['params'] is not params:
-            V, d, iterations, residual, status = solve(t, u, params)
+            V, d, iterations, residual, status, rate = solve(t, u, params)
             # dhat output: the network estimate only, without the residual
             if keep_residual and status <= SolverStatus.NOT_CONVERGED:
                 d = d - split.residual(t, u[ix], V[:m], params)
             cache.update(key=key, params=params, y=np.concatenate(
-                [V, d, [iterations, residual, int(status)]]))
+                [V, d, [iterations, residual, int(status), rate]]))
         return cache['y']
 
     return ct.nlsys(

@@ -45,6 +45,10 @@ class SolveResult(NamedTuple):
         ``||G V + dhat(V) - H||_inf``.
     status : SolverStatus
         Outcome.
+    rate : float
+        Local contraction estimate: the ratio of the last two step lengths
+        (0 when fewer than two steps were taken).  Near or above 1, the map
+        does not contract there.
 
     Examples
     --------
@@ -60,6 +64,7 @@ class SolveResult(NamedTuple):
     iterations: int         #: number of G^-1 applications
     residual: float         #: ||G V + dhat(V) - H||_inf
     status: SolverStatus    #: outcome
+    rate: float = 0.0       #: ratio of the last two step lengths
 
 
 #: The solvers a model-following controller can use
@@ -130,17 +135,35 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
         status = SolverStatus.CONVERGED if residual <= scale else \
             SolverStatus.NOT_CONVERGED
         return SolveResult(V, d, 1, residual, status)
+    steps = _Steps()
     for k in range(maxiter + 1):
         residual = float(np.max(np.abs(G @ V + d - H)))
         if not np.isfinite(residual):
-            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE)
+            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
+                               steps.rate)
         if residual <= scale:
-            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED)
+            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED,
+                               steps.rate)
         if k == maxiter:
             break
-        V = Ginv @ (H - d)
+        V = steps.take(V, Ginv @ (H - d))
         d = dhat(V)
-    return SolveResult(V, d, maxiter, residual, SolverStatus.NOT_CONVERGED)
+    return SolveResult(V, d, maxiter, residual, SolverStatus.NOT_CONVERGED,
+                       steps.rate)
+
+
+class _Steps:
+    """Ratio of successive step lengths: the local contraction estimate."""
+
+    def __init__(self):
+        self.last, self.rate = 0.0, 0.0
+
+    def take(self, V, V_new):
+        length = float(np.max(np.abs(V_new - V)))
+        if self.last > 0 and np.isfinite(length):
+            self.rate = length / self.last
+        self.last = length
+        return V_new
 
 
 class ControlSolveError(RuntimeError):
@@ -204,18 +227,22 @@ def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
     scale = tol * max(1.0, float(np.max(np.abs(H))))
     V = V0
     d = dhat(V)
+    steps = _Steps()
     for k in range(maxiter + 1):
         F = G @ V + d - H
         residual = float(np.max(np.abs(F)))
         if not np.isfinite(residual):
-            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE)
+            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
+                               steps.rate)
         if residual <= scale:
-            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED)
+            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED,
+                               steps.rate)
         if k == maxiter:
             break
         try:
-            V = V - np.linalg.solve(G + jacobian(V), F)
+            V = steps.take(V, V - np.linalg.solve(G + jacobian(V), F))
         except np.linalg.LinAlgError:
             break
         d = dhat(V)
-    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED)
+    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED,
+                       steps.rate)

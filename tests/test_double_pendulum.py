@@ -145,10 +145,14 @@ def test_newton_and_fixed_point_agree(keep_residual):
             model, split, nets, K=5.0, tol=1e-13, solver=solver,
             keep_residual=keep_residual)
         out[solver] = ctrl.output(0, [], inputs)
-    fixed, newton = out['fixed-point'], out['newton']
-    np.testing.assert_allclose(newton[:8], fixed[:8], atol=1e-10)
-    assert newton[-1] == fixed[-1] == nac.SolverStatus.CONVERGED
-    assert newton[-3] < fixed[-3]       # fewer iterations
+    labels = ctrl.output_labels
+    fixed, newton = (dict(zip(labels, out[s])) for s in nac.SOLVERS)
+    for label in labels[:8]:            # u, us, dhat
+        assert newton[label] == pytest.approx(fixed[label], abs=1e-10)
+    assert newton['solver_status'] == fixed['solver_status'] == 0
+    assert newton['solver_iterations'] < fixed['solver_iterations']
+    assert 0 < fixed['solver_rate'] < 1       # a contraction, linear rate
+    assert newton['solver_rate'] < fixed['solver_rate']   # faster
 
 
 # --- closed loop, through the example script ------------------------------

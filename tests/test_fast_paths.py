@@ -72,9 +72,14 @@ def test_compiled_solve_matches_numpy(module, seed):
     fast = nac.create_model_following_controller(*args, K=3.0, compiled=True)
     slow = nac.create_model_following_controller(*args, K=3.0, compiled=False)
     y_fast, y_slow = fast.output(0, [], inputs), slow.output(0, [], inputs)
-    assert y_fast[-1] == y_slow[-1] == nac.SolverStatus.CONVERGED
-    np.testing.assert_allclose(y_fast[:-3], y_slow[:-3], atol=1e-12)
-    assert y_fast[-3] == y_slow[-3]         # same iteration count
+    diag = fast.output_labels.index('solver_iterations')
+    fast_d = dict(zip(fast.output_labels, y_fast))
+    slow_d = dict(zip(fast.output_labels, y_slow))
+    assert fast_d['solver_status'] == slow_d['solver_status'] == 0
+    np.testing.assert_allclose(y_fast[:diag], y_slow[:diag], atol=1e-12)
+    assert fast_d['solver_iterations'] == slow_d['solver_iterations']
+    assert fast_d['solver_rate'] == pytest.approx(slow_d['solver_rate'],
+                                                  rel=1e-6)
 
 
 @needs_numba

@@ -33,8 +33,10 @@ def run(ctrl, x, xa, xd, ud, W):
     """Controller outputs split into (V, dhat, iterations, residual, status)."""
     y = ctrl.output(0.0, [], np.concatenate([x, xa, xd, ud, W]))
     n = len(x)
-    V, dhat, diag = y[:n], y[n:2 * n], y[2 * n:]
-    return V, dhat, int(diag[0]), diag[1], SolverStatus(int(diag[2]))
+    V, dhat = y[:n], y[n:2 * n]
+    diag = dict(zip(ctrl.output_labels, y))
+    return (V, dhat, int(diag['solver_iterations']), diag['solver_residual'],
+            SolverStatus(int(diag['solver_status'])))
 
 
 def test_square_affine_closed_form_by_hand():
