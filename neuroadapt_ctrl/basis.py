@@ -34,6 +34,8 @@ class Factor:
     lipschitz : float
         A Lipschitz constant of ``z -> c(z)`` in the 2-norm (a bound on
         ``||c'(z)||_2`` over all ``z``).
+    bound : float
+        A bound on ``||c(z)||_2`` over all ``z``.
 
     Examples
     --------
@@ -45,6 +47,7 @@ class Factor:
     ...     centres = np.array([-1.0, 0.0, 1.0])
     ...     size = 3
     ...     lipschitz = np.sqrt(3 * 2 / np.e)
+    ...     bound = np.sqrt(3)
     ...     def __call__(self, z):
     ...         return np.exp(-(np.asarray(z)[..., None] - self.centres) ** 2)
     ...     def derivative(self, z):
@@ -56,6 +59,7 @@ class Factor:
 
     size = 0
     lipschitz = np.inf
+    bound = np.inf
 
     def __call__(self, z):
         raise NotImplementedError
@@ -87,6 +91,7 @@ class TrigFactor(Factor):
 
     size = 3
     lipschitz = 1.0     # ||(0, cos z, -sin z)|| = 1
+    bound = math.sqrt(2.0)
 
     def __call__(self, z):
         if np.ndim(z) == 0:     # the solver's case: skip array building
@@ -115,6 +120,7 @@ class SineFactor(Factor):
 
     size = 2
     lipschitz = 1.0
+    bound = math.sqrt(2.0)
 
     def __call__(self, z):
         if np.ndim(z) == 0:
@@ -427,6 +433,34 @@ class KroneckerBasis:
         columns = [_kron_chain(values[:k] + [derivs[k]] + values[k + 1:])
                    for k in range(len(values))]
         return np.stack(columns, axis=-1)
+
+    def control_lipschitz(self):
+        """A Lipschitz constant of ``V -> Phi(X, V)``, valid for every ``X``.
+
+        ``sup ||Phi_x|| * sqrt(sum_l (L_l prod_{m != l} B_m)^2)`` with
+        ``L``, ``B`` the factors' `lipschitz` and `bound`: the Frobenius
+        norm of the Jacobian, bounded column by column.  Not 1 in general,
+        as the paper's appendix assumes.
+
+        Returns
+        -------
+        float
+            0 when the basis has no control factors.
+
+        Examples
+        --------
+        >>> import neuroadapt_ctrl as nac
+        >>> basis = nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'})
+        >>> round(basis.control_lipschitz(), 12)     # ||Phi_x|| <= 2, L = 1
+        2.0
+        """
+        if not self._control_factors:
+            return 0.0
+        state = float(np.prod([f.bound for f in self._state_factors]))
+        bounds = np.array([f.bound for f in self._control_factors])
+        columns = [f.lipschitz * np.prod(np.delete(bounds, k))
+                   for k, f in enumerate(self._control_factors)]
+        return state * float(np.sqrt(np.sum(np.square(columns))))
 
     def __call__(self, x, u=None, us=None):
         """Full basis ``Phi(X, U, Us)``: shape ``batch + (size,)``."""

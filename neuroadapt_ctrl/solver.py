@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
-           'solve_fixed_point', 'solve_newton', 'SOLVERS']
+           'solve_fixed_point', 'solve_newton', 'contraction_bound', 'SOLVERS']
 
 
 class SolverStatus(enum.IntEnum):
@@ -246,3 +246,47 @@ def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
         d = dhat(V)
     return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED,
                        steps.rate)
+
+
+def contraction_bound(G, networks, W):
+    """The paper's sufficient condition for the fixed point, made correct.
+
+    The map ``V -> G^-1 (H - dhat(X, V))`` contracts when
+
+        ||G^-1||_2 sqrt(sum_i (||W_i|| L_i)^2) < 1,
+
+    with ``L_i`` the Lipschitz constant of channel ``i``'s basis in ``V``
+    (`KroneckerBasis.control_lipschitz`).  The appendix's
+    ``||G^-1|| ||W|| < 1`` takes ``L_i = 1``, which products of
+    ``[1, sin, cos]`` factors do not have.  The bound is sufficient, not
+    necessary: the ``solver_rate`` output measures the local rate.
+
+    Parameters
+    ----------
+    G : (n, n) array_like
+        The control map ``[g0(X) C(X)]``.
+    networks : ChannelNetworks
+        The networks.
+    W : array_like
+        Flat weights.
+
+    Returns
+    -------
+    float
+        The bound; below 1 guarantees convergence from any start.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(us={0: 'trig'}), None])
+    >>> G = np.array([[0.0, 10.0], [1.0, 10.0]])
+    >>> W = np.array([0.0, 0.3, 0.4])      # ||W_0|| = 0.5, L_0 = 1
+    >>> round(nac.contraction_bound(G, nets, W), 4)    # ||G^-1||_2 = 1.416
+    0.708
+    """
+    gain = np.linalg.norm(np.linalg.inv(np.asarray(G, dtype=float)), 2)
+    terms = [np.linalg.norm(w) * basis.control_lipschitz()
+             for basis, w in zip(networks.bases, networks.split(np.asarray(W)))
+             if basis is not None]
+    return float(gain * np.sqrt(np.sum(np.square(terms))))
