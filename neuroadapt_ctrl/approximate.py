@@ -37,7 +37,8 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
     on_failure : {'raise', 'warn', 'ignore'}
         What a failed control solve (the ``solver_status`` input non-zero)
         does: raise `ControlSolveError` with the time and state, warn, or
-        go on with the controller's last iterate.
+        go on with the controller's last iterate.  A non-finite input (the
+        loop has diverged) raises under every policy.
     name : str
         System name.
 
@@ -80,11 +81,13 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
     def update(t, xa, inputs, params):
         x, u, us, dhat = inputs[ix], inputs[iu], inputs[ius], inputs[idhat]
         status = inputs[istatus]
-        if status != SolverStatus.CONVERGED and on_failure != 'ignore':
-            message = failure_message(int(status), t, x)
-            if on_failure == 'raise':
-                raise ControlSolveError(message)
-            warnings.warn(message, RuntimeWarning, stacklevel=2)
+        # a diverged loop cannot go on, whatever the policy
+        if status == SolverStatus.NONFINITE or (
+                status != SolverStatus.CONVERGED and on_failure == 'raise'):
+            raise ControlSolveError(failure_message(int(status), t, x))
+        if status != SolverStatus.CONVERGED and on_failure == 'warn':
+            warnings.warn(failure_message(int(status), t, x), RuntimeWarning,
+                          stacklevel=2)
         if keep_residual:
             known = split.f(t, x, u, params)
         else:

@@ -24,6 +24,7 @@ from .solver import (MAX_CONDITION, SOLVERS, SolveResult, SolverStatus,
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
 
 NO_INVERSE = np.zeros((0, 0))   # tells the kernel to invert G itself
+HUGE = np.finfo(float).max      # what a non-finite output is reported as
 
 #: Diagnostic outputs of the model-following controller, after u, us, dhat
 DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status',
@@ -98,7 +99,9 @@ def create_model_following_controller(
     solve returns its last iterate (``[Ud; 0]`` when ``G`` is singular or
     an input is not finite) with a non-zero ``solver_status``, and the
     approximate system, which sees only consistent inputs, applies the
-    failure policy.  A solve for the same time, inputs and parameters as
+    failure policy.  Outputs are always finite: a non-finite value is
+    reported as the largest float (``solver_residual`` of a solve that
+    evaluated no iterate) or, in the controls, with status ``NONFINITE``.  A solve for the same time, inputs and parameters as
     the previous call is returned from a one-entry cache, since
     `interconnect` evaluates outputs several times per step.
 
@@ -161,6 +164,7 @@ def create_model_following_controller(
     iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
     parsed = {'params': None}
     cache = {'key': None}
+    istatus = m + ns + n + DIAGNOSTIC_OUTPUTS.index('solver_status')
 
     def parse(params):
         # Parameters are fixed during a simulation: validate them once
@@ -230,8 +234,16 @@ def create_model_following_controller(
             # dhat output: the network estimate only, without the residual
             if keep_residual and status <= SolverStatus.NOT_CONVERGED:
                 d = d - split.residual(t, u[ix], V[:m], params)
-            cache.update(key=key, params=params, y=np.concatenate(
-                [V, d, [iterations, residual, int(status), rate]]))
+            y = np.concatenate([V, d, [iterations, residual, int(status),
+                                       rate]])
+            if not np.all(np.isfinite(y)):
+                # interconnect multiplies every output by a dense connection
+                # matrix: one inf (0 * inf = nan) would poison all signals
+                y = np.nan_to_num(y, nan=0.0, posinf=HUGE, neginf=-HUGE)
+                if status != SolverStatus.SINGULAR or not np.all(
+                        np.isfinite(V)):
+                    y[istatus] = SolverStatus.NONFINITE
+            cache.update(key=key, params=params, y=y)
         return cache['y']
 
     return ct.nlsys(

@@ -70,13 +70,19 @@ class RK4(OdeSolver):
         if self.direction * (t_new - self.t_bound) > 0:
             t_new = self.t_bound
         h = t_new - t
-        k2 = self.fun(t + h / 2, y + h / 2 * f)
-        k3 = self.fun(t + h / 2, y + h / 2 * k2)
-        k4 = self.fun(t + h, y + h * k3)
-        y_new = y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+
+        def stage(tau, state):
+            # stop at the first non-finite stage: a right-hand side at a NaN
+            # state only hides where the divergence happened
+            return self.fun(tau, state) if np.all(np.isfinite(state)) else None
+
+        k2 = stage(t + h / 2, y + h / 2 * f)
+        k3 = None if k2 is None else stage(t + h / 2, y + h / 2 * k2)
+        k4 = None if k3 is None else stage(t + h, y + h * k3)
+        y_new = None if k4 is None else y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+        if y_new is None or not np.all(np.isfinite(y_new)):
+            return False, f"non-finite state after t = {t:.6g} (diverged)"
         f_new = self.fun(t_new, y_new)
-        if not np.all(np.isfinite(y_new)):
-            return False, f"non-finite state at t = {t_new:.6g}"
         self._previous = (t, y, f)
         self.t, self.y, self.f = t_new, y_new, f_new
         return True, None

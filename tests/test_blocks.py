@@ -220,7 +220,6 @@ def test_approximate_system_keeps_residual():
      r"at t = 1.5, X = \[1. 2.\]: the control solve did not converge"),
     (nac.SolverStatus.SINGULAR,
      r"at t = 1.5, .*: G = \[g0\(X\) C\(X\)\] is singular"),
-    (nac.SolverStatus.NONFINITE, "non-finite value reached the controller"),
 ])
 def test_approximate_system_failure_policy(status, match):
     inputs = [1.0, 2.0, 0.3, 0.1, 0.0, 0.0, int(status)]
@@ -232,6 +231,15 @@ def test_approximate_system_failure_policy(status, match):
         warn.dynamics(1.5, [0.0, 0.0], inputs)
     quiet = nac.create_approximate_system(vdp_split(), on_failure='ignore')
     assert np.all(np.isfinite(quiet.dynamics(1.5, [0.0, 0.0], inputs)))
+
+
+@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore'])
+def test_non_finite_input_raises_under_every_policy(policy):
+    inputs = [1.0, 2.0, 0.3, 0.1, 0.0, 0.0, int(nac.SolverStatus.NONFINITE)]
+    approx = nac.create_approximate_system(vdp_split(), on_failure=policy)
+    with pytest.raises(nac.ControlSolveError,
+                       match="non-finite value reached the controller"):
+        approx.dynamics(1.5, [0.0, 0.0], inputs)
 
 
 def test_approximate_system_bad_arguments():

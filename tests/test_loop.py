@@ -1,5 +1,7 @@
 """The closed-loop builder: wiring, analytic properties, errors."""
 
+import warnings
+
 import numpy as np
 import pytest
 import control as ct
@@ -176,3 +178,44 @@ def test_builder_bad_arguments(change, error, match):
     args.update(change)
     with pytest.raises(error, match=match):
         nac.create_adaptive_loop(**args)
+
+
+def diverging_loop(on_failure):
+    """The Van der Pol loop on a plant with x1' += 5 x1^2: finite-time blow-up."""
+    nominal = vdp.create_nominal_model()
+    plant = ct.nlsys(
+        lambda t, x, u, p: vdp.vector_field(x, u) + [5 * x[0] ** 2, 0], None,
+        states=['x[0]', 'x[1]'], inputs=['u[0]'], outputs=['x[0]', 'x[1]'],
+        name='plant')
+    return nac.create_adaptive_loop(
+        plant, nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), split=vdp.create_split(nominal),
+        on_failure=on_failure)
+
+
+@pytest.mark.parametrize("fused", [False, True])
+@pytest.mark.parametrize("policy, match", [
+    ('raise', "the control solve did not converge"),
+    ('warn', "a non-finite value reached the controller"),
+    ('ignore', "a non-finite value reached the controller"),
+])
+def test_divergence_is_announced_under_every_policy(policy, match, fused):
+    loop = diverging_loop(policy)
+    sys = nac.fuse(loop.sys) if fused else loop.sys
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        with pytest.raises(nac.ControlSolveError,
+                           match=r"at t = 0\.\d+, X = .*\]: " + match):
+            ct.input_output_response(
+                sys, np.arange(0, 2, 0.01), 0, loop.initial_state([1.0, 1.0]),
+                solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+
+
+def test_divergence_warns_before_it_raises():
+    loop = diverging_loop('warn')
+    with pytest.warns(RuntimeWarning, match="did not converge"):
+        with pytest.raises(nac.ControlSolveError, match="non-finite"):
+            ct.input_output_response(
+                loop.sys, np.arange(0, 2, 0.01), 0,
+                loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
+                solve_ivp_kwargs={'step': 0.01})

@@ -154,7 +154,8 @@ def test_singular_G_is_reported_and_returns_nominal_control(compiled):
                                                  compiled=compiled)
     V, _, _, residual, status = run(ctrl, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0],
                                     [0.7], [0.0, 0.1])
-    assert status == SolverStatus.SINGULAR and np.isinf(residual)
+    assert status == SolverStatus.SINGULAR
+    assert residual == np.finfo(float).max      # no iterate: reported huge
     np.testing.assert_array_equal(V, [0.7, 0.0])
     *_, status = run(ctrl, [0.5, 0.0], [0.0, 0.0], [0.0, 0.0], [0.7],
                      [0.0, 0.1])
