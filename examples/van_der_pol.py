@@ -98,18 +98,18 @@ def figures(ex, responses):
 def main(outdir='figures'):
     ex, responses = simulate()
     nac.save_figures(figures(ex, responses), outdir)
-    figures = summary(ex, responses)
+    key = summary(ex, responses)
     print("Van der Pol (paper section 3.1), default integrator, 15 s")
-    for name, x in figures['final_x'].items():
+    for name, x in key['final_x'].items():
         print(f"  final x1 {name:9s}: {x[0]: .3e}   final x2: {x[1]: .3e}")
     print("  RMS x - xd (adaptive):        ",
-          np.array2string(figures['rms_x_minus_xd'], precision=4))
+          np.array2string(key['rms_x_minus_xd'], precision=4))
     print("  RMS network error, 2nd half:  ",
-          np.array2string(figures['rms_network_error_late'], precision=4))
+          np.array2string(key['rms_network_error_late'], precision=4))
     print(f"  RMS sum(dhat) - d2, 2nd half:  "
-          f"{figures['rms_sum_dhat_minus_d_late']:.4f}")
-    print(f"  most solver iterations:        {figures['max_iterations']}")
-    return figures
+          f"{key['rms_sum_dhat_minus_d_late']:.4f}")
+    print(f"  most solver iterations:        {key['max_iterations']}")
+    return key
 
 
 if __name__ == '__main__':

@@ -143,7 +143,8 @@ def create_adaptive_loop(
         plant, nominal_model, nominal_controller, networks, split=None,
         slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
         tol=1e-10, maxiter=100, solver='fixed-point', keep_residual=False,
-        on_failure='raise', compiled=None, name='adaptive_loop'):
+        on_failure='raise', compiled=None, sensor=None,
+        name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -177,6 +178,12 @@ def create_adaptive_loop(
     compiled : bool, optional
         Use the compiled kernels (numba) in the controller and the adaptive
         law; None: where they apply.
+    sensor : InputOutputSystem, optional
+        A block between the plant and the adaptive blocks (measurement
+        noise, quantisation, a filter): its inputs, in order, take the
+        plant's outputs; its outputs, in order, are the ``X`` the
+        controller, approximate system and adaptive law see (loop outputs
+        ``xm[i]``).
     name : str
         Name of the closed loop.
 
@@ -257,8 +264,15 @@ def create_adaptive_loop(
     law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma,
                               compiled=compiled)
 
+    if sensor is not None and (
+            not isinstance(sensor, ct.InputOutputSystem)
+            or (sensor.ninputs, sensor.noutputs) != (n, n)):
+        raise ct.ControlDimension(
+            f"sensor: expected an InputOutputSystem with {n} inputs and {n} "
+            f"outputs, got {sensor!r}")
     blocks = [plant, nominal_model, nominal_controller, controller,
-              approximate, law] + ([reference] if reference is not None else [])
+              approximate, law] + ([reference] if reference is not None else []) \
+        + ([sensor] if sensor is not None else [])
     names = [sys.name for sys in blocks]
     if len(set(names)) != len(names):
         raise ct.ControlArgument(
@@ -271,11 +285,17 @@ def create_adaptive_loop(
     nx = nominal_model.output_labels
 
     connections = []
+    if sensor is None:
+        measured = [f"{P}.{label}" for label in px]
+    else:
+        measured = [f"{sensor.name}.{label}" for label in sensor.output_labels]
+        connections += [[f"{sensor.name}.{label}", f"{P}.{px[i]}"]
+                        for i, label in enumerate(sensor.input_labels)]
     for i in range(n):
         xi, xai = f"x[{i}]", f"xa[{i}]"
-        connections += [[f"{C}.{xi}", f"{P}.{px[i]}"],
-                        [f"{A}.{xi}", f"{P}.{px[i]}"],
-                        [f"{L}.{xi}", f"{P}.{px[i]}"],
+        connections += [[f"{C}.{xi}", measured[i]],
+                        [f"{A}.{xi}", measured[i]],
+                        [f"{L}.{xi}", measured[i]],
                         [f"{C}.xd[{i}]", f"{N}.{nx[i]}"],
                         [f"{C}.{xai}", f"{A}.{xai}"],
                         [f"{L}.{xai}", f"{A}.{xai}"],
@@ -317,6 +337,9 @@ def create_adaptive_loop(
         + labels('dhat', n) + DIAGNOSTIC_OUTPUTS
     outlist += [f"{NC}.{label}" for label in extra_outputs]
     outputs += extra_outputs
+    if sensor is not None:
+        outlist += measured
+        outputs += labels('xm', n)
     if reference is not None:
         outlist += [f"{R}.{label}" for label in reference.output_labels]
         outputs += list(reference.output_labels)

@@ -1,0 +1,183 @@
+"""Long runs, measurement noise, parameter sweeps and actuator saturation.
+
+Where the method holds (bounded e_a and weights, tracking error) and where
+it breaks, on both paper examples.  Runs in fused mode (same dynamics as
+the block diagram, see ``nac.fuse``).
+
+    python examples/robustness.py [--outdir figures] [--tfinal 600]
+"""
+
+import argparse
+import time
+
+import numpy as np
+import matplotlib
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt     # noqa: E402
+import control as ct                # noqa: E402
+
+import neuroadapt_ctrl as nac       # noqa: E402
+from neuroadapt_ctrl.systems import double_pendulum, van_der_pol   # noqa: E402
+
+RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+
+
+def noise_sensor(level, seed, nstates, dt=0.01, tfinal=700.0):
+    """A sensor adding seeded measurement noise to X.
+
+    The noise is a zero-order hold of a seeded normal sequence on a grid of
+    `dt`, so the right-hand side stays a function of time.
+    """
+    rng = np.random.default_rng(seed)
+    samples = level * rng.normal(size=(int(tfinal / dt) + 2, nstates))
+
+    def output(t, x, y, params):
+        return y + samples[min(int(t / dt), len(samples) - 1)]
+
+    return ct.nlsys(None, output, inputs=nstates, outputs=nstates,
+                    name='sensor')
+
+
+def saturated(plant, limit):
+    """The plant with its inputs clipped to +-limit."""
+    return ct.nlsys(lambda t, x, u, p: plant.updfcn(t, x, np.clip(u, -limit,
+                                                                  limit), p),
+                    None, states=plant.state_labels, inputs=plant.input_labels,
+                    outputs=plant.output_labels, name=plant.name)
+
+
+def build(module, plant, sensor=None, **options):
+    """The paper's adaptive loop of `module` around another plant."""
+    ex = module.paper_example(**options)
+    loop = ex.loop
+    new = nac.create_adaptive_loop(
+        plant, loop.nominal_model, loop.nominal_controller, loop.networks,
+        split=loop.split, reference=loop.reference, name='adaptive',
+        K=np.diag(loop.controller.params['nac_K']),
+        gamma=loop.adaptive_law.params['nac_gamma'],
+        sigma=loop.adaptive_law.params['nac_sigma'], on_failure='raise',
+        sensor=sensor)
+    return new, new.initial_state(ex.adaptive.X0[:plant.nstates])
+
+
+def run(loop, X0, tfinal, fixed_step=False):
+    """Simulate in fused mode; returns the response and a status string."""
+    T = np.arange(0, tfinal + 1e-9, 0.01) if fixed_step else \
+        np.linspace(0, tfinal, int(tfinal * 10) + 1)
+    try:
+        resp = ct.input_output_response(nac.fuse(loop.sys), T, 0, X0,
+                                        **(RK4 if fixed_step else {}))
+        return resp, 'ok'
+    except (nac.ControlSolveError, RuntimeError) as exc:
+        return None, f"FAILED: {str(exc)[:110]}"
+
+
+def metrics(resp, loop, last=30.0):
+    """Max |e_a| and weight norm over the last `last` s, tracking error."""
+    t = resp.time
+    late = t >= t[-1] - last
+    ea = nac.signals(resp, 'x') - nac.signals(resp, 'xa')
+    W = np.concatenate(nac.weight_history(resp, loop))
+    out = {'ea_max_late': float(np.abs(ea[:, late]).max()),
+           'W_norm_end': float(np.linalg.norm(W[:, -1])),
+           'W_norm_max': float(np.linalg.norm(W, axis=0).max())}
+    if 'r[0]' in resp.output_labels:
+        error = nac.signals(resp, 'x')[[0, 2]] - nac.signals(resp, 'r')
+        out['track_late'] = float(np.abs(error[:, late]).max())
+    else:
+        out['x_late'] = float(np.abs(nac.signals(resp, 'x')[:, late]).max())
+    return out
+
+
+def fmt(result):
+    return "  ".join(f"{k}={v:.3g}" for k, v in result.items())
+
+
+def main(outdir='figures', tfinal=600.0):
+    start = time.perf_counter()
+    report = {}
+
+    print(f"Long runs ({tfinal:g} s, fused, default integrator):")
+    long_runs = {}
+    for name, module in (('van_der_pol', van_der_pol),
+                         ('double_pendulum', double_pendulum)):
+        loop, X0 = build(module, module.create_plant())
+        resp, status = run(loop, X0, tfinal)
+        long_runs[name] = (resp, loop)
+        report[f'long {name}'] = status if resp is None else metrics(resp, loop)
+        print(f"  {name:16s} {status:4s} "
+              f"{fmt(report[f'long {name}']) if resp else ''}")
+
+    print("Measurement noise on X (pendulum, 120 s, RK4 dt = 0.01, seed 0):")
+    for level in (1e-3, 1e-2, 5e-2):
+        loop, X0 = build(double_pendulum, double_pendulum.create_plant(),
+                         sensor=noise_sensor(level, seed=0, nstates=4))
+        resp, status = run(loop, X0, 120.0, fixed_step=True)
+        report[f'noise {level:g}'] = status if resp is None else \
+            metrics(resp, loop)
+        print(f"  std {level:7.0e}: {status if resp is None else fmt(report[f'noise {level:g}'])}")
+
+    print("Parameter sweep (pendulum, 60 s; Delta a_i = delta a_i, Km):")
+    sweep = {}
+    for delta in (-0.4, -0.2, 0.0, 0.2, 0.4):
+        for Km in (0.1, 0.5, 1.0):
+            plant = double_pendulum.create_plant(delta=delta, Km=Km)
+            loop, X0 = build(double_pendulum, plant)
+            resp, status = run(loop, X0, 60.0)
+            result = status if resp is None else metrics(resp, loop)
+            sweep[(delta, Km)] = result
+            print(f"  delta {delta:+.1f} Km {Km:.1f}: "
+                  f"{result if resp is None else fmt(result)}")
+    report['sweep'] = sweep
+
+    print("Actuator saturation (Van der Pol needs |u| = 1 at rest, 60 s):")
+    for limit in (2.0, 1.2, 0.8):
+        plant = saturated(van_der_pol.create_plant(), limit)
+        loop, X0 = build(van_der_pol, plant)
+        resp, status = run(loop, X0, 60.0)
+        result = status if resp is None else metrics(resp, loop)
+        report[f'saturation {limit:g}'] = result
+        print(f"  |u| <= {limit:3.1f}: {result if resp is None else fmt(result)}")
+
+    figures = {}
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex='col')
+    for col, (name, (resp, loop)) in enumerate(long_runs.items()):
+        if resp is None:
+            continue
+        ea = nac.signals(resp, 'x') - nac.signals(resp, 'xa')
+        W = np.concatenate(nac.weight_history(resp, loop))
+        axes[0, col].semilogy(resp.time, np.abs(ea).max(axis=0) + 1e-16)
+        axes[0, col].set_ylabel('max$_i |e_{ai}|$')
+        axes[0, col].set_title(f'{name}, {tfinal:g} s')
+        axes[1, col].plot(resp.time, np.linalg.norm(W, axis=0))
+        axes[1, col].set_ylabel('$\\|W\\|$')
+        axes[1, col].set_xlabel('time (s)')
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    figures['robustness_long_runs'] = fig
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for Km in (0.1, 0.5, 1.0):
+        deltas = [d for d in (-0.4, -0.2, 0.0, 0.2, 0.4)
+                  if isinstance(sweep[(d, Km)], dict)]
+        ax.semilogy(deltas, [sweep[(d, Km)]['track_late'] for d in deltas],
+                    'o-', label=f'$K_m$ = {Km}')
+    ax.set_xlabel('$\\Delta a_i / a_i$')
+    ax.set_ylabel('max tracking error, last 30 s (rad)')
+    ax.set_title('pendulum: parameter sweep')
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    figures['robustness_sweep'] = fig
+    nac.save_figures(figures, outdir)
+    print(f"done in {time.perf_counter() - start:.0f} s")
+    return report
+
+
+if __name__ == '__main__':
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--outdir', default='figures')
+    parser.add_argument('--tfinal', type=float, default=600.0)
+    args = parser.parse_args()
+    main(args.outdir, args.tfinal)
