@@ -60,13 +60,16 @@ def build(module, plant, sensor=None, **options):
     return new, new.initial_state(ex.adaptive.X0[:plant.nstates])
 
 
-def run(loop, X0, tfinal, fixed_step=False):
-    """Simulate in fused mode; returns the response and a status string."""
-    T = np.arange(0, tfinal + 1e-9, 0.01) if fixed_step else \
-        np.linspace(0, tfinal, int(tfinal * 10) + 1)
+def run(loop, X0, tfinal):
+    """Simulate in fused mode with RK4; returns the response and a status.
+
+    Fixed-step RK4 (the paper's): with python-control's default RK45
+    tolerances (rtol 1e-3) the pendulum's e_a grows tenfold after 40 s, an
+    integration error, not the method's (RK4 and RK45 at rtol 1e-8 agree).
+    """
+    T = np.arange(0, tfinal + 1e-9, 0.01)
     try:
-        resp = ct.input_output_response(nac.fuse(loop.sys), T, 0, X0,
-                                        **(RK4 if fixed_step else {}))
+        resp = ct.input_output_response(nac.fuse(loop.sys), T, 0, X0, **RK4)
         return resp, 'ok'
     except (nac.ControlSolveError, RuntimeError) as exc:
         return None, f"FAILED: {str(exc)[:110]}"
@@ -97,7 +100,7 @@ def main(outdir='figures', tfinal=600.0):
     start = time.perf_counter()
     report = {}
 
-    print(f"Long runs ({tfinal:g} s, fused, default integrator):")
+    print(f"Long runs ({tfinal:g} s, fused, RK4 dt = 0.01):")
     long_runs = {}
     for name, module in (('van_der_pol', van_der_pol),
                          ('double_pendulum', double_pendulum)):
@@ -112,19 +115,19 @@ def main(outdir='figures', tfinal=600.0):
     for level in (1e-3, 1e-2, 5e-2):
         loop, X0 = build(double_pendulum, double_pendulum.create_plant(),
                          sensor=noise_sensor(level, seed=0, nstates=4))
-        resp, status = run(loop, X0, 120.0, fixed_step=True)
+        resp, status = run(loop, X0, 120.0)
         report[f'noise {level:g}'] = status if resp is None else \
             metrics(resp, loop)
         print(f"  std {level:7.0e}: {status if resp is None else fmt(report[f'noise {level:g}'])}")
 
-    print("Parameter sweep (pendulum, 60 s; Delta a_i = delta a_i, Km):")
+    print("Parameter sweep (pendulum, 30 s; Delta a_i = delta a_i, Km):")
     sweep = {}
     for delta in (-0.4, -0.2, 0.0, 0.2, 0.4):
         for Km in (0.1, 0.5, 1.0):
             plant = double_pendulum.create_plant(delta=delta, Km=Km)
             loop, X0 = build(double_pendulum, plant)
-            resp, status = run(loop, X0, 60.0)
-            result = status if resp is None else metrics(resp, loop)
+            resp, status = run(loop, X0, 30.0)
+            result = status if resp is None else metrics(resp, loop, last=10.0)
             sweep[(delta, Km)] = result
             print(f"  delta {delta:+.1f} Km {Km:.1f}: "
                   f"{result if resp is None else fmt(result)}")
@@ -164,7 +167,7 @@ def main(outdir='figures', tfinal=600.0):
         ax.semilogy(deltas, [sweep[(d, Km)]['track_late'] for d in deltas],
                     'o-', label=f'$K_m$ = {Km}')
     ax.set_xlabel('$\\Delta a_i / a_i$')
-    ax.set_ylabel('max tracking error, last 30 s (rad)')
+    ax.set_ylabel('max tracking error, last 10 s (rad)')
     ax.set_title('pendulum: parameter sweep')
     ax.legend()
     ax.grid(alpha=0.3)

@@ -219,3 +219,24 @@ def test_divergence_warns_before_it_raises():
                 loop.sys, np.arange(0, 2, 0.01), 0,
                 loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
                 solve_ivp_kwargs={'step': 0.01})
+
+
+def test_sensor_block_feeds_the_adaptive_blocks():
+    nominal = vdp.create_nominal_model()
+    bias = ct.nlsys(None, lambda t, x, y, p: y + [0.0, 0.1], inputs=2,
+                    outputs=2, name='sensor')
+    loop = nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), split=vdp.create_split(nominal), sensor=bias)
+    resp = ct.input_output_response(loop.sys, np.linspace(0, 1, 11), 0,
+                                    loop.initial_state([1.0, 1.0]))
+    np.testing.assert_allclose(nac.signals(resp, 'xm') - nac.signals(resp, 'x'),
+                               np.array([[0.0], [0.1]]) * np.ones(11),
+                               atol=1e-12)
+    with pytest.raises(ct.ControlDimension,
+                       match="sensor: expected an InputOutputSystem with 2"):
+        nac.create_adaptive_loop(
+            vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+            vdp.create_networks(), split=vdp.create_split(nominal),
+            sensor=ct.nlsys(None, lambda t, x, y, p: y, inputs=1, outputs=1,
+                            name='sensor'))
