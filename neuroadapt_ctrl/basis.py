@@ -16,6 +16,8 @@ import math
 import numpy as np
 import control as ct
 
+from ._validation import positive_int
+
 __all__ = ['Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
            'KroneckerBasis']
 
@@ -154,11 +156,7 @@ class PolynomialFactor(Factor):
     """
 
     def __init__(self, degree):
-        if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
-                or degree < 1:
-            raise ct.ControlArgument(
-                f"degree: expected a positive integer, got {degree!r}")
-        self.degree = int(degree)
+        self.degree = positive_int(degree, 'degree')
         self.size = self.degree + 1
         self.lipschitz = 1.0 if self.degree == 1 else np.inf
 

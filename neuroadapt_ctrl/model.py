@@ -9,7 +9,7 @@ control-affine model.  With fewer controls than states, a slack matrix
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, positive_float
+from ._validation import as_finite_array, positive_float, positive_int
 
 __all__ = ['ModelSplit', 'split_model', 'control_case']
 
@@ -65,11 +65,8 @@ class ModelSplit:
     """
 
     def __init__(self, f0, g0, nstates, ninputs, slack=None, f=None):
-        for name, value in (('nstates', nstates), ('ninputs', ninputs)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
-                    or value < 1:
-                raise ct.ControlArgument(
-                    f"{name}: expected a positive integer, got {value!r}")
+        nstates = positive_int(nstates, 'nstates')
+        ninputs = positive_int(ninputs, 'ninputs')
         if ninputs > nstates:
             raise ct.ControlDimension(
                 f"ninputs: expected at most nstates={nstates} controls, got "
