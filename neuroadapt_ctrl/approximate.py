@@ -20,6 +20,8 @@ __all__ = ['create_approximate_system', 'FAILURE_POLICIES']
 
 #: What a failed control solve does during a simulation
 FAILURE_POLICIES = ('raise', 'warn', 'ignore')
+# plain ints: enum member lookups are slow in a right-hand side
+CONVERGED, NONFINITE = int(SolverStatus.CONVERGED), int(SolverStatus.NONFINITE)
 
 
 def create_approximate_system(split, keep_residual=False, on_failure='raise',
@@ -81,13 +83,13 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
     def update(t, xa, inputs, params):
         x, u, us, dhat = inputs[ix], inputs[iu], inputs[ius], inputs[idhat]
         status = inputs[istatus]
-        # a diverged loop cannot go on, whatever the policy
-        if status == SolverStatus.NONFINITE or (
-                status != SolverStatus.CONVERGED and on_failure == 'raise'):
-            raise ControlSolveError(failure_message(int(status), t, x))
-        if status != SolverStatus.CONVERGED and on_failure == 'warn':
-            warnings.warn(failure_message(int(status), t, x), RuntimeWarning,
-                          stacklevel=2)
+        if status != CONVERGED:
+            # a diverged loop cannot go on, whatever the policy
+            if status == NONFINITE or on_failure == 'raise':
+                raise ControlSolveError(failure_message(int(status), t, x))
+            if on_failure == 'warn':
+                warnings.warn(failure_message(int(status), t, x),
+                              RuntimeWarning, stacklevel=2)
         if keep_residual:
             known = split.f(t, x, u, params)
         else:
