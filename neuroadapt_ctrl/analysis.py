@@ -5,8 +5,8 @@ import re
 import numpy as np
 import control as ct
 
-__all__ = ['signal', 'signals', 'weight_history', 'learning_target', 'rms',
-           'save_figures']
+__all__ = ['signal', 'signals', 'weight_history', 'weight_norms',
+           'approximation_error', 'learning_target', 'rms', 'save_figures']
 
 
 def _labelled(resp):
@@ -127,6 +127,60 @@ def weight_history(resp, loop):
     return [None if basis is None else piece
             for basis, piece in zip(loop.networks.bases,
                                     loop.networks.split(W))]
+
+
+def weight_norms(resp, loop):
+    """Norm of each channel's weights over time, ``||W_i(t)||``.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation of ``loop.sys``.
+    loop : AdaptiveLoop
+        The loop that was simulated.
+
+    Returns
+    -------
+    ndarray, shape (nstates, ntimes)
+        Zero rows for channels with no network.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example(tfinal=1.0, npoints=11)
+    >>> norms = nac.weight_norms(ex.adaptive.simulate(ex.timepts), ex.loop)
+    >>> norms.shape, float(norms[0, 0])
+    ((2, 11), 0.0)
+    """
+    history = weight_history(resp, loop)
+    return np.array([np.zeros(resp.time.size) if w is None else
+                     np.linalg.norm(w, axis=0) for w in history])
+
+
+def approximation_error(resp):
+    """The networks' training error ``e_a = X - Xa`` over time.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A simulation of an adaptive loop (outputs ``x[i]`` and ``xa[i]``).
+
+    Returns
+    -------
+    ndarray, shape (nstates, ntimes)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example(tfinal=1.0, npoints=11)
+    >>> ea = nac.approximation_error(ex.adaptive.simulate(ex.timepts))
+    >>> bool(np.all(ea[:, 0] == 0))         # Xa(0) = X(0)
+    True
+    """
+    return signals(resp, 'x') - signals(resp, 'xa')
 
 
 def learning_target(resp, loop, params=None):

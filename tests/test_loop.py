@@ -240,3 +240,41 @@ def test_sensor_block_feeds_the_adaptive_blocks():
             vdp.create_networks(), split=vdp.create_split(nominal),
             sensor=ct.nlsys(None, lambda t, x, y, p: y, inputs=1, outputs=1,
                             name='sensor'))
+
+
+@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore'])
+def test_slack_turning_singular_during_the_run(policy):
+    # C(X) = [-10 max(x1 - 0.5, 0), 10]: G = [[0, c1], [g, 10]] is singular
+    # once x1 < 0.5, which the Van der Pol loop reaches within 3 s.  The
+    # networks take X only, so the solve is closed form up to there (with
+    # us in the basis the iteration stops contracting first, and that is
+    # what gets reported)
+    def slack(t, x, p):
+        return np.array([[-10.0 * max(x[0] - 0.5, 0.0)], [10.0]])
+    nominal = vdp.create_nominal_model()
+    split = nac.split_model(nominal, slack=slack, g0=vdp.control_map)
+    networks = nac.ChannelNetworks(
+        nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}), nstates=2)
+    loop = nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        networks, split=split, on_failure=policy)
+    run = dict(timepts=np.linspace(0, 3, 31), inputs=0,
+               initial_state=loop.initial_state([1.0, 1.0]),
+               solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+    singular = r"at t = .*: G = \[g0\(X\) C\(X\)\] is singular"
+    if policy == 'raise':
+        with pytest.raises(nac.ControlSolveError, match=singular):
+            ct.input_output_response(loop.sys, **run)
+    elif policy == 'warn':
+        with pytest.warns(RuntimeWarning, match=singular):
+            ct.input_output_response(loop.sys, **run)
+    else:
+        resp = ct.input_output_response(loop.sys, **run)
+        status = nac.signal(resp, 'solver_status')
+        assert np.any(status == nac.SolverStatus.SINGULAR)
+        x1 = nac.signal(resp, 'x[0]')
+        # where singular, the nominal control goes to the plant
+        late = status == nac.SolverStatus.SINGULAR
+        np.testing.assert_allclose(nac.signal(resp, 'u[0]')[late],
+                                   nac.signal(resp, 'ud[0]')[late])
+        assert np.all(x1[late] < 0.5)
