@@ -58,8 +58,8 @@ def compare_loop(name, module, base, tfinal, repeat):
     X0 = ex.adaptive.X0
     fused = nac.fuse(ex.adaptive.sys)
     fused_slow = nac.fuse(slow.adaptive.sys)
-    for sys in (ex.adaptive.sys, fused):         # compile the kernels first
-        simulate(sys, X0, T[:3], **RK4)
+    for system in (ex.adaptive.sys, fused):      # compile the kernels first
+        simulate(system, X0, T[:3], **RK4)
 
     t_base, (tb, xb, *_) = median_time(lambda: base(tfinal), max(1, repeat // 2))
     modes = [
@@ -75,9 +75,9 @@ def compare_loop(name, module, base, tfinal, repeat):
           f"{max(1, repeat // 2)}):")
     print(f"  {'mode':38s} {'time (s)':>9s} {'vs baseline':>12s}")
     print(f"  {'plain numpy baseline, RK4':38s} {t_base:9.3f} {1.0:11.1f}x")
-    for label, sys, kwargs in modes:
-        seconds, resp = median_time(lambda: simulate(sys, X0, T, **kwargs),
-                                    repeat)
+    for label, system, kwargs in modes:
+        seconds, resp = median_time(
+            lambda: simulate(system, X0, T, **kwargs), repeat)
         results[label] = (seconds, resp)
         print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x")
     x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')

@@ -146,7 +146,6 @@ if numba is not None:
             for s in range(ps):
                 for v in range(pv):
                     folded[r, v] += phi_x[s] * W[base + s * pv + v]
-        n = V0.size
         scale = tol * max(1.0, np.max(np.abs(H)))
         V = V0.copy()
         _dhat(V, folded, channel, nfactors, size, index, code, table, group,

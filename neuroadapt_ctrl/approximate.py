@@ -8,7 +8,6 @@ networks' training error is ``e_a = X - Xa``.
 
 import warnings
 
-import numpy as np
 import control as ct
 
 from ._validation import choice

@@ -1,9 +1,7 @@
 """Property-based tests: basis, solver and adaptive law over random cases."""
 
 import numpy as np
-import pytest
 from hypothesis import given, settings, strategies as st
-import control as ct
 
 import neuroadapt_ctrl as nac
 
