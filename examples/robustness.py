@@ -4,7 +4,10 @@ Where the method holds (bounded e_a and weights, tracking error) and where
 it breaks, on both paper examples.  Runs in fused mode (same dynamics as
 the block diagram, see ``nac.fuse``).
 
-    python examples/robustness.py [--outdir figures] [--tfinal 600]
+    python examples/robustness.py [--outdir figures] [--scale 1]
+
+``--scale`` multiplies every horizon (600 s long runs, 120 s noise runs,
+30 s sweep runs, 60 s saturation runs); the figures in the notes are at 1.
 """
 
 import argparse
@@ -96,9 +99,10 @@ def fmt(result):
     return "  ".join(f"{k}={v:.3g}" for k, v in result.items())
 
 
-def main(outdir='figures', tfinal=600.0):
+def main(outdir='figures', scale=1.0):
     start = time.perf_counter()
     report = {}
+    tfinal = 600.0 * scale
 
     print(f"Long runs ({tfinal:g} s, fused, RK4 dt = 0.01):")
     long_runs = {}
@@ -107,38 +111,44 @@ def main(outdir='figures', tfinal=600.0):
         loop, X0 = build(module, module.create_plant())
         resp, status = run(loop, X0, tfinal)
         long_runs[name] = (resp, loop)
-        report[f'long {name}'] = status if resp is None else metrics(resp, loop)
+        report[f'long {name}'] = status if resp is None else \
+            metrics(resp, loop, last=30.0 * scale)
         print(f"  {name:16s} {status:4s} "
               f"{fmt(report[f'long {name}']) if resp else ''}")
 
-    print("Measurement noise on X (pendulum, 120 s, RK4 dt = 0.01, seed 0):")
+    print(f"Measurement noise on X (pendulum, {120 * scale:g} s, RK4 dt = "
+          f"0.01, seed 0):")
     for level in (1e-3, 1e-2, 5e-2):
         loop, X0 = build(double_pendulum, double_pendulum.create_plant(),
                          sensor=noise_sensor(level, seed=0, nstates=4))
-        resp, status = run(loop, X0, 120.0)
+        resp, status = run(loop, X0, 120.0 * scale)
         report[f'noise {level:g}'] = status if resp is None else \
-            metrics(resp, loop)
+            metrics(resp, loop, last=30.0 * scale)
         print(f"  std {level:7.0e}: {status if resp is None else fmt(report[f'noise {level:g}'])}")
 
-    print("Parameter sweep (pendulum, 30 s; Delta a_i = delta a_i, Km):")
+    print(f"Parameter sweep (pendulum, {30 * scale:g} s; Delta a_i = "
+          f"delta a_i, Km):")
     sweep = {}
     for delta in (-0.4, -0.2, 0.0, 0.2, 0.4):
         for Km in (0.1, 0.5, 1.0):
             plant = double_pendulum.create_plant(delta=delta, Km=Km)
             loop, X0 = build(double_pendulum, plant)
-            resp, status = run(loop, X0, 30.0)
-            result = status if resp is None else metrics(resp, loop, last=10.0)
+            resp, status = run(loop, X0, 30.0 * scale)
+            result = status if resp is None else \
+                metrics(resp, loop, last=10.0 * scale)
             sweep[(delta, Km)] = result
             print(f"  delta {delta:+.1f} Km {Km:.1f}: "
                   f"{result if resp is None else fmt(result)}")
     report['sweep'] = sweep
 
-    print("Actuator saturation (Van der Pol needs |u| = 1 at rest, 60 s):")
+    print(f"Actuator saturation (Van der Pol needs |u| = 1 at rest, "
+          f"{60 * scale:g} s):")
     for limit in (2.0, 1.2, 0.8):
         plant = saturated(van_der_pol.create_plant(), limit)
         loop, X0 = build(van_der_pol, plant)
-        resp, status = run(loop, X0, 60.0)
-        result = status if resp is None else metrics(resp, loop)
+        resp, status = run(loop, X0, 60.0 * scale)
+        result = status if resp is None else \
+            metrics(resp, loop, last=30.0 * scale)
         report[f'saturation {limit:g}'] = result
         print(f"  |u| <= {limit:3.1f}: {result if resp is None else fmt(result)}")
 
@@ -181,6 +191,6 @@ def main(outdir='figures', tfinal=600.0):
 if __name__ == '__main__':
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--outdir', default='figures')
-    parser.add_argument('--tfinal', type=float, default=600.0)
+    parser.add_argument('--scale', type=float, default=1.0)
     args = parser.parse_args()
-    main(args.outdir, args.tfinal)
+    main(args.outdir, args.scale)
