@@ -20,6 +20,7 @@ extensions = [
     'sphinx.ext.autodoc',
     'sphinx.ext.autosummary',
     'sphinx.ext.mathjax',
+    'sphinx-mathjax-offline',   # bundles MathJax: the site renders offline
     'numpydoc',
     'matplotlib.sphinxext.plot_directive',
 ]
