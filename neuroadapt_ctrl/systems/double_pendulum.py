@@ -31,7 +31,7 @@ __all__ = ['TABLE2', 'parameters', 'COEFFICIENTS', 'SLACK', 'G0', 'PERIOD',
            'TFINAL', 'vector_field', 'disturbance', 'create_split',
            'create_nominal_model', 'create_plant',
            'create_reference', 'create_nominal_controller', 'create_networks',
-           'paper_example']
+           'paper_example', 'scenario']
 
 #: Table 2 of the paper
 TABLE2 = dict(m1=2.0, m2=2.5, J1=0.5, J2=0.625, k=100.0, r=0.5, l=0.5,
@@ -362,3 +362,38 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
                                 'nominal'), X0)
     ideal = Case(nominal_loop(create_nominal_model(), 'ideal'), X0)
     return PaperExample(timepts, adaptive, nominal, ideal, loop)
+
+
+def scenario(delta=0.2, Km=0.1, alpha=0.01, x1=0.0, x3=0.0, fused=True,
+             **loop_options):
+    """The adaptive case for one parameter set, for `nac.sweep`.
+
+    A module-level function, so process pools and dask workers can run it.
+
+    Parameters
+    ----------
+    delta, Km, alpha : float
+        The plant's uncertainty (see `create_plant`).
+    x1, x3 : float
+        Initial angles (the velocities start at zero).
+    fused : bool
+        Return the fused system (same dynamics, faster).
+    **loop_options
+        Passed to `create_adaptive_loop` through `paper_example`.
+
+    Returns
+    -------
+    Case
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import double_pendulum
+    >>> double_pendulum.scenario(x1=0.1).X0[:4]
+    array([0.1, 0. , 0. , 0. ])
+    """
+    from ..fused import fuse
+    ex = paper_example(plant_options=dict(delta=delta, Km=Km, alpha=alpha),
+                       **loop_options)
+    loop = ex.loop
+    sys = fuse(ex.adaptive.sys) if fused else ex.adaptive.sys
+    return Case(sys, loop.initial_state([x1, 0.0, x3, 0.0]))

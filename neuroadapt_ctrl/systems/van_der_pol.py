@@ -26,7 +26,7 @@ from ._cases import Case, PaperExample
 __all__ = ['A', 'SLACK', 'X0', 'TFINAL', 'vector_field', 'disturbance',
            'control_map', 'create_split',
            'create_nominal_model', 'create_plant', 'create_nominal_controller',
-           'create_networks', 'paper_example']
+           'create_networks', 'paper_example', 'scenario']
 
 A = 1.0                                 #: the nominal model's ``a``
 SLACK = np.array([[-10.0], [10.0]])     #: slack matrix C
@@ -290,3 +290,35 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
                              'nominal_controller.ud[0]'],
         outputs=labels('x', 2) + ['u[0]'], name='ideal'), X0)
     return PaperExample(timepts, adaptive, nominal, ideal, loop)
+
+
+def scenario(a=A, x1=X0[0], x2=X0[1], fused=True, **loop_options):
+    """The adaptive case for one parameter set, for `nac.sweep`.
+
+    A module-level function, so process pools and dask workers can run it.
+
+    Parameters
+    ----------
+    a : float
+        The Van der Pol parameter (plant and model).
+    x1, x2 : float
+        Initial state.
+    fused : bool
+        Return the fused system (same dynamics, faster).
+    **loop_options
+        Passed to `create_adaptive_loop` through `paper_example`.
+
+    Returns
+    -------
+    Case
+
+    Examples
+    --------
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> van_der_pol.scenario(x1=0.5).X0[:2]
+    array([0.5, 1. ])
+    """
+    from ..fused import fuse
+    ex = paper_example(a=a, X0=[x1, x2], **loop_options)
+    sys = fuse(ex.adaptive.sys) if fused else ex.adaptive.sys
+    return Case(sys, ex.adaptive.X0)

@@ -1,0 +1,422 @@
+"""Robustness studies: many simulations over uncertain parameters.
+
+`sweep` builds a scenario per parameter set, simulates it with
+`ct.input_output_response`, computes the metrics asked for and returns one
+table row per run, failures included (never dropped).  Runs go to any
+executor with ``submit`` (serial by default, a `concurrent.futures`
+process pool, a `dask.distributed` client); every run's random draws come
+from its own seed, spawned from the sweep's, so the table is the same
+whichever executor runs it.
+"""
+
+import itertools
+from concurrent.futures import Future
+
+import numpy as np
+import control as ct
+
+from .analysis import signal, signals
+
+__all__ = ['sweep', 'SweepResult', 'final_error', 'peak_control',
+           'max_weight_norm', 'tracking_error', 'plot_envelope',
+           'plot_metric_distributions']
+
+
+class SerialExecutor:
+    """Runs each task at once in this process (the default executor)."""
+
+    def submit(self, fun, *args):
+        future = Future()
+        future.set_result(fun(*args))
+        return future
+
+
+class SweepResult:
+    """A sweep's table and the histories it kept.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame or numpy structured array
+        One row per run: ``run``, the parameters, the metrics (NaN where
+        the run failed), ``status`` (``'ok'`` or ``'failed'``) and
+        ``reason``.
+    timepts : ndarray
+        The common time grid.
+    histories : dict of str to ndarray
+        Signal name to an array ``(runs, ntimes)`` (NaN for failed runs).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.studies import SweepResult
+    >>> result = SweepResult({'run': [0]}, np.zeros(2), {})
+    >>> result.timepts.size
+    2
+    """
+
+    def __init__(self, table, timepts, histories):
+        self.table = table
+        self.timepts = timepts
+        self.histories = histories
+
+
+def _cases(parameters, runs, seed):
+    """Parameter sets: the grid of sequences, times `runs` random draws."""
+    grid = {k: v for k, v in parameters.items()
+            if not (callable(v) or hasattr(v, 'rvs'))}
+    random = {k: v for k, v in parameters.items() if k not in grid}
+    for name, values in grid.items():
+        if np.ndim(values) != 1 or len(values) == 0:
+            raise ct.ControlArgument(
+                f"parameters[{name!r}]: expected a non-empty sequence of "
+                f"values, a scipy.stats distribution or a callable of a "
+                f"numpy Generator, got {values!r}")
+    if random and runs is None:
+        raise ct.ControlArgument(
+            f"runs: expected the number of random draws for "
+            f"{sorted(random)}, got None")
+    draws = 1 if runs is None else runs
+    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) \
+            or draws < 1:
+        raise ct.ControlArgument(
+            f"runs: expected a positive integer, got {runs!r}")
+    combos = list(itertools.product(*grid.values())) if grid else [()]
+    seeds = np.random.SeedSequence(seed).spawn(len(combos) * draws)
+    cases = []
+    for k, (combo, child) in enumerate(
+            zip(itertools.product(combos, range(draws)), seeds)):
+        values = dict(zip(grid, combo[0]))
+        rng = np.random.default_rng(child)
+        for name, dist in random.items():
+            values[name] = float(dist.rvs(random_state=rng)) \
+                if hasattr(dist, 'rvs') else dist(rng)
+        cases.append(values)
+    return cases
+
+
+def _run_one(build, params, timepts, metrics, keep, simulate_kwargs):
+    """One run: never raises; a failure becomes a row with its reason."""
+    record = {'params': params, 'metrics': {}, 'histories': {},
+              'status': 'ok', 'reason': ''}
+    try:
+        case = build(**params)
+        resp = ct.input_output_response(case.sys, timepts, 0, case.X0,
+                                        **simulate_kwargs)
+        for name, fun in metrics.items():
+            record['metrics'][name] = float(fun(resp, case))
+        for name in keep:
+            record['histories'][name] = signal(resp, name)
+    except Exception as exc:      # recorded, not dropped: the sweep goes on
+        record['status'] = 'failed'
+        record['reason'] = f"{type(exc).__name__}: {exc}"[:300]
+    return record
+
+
+def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
+          executor=None, keep=(), progress=False, simulate_kwargs=None):
+    """Simulate a scenario over a grid or distribution of parameters.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(**params)`` returns an object with ``sys`` (no inputs) and
+        ``X0``, such as a paper example's ``Case``.  For a process pool it
+        must be picklable (a module-level function); dask also takes
+        closures.
+    parameters : dict
+        Name to a sequence of values (a grid: the sweep runs the Cartesian
+        product), a scipy.stats frozen distribution, or a callable of a
+        numpy ``Generator`` (random: ``runs`` draws per grid point).
+    metrics : dict
+        Name to ``metric(resp, case) -> float`` (see `final_error`,
+        `peak_control`, `max_weight_norm`, `tracking_error`).
+    timepts : array_like
+        Time grid of every simulation.
+    runs : int, optional
+        Random draws per grid point (required with random parameters).
+    seed : int
+        Seed of the whole sweep; each run gets its own spawned seed.
+    executor : object with ``submit``, optional
+        ``concurrent.futures.ProcessPoolExecutor``, a
+        ``dask.distributed.Client``, ...; serial in this process if None.
+    keep : sequence of str
+        Signals whose histories to keep (for `plot_envelope`).
+    progress : bool
+        Show a tqdm progress bar (if tqdm is installed).
+    simulate_kwargs : dict, optional
+        Passed to `ct.input_output_response` (``solve_ivp_method``, ...).
+
+    Returns
+    -------
+    SweepResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> def scenario(a):
+    ...     return van_der_pol.paper_example(a=a).adaptive
+    >>> result = nac.sweep(scenario, {'a': [0.5, 1.0]},
+    ...                    {'final': nac.final_error}, np.linspace(0, 5, 51))
+    >>> list(result.table['status'])
+    ['ok', 'ok']
+    """
+    timepts = np.asarray(timepts, dtype=float)
+    if not callable(build):
+        raise ct.ControlArgument(
+            f"build: expected a callable returning a case, got {build!r}")
+    if not isinstance(metrics, dict) or not all(map(callable, metrics.values())):
+        raise ct.ControlArgument(
+            f"metrics: expected a dict of name to callable, got {metrics!r}")
+    if executor is not None and not hasattr(executor, 'submit'):
+        raise ct.ControlArgument(
+            f"executor: expected an object with submit (concurrent.futures "
+            f"or dask.distributed), got {executor!r}")
+    cases = _cases(dict(parameters), runs, seed)
+    executor = SerialExecutor() if executor is None else executor
+    kwargs = dict(simulate_kwargs or {})
+    futures = [executor.submit(_run_one, build, params, timepts, metrics,
+                               tuple(keep), kwargs) for params in cases]
+    if progress:
+        try:
+            from tqdm import tqdm
+            futures_iter = tqdm(futures, desc='sweep', unit='run')
+        except ImportError:     # pragma: no cover
+            futures_iter = futures
+    else:
+        futures_iter = futures
+    records = [future.result() for future in futures_iter]
+    return SweepResult(_table(records, list(parameters), list(metrics)),
+                       timepts, _histories(records, keep, timepts.size))
+
+
+def _table(records, param_names, metric_names):
+    columns = {'run': np.arange(len(records))}
+    for name in param_names:
+        columns[name] = np.array([r['params'][name] for r in records])
+    for name in metric_names:
+        columns[name] = np.array([r['metrics'].get(name, np.nan)
+                                  for r in records], dtype=float)
+    columns['status'] = np.array([r['status'] for r in records])
+    columns['reason'] = np.array([r['reason'] for r in records], dtype=object)
+    try:
+        import pandas
+    except ImportError:         # pragma: no cover - depends on the machine
+        dtype = [(k, v.dtype if v.dtype != object else 'U300')
+                 for k, v in columns.items()]
+        table = np.zeros(len(records), dtype=dtype)
+        for k, v in columns.items():
+            table[k] = v
+        return table
+    return pandas.DataFrame(columns)
+
+
+def _histories(records, keep, ntimes):
+    return {name: np.array([r['histories'].get(name, np.full(ntimes, np.nan))
+                            for r in records]) for name in keep}
+
+
+def final_error(resp, case):
+    """Largest ``|x_i|`` at the final time (regulation to the origin).
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        The run.
+    case : object
+        The scenario (unused).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> sys = ct.nlsys(lambda t, x, u, p: -x, None, states=['x[0]'], inputs=0)
+    >>> resp = ct.input_output_response(sys, [0, 1], 0, [1.0])
+    >>> round(nac.final_error(resp, None), 3)
+    0.368
+    """
+    return float(np.abs(signals(resp, 'x')[:, -1]).max())
+
+
+def peak_control(resp, case):
+    """Largest ``|u_j|`` over the run.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        The run (outputs ``u[j]``).
+    case : object
+        The scenario (unused).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> sys = ct.nlsys(None, lambda t, x, u, p: [2 * t], inputs=0,
+    ...                outputs=['u[0]'])
+    >>> nac.peak_control(ct.input_output_response(sys, [0, 1]), None)
+    2.0
+    """
+    return float(np.abs(signals(resp, 'u')).max())
+
+
+def max_weight_norm(resp, case):
+    """Largest norm of the flat weight vector over the run.
+
+    Parameters
+    ----------
+    resp : TimeResponseData
+        A run of an adaptive loop (states ``adaptive_law_W[k]``).
+    case : object
+        The scenario (unused).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> ex = van_der_pol.paper_example(tfinal=1.0, npoints=11)
+    >>> value = nac.max_weight_norm(ex.adaptive.simulate(ex.timepts), None)
+    >>> bool(0 < value < 10)
+    True
+    """
+    weights = [row for label, row in zip(resp.state_labels, resp.states)
+               if '_W[' in label]
+    return float(np.linalg.norm(np.array(weights), axis=0).max())
+
+
+def tracking_error(period, last=True):
+    """A metric: the largest ``|x_pos - r|`` in the last reference period.
+
+    Parameters
+    ----------
+    period : float
+        The reference period (s).
+    last : bool
+        Only the last period (True) or the whole run.
+
+    Returns
+    -------
+    callable
+        ``metric(resp, case) -> float`` for a response with outputs
+        ``r[k]`` and positions ``x[0], x[2], ...`` (one per reference).
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> import pickle
+    >>> metric = nac.tracking_error(10.0)
+    >>> callable(pickle.loads(pickle.dumps(metric)))
+    True
+    """
+    return _TrackingError(float(period), bool(last))
+
+
+class _TrackingError:
+    """Picklable metric (process pools pickle the metrics with the task)."""
+
+    def __init__(self, period, last):
+        self.period, self.last = period, last
+
+    def __call__(self, resp, case):
+        r = signals(resp, 'r')
+        x = signals(resp, 'x')[0:2 * len(r):2]
+        window = resp.time >= resp.time[-1] - self.period if self.last \
+            else np.ones(resp.time.size, dtype=bool)
+        return float(np.abs(x - r)[:, window].max())
+
+
+def plot_envelope(result, name, ax=None, reference=None, color='tab:blue'):
+    """Median and min-max envelope of a kept history across runs.
+
+    Parameters
+    ----------
+    result : SweepResult
+        With `name` in its histories.
+    name : str
+        The signal.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure if None.
+    reference : array_like, optional
+        A curve to draw for comparison (dashed).
+    color : str
+        Colour of the envelope.
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.studies import SweepResult, plot_envelope
+    >>> result = SweepResult({}, np.linspace(0, 1, 3),
+    ...                      {'x[0]': np.array([[0, 1, 2], [0, 2, 4.0]])})
+    >>> plot_envelope(result, 'x[0]').get_ylabel()
+    'x[0]'
+    """
+    import matplotlib.pyplot as plt
+    if ax is None:
+        _, ax = plt.subplots()
+    data = result.histories[name]
+    ax.fill_between(result.timepts, np.nanmin(data, axis=0),
+                    np.nanmax(data, axis=0), color=color, alpha=0.25,
+                    label='min-max over runs')
+    ax.plot(result.timepts, np.nanmedian(data, axis=0), color=color,
+            label='median')
+    if reference is not None:
+        ax.plot(result.timepts, reference, 'k--', lw=0.8, label='reference')
+    ax.set_ylabel(name)
+    ax.set_xlabel('time (s)')
+    return ax
+
+
+def plot_metric_distributions(result, names, bins=20):
+    """Histograms of metrics across the runs that succeeded.
+
+    Parameters
+    ----------
+    result : SweepResult
+        The sweep.
+    names : list of str
+        Metric columns.
+    bins : int
+        Histogram bins.
+
+    Returns
+    -------
+    matplotlib Figure
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from neuroadapt_ctrl.studies import SweepResult, plot_metric_distributions
+    >>> result = SweepResult({'e': np.array([1.0, 2.0]),
+    ...                       'status': np.array(['ok', 'ok'])}, None, {})
+    >>> len(plot_metric_distributions(result, ['e']).axes)
+    1
+    """
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3),
+                             squeeze=False)
+    ok = np.asarray(result.table['status']) == 'ok'
+    for ax, name in zip(axes[0], names):
+        ax.hist(np.asarray(result.table[name])[ok], bins=bins)
+        ax.set_xlabel(name)
+        ax.set_ylabel('runs')
+    fig.tight_layout()
+    return fig
