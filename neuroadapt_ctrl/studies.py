@@ -83,9 +83,9 @@ def _cases(parameters, runs, seed):
     combos = list(itertools.product(*grid.values())) if grid else [()]
     seeds = np.random.SeedSequence(seed).spawn(len(combos) * draws)
     cases = []
-    for k, (combo, child) in enumerate(
-            zip(itertools.product(combos, range(draws)), seeds)):
-        values = dict(zip(grid, combo[0]))
+    for (combo, _), child in zip(itertools.product(combos, range(draws)),
+                                 seeds):
+        values = dict(zip(grid, combo))
         rng = np.random.default_rng(child)
         for name, dist in random.items():
             values[name] = float(dist.rvs(random_state=rng)) \

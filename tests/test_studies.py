@@ -83,3 +83,17 @@ def test_plots(serial):
     assert ax.get_xlabel() == 'time (s)'
     fig = nac.plot_metric_distributions(serial, ['final', 'weights'])
     assert len(fig.axes) == 2
+
+
+def test_pendulum_sweep_example_runs(tmp_path, capsys):
+    import pathlib
+    import runpy
+    script = pathlib.Path(__file__).parents[1] / 'examples' / 'sweep_pendulum.py'
+    module = runpy.run_path(str(script), run_name='test')
+    result, _ = module['main'](runs=3, workers=1, executor='serial',
+                               outdir=tmp_path)
+    assert list(result.table['status']) == ['ok'] * 3
+    assert result.table['tracking_last_period'].max() < 0.05
+    assert '3 pendulum runs on serial' in capsys.readouterr().out
+    for name in ('sweep_envelope', 'sweep_metrics'):
+        assert (tmp_path / f'{name}.png').stat().st_size > 10000
