@@ -262,9 +262,10 @@ def peak_control(resp, case):
     --------
     >>> import control as ct
     >>> import neuroadapt_ctrl as nac
-    >>> sys = ct.nlsys(None, lambda t, x, u, p: [2 * t], inputs=0,
-    ...                outputs=['u[0]'])
-    >>> nac.peak_control(ct.input_output_response(sys, [0, 1]), None)
+    >>> sys = ct.nlsys(lambda t, x, u, p: [1.0], lambda t, x, u, p: 2 * x,
+    ...                states=1, inputs=0, outputs=['u[0]'])
+    >>> resp = ct.input_output_response(sys, [0, 1], 0, [0.0])
+    >>> round(nac.peak_control(resp, None), 6)      # u = 2 t
     2.0
     """
     return float(np.abs(signals(resp, 'u')).max())
