@@ -118,10 +118,6 @@ class ChannelNetworks:
                 f"got shape {W.shape}")
         return [W[s] for s in self.slices]
 
-    def features(self, x, u=None, us=None):
-        """List of the channels' basis vectors ``Phi_i`` (None if no network)."""
-        return [None if b is None else b(x, u, us) for b in self.bases]
-
     def output(self, W, x, u=None, us=None):
         """Network outputs ``dhat_i = W_i^T Phi_i(X, U, Us)``, shape (n,)."""
         dhat = np.zeros(self.nstates)
