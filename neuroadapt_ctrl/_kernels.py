@@ -10,6 +10,7 @@ environment variable ``NEUROADAPT_NO_NUMBA=1`` forces it.
 import os
 
 import numpy as np
+import control as ct
 
 from .basis import SineFactor, TrigFactor
 
@@ -29,6 +30,23 @@ _CODES = {TrigFactor: 0, SineFactor: 1}
 def available():
     """Whether the compiled kernel can be used on this machine."""
     return numba is not None
+
+
+def kernel_args(networks, ninputs, compiled, applies=True, what='kernel'):
+    """Arguments for the kernels, or None for the numpy path.
+
+    `compiled` is the user's choice (None: when it can, True: must, False:
+    never); `applies` says whether the caller's options allow a kernel.
+    """
+    structure = Structure(networks, ninputs) if available() else None
+    can = structure is not None and structure.supported and applies
+    if compiled and not can:
+        raise ct.ControlArgument(
+            f"compiled: the compiled {what} needs numba (pip install "
+            f"neuroadapt_ctrl[fast]) and bases of 'trig'/'sin' factors"
+            + ("" if applies else ", solver='fixed-point', keep_residual="
+               "False and a basis with a control input"))
+    return structure.args() if can and compiled is not False else None
 
 
 class Structure:

@@ -8,7 +8,7 @@ The Lyapunov argument gives ultimate boundedness of ``e_a`` and ``W``.
 import numpy as np
 import control as ct
 
-from ._validation import per_channel
+from ._validation import once_per_params, per_channel
 from . import _kernels
 from ._signals import labels
 from .networks import ChannelNetworks
@@ -64,27 +64,17 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     m, ns = ninputs, nslack
     defaults = {'nac_gamma': per_channel(gamma, 'gamma', n, positive=True),
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
-    kernel = _kernels.Structure(networks, m) if _kernels.available() else None
-    can_compile = kernel is not None and kernel.supported
-    if compiled and not can_compile:
-        raise ct.ControlArgument(
-            "compiled: the compiled update needs numba (pip install "
-            "neuroadapt_ctrl[fast]) and bases of 'trig'/'sin' factors")
-    kernel_args = kernel.args() if can_compile and compiled is not False \
-        else None
+    kernel_args = _kernels.kernel_args(networks, m, compiled, what='update')
     ix, ixa = slice(0, n), slice(n, 2 * n)
     iv = slice(2 * n, 2 * n + m + ns)
     iu, ius = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + m + ns)
-    parsed = {'params': None}
-
+    @once_per_params
     def gains(params):
-        if parsed['params'] is not params:
-            gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
-                                'nac_gamma', n, positive=True)
-            sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),
-                                'nac_sigma', n, nonnegative=True)
-            parsed.update(params=params, gamma=gamma, leak=gamma * sigma)
-        return parsed['gamma'], parsed['leak']
+        gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
+                            'nac_gamma', n, positive=True)
+        sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),
+                            'nac_sigma', n, nonnegative=True)
+        return gamma, gamma * sigma
 
     def update(t, W, inputs, params):
         gamma, leak = gains(params)

@@ -13,7 +13,8 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import choice, gain_matrix, positive_float, positive_int
+from ._validation import (choice, gain_matrix, once_per_params,
+                          positive_float, positive_int)
 from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks
@@ -134,17 +135,10 @@ def create_model_following_controller(
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     choice(solver, 'solver', SOLVERS)
-    kernel = _kernels.Structure(networks, m) if _kernels.available() else None
-    can_compile = (kernel is not None and kernel.supported
-                   and solver == 'fixed-point' and not keep_residual
-                   and networks.depends_on_control)
-    if compiled and not can_compile:
-        raise ct.ControlArgument(
-            "compiled: the compiled solve needs numba (pip install "
-            "neuroadapt_ctrl[fast]), solver='fixed-point', keep_residual="
-            "False and bases of 'trig'/'sin' factors with a control input")
-    kernel_args = kernel.args() if can_compile and compiled is not False \
-        else None
+    kernel_args = _kernels.kernel_args(
+        networks, m, compiled, what='solve',
+        applies=(solver == 'fixed-point' and not keep_residual
+                 and networks.depends_on_control))
     defaults = {
         'nac_K': gain_matrix(K, 'K', n),
         'nac_tol': positive_float(tol, 'tol'),
@@ -162,24 +156,19 @@ def create_model_following_controller(
     # Input layout: x, xa, xd, ud, W
     ix, ixa, ixd = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
     iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
-    parsed = {'params': None}
     cache = {'key': None}
     istatus = m + ns + n + DIAGNOSTIC_OUTPUTS.index('solver_status')
 
+    @once_per_params
     def parse(params):
-        # Parameters are fixed during a simulation: validate them once
-        if parsed['params'] is not params:
-            parsed.update(
-                params=params,
-                K=gain_matrix(params.get('nac_K', defaults['nac_K']),
-                              'nac_K', n),
-                tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
-                                   'nac_tol'),
-                maxiter=positive_int(
-                    params.get('nac_maxiter', defaults['nac_maxiter']),
-                    'nac_maxiter'),
-                nominal={**nominal_params, **params})
-        return parsed
+        return dict(
+            K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
+            tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
+                               'nac_tol'),
+            maxiter=positive_int(
+                params.get('nac_maxiter', defaults['nac_maxiter']),
+                'nac_maxiter'),
+            nominal={**nominal_params, **params})
 
     def solve(t, inputs, params):
         p = parse(params)

@@ -13,6 +13,8 @@ import numpy as np
 import scipy.sparse
 import control as ct
 
+from ._validation import once_per_params
+
 __all__ = ['fuse']
 
 
@@ -117,8 +119,13 @@ def fuse(sys, name=None):
     ordered = [plan[j] for j in order]
     stateful = [p for p in plan if p[0].nstates]
     output_map = _gather(sys.output_map)
-    local = {'params': None}
     y = np.zeros(nout[-1])
+
+    @once_per_params
+    def hand_out(params):
+        # as InterconnectedSystem._update_params does, once per run
+        for block in blocks:
+            block._update_params({**block.params, **params})
 
     def inputs_of(entry, u):
         _, _, _, from_outputs, from_inputs = entry
@@ -126,11 +133,7 @@ def fuse(sys, name=None):
         return values if from_inputs is None else values + from_inputs(u)
 
     def evaluate(t, x, u, params):
-        if local['params'] is not params:
-            # as InterconnectedSystem._update_params does, once per run
-            for block in blocks:
-                block._update_params({**block.params, **params})
-            local['params'] = params
+        hand_out(params)
         for block, xs, ys, _, _ in sources:
             y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
         for entry in ordered:

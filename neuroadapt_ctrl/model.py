@@ -9,7 +9,8 @@ control-affine model.  With fewer controls than states, a slack matrix
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, positive_float, positive_int
+from ._validation import (as_finite_array, once_per_params, positive_float,
+                          positive_int)
 
 __all__ = ['ModelSplit', 'split_model', 'control_case']
 
@@ -182,13 +183,10 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     updfcn = sys.updfcn
     nstates, ninputs = sys.nstates, sys.ninputs
 
-    merged = {'given': None}
+    merged = once_per_params(lambda params: {**defaults, **params})
 
     def f(t, x, u, params):
-        # merge the defaults once per parameter dict (once per simulation)
-        if merged['given'] is not params:
-            merged.update(given=params, value={**defaults, **params})
-        return np.asarray(updfcn(t, x, u, merged['value']),
+        return np.asarray(updfcn(t, x, u, merged(params)),
                           dtype=float).reshape(-1)
 
     zero = np.zeros(ninputs)

@@ -9,8 +9,8 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import (as_finite_array, gain_matrix, positive_float,
-                          positive_int)
+from ._validation import (as_finite_array, gain_matrix, once_per_params,
+                          positive_float, positive_int)
 
 __all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
@@ -189,12 +189,10 @@ def create_dynamic_inversion_controller(
     def velocity_rows(t, x, u, params):
         return np.asarray(rhs(t, x, u, params), dtype=float)[vel]
 
-    merged = {'given': None}
+    merged = once_per_params(lambda params: {**defaults, **params})
 
     def output(t, _, inputs, params):
-        if merged['given'] is not params:
-            merged.update(given=params, value={**defaults, **params})
-        params = merged['value']
+        params = merged(params)
         x, r, rdot, rddot = inputs[:n], inputs[ir], inputs[ird], inputs[irdd]
         desired = rddot - Kd @ (x[vel] - rdot) - Kp @ (x[pos] - r)
         clipped = 0
