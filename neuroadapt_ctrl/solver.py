@@ -135,9 +135,16 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
         status = SolverStatus.CONVERGED if residual <= scale else \
             SolverStatus.NOT_CONVERGED
         return SolveResult(V, d, 1, residual, status)
+    return _iterate(G, H, dhat, V, d, scale, maxiter,
+                    lambda V, d, F: Ginv @ (H - d))
+
+
+def _iterate(G, H, dhat, V, d, scale, maxiter, step):
+    """The loop both solvers share: residual check, then ``V = step(V, d, F)``."""
     steps = _Steps()
     for k in range(maxiter + 1):
-        residual = float(np.max(np.abs(G @ V + d - H)))
+        F = G @ V + d - H
+        residual = float(np.max(np.abs(F)))
         if not np.isfinite(residual):
             return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
                                steps.rate)
@@ -146,9 +153,12 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
                                steps.rate)
         if k == maxiter:
             break
-        V = steps.take(V, Ginv @ (H - d))
+        try:
+            V = steps.take(V, step(V, d, F))
+        except np.linalg.LinAlgError:     # Newton's Jacobian went singular
+            break
         d = dhat(V)
-    return SolveResult(V, d, maxiter, residual, SolverStatus.NOT_CONVERGED,
+    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED,
                        steps.rate)
 
 
@@ -227,25 +237,8 @@ def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
     scale = tol * max(1.0, float(np.max(np.abs(H))))
     V = V0
     d = dhat(V)
-    steps = _Steps()
-    for k in range(maxiter + 1):
-        F = G @ V + d - H
-        residual = float(np.max(np.abs(F)))
-        if not np.isfinite(residual):
-            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
-                               steps.rate)
-        if residual <= scale:
-            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED,
-                               steps.rate)
-        if k == maxiter:
-            break
-        try:
-            V = steps.take(V, V - np.linalg.solve(G + jacobian(V), F))
-        except np.linalg.LinAlgError:
-            break
-        d = dhat(V)
-    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED,
-                       steps.rate)
+    return _iterate(G, H, dhat, V, d, scale, maxiter,
+                    lambda V, d, F: V - np.linalg.solve(G + jacobian(V), F))
 
 
 def contraction_bound(G, networks, W):
