@@ -95,20 +95,3 @@ def choice(value, name, options):
         raise ct.ControlArgument(
             f"{name}: expected one of {sorted(options)}, got {value!r}")
     return value
-
-
-def once_per_params(fun):
-    """Memoise ``fun(params)`` on the identity of the params dict.
-
-    python-control hands a block the same dict for a whole simulation, so
-    validating or merging parameters once per dict is once per run.  The
-    wrapper keeps the last dict alive, so its identity cannot be reused.
-    """
-    last = {'params': None, 'value': None}
-
-    def wrapper(params):
-        if last['params'] is not params:
-            last['value'] = fun(params)
-            last['params'] = params
-        return last['value']
-    return wrapper

@@ -8,7 +8,8 @@ The Lyapunov argument gives ultimate boundedness of ``e_a`` and ``W``.
 import numpy as np
 import control as ct
 
-from ._validation import once_per_params, per_channel
+from ._validation import per_channel
+from ._memo import once_per_params
 from . import _kernels
 from ._signals import labels
 from .networks import ChannelNetworks

@@ -13,8 +13,9 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import (choice, gain_matrix, once_per_params,
+from ._validation import (choice, gain_matrix,
                           positive_float, positive_int)
+from ._memo import once_per_params
 from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks

@@ -13,7 +13,8 @@ import numpy as np
 import scipy.sparse
 import control as ct
 
-from ._validation import once_per_params
+from ._memo import once_per_params
+
 
 __all__ = ['fuse']
 

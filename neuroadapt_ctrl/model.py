@@ -9,8 +9,9 @@ control-affine model.  With fewer controls than states, a slack matrix
 import numpy as np
 import control as ct
 
-from ._validation import (as_finite_array, once_per_params, positive_float,
+from ._validation import (as_finite_array, positive_float,
                           positive_int)
+from ._memo import once_per_params
 
 __all__ = ['ModelSplit', 'split_model', 'control_case']
 

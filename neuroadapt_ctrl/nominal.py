@@ -9,8 +9,9 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import (as_finite_array, gain_matrix, once_per_params,
+from ._validation import (as_finite_array, gain_matrix,
                           positive_float, positive_int)
+from ._memo import once_per_params
 
 __all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
