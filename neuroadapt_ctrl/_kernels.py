@@ -13,6 +13,7 @@ import numpy as np
 import control as ct
 
 from .basis import SineFactor, TrigFactor
+from .solver import control_target, pack_outputs
 
 __all__ = []
 
@@ -140,13 +141,45 @@ if numba is not None:
             out[channel[r]] = acc
 
     @numba.njit(cache=True)
-    def solve(x, W, H, G, Ginv, V0, tol, maxiter, max_condition, channel,
-              offset, nfactors, size, index, code, table, group, ngroups,
-              nstates, pmax):
-        """Fold the weights at X, iterate V = G^-1 (H - dhat(V)).
+    def _matvec(A, v):
+        # plain loops: BLAS's call overhead dominates for these small G
+        out = np.zeros(A.shape[0])
+        for i in range(A.shape[0]):
+            acc = 0.0
+            for j in range(A.shape[1]):
+                acc += A[i, j] * v[j]
+            out[i] = acc
+        return out
 
-        An empty `Ginv` means: invert `G` here, after checking it.
+    _control_target = numba.njit(cache=True)(control_target)
+    _pack_outputs = numba.njit(cache=True)(pack_outputs)
+
+    @numba.njit(cache=True)
+    def solve(inputs, fstar, f0, G, Ginv, K, tol, maxiter, max_condition,
+              ninputs, channel, offset, nfactors, size, index, code, table,
+              group, ngroups, nstates, pmax):
+        """The controller's outputs from its inputs ``[x, xa, xd, ud, W]``.
+
+        ``H`` from `fstar`, `f0` and `K`, then the fixed-point solve from
+        ``V0 = [ud; 0]``; an empty `Ginv` means: invert `G` here.
         """
+        n = nstates
+        x, xa, xd = inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n]
+        W = inputs[3 * n + ninputs:]
+        V0 = np.zeros(n)
+        V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
+        H = _control_target(fstar, f0, K, x, xa, xd)
+        V, d, iterations, residual, status, rate = _fixed_point(
+            x, W, H, G, Ginv, V0, tol, maxiter, max_condition, channel,
+            offset, nfactors, size, index, code, table, group, ngroups,
+            nstates, pmax)
+        return _pack_outputs(V, d, iterations, residual, status, rate)
+
+    @numba.njit(cache=True)
+    def _fixed_point(x, W, H, G, Ginv, V0, tol, maxiter, max_condition,
+                     channel, offset, nfactors, size, index, code, table,
+                     group, ngroups, nstates, pmax):
+        """Fold the weights at X, iterate V = G^-1 (H - dhat(V))."""
         d = np.zeros(nstates)
         if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
             return V0.copy(), d, 0, np.inf, 3, 0.0
@@ -171,14 +204,14 @@ if numba is not None:
         residual = np.inf
         last = rate = 0.0
         for k in range(maxiter + 1):
-            residual = np.max(np.abs(G @ V + d - H))
+            residual = np.max(np.abs(_matvec(G, V) + d - H))
             if not np.isfinite(residual):
                 return V, d, k, residual, 3, rate
             if residual <= scale:
                 return V, d, k, residual, 0, rate
             if k == maxiter:
                 break
-            V_new = Ginv @ (H - d)
+            V_new = _matvec(Ginv, H - d)
             length = np.max(np.abs(V_new - V))
             if last > 0 and np.isfinite(length):
                 rate = length / last

@@ -6,6 +6,8 @@ per block, most of them with the inputs of the pass before; these helpers
 make the repeats free.
 """
 
+import numpy as np
+
 __all__ = []
 
 
@@ -35,7 +37,7 @@ def once_per_input(output):
     last = {'key': None, 'params': None, 'value': None}
 
     def wrapper(t, x, u, params):
-        key = (t, x.tobytes(), u.tobytes())
+        key = (t, np.asarray(x).tobytes(), np.asarray(u).tobytes())
         if last['key'] != key or last['params'] is not params:
             last['value'] = output(t, x, u, params)
             last['key'], last['params'] = key, params

@@ -9,24 +9,25 @@ means ``G V = H - dhat(X, V)`` (eq. 83).  The iteration lives in the output
 function: python-control's `interconnect` cannot solve algebraic loops.
 """
 
+import math
+
 import numpy as np
 import control as ct
 
 from ._signals import labels
 from ._validation import (choice, gain_matrix,
                           positive_float, positive_int)
-from ._memo import once_per_params
+from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks
 from .solver import (MAX_CONDITION, SOLVERS, SolveResult, SolverStatus,
-                     invert_control_map,
+                     control_target, invert_control_map, pack_outputs,
                      solve_fixed_point, solve_newton)
 
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
 
 NO_INVERSE = np.zeros((0, 0))   # tells the kernel to invert G itself
-HUGE = np.finfo(float).max      # what a non-finite output is reported as
 
 #: Diagnostic outputs of the model-following controller, after u, us, dhat
 DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status',
@@ -103,9 +104,10 @@ def create_model_following_controller(
     approximate system, which sees only consistent inputs, applies the
     failure policy.  Outputs are always finite: a non-finite value is
     reported as the largest float (``solver_residual`` of a solve that
-    evaluated no iterate) or, in the controls, with status ``NONFINITE``.  A solve for the same time, inputs and parameters as
-    the previous call is returned from a one-entry cache, since
-    `interconnect` evaluates outputs several times per step.
+    evaluated no iterate) or, in the controls, with status ``NONFINITE``.  A solve for the same
+    time, inputs and parameters as the previous call is returned from a
+    one-entry cache, since `interconnect` evaluates outputs several times
+    per step.
 
     Examples
     --------
@@ -157,8 +159,6 @@ def create_model_following_controller(
     # Input layout: x, xa, xd, ud, W
     ix, ixa, ixd = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
     iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
-    cache = {'key': None}
-    istatus = m + ns + n + DIAGNOSTIC_OUTPUTS.index('solver_status')
 
     @once_per_params
     def parse(params):
@@ -176,18 +176,9 @@ def create_model_following_controller(
         x, xa, xd, ud, W = (inputs[ix], inputs[ixa], inputs[ixd],
                             inputs[iud], inputs[iW])
         V0 = np.concatenate([ud, np.zeros(ns)])
-        if not np.all(np.isfinite(inputs)):
-            return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.NONFINITE)
         G = split.G(t, x, params) if constant_G is None else constant_G
         fstar = np.asarray(nominal_rhs(t, xd, ud, p['nominal']), dtype=float)
-        H = fstar - p['K'] @ (xa - xd) - (x - xa) - split.f0(t, x, params)
-        if kernel_args is not None:
-            V, d, iterations, residual, status, rate = _kernels.solve(
-                x, W, H, np.asarray(G, dtype=float),
-                NO_INVERSE if constant_G is None else constant_Ginv, V0,
-                p['tol'], p['maxiter'], MAX_CONDITION, *kernel_args)
-            return SolveResult(V, d, iterations, residual,
-                               SolverStatus(status), rate)
+        H = control_target(fstar, split.f0(t, x, params), p['K'], x, xa, xd)
         Ginv = constant_Ginv if constant_G is not None else invert_control_map(G)
         if Ginv is None:
             return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR)
@@ -217,24 +208,38 @@ def create_model_following_controller(
              - split.residual(t, x, u - h, params)) / (2 * step)
             for h in step * np.eye(m)])
 
+    def numpy_outputs(t, u, params):
+        V, d, iterations, residual, status, rate = solve(t, u, params)
+        # dhat output: the network estimate only, without the residual
+        if keep_residual and status <= SolverStatus.NOT_CONVERGED:
+            d = d - split.residual(t, u[ix], V[:m], params)
+        return pack_outputs(V, d, iterations, residual, status, rate)
+
+    Ginv_arg = NO_INVERSE if constant_G is None else constant_Ginv
+
+    def compiled_outputs(t, u, params):
+        # H, the network output and the solve in one compiled call
+        p = parse(params)
+        x = u[ix]
+        fstar = np.asarray(nominal_rhs(t, u[ixd], u[iud], p['nominal']),
+                           dtype=float).reshape(n)
+        f0 = np.asarray(split.f0(t, x, params), dtype=float).reshape(n)
+        G = constant_G if constant_G is not None else \
+            np.asarray(split.G(t, x, params), dtype=float)
+        return _kernels.solve(u, fstar, f0, G, Ginv_arg, p['K'], p['tol'],
+                              p['maxiter'], MAX_CONDITION, m, *kernel_args)
+
+    outputs_of = numpy_outputs if kernel_args is None else compiled_outputs
+
+    @once_per_input     # interconnect asks several times per step
     def output(t, x, u, params):
-        key = (t, u.tobytes())
-        if cache['key'] != key or cache['params'] is not params:
-            V, d, iterations, residual, status, rate = solve(t, u, params)
-            # dhat output: the network estimate only, without the residual
-            if keep_residual and status <= SolverStatus.NOT_CONVERGED:
-                d = d - split.residual(t, u[ix], V[:m], params)
-            y = np.concatenate([V, d, [iterations, residual, int(status),
-                                       rate]])
-            if not np.all(np.isfinite(y)):
-                # interconnect multiplies every output by a dense connection
-                # matrix: one inf (0 * inf = nan) would poison all signals
-                y = np.nan_to_num(y, nan=0.0, posinf=HUGE, neginf=-HUGE)
-                if status != SolverStatus.SINGULAR or not np.all(
-                        np.isfinite(V)):
-                    y[istatus] = SolverStatus.NONFINITE
-            cache.update(key=key, params=params, y=y)
-        return cache['y']
+        u = np.asarray(u, dtype=float)
+        # a finite sum means all finite, and is cheaper to test
+        if not math.isfinite(u.sum()) and not np.isfinite(u).all():
+            V0 = np.concatenate([u[iud], np.zeros(ns)])
+            return pack_outputs(V0, np.zeros(n), 0, np.inf,
+                                SolverStatus.NONFINITE, 0.0)
+        return outputs_of(t, u, params)
 
     return ct.nlsys(
         None, output, name=name, params=defaults,

@@ -108,7 +108,8 @@ class ModelSplit:
         g0 = np.asarray(self.g0(t, x, params), dtype=float)
         if not self.nslack:
             return g0
-        return np.hstack([g0, np.asarray(self.slack(t, x, params), dtype=float)])
+        return np.concatenate(
+            (g0, np.asarray(self.slack(t, x, params), dtype=float)), axis=1)
 
     def residual(self, t, x, u, params):
         """Non-affine remainder ``f(X, U) - f0(X) - g0(X) U`` of the known model."""

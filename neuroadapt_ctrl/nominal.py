@@ -7,11 +7,12 @@ block's), its outputs in order to the nominal model's inputs.
 
 import numpy as np
 import control as ct
+from scipy.linalg import lapack
 
 from ._signals import labels
 from ._validation import (as_finite_array, gain_matrix,
                           positive_float, positive_int)
-from ._memo import once_per_params
+from ._memo import once_per_input, once_per_params
 
 __all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
@@ -75,6 +76,7 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     gain, _, _ = ct.lqr(linear, Q, R)
     gain = np.asarray(gain, dtype=float)
 
+    @once_per_input
     def output(t, x, xd, params):
         return ueq - gain @ (xd - xeq)
 
@@ -191,7 +193,12 @@ def create_dynamic_inversion_controller(
         return np.asarray(rhs(t, x, u, params), dtype=float)[vel]
 
     merged = once_per_params(lambda params: {**defaults, **params})
+    if input_map is not None:
+        # the controls at w = 0 and w = probe e_k do not depend on the state
+        u_zero = inverse(np.zeros(m))
+        u_probes = [inverse(probe * e) for e in np.eye(m)]
 
+    @once_per_input     # interconnect asks several times per step
     def output(t, _, inputs, params):
         params = merged(params)
         x, r, rdot, rddot = inputs[:n], inputs[ir], inputs[ird], inputs[irdd]
@@ -199,16 +206,15 @@ def create_dynamic_inversion_controller(
         clipped = 0
         if input_map is not None:
             # The rows are affine in w = forward(u): q + B w
-            q = velocity_rows(t, x, inverse(np.zeros(m)), params)
-            B = np.column_stack([
-                (velocity_rows(t, x, inverse(probe * e), params) - q) / probe
-                for e in np.eye(m)])
-            try:
-                w = np.linalg.solve(B, desired - q)
-            except np.linalg.LinAlgError:
+            q = velocity_rows(t, x, u_zero, params)
+            B = np.array([velocity_rows(t, x, up, params) for up in u_probes])
+            B = (B.T - q[:, None]) / probe
+            # LAPACK directly: np.linalg.solve's overhead is 5x the solve's
+            *_, w, info = lapack.dgesv(B, desired - q)
+            if info != 0:
                 w = np.zeros(m)
             clipped = int(np.sum(np.abs(w) > limit))
-            u = inverse(np.clip(w, -limit, limit))
+            u = inverse(np.minimum(np.maximum(w, -limit), limit))
         else:
             u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
                         np.zeros(m), tol, maxiter)

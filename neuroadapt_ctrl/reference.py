@@ -8,6 +8,7 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
+from ._memo import once_per_input
 from ._validation import positive_float, positive_int
 
 __all__ = ['create_reference', 'create_sinusoid_reference']
@@ -68,6 +69,7 @@ def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
             return (first(t + h) - first(t - h)) / (2 * h)
         return (value(t + h) - 2 * value(t) + value(t - h)) / h ** 2
 
+    @once_per_input     # interconnect asks several times per step
     def output(t, x, u, params):
         return np.concatenate([value(t), first(t), second(t)])
 

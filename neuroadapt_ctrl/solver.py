@@ -87,6 +87,48 @@ def invert_control_map(G):
     return Ginv if np.isfinite(cond) and cond < MAX_CONDITION else None
 
 
+#: What a non-finite output value is reported as (see `pack_outputs`)
+HUGE = np.finfo(float).max
+_SINGULAR, _NONFINITE = int(SolverStatus.SINGULAR), int(SolverStatus.NONFINITE)
+
+
+def control_target(fstar, f0, K, x, xa, xd):
+    """``H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)`` (paper eq. 83).
+
+    Plain numpy, so the compiled kernel compiles this same function.
+    """
+    return fstar - K @ (xa - xd) - (x - xa) - f0
+
+
+def pack_outputs(V, dhat, iterations, residual, status, rate):
+    """One solve as the controller's outputs ``[V, dhat, diagnostics]``.
+
+    Every value is finite: `interconnect` multiplies all outputs by a dense
+    connection matrix, so one inf (0 * inf = nan) would poison every signal.
+    NaN becomes 0 and +-inf +-`HUGE`; the status becomes ``NONFINITE``
+    unless it is ``SINGULAR`` with a finite ``V`` (its residual is inf by
+    convention).  Plain numpy, so the compiled kernel compiles it too.
+    """
+    nv, nd = V.size, dhat.size
+    y = np.empty(nv + nd + 4)
+    y[:nv] = V
+    y[nv:nv + nd] = dhat
+    y[nv + nd] = iterations
+    y[nv + nd + 1] = residual
+    y[nv + nd + 2] = status
+    y[nv + nd + 3] = rate
+    if not np.all(np.isfinite(y)):
+        finite_V = np.all(np.isfinite(V))
+        for i in range(y.size):
+            if np.isnan(y[i]):
+                y[i] = 0.0
+            elif np.isinf(y[i]):
+                y[i] = HUGE if y[i] > 0 else -HUGE
+        if status != _SINGULAR or not finite_V:
+            y[nv + nd + 2] = _NONFINITE
+    return y
+
+
 def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
     """Solve ``G V + dhat(V) = H`` by fixed-point iteration.
 
