@@ -89,27 +89,28 @@ def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):
     return t, ys[:, :2].T, ys[:, 2:4].T, ys[:, 4:6].T, ys[:, 6:].T
 
 
+def nominal_pendulum_control(t, xd, c=dp.COEFFICIENTS):
+    """Dynamic inversion of the pendulum's nominal model, clipped tanh."""
+    omega = 2 * np.pi / dp.PERIOD
+    limit = 1 - 1e-3
+    R = np.sin(omega * t)
+    Rd = omega * np.cos(omega * t)
+    Rdd = -omega ** 2 * R
+    a1 = Rdd - (xd[1] - Rd) - (xd[0] - R)
+    a2 = Rdd - (xd[3] - Rd) - (xd[2] - R)
+    w1 = (a1 - c['a1'] * np.sin(xd[0]) - c['b1']
+          - c['s1'] * np.sin(xd[3])) / c['xi1']
+    w2 = (a2 - c['a2'] * np.sin(xd[2]) - c['b2']
+          - c['s2'] * np.sin(xd[1])) / c['xi2']
+    return np.arctanh(np.clip([w1, w2], -limit, limit))
+
+
 def double_pendulum(tfinal=dp.TFINAL):
     """The pendulum loop: returns (t, x, xd, xa, W) histories."""
-    c = dp.COEFFICIENTS
     C, G0 = dp.SLACK, dp.G0
     G = np.hstack([G0, C])
     K = 5.0 * np.eye(4)
     gamma, sigma = 20.0, 1e-6
-    omega = 2 * np.pi / dp.PERIOD
-    limit = 1 - 1e-3
-
-    def nominal_control(t, xd):
-        R = np.sin(omega * t)
-        Rd = omega * np.cos(omega * t)
-        Rdd = -omega ** 2 * R
-        a1 = Rdd - (xd[1] - Rd) - (xd[0] - R)
-        a2 = Rdd - (xd[3] - Rd) - (xd[2] - R)
-        w1 = (a1 - c['a1'] * np.sin(xd[0]) - c['b1']
-              - c['s1'] * np.sin(xd[3])) / c['xi1']
-        w2 = (a2 - c['a2'] * np.sin(xd[2]) - c['b2']
-              - c['s2'] * np.sin(xd[1])) / c['xi2']
-        return np.arctanh(np.clip([w1, w2], -limit, limit))
 
     def basis(x, V, channel):
         xs = (x[0], x[1]) if channel < 2 else (x[2], x[3])
@@ -118,7 +119,7 @@ def double_pendulum(tfinal=dp.TFINAL):
 
     def rhs(t, y):
         x, xd, xa, W = y[:4], y[4:8], y[8:12], y[12:].reshape(4, 144)
-        ud = nominal_control(t, xd)
+        ud = nominal_pendulum_control(t, xd)
         fstar = dp.vector_field(xd, ud)
         f0 = dp.vector_field(x, [0.0, 0.0])
         H = fstar - K @ (xa - xd) - (x - xa) - f0

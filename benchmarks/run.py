@@ -3,7 +3,9 @@
 Times, in one run and on one machine, (a) the block diagram through
 ``ct.interconnect`` and ``ct.input_output_response`` (fixed-step RK4,
 dt = 0.01, and the default integrator), (b) the fused mode and the numpy-
-only paths, and (c) the plain numpy script in ``baseline.py``; checks that
+only paths, (c) the plain numpy script in ``baseline.py`` and the careful
+one in ``careful.py``, and python-control's own cost with trivial blocks
+(the ceiling of every ratio); checks that
 they give the same trajectories; prints medians and ratios, the cost of one
 control solve, and how the cost grows with the basis size, the number of
 channels and the horizon.
@@ -14,6 +16,7 @@ Timings go to stdout only; the tests check the trajectories, not the time.
 """
 
 import argparse
+import copy
 import statistics
 import sys
 import time
@@ -25,9 +28,11 @@ import control as ct
 
 sys.path.insert(0, str(Path(__file__).parent))
 import baseline     # noqa: E402
+import careful      # noqa: E402
 
 import neuroadapt_ctrl as nac   # noqa: E402
 from neuroadapt_ctrl import _kernels   # noqa: E402
+from neuroadapt_ctrl.solver import MAX_CONDITION, invert_control_map  # noqa: E402
 from neuroadapt_ctrl.systems import double_pendulum, van_der_pol  # noqa: E402
 
 RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
@@ -50,7 +55,33 @@ def simulate(sys, X0, T, **kwargs):
     return ct.input_output_response(sys, T, 0, X0, **kwargs)
 
 
-def compare_loop(name, module, base, tfinal, repeat):
+def trivial_copy(sys):
+    """The same interconnection with every block replaced by a trivial one.
+
+    Same signals, states and wiring; state blocks have zero derivatives and
+    output their state, static blocks output the sum of their inputs (so
+    that signals settle in as many passes as in the real loop).  Simulating
+    it measures what python-control and scipy cost by themselves.  (The
+    1 + sum makes outputs non-zero even at a zero state.)
+    """
+    blocks = []
+    for block in sys.syslist:
+        if block.nstates and block.outfcn is None:
+            zeros = np.zeros(block.nstates)
+            new = ct.nlsys(lambda t, x, u, p, z=zeros: z, None,
+                           states=block.nstates, inputs=block.ninputs,
+                           outputs=block.noutputs, name=block.name)
+        else:
+            new = ct.nlsys(None, lambda t, x, u, p, k=block.noutputs:
+                           np.full(k, 1.0 + u.sum()), inputs=block.ninputs,
+                           outputs=block.noutputs, name=block.name)
+        blocks.append(new)
+    floor = copy.copy(sys)
+    floor.syslist = blocks
+    return floor
+
+
+def compare_loop(name, module, base, hand, tfinal, repeat):
     """All modes of one paper loop; returns the rows printed."""
     T = grid(tfinal)
     ex = module.paper_example(tfinal=tfinal)
@@ -62,6 +93,7 @@ def compare_loop(name, module, base, tfinal, repeat):
         simulate(system, X0, T[:3], **RK4)
 
     t_base, (tb, xb, *_) = median_time(lambda: base(tfinal), max(1, repeat // 2))
+    t_hand, (_, xh, *_) = median_time(lambda: hand(tfinal), repeat)
     modes = [
         ('block diagram, RK4', ex.adaptive.sys, RK4),
         ('block diagram, RK4, numpy only', slow.adaptive.sys, RK4),
@@ -75,14 +107,28 @@ def compare_loop(name, module, base, tfinal, repeat):
           f"{max(1, repeat // 2)}):")
     print(f"  {'mode':38s} {'time (s)':>9s} {'vs baseline':>12s}")
     print(f"  {'plain numpy baseline, RK4':38s} {t_base:9.3f} {1.0:11.1f}x")
+    print(f"  {'careful numpy (careful.py), RK4':38s} {t_hand:9.3f} "
+          f"{t_base / t_hand:11.1f}x")
     for label, system, kwargs in modes:
         seconds, resp = median_time(
             lambda: simulate(system, X0, T, **kwargs), repeat)
         results[label] = (seconds, resp)
         print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x")
+    # What python-control and scipy cost alone: the ceilings of the ratios
+    floors = [
+        ('floor: same wiring, trivial blocks, RK4', trivial_copy(ex.adaptive.sys)),
+        ('floor: one trivial system, RK4', ct.nlsys(
+            lambda t, x, u, p, z=np.zeros(X0.size): z, None,
+            states=X0.size, inputs=0, outputs=X0.size)),
+    ]
+    for label, system in floors:
+        seconds, _ = median_time(lambda: simulate(system, X0, T, **RK4), repeat)
+        print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x"
+              f"  (ceiling)")
     x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')
     checks = {
         'baseline vs block diagram (RK4)': np.abs(xb - x_rk4).max(),
+        'careful numpy vs block diagram (RK4)': np.abs(xh - x_rk4).max(),
         'fused vs block diagram (RK4)': np.abs(
             nac.signals(results['fused, RK4'][1], 'x') - x_rk4).max(),
         'numpy-only vs compiled (RK4)': np.abs(
@@ -94,19 +140,29 @@ def compare_loop(name, module, base, tfinal, repeat):
     }
     for label, value in checks.items():
         print(f"  max |x difference|, {label:38s} {value:.1e}")
+    print(f"  fused (RK4) against careful numpy: "
+          f"{t_hand / results['fused, RK4'][0]:.2f}x")
     return t_base, results
 
 
 def solve_cost(repeat):
-    """Microseconds of one pendulum control solve (controller output)."""
+    """Microseconds of one pendulum control solve, at t = 20 s."""
     ex = double_pendulum.paper_example()
     resp = simulate(nac.fuse(ex.adaptive.sys), ex.adaptive.X0,
                     np.linspace(0, 20, 3))
     sys = ex.adaptive.sys
     sys._update_params({})
     inputs, _ = sys._compute_static_io(20.0, resp.states[:, -1], np.zeros(0))
-    first = sum(s.ninputs for s in sys.syslist[:3])
-    rows = []
+    names = [block.name for block in sys.syslist]
+    first = sum(s.ninputs for s in sys.syslist[:names.index('controller')])
+    number, repeats = 300, max(3, repeat)
+
+    def per_call(fun):
+        fun()
+        samples = timeit.repeat(fun, number=number, repeat=repeats)
+        return 1e6 * statistics.median(samples) / number
+
+    print("\none control solve of the pendulum at t = 20 s (median us):")
     for compiled in (True, False):
         if compiled and not _kernels.available():
             continue
@@ -116,18 +172,26 @@ def solve_cost(repeat):
         u = inputs[first:first + ctrl.ninputs]
         params = dict(ctrl.params)
         clock = iter(range(10 ** 9))      # a new time each call: no cache hit
-        ctrl.outfcn(-1.0, [], u, params)
-        number = 300
-        samples = timeit.repeat(lambda: ctrl.outfcn(next(clock), [], u, params),
-                                number=number, repeat=max(3, repeat))
-        iterations = int(ctrl.outfcn(-2.0, [], u, params)[-3])
-        rows.append((compiled, 1e6 * statistics.median(samples) / number,
-                     iterations))
-    print("\none control solve of the pendulum (controller output: H, "
-          "network output and fixed-point solve), at t = 20 s:")
-    for compiled, micro, iterations in rows:
-        label = 'compiled kernel' if compiled else 'numpy only'
-        print(f"  {label:16s} {micro:8.1f} us  ({iterations} iterations)")
+        micro = per_call(lambda: ctrl.outfcn(next(clock), [], u, params))
+        iterations = int(ctrl.outfcn(-2.0, [], u, params)[-4])
+        label = 'compiled' if compiled else 'numpy only'
+        print(f"  block output, {label:10s} (f*, f0, H, network output, "
+              f"solve): {micro:6.1f} us  ({iterations} iterations)")
+    if _kernels.available():
+        # the kernel alone: H, network output and fixed-point solve
+        split, n = ex.loop.split, ex.loop.split.nstates
+        x = u[:n]
+        fstar = ex.loop.nominal_model.updfcn(20.0, u[2 * n:3 * n],
+                                             u[3 * n:3 * n + 2], {})
+        f0 = split.f0(20.0, x, {})
+        G = split.G(20.0, x, {})
+        args = _kernels.kernel_args(ex.loop.networks, 2, True)
+        Ginv = invert_control_map(G)
+        micro = per_call(lambda: _kernels.solve(
+            u, fstar, f0, G, Ginv, 5.0 * np.eye(n), 1e-10, 100,
+            MAX_CONDITION, 2, *args))
+        print(f"  compiled kernel alone (H, network output, solve):"
+              f"          {micro:6.1f} us")
 
 
 def scaling_basis(repeat, tfinal):
@@ -223,11 +287,18 @@ def main():
                         help='scale the paper horizons (15 s, 30 s)')
     args = parser.parse_args()
     print(f"numba kernels: {'on' if _kernels.available() else 'off'}")
+    a, b = np.ones(3), np.ones(2)
+    kron = 1e6 * min(timeit.repeat(lambda: np.kron(a, b), number=2000,
+                                   repeat=5)) / 2000
+    print(f"np.kron of two small vectors here: {kron:.1f} us a call (the "
+          f"baseline's main cost)")
     scale = args.horizon_scale
     compare_loop('Van der Pol', van_der_pol, baseline.van_der_pol,
+                 careful.van_der_pol,
                  van_der_pol.TFINAL * scale, args.repeat)
     compare_loop('double inverted pendulum', double_pendulum,
-                 baseline.double_pendulum, double_pendulum.TFINAL * scale,
+                 baseline.double_pendulum, careful.double_pendulum,
+                 double_pendulum.TFINAL * scale,
                  args.repeat)
     solve_cost(args.repeat)
     scaling_basis(args.repeat, 2.0)

@@ -213,12 +213,12 @@ def create_dynamic_inversion_controller(
             *_, w, info = lapack.dgesv(B, desired - q)
             if info != 0:
                 w = np.zeros(m)
-            clipped = int(np.sum(np.abs(w) > limit))
+            clipped = np.count_nonzero(np.abs(w) > limit)
             u = inverse(np.minimum(np.maximum(w, -limit), limit))
         else:
             u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
                         np.zeros(m), tol, maxiter)
-        residual = np.max(np.abs(velocity_rows(t, x, u, params) - desired))
+        residual = np.abs(velocity_rows(t, x, u, params) - desired).max()
         return np.concatenate([u, [clipped, residual]])
 
     inputs = list(nominal_model.output_labels) + labels('r', m) \

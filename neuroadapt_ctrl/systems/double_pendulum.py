@@ -15,6 +15,8 @@ controller is dynamic inversion so that x1 and x3 track
 bases of eqs. (79-80).
 """
 
+import math
+
 import numpy as np
 import control as ct
 
@@ -98,13 +100,15 @@ def vector_field(x, u, c=COEFFICIENTS):
     >>> dp.vector_field(np.zeros(4), [np.arctanh(0.5), 0.0])
     array([ 0., 25.,  0.,  4.])
     """
+    # math on scalars: numpy's per-call overhead is 3x the work here
+    x1, x2, x3, x4 = (float(value) for value in x)
     return np.array([
-        x[1],
-        c['a1'] * np.sin(x[0]) + c['b1'] + c['xi1'] * np.tanh(u[0])
-        + c['s1'] * np.sin(x[3]),
-        x[3],
-        c['a2'] * np.sin(x[2]) + c['b2'] + c['xi2'] * np.tanh(u[1])
-        + c['s2'] * np.sin(x[1])])
+        x2,
+        c['a1'] * math.sin(x1) + c['b1'] + c['xi1'] * math.tanh(u[0])
+        + c['s1'] * math.sin(x4),
+        x4,
+        c['a2'] * math.sin(x3) + c['b2'] + c['xi2'] * math.tanh(u[1])
+        + c['s2'] * math.sin(x2)])
 
 
 def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
