@@ -32,14 +32,16 @@ def once_per_input(output):
     """Memoise a block's ``output(t, x, u, params)`` on its last call.
 
     A repeat with the same time, state, input (compared by value) and params
-    dict returns the same array: callers must not modify it.
+    dict returns the same array, made read-only so that no caller can
+    change what the next repeat returns.
     """
     last = {'key': None, 'params': None, 'value': None}
 
     def wrapper(t, x, u, params):
         key = (t, np.asarray(x).tobytes(), np.asarray(u).tobytes())
         if last['key'] != key or last['params'] is not params:
-            last['value'] = output(t, x, u, params)
-            last['key'], last['params'] = key, params
+            value = np.asarray(output(t, x, u, params))
+            value.flags.writeable = False
+            last['value'], last['key'], last['params'] = value, key, params
         return last['value']
     return wrapper

@@ -307,3 +307,36 @@ def test_signal_lookup_errors():
         nac.signals(resp, 'z')
     np.testing.assert_allclose(nac.signals(resp, 'x')[0], [1.0, np.exp(-1)],
                                rtol=1e-3)
+
+
+# --- memoised static outputs ------------------------------------------------
+
+def _static_blocks():
+    from neuroadapt_ctrl.systems import double_pendulum as dp
+    nominal = dp.create_nominal_model()
+    di = dp.create_nominal_controller(nominal)
+    lqr = vdp.paper_example().loop.nominal_controller
+    ref = dp.create_reference()
+    return [(di, np.r_[0.1, 0.2, 0.3, 0.4, 0.5, 0.5, 0.0, 0.0, -1.0, -1.0]),
+            (lqr, np.array([0.3, -0.2])), (ref, np.zeros(0))]
+
+
+@pytest.mark.parametrize("index", range(3))
+def test_static_blocks_compute_once_per_input(index):
+    block, u = _static_blocks()[index]
+    params = dict(block.params)
+    first = block.outfcn(0.25, np.zeros(0), u, params)
+    # a repeat is the same read-only array, and equals a fresh evaluation
+    assert block.outfcn(0.25, np.zeros(0), u.copy(), params) is first
+    assert not first.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        first[0] = 1.0
+    fresh = _static_blocks()[index][0].outfcn(0.25, np.zeros(0), u, params)
+    np.testing.assert_array_equal(first, fresh)
+    # a new time, input or params dict is computed again
+    later = block.outfcn(0.5, np.zeros(0), u, params)
+    assert later is not first
+    if u.size:
+        other = block.outfcn(0.5, np.zeros(0), u + 0.01, params)
+        assert other is not later and np.any(other != later)
+    assert block.outfcn(0.5, np.zeros(0), u, dict(params)) is not later
