@@ -34,6 +34,16 @@ DIAGNOSTIC_OUTPUTS = ['solver_iterations', 'solver_residual', 'solver_status',
                       'solver_rate']
 
 
+def _vector(value, size, what):
+    """`value` as a float vector of `size` entries, or a clear error."""
+    try:
+        return np.asarray(value, dtype=float).reshape(size)
+    except (TypeError, ValueError):
+        raise ct.ControlDimension(
+            f"{what}: expected {size} values, got shape "
+            f"{np.shape(value)}") from None
+
+
 def check_nominal_model(nominal_model, split):
     """The nominal model must be a state-output system of the split's sizes."""
     if not isinstance(nominal_model, ct.NonlinearIOSystem) \
@@ -177,8 +187,10 @@ def create_model_following_controller(
                             inputs[iud], inputs[iW])
         V0 = np.concatenate([ud, np.zeros(ns)])
         G = split.G(t, x, params) if constant_G is None else constant_G
-        fstar = np.asarray(nominal_rhs(t, xd, ud, p['nominal']), dtype=float)
-        H = control_target(fstar, split.f0(t, x, params), p['K'], x, xa, xd)
+        fstar = _vector(nominal_rhs(t, xd, ud, p['nominal']), n,
+                        'nominal_model update f*(t, xd, ud, params)')
+        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
+        H = control_target(fstar, f0, p['K'], x, xa, xd)
         Ginv = constant_Ginv if constant_G is not None else invert_control_map(G)
         if Ginv is None:
             return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR)
@@ -221,9 +233,9 @@ def create_model_following_controller(
         # H, the network output and the solve in one compiled call
         p = parse(params)
         x = u[ix]
-        fstar = np.asarray(nominal_rhs(t, u[ixd], u[iud], p['nominal']),
-                           dtype=float).reshape(n)
-        f0 = np.asarray(split.f0(t, x, params), dtype=float).reshape(n)
+        fstar = _vector(nominal_rhs(t, u[ixd], u[iud], p['nominal']), n,
+                        'nominal_model update f*(t, xd, ud, params)')
+        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
         G = constant_G if constant_G is not None else \
             np.asarray(split.G(t, x, params), dtype=float)
         return _kernels.solve(u, fstar, f0, G, Ginv_arg, p['K'], p['tol'],

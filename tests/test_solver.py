@@ -257,3 +257,22 @@ def test_solve_fixed_point_direct():
     np.testing.assert_allclose(G @ result.V + 0.1 * np.sin(result.V), H,
                                atol=1e-12)
     assert result.status == SolverStatus.CONVERGED
+
+
+@pytest.mark.parametrize("compiled", [False, None])
+@pytest.mark.parametrize("bad", ["nominal", "f0"])
+def test_wrong_size_model_functions_name_the_culprit(compiled, bad):
+    wrong = lambda *args: np.zeros(3)    # noqa: E731 - two states expected
+    nominal = ct.nlsys(wrong if bad == "nominal" else
+                       (lambda t, x, u, p: np.zeros(2)), None, states=2,
+                       inputs=2)
+    split = nac.ModelSplit(wrong if bad == "f0" else zero_drift(2),
+                           np.eye(2), 2, 2)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(u={0: 'sin'}), None])
+    ctrl = nac.create_model_following_controller(nominal, split, nets,
+                                                 compiled=compiled)
+    culprit = {"nominal": r"nominal_model update f\*\(t, xd, ud, params\)",
+               "f0": r"split.f0\(t, x, params\)"}[bad]
+    match = culprit + ": expected 2 values, got shape"
+    with pytest.raises(ct.ControlDimension, match=match):
+        ctrl.output(0.0, [], np.zeros(4 * 2 + 2))
