@@ -195,19 +195,21 @@ def solve_cost(repeat):
 
 
 def scaling_basis(repeat, tfinal):
-    """Fused pendulum loop, RK4, with bases from 144 to 6561 terms."""
+    """Fused pendulum loop, RK4, with bases from 27 to 6561 terms."""
     print(f"\ncost against basis size (pendulum, fused, RK4, {tfinal:g} s):")
     T = grid(tfinal)
     specs = {
+        27: dict(state='first2', control='trig', only_u0=True),
         144: dict(state='first2', control='sin'),
         1296: dict(state='all4', control='sin'),
         6561: dict(state='all4', control='trig'),
     }
-    base_time = None
+    first = None
     for size, spec in specs.items():
         ex = double_pendulum.paper_example(tfinal=tfinal)
         nominal = ex.loop.nominal_model
         networks = _pendulum_networks(**spec)
+        assert networks.nweights == 4 * size
         loop = nac.create_adaptive_loop(
             double_pendulum.create_plant(), nominal,
             double_pendulum.create_nominal_controller(nominal), networks,
@@ -217,16 +219,19 @@ def scaling_basis(repeat, tfinal):
         X0 = loop.initial_state(np.zeros(4))
         simulate(fused, X0, T[:3], **RK4)
         seconds, _ = median_time(lambda: simulate(fused, X0, T, **RK4), repeat)
-        base_time = base_time or seconds / size
+        first = first or (size, seconds)
         print(f"  {size:5d} terms x 4 channels: {seconds:7.3f} s   "
-              f"time/term relative to 144: {seconds / size / base_time:5.2f}")
+              f"{seconds / first[1]:5.2f}x the time for "
+              f"{size / first[0]:5.1f}x the terms")
 
 
-def _pendulum_networks(state, control):
+def _pendulum_networks(state, control, only_u0=False):
     states = [{0: 'trig', 1: 'trig'}, {2: 'trig', 3: 'trig'}]
     if state == 'all4':
         states = [{i: 'trig' for i in range(4)}] * 2
     controls = dict(u={0: control, 1: control}, us={0: control, 1: control})
+    if only_u0:
+        controls = dict(u={0: control})
     bases = [nac.KroneckerBasis(x=s, **controls) for s in states]
     return nac.ChannelNetworks([bases[0], bases[0], bases[1], bases[1]])
 
