@@ -1,10 +1,14 @@
-"""Compiled kernel of the fixed-point control solve (optional, numba).
+"""Compiled kernels of the control solve and the adaptive law (optional).
 
 With numba installed (the ``fast`` extra), a model-following controller
-whose bases use only the paper's factors (``'trig'``, ``'sin'``) folds the
-weights and runs the fixed-point iteration in one compiled call.  The numpy
-path computes the same numbers and is used everywhere else; setting the
-environment variable ``NEUROADAPT_NO_NUMBA=1`` forces it.
+whose bases use only the paper's factors (``'trig'``, ``'sin'``) goes from
+its inputs (and the user's f*, f0 and G) to its outputs in one compiled
+call: H, the weights folded at X, the fixed-point iteration and the packed,
+always-finite outputs, with `control_target` and `pack_outputs` compiled
+from the numpy path's own functions.  The numpy path computes the same
+numbers and is used everywhere else; setting the environment variable
+``NEUROADAPT_NO_NUMBA=1`` forces it.  Every call goes through numba's
+dispatcher, about 5 us here for these argument lists: fewer, larger calls.
 """
 
 import os
