@@ -225,7 +225,8 @@ def _kron_chain(vectors):
 
 
 class _ProductTable:
-    """``kron(c_1(z_1), ..., c_k(z_k))`` at one point, by one gather and product.
+    """``kron(c_1(z_1), ..., c_k(z_k))`` at one point, by one gather and product
+    (or by outer products, where those are faster).
 
     Row ``j`` of `index` is the multi-index (C order, as ``np.kron``) of
     term ``j``; the factor values sit in a ``(k, max size)`` matrix, filled
@@ -255,7 +256,22 @@ class _ProductTable:
         return F
 
     def values(self, z):
-        return np.prod(self.matrix(z)[self.rows, self.index], axis=1)
+        # Measured: up to three factors, scalar calls and outer products
+        # are fastest; then the gather, up to 256 terms; then outer products
+        if len(self.factors) <= 3:
+            out = self.factors[0](z[0])
+            for f, value in zip(self.factors[1:], z[1:]):
+                out = np.multiply.outer(out, f(value)).ravel()
+            return out
+        F = self.matrix(z)
+        if len(self.index) > 256:
+            # large tables: a chain of outer products beats the gather
+            out = F[0, :self.factors[0].size]
+            for k in range(1, len(self.factors)):
+                out = np.multiply.outer(
+                    out, F[k, :self.factors[k].size]).ravel()
+            return out
+        return np.prod(F[self.rows, self.index], axis=1)
 
     def jacobian(self, z):
         terms = self.matrix(z)[self.rows, self.index]

@@ -9,6 +9,7 @@ import enum
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg import lapack
 
 __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
            'solve_fixed_point', 'solve_newton', 'contraction_bound', 'SOLVERS']
@@ -76,11 +77,15 @@ MAX_CONDITION = 1e12
 
 def invert_control_map(G):
     """Inverse of ``G``, or None when it is singular or badly conditioned."""
-    if not np.all(np.isfinite(G)):
+    G = np.asarray(G, dtype=float)
+    if not np.isfinite(G).all():
         return None
-    try:
-        Ginv = np.linalg.inv(G)
-    except np.linalg.LinAlgError:
+    # LAPACK directly: np.linalg.inv's overhead is several times the work
+    lu, pivots, info = lapack.dgetrf(G)
+    if info != 0:
+        return None
+    Ginv, info = lapack.dgetri(lu, pivots)
+    if info != 0:
         return None
     # 1-norm condition number: cheap for the small G of this method
     cond = np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
@@ -168,12 +173,12 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
     >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-12)
     True
     """
-    scale = tol * max(1.0, float(np.max(np.abs(H))))
+    scale = tol * max(1.0, float(np.abs(H).max()))
     V = V0
     d = dhat(V)
     if not iterative:
         V = Ginv @ (H - d)
-        residual = float(np.max(np.abs(G @ V + d - H)))
+        residual = float(np.abs(G @ V + d - H).max())
         status = SolverStatus.CONVERGED if residual <= scale else \
             SolverStatus.NOT_CONVERGED
         return SolveResult(V, d, 1, residual, status)
@@ -186,7 +191,7 @@ def _iterate(G, H, dhat, V, d, scale, maxiter, step):
     steps = _Steps()
     for k in range(maxiter + 1):
         F = G @ V + d - H
-        residual = float(np.max(np.abs(F)))
+        residual = float(np.abs(F).max())
         if not np.isfinite(residual):
             return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
                                steps.rate)
@@ -211,7 +216,7 @@ class _Steps:
         self.last, self.rate = 0.0, 0.0
 
     def take(self, V, V_new):
-        length = float(np.max(np.abs(V_new - V)))
+        length = float(np.abs(V_new - V).max())
         if self.last > 0 and np.isfinite(length):
             self.rate = length / self.last
         self.last = length
@@ -276,7 +281,7 @@ def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
     >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-14)
     True
     """
-    scale = tol * max(1.0, float(np.max(np.abs(H))))
+    scale = tol * max(1.0, float(np.abs(H).max()))
     V = V0
     d = dhat(V)
     return _iterate(G, H, dhat, V, d, scale, maxiter,
