@@ -3,7 +3,8 @@
 `interconnect` hands a block the same params dict for a whole run and
 evaluates every output several times per right-hand side, up to one pass
 per block, most of them with the inputs of the pass before; these helpers
-make the repeats free.
+make the repeats free.  Each keeps its last call as one tuple, replaced
+whole, so a thread never reads one call's key with another's value.
 """
 
 import numpy as np
@@ -18,13 +19,14 @@ def once_per_params(fun):
     validating or merging parameters once per dict is once per run.  The
     wrapper keeps the last dict alive, so its identity cannot be reused.
     """
-    last = {'params': None, 'value': None}
+    last = [(None, None)]       # (params, value)
 
     def wrapper(params):
-        if last['params'] is not params:
-            last['value'] = fun(params)
-            last['params'] = params
-        return last['value']
+        seen, value = last[0]
+        if seen is not params:
+            value = fun(params)
+            last[0] = (params, value)
+        return value
     return wrapper
 
 
@@ -35,13 +37,14 @@ def once_per_input(output):
     dict returns the same array, made read-only so that no caller can
     change what the next repeat returns.
     """
-    last = {'key': None, 'params': None, 'value': None}
+    last = [(None, None, None)]     # (key, params, value)
 
     def wrapper(t, x, u, params):
         key = (t, np.asarray(x).tobytes(), np.asarray(u).tobytes())
-        if last['key'] != key or last['params'] is not params:
+        seen, seen_params, value = last[0]
+        if seen != key or seen_params is not params:
             value = np.asarray(output(t, x, u, params))
             value.flags.writeable = False
-            last['value'], last['key'], last['params'] = value, key, params
-        return last['value']
+            last[0] = (key, params, value)
+        return value
     return wrapper
