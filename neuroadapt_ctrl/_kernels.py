@@ -155,6 +155,36 @@ if numba is not None:
             out[i] = acc
         return out
 
+    @numba.njit(cache=True)
+    def _inverse(A):
+        # Gauss-Jordan with partial pivoting; empty when a pivot is zero
+        # (np.linalg.inv would raise inside compiled code)
+        n = A.shape[0]
+        M = A.copy()
+        inv = np.eye(n)
+        for c in range(n):
+            p = c + np.argmax(np.abs(M[c:, c]))
+            if M[p, c] == 0.0:
+                return np.zeros((0, 0))
+            for j in range(n):
+                M[c, j], M[p, j] = M[p, j], M[c, j]
+                inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
+            pivot = M[c, c]
+            for j in range(n):
+                M[c, j] /= pivot
+                inv[c, j] /= pivot
+            for r in range(n):
+                if r != c and M[r, c] != 0.0:
+                    factor = M[r, c]
+                    for j in range(n):
+                        M[r, j] -= factor * M[c, j]
+                        inv[r, j] -= factor * inv[c, j]
+        return inv
+
+    @numba.njit(cache=True)
+    def _norm1(A):
+        return np.abs(A).sum(axis=0).max()
+
     _control_target = numba.njit(cache=True)(control_target)
     _pack_outputs = numba.njit(cache=True)(pack_outputs)
 
@@ -188,9 +218,11 @@ if numba is not None:
         if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
             return V0.copy(), d, 0, np.inf, 3, 0.0
         if Ginv.size == 0:
-            if not np.linalg.cond(G) < max_condition:   # SVD: singular -> inf
+            Ginv = _inverse(G)
+            # the numpy path's test: 1-norm condition number (or singular)
+            if Ginv.size == 0 or not (_norm1(G) * _norm1(Ginv)
+                                      < max_condition):
                 return V0.copy(), d, 0, np.inf, 2, 0.0
-            Ginv = np.ascontiguousarray(np.linalg.inv(G))
         count = channel.size
         folded = np.zeros((count, pmax))
         phi_x = np.empty(pmax)

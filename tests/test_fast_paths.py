@@ -107,3 +107,29 @@ def test_compiled_needs_supported_design():
                                               compiled=True)
     with pytest.raises(ct.ControlArgument, match="compiled: the compiled update"):
         nac.create_adaptive_law(nets, 1, compiled=True)
+
+
+@needs_numba
+@pytest.mark.parametrize("x0, expected", [
+    (1.0, nac.SolverStatus.CONVERGED), (0.0, nac.SolverStatus.SINGULAR),
+    (1e-13, nac.SolverStatus.SINGULAR),
+    # invertible, but G^-1 ~ 1e9 makes the map expand
+    (1e-9, nac.SolverStatus.NOT_CONVERGED)])
+def test_compiled_and_numpy_agree_on_singular_state_dependent_G(x0, expected):
+    # G = [g0 C(x)] = [[0, x0], [1, 0]]: singular at x0 = 0, 1-norm
+    # condition number 1 / |x0| (above MAX_CONDITION = 1e12 for 1e-13)
+    split = nac.ModelSplit(lambda t, x, p: np.zeros(2), [[0.0], [1.0]], 2, 1,
+                           slack=lambda t, x, p: np.array([[x[0]], [0.0]]))
+    nominal = ct.nlsys(lambda t, x, u, p: np.array([0.0, u[0]]), None,
+                       states=2, inputs=1)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={1: 'trig'},
+                                                   us={0: 'sin'}), None])
+    inputs = np.concatenate([[x0, 0.2], [0.1, 0.1], [0.0, 0.0], [0.3],
+                             0.1 * np.ones(nets.nweights)])
+    outputs = [nac.create_model_following_controller(
+        nominal, split, nets, compiled=compiled).output(0.0, [], inputs)
+        for compiled in (True, False)]
+    status = [dict(zip(nac.DIAGNOSTIC_OUTPUTS, y[-4:]))['solver_status']
+              for y in outputs]
+    assert status == [expected, expected]
+    np.testing.assert_allclose(outputs[0], outputs[1], rtol=1e-9, atol=1e-12)
