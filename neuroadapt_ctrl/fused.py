@@ -28,12 +28,23 @@ def _has_feedthrough(sys):
     return True
 
 
+def _is_state_output(sys):
+    """Whether the block's output is its state (no output function)."""
+    return isinstance(sys, ct.NonlinearIOSystem) and sys.outfcn is None \
+        and sys.nstates > 0 and sys.noutputs <= sys.nstates
+
+
 def _gather(matrix):
     """A function ``y -> matrix @ y``, an index gather when it can be."""
     dense = np.asarray(matrix)
     rows, cols = np.nonzero(dense)
     if np.array_equal(rows, np.arange(dense.shape[0])) and \
             np.all(dense[rows, cols] == 1):
+        if cols.size and np.array_equal(cols, np.arange(cols[0],
+                                                        cols[0] + cols.size)):
+            # a contiguous block: a slice copy is cheaper than a gather
+            first, last = int(cols[0]), int(cols[0] + cols.size)
+            return lambda y: y[first:last].copy()
         return lambda y: y[cols]
     if not rows.size:
         zeros = np.zeros(dense.shape[0])
@@ -116,7 +127,12 @@ def fuse(sys, name=None):
                      slice(nout[j], nout[j + 1]),
                      _gather(connect[nin[j]:nin[j + 1]]),
                      _gather(inmap[nin[j]:nin[j + 1]]) if sys.ninputs else None))
-    sources = [plan[j] for j in range(len(blocks)) if not feeds[j]]
+    # blocks without feedthrough: state-output systems output (the first
+    # noutputs entries of) their state, as NonlinearIOSystem._out does
+    state_outputs = [(ys, slice(xs.start, xs.start + (ys.stop - ys.start)))
+                     for block, xs, ys, _, _ in plan if _is_state_output(block)]
+    sources = [entry for j, entry in enumerate(plan) if not feeds[j]
+               and not _is_state_output(entry[0])]
     ordered = [plan[j] for j in order]
     stateful = [p for p in plan if p[0].nstates]
     output_map = _gather(sys.output_map)
@@ -135,6 +151,8 @@ def fuse(sys, name=None):
 
     def evaluate(t, x, u, params):
         hand_out(params)
+        for ys, xs in state_outputs:
+            y[ys] = x[xs]
         for block, xs, ys, _, _ in sources:
             y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
         for entry in ordered:
