@@ -121,8 +121,10 @@ def compare_loop(name, module, base, hand, tfinal, repeat):
             lambda t, x, u, p, z=np.zeros(X0.size): z, None,
             states=X0.size, inputs=0, outputs=X0.size)),
     ]
+    floors_seen = {}
     for label, system in floors:
         seconds, _ = median_time(lambda: simulate(system, X0, T, **RK4), repeat)
+        floors_seen[label] = seconds
         print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x"
               f"  (ceiling)")
     x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')
@@ -142,6 +144,13 @@ def compare_loop(name, module, base, hand, tfinal, repeat):
         print(f"  max |x difference|, {label:38s} {value:.1e}")
     print(f"  fused (RK4) against careful numpy: "
           f"{t_hand / results['fused, RK4'][0]:.2f}x")
+    # per right-hand side, with python-control's own cost taken out
+    evaluations = 4 * (len(T) - 1)
+    floor = floors_seen['floor: one trivial system, RK4']
+    fused_own = results['fused, RK4'][0] - floor
+    print(f"  per right-hand side: fused {1e6 * fused_own / evaluations:.0f}"
+          f" us beyond python-control's {1e6 * floor / evaluations:.0f} us;"
+          f" careful numpy {1e6 * t_hand / evaluations:.0f} us in all")
     return t_base, results
 
 
