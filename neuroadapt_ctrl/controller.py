@@ -117,7 +117,8 @@ def create_model_following_controller(
     evaluated no iterate) or, in the controls, with status ``NONFINITE``.  A solve for the same
     time, inputs and parameters as the previous call is returned from a
     one-entry cache, since `interconnect` evaluates outputs several times
-    per step.
+    per step; the array returned is the cached one, read-only (copy it to
+    modify it).
 
     Examples
     --------
