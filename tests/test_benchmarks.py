@@ -57,3 +57,16 @@ def test_trivial_copy_keeps_the_wiring():
     # the original system is untouched
     sys_._update_params({})
     assert np.any(sys_._rhs(0.0, x, np.zeros(0)) != 0)
+
+
+def test_benchmark_runs_and_checks_agreement(capsys):
+    # a smoke run of one comparison, short horizon: the script must not rot
+    run.compare_loop('Van der Pol', van_der_pol, baseline.van_der_pol,
+                     careful.van_der_pol, 0.2, 1)
+    printed = capsys.readouterr().out
+    for label in ('plain numpy baseline', 'careful numpy', 'fused, RK4',
+                  'floor: same wiring', 'per right-hand side'):
+        assert label in printed
+    differences = [float(line.split()[-1]) for line in printed.splitlines()
+                   if 'max |x difference|' in line and 'accuracy' not in line]
+    assert len(differences) == 4 and max(differences) < 1e-10
