@@ -11,13 +11,9 @@ compete with.  The benchmark checks that it gives the same trajectories.
 
 import numpy as np
 
-from baseline import MAXITER, TOL, nominal_pendulum_control, rk4
+from baseline import MAXITER, TOL, nominal_pendulum_control, rk4, trig
 from neuroadapt_ctrl.systems import double_pendulum as dp
 from neuroadapt_ctrl.systems import van_der_pol as vdp
-
-
-def trig(z):
-    return np.array([1.0, np.sin(z), np.cos(z)])
 
 
 def sines(V):

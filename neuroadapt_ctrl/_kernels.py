@@ -17,7 +17,7 @@ import numpy as np
 import control as ct
 
 from .basis import SineFactor, TrigFactor
-from .solver import control_target, pack_outputs
+from .solver import condition_number, control_target, pack_outputs
 
 __all__ = []
 
@@ -181,10 +181,7 @@ if numba is not None:
                         inv[r, j] -= factor * inv[c, j]
         return inv
 
-    @numba.njit(cache=True)
-    def _norm1(A):
-        return np.abs(A).sum(axis=0).max()
-
+    _condition_number = numba.njit(cache=True)(condition_number)
     _control_target = numba.njit(cache=True)(control_target)
     _pack_outputs = numba.njit(cache=True)(pack_outputs)
 
@@ -220,7 +217,7 @@ if numba is not None:
         if Ginv.size == 0:
             Ginv = _inverse(G)
             # the numpy path's test: 1-norm condition number (or singular)
-            if Ginv.size == 0 or not (_norm1(G) * _norm1(Ginv)
+            if Ginv.size == 0 or not (_condition_number(G, Ginv)
                                       < max_condition):
                 return V0.copy(), d, 0, np.inf, 2, 0.0
         count = channel.size

@@ -4,6 +4,8 @@ Every error names the argument, quotes the value and says what was expected,
 and uses python-control's exception types so callers can catch them alike.
 """
 
+import math
+
 import numpy as np
 import control as ct
 
@@ -95,3 +97,12 @@ def choice(value, name, options):
         raise ct.ControlArgument(
             f"{name}: expected one of {sorted(options)}, got {value!r}")
     return value
+
+
+def all_finite(y):
+    """Whether every entry of the float array `y` is finite.
+
+    A finite sum means all finite and costs less to test; the exact test
+    runs only when the sum is not finite (an overflow of finite values).
+    """
+    return math.isfinite(y.sum()) or bool(np.isfinite(y).all())

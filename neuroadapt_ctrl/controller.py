@@ -9,13 +9,11 @@ means ``G V = H - dhat(X, V)`` (eq. 83).  The iteration lives in the output
 function: python-control's `interconnect` cannot solve algebraic loops.
 """
 
-import math
-
 import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import (choice, gain_matrix,
+from ._validation import (all_finite, choice, gain_matrix,
                           positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
@@ -114,11 +112,11 @@ def create_model_following_controller(
     approximate system, which sees only consistent inputs, applies the
     failure policy.  Outputs are always finite: a non-finite value is
     reported as the largest float (``solver_residual`` of a solve that
-    evaluated no iterate) or, in the controls, with status ``NONFINITE``.  A solve for the same
-    time, inputs and parameters as the previous call is returned from a
-    one-entry cache, since `interconnect` evaluates outputs several times
-    per step; the array returned is the cached one, read-only (copy it to
-    modify it).
+    evaluated no iterate) or, in the controls, with status ``NONFINITE``.
+    A solve for the same time, inputs and parameters as the previous call
+    is returned from a one-entry cache, since `interconnect` evaluates
+    outputs several times per step; the array returned is the cached one,
+    read-only (copy it to modify it).
 
     Examples
     --------
@@ -247,8 +245,7 @@ def create_model_following_controller(
     @once_per_input     # interconnect asks several times per step
     def output(t, x, u, params):
         u = np.asarray(u, dtype=float)
-        # a finite sum means all finite, and is cheaper to test
-        if not math.isfinite(u.sum()) and not np.isfinite(u).all():
+        if not all_finite(u):
             V0 = np.concatenate([u[iud], np.zeros(ns)])
             return pack_outputs(V0, np.zeros(n), 0, np.inf,
                                 SolverStatus.NONFINITE, 0.0)

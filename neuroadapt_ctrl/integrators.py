@@ -6,11 +6,11 @@ The paper integrates with fixed-step fourth-order Runge-Kutta, ``dt = 0.01``.
 solve_ivp_kwargs={'step': 0.01})``.
 """
 
-import math
-
 import numpy as np
 from scipy.integrate import OdeSolver, DenseOutput
 from scipy.integrate._ivp.common import warn_extraneous
+
+from ._validation import all_finite
 
 __all__ = ['RK4']
 
@@ -76,13 +76,13 @@ class RK4(OdeSolver):
         def stage(tau, state):
             # stop at the first non-finite stage: a right-hand side at a NaN
             # state only hides where the divergence happened
-            return self.fun(tau, state) if _finite(state) else None
+            return self.fun(tau, state) if all_finite(state) else None
 
         k2 = stage(t + h / 2, y + h / 2 * f)
         k3 = None if k2 is None else stage(t + h / 2, y + h / 2 * k2)
         k4 = None if k3 is None else stage(t + h, y + h * k3)
         y_new = None if k4 is None else y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
-        if y_new is None or not _finite(y_new):
+        if y_new is None or not all_finite(y_new):
             return False, f"non-finite state after t = {t:.6g} (diverged)"
         f_new = self.fun(t_new, y_new)
         self._previous = (t, y, f)
@@ -92,11 +92,6 @@ class RK4(OdeSolver):
     def _dense_output_impl(self):
         t, y, f = self._previous
         return _Hermite(t, self.t, y, self.y, f, self.f)
-
-
-def _finite(y):
-    # a finite sum means every entry is finite, and costs less to test
-    return math.isfinite(y.sum()) or bool(np.isfinite(y).all())
 
 
 class _Hermite(DenseOutput):

@@ -87,9 +87,16 @@ def invert_control_map(G):
     Ginv, info = lapack.dgetri(lu, pivots)
     if info != 0:
         return None
-    # 1-norm condition number: cheap for the small G of this method
-    cond = np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
+    cond = condition_number(G, Ginv)
     return Ginv if np.isfinite(cond) and cond < MAX_CONDITION else None
+
+
+def condition_number(G, Ginv):
+    """1-norm condition number of `G` from its inverse: cheap for small G.
+
+    Plain numpy, so the compiled kernel compiles this same function.
+    """
+    return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
 
 
 #: What a non-finite output value is reported as (see `pack_outputs`)
