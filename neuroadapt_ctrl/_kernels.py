@@ -1,23 +1,37 @@
-"""Compiled kernels of the control solve and the adaptive law (optional).
+"""The numerics, written once: basis features, the folded network, the
+control solve, the adaptive law and the inversion of G.
 
-With numba installed (the ``fast`` extra), a model-following controller
-whose bases use only the paper's factors (``'trig'``, ``'sin'``) goes from
-its inputs (and the user's f*, f0 and G) to its outputs in one compiled
-call: H, the weights folded at X, the fixed-point iteration and the packed,
-always-finite outputs, with `control_target` and `pack_outputs` compiled
-from the numpy path's own functions.  The numpy path computes the same
-numbers and is used everywhere else; setting the environment variable
-``NEUROADAPT_NO_NUMBA=1`` forces it.  Every call goes through numba's
-dispatcher, about 5 us here for these argument lists: fewer, larger calls.
+Every function here is plain numpy and Python in the subset numba
+compiles.  With numba installed (the ``fast`` extra) each is compiled as it
+is; without it, or with ``NEUROADAPT_NO_NUMBA=1``, the same functions run
+uncompiled.  There is no second implementation anywhere in the package.
+
+Two arguments reach Python objects, and are None on the compiled path
+(numba then prunes the branches that use them):
+
+- ``objects``: the user's `Factor` instances, for factors that have no
+  code (``CUSTOM``); ``objects[part][row][l]`` is factor ``l``.
+- ``known``: a callback with ``value(V)`` and ``jacobian(V)``, added to the
+  network output inside the solve (the known non-affine residual, or the
+  whole ``dhat`` of the public solvers).
+
+A design that needs either runs on `plain`, the uncompiled twins of these
+functions, whose calls resolve to each other, never to compiled code.
+
+Layout of the networks (see `ChannelNetworks`), one row per channel with a
+network, rows sorted by the group of channels sharing a control part:
+``layout = (channel, offset, size, group)`` with ``size[part, row]`` the
+length of part 0 (state features) and 1 (control features);
+``tables = (nfactors, code, param, index)``, each indexed
+``[part, row, factor]``; `index` points into X (part 0) or V (part 1).
 """
 
+import math
 import os
+import types
 
 import numpy as np
 import control as ct
-
-from .basis import SineFactor, TrigFactor
-from .solver import condition_number, control_target, pack_outputs
 
 __all__ = []
 
@@ -28,250 +42,344 @@ try:
 except ImportError:     # pragma: no cover - depends on the machine
     numba = None
 
-#: Factor classes the kernel knows, by code: values [1, sin z (, cos z)]
-_CODES = {TrigFactor: 0, SineFactor: 1}
+#: Factor codes: values [1, sin z, cos z], [1, sin z], [1, z, ..., z**d]
+TRIG, SINE, POLY, CUSTOM = 0, 1, 2, -1
+
+#: Solver outcomes (the values of `SolverStatus`)
+CONVERGED, NOT_CONVERGED, SINGULAR, NONFINITE = 0, 1, 2, 3
+
+#: What a non-finite output value is reported as (see `pack_outputs`)
+HUGE = np.finfo(float).max
+
+_SOURCES = {}
 
 
 def available():
-    """Whether the compiled kernel can be used on this machine."""
+    """Whether the kernels are compiled on this machine."""
     return numba is not None
 
 
-def kernel_args(networks, ninputs, compiled, applies=True, what='kernel'):
-    """Arguments for the kernels, or None for the numpy path.
+def kernel(fun):
+    """Compile `fun` with numba when it is installed; record its source."""
+    _SOURCES[fun.__name__] = fun
+    return numba.njit(cache=True)(fun) if numba is not None else fun
 
-    `compiled` is the user's choice (None: when it can, True: must, False:
-    never); `applies` says whether the caller's options allow a kernel.
+
+@kernel
+def factor_values(code, param, z, slope):
+    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor."""
+    if code == TRIG:
+        if slope:
+            return np.array([0.0, math.cos(z), -math.sin(z)])
+        return np.array([1.0, math.sin(z), math.cos(z)])
+    if code == SINE:
+        if slope:
+            return np.array([0.0, math.cos(z)])
+        return np.array([1.0, math.sin(z)])
+    degree = int(param)
+    out = np.zeros(degree + 1)
+    power = 1.0
+    for k in range(degree + 1):
+        if slope:
+            if k > 0:
+                out[k] = k * power
+                power *= z
+        else:
+            out[k] = power
+            power *= z
+    return out
+
+
+@kernel
+def custom_values(objects, part, row, l, z, slope):
+    """A user factor's values, on the uncompiled path only."""
+    if objects is None:
+        return np.zeros(0)
+    factor = objects[part][row][l]
+    values = factor.derivative(z) if slope else factor(z)
+    return np.asarray(values, dtype=np.float64).reshape(-1)
+
+
+@kernel
+def factor_at(z, part, row, l, tables, objects, slope):
+    """Factor ``l`` of a row, at its input in `z`."""
+    nfactors, code, param, index = tables
+    value = z[index[part, row, l]]
+    if code[part, row, l] == CUSTOM:
+        return custom_values(objects, part, row, l, value, slope)
+    return factor_values(code[part, row, l], param[part, row, l], value, slope)
+
+
+@kernel
+def features(z, part, row, tables, objects):
+    """``kron(c_1, kron(c_2, ...))`` of a row's factors (``[1]`` if none)."""
+    out = np.ones(1)
+    for l in range(tables[0][part, row]):
+        out = np.outer(out, factor_at(z, part, row, l, tables, objects,
+                                      False)).ravel()
+    return out
+
+
+@kernel
+def features_jacobian(z, part, row, tables, objects):
+    """Derivative of `features` with respect to `z`: ``(size, z.size)``."""
+    nfactors, code, param, index = tables
+    k = nfactors[part, row]
+    jac = np.zeros((features(z, part, row, tables, objects).size, z.size))
+    for l in range(k):
+        column = np.ones(1)
+        for j in range(k):
+            column = np.outer(column, factor_at(z, part, row, j, tables,
+                                                objects, j == l)).ravel()
+        jac[:, index[part, row, l]] += column
+    return jac
+
+
+@kernel
+def fold(x, W, layout, tables, objects):
+    """Weights folded at the state: row ``r`` is ``M_r^T Phi_x,r(X)``.
+
+    With ``M_r`` the weights of row ``r`` reshaped to (state, control)
+    size, the network output is then ``folded[r] . Phi_v,r(V)``: the work a
+    solve does once instead of once per iteration.
     """
-    structure = Structure(networks, ninputs) if available() else None
-    can = structure is not None and structure.supported and applies
-    if compiled and not can:
+    channel, offset, size, group = layout
+    folded = np.zeros((channel.size, max(1, size[1].max())))
+    for r in range(channel.size):
+        phi = features(x, 0, r, tables, objects)
+        ns, nv = size[0, r], size[1, r]
+        block = np.ascontiguousarray(W[offset[r]:offset[r] + ns * nv])
+        folded[r, :nv] = phi @ block.reshape((ns, nv))
+    return folded
+
+
+@kernel
+def network_output(V, folded, nstates, layout, tables, objects):
+    """``dhat_i = folded_i . Phi_v,i(V)``, ``Phi_v`` once per group."""
+    channel, offset, size, group = layout
+    d = np.zeros(nstates)
+    phi = np.ones(1)
+    for r in range(channel.size):
+        if r == 0 or group[r] != group[r - 1]:
+            phi = features(V, 1, r, tables, objects)
+        d[channel[r]] = folded[r, :size[1, r]] @ phi
+    return d
+
+
+@kernel
+def network_jacobian(V, folded, nstates, layout, tables, objects):
+    """Derivative of `network_output` with respect to ``V``: ``(n, V.size)``."""
+    channel, offset, size, group = layout
+    jac = np.zeros((nstates, V.size))
+    for r in range(channel.size):
+        jac[channel[r]] = folded[r, :size[1, r]] @ features_jacobian(
+            V, 1, r, tables, objects)
+    return jac
+
+
+@kernel
+def weight_rates(x, V, W, error, gamma, leak, layout, tables, objects):
+    """The adaptive law, ``gamma_i e_i Phi_i(X, V) - gamma_i sigma_i W_i``."""
+    channel, offset, size, group = layout
+    dW = np.zeros(W.size)
+    for r in range(channel.size):
+        i = channel[r]
+        phi = np.outer(features(x, 0, r, tables, objects),
+                       features(V, 1, r, tables, objects)).ravel()
+        a, b = offset[r], offset[r] + phi.size
+        dW[a:b] = gamma[i] * error[i] * phi - leak[i] * W[a:b]
+    return dW
+
+
+@kernel
+def condition_number(G, Ginv):
+    """1-norm condition number of `G` from its inverse: cheap for small G."""
+    return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
+
+
+@kernel
+def invert(G, max_condition):
+    """Inverse of `G` by Gauss-Jordan with partial pivoting.
+
+    Empty (shape (0, 0)) when `G` is not finite, singular, or its 1-norm
+    condition number is not below `max_condition`: the one test of a
+    singular G in the package.
+    """
+    n = G.shape[0]
+    empty = np.zeros((0, 0))
+    if not np.all(np.isfinite(G)):
+        return empty
+    M = G.copy()
+    inv = np.eye(n)
+    for c in range(n):
+        p = c + np.argmax(np.abs(M[c:, c]))
+        if M[p, c] == 0.0:
+            return empty
+        if p != c:
+            row, row_inv = M[c].copy(), inv[c].copy()
+            M[c], inv[c] = M[p], inv[p]
+            M[p], inv[p] = row, row_inv
+        pivot = M[c, c]
+        M[c] = M[c] / pivot
+        inv[c] = inv[c] / pivot
+        factors = M[:, c].copy()
+        factors[c] = 0.0
+        M -= np.outer(factors, M[c])
+        inv -= np.outer(factors, inv[c])
+    if not condition_number(G, inv) < max_condition:
+        return empty
+    return inv
+
+
+@kernel
+def control_target(fstar, f0, K, x, xa, xd):
+    """``H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)`` (paper eq. 83)."""
+    return fstar - K @ (xa - xd) - (x - xa) - f0
+
+
+@kernel
+def total_dhat(V, folded, nstates, layout, tables, objects, known):
+    """Network output at ``V``, and with the known callback added."""
+    d = network_output(V, folded, nstates, layout, tables, objects)
+    if known is not None:
+        return d, d + known.value(V)
+    return d, d
+
+
+@kernel
+def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
+            layout, tables, objects, known):
+    """Solve ``G V + dhat(V) = H`` from `V0`: fixed point or Newton.
+
+    Fixed point (paper eq. 84): ``V <- G^-1 (H - dhat(V))``.  Newton:
+    ``V <- V - (G + dhat'(V))^-1 F``.  Stops when
+    ``||F||_inf <= tol max(1, ||H||_inf)``, ``F = G V + dhat(V) - H``.
+    Returns ``V``, the network part of ``dhat``, the iteration count, the
+    residual, the status and the ratio of the last two step lengths.
+    """
+    n = H.size
+    scale = tol * max(1.0, np.max(np.abs(H)))
+    V = V0.copy()
+    network, d = total_dhat(V, folded, n, layout, tables, objects, known)
+    last = rate = 0.0
+    residual = np.inf
+    for k in range(maxiter + 1):
+        F = G @ V + d - H
+        residual = np.max(np.abs(F))
+        if not np.isfinite(residual):
+            return V, network, k, residual, NONFINITE, rate
+        if residual <= scale:
+            return V, network, k, residual, CONVERGED, rate
+        if k == maxiter:
+            break
+        if newton:
+            J = G + network_jacobian(V, folded, n, layout, tables, objects)
+            if known is not None:
+                J = J + known.jacobian(V)
+            Jinv = invert(J, max_condition)
+            if Jinv.size == 0:      # the Jacobian went singular
+                return V, network, k, residual, NOT_CONVERGED, rate
+            V_new = V - Jinv @ F
+        else:
+            V_new = Ginv @ (H - d)
+        length = np.max(np.abs(V_new - V))
+        if last > 0 and np.isfinite(length):
+            rate = length / last
+        last = length
+        V = V_new
+        network, d = total_dhat(V, folded, n, layout, tables, objects, known)
+    return V, network, maxiter, residual, NOT_CONVERGED, rate
+
+
+@kernel
+def pack_outputs(V, dhat, iterations, residual, status, rate):
+    """One solve as the controller's outputs ``[V, dhat, diagnostics]``.
+
+    Every value is finite: `interconnect` multiplies all outputs by a dense
+    connection matrix, so one inf (0 * inf = nan) would poison every signal.
+    NaN becomes 0 and +-inf +-`HUGE`; the status becomes ``NONFINITE``
+    unless it is ``SINGULAR`` with a finite ``V`` (its residual is inf by
+    convention).
+    """
+    nv, nd = V.size, dhat.size
+    y = np.empty(nv + nd + 4)
+    y[:nv] = V
+    y[nv:nv + nd] = dhat
+    y[nv + nd] = iterations
+    y[nv + nd + 1] = residual
+    y[nv + nd + 2] = status
+    y[nv + nd + 3] = rate
+    if not np.all(np.isfinite(y)):
+        finite_V = np.all(np.isfinite(V))
+        for i in range(y.size):
+            if np.isnan(y[i]):
+                y[i] = 0.0
+            elif np.isinf(y[i]):
+                y[i] = HUGE if y[i] > 0 else -HUGE
+        if status != SINGULAR or not finite_V:
+            y[nv + nd + 2] = NONFINITE
+    return y
+
+
+@kernel
+def solve(inputs, fstar, f0, G, Ginv, K, tol, maxiter, newton, max_condition,
+          ninputs, layout, tables, objects, known):
+    """The model-following controller's outputs from its inputs.
+
+    `inputs` is ``[x, xa, xn, un, W]``; ``H`` from `fstar`, `f0` and `K`,
+    then the solve from ``V0 = [un; 0]``; an empty `Ginv` means: invert `G`
+    here.  Never raises: a failure is a status.
+    """
+    n = fstar.size
+    x, xa, xn = inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n]
+    W = inputs[3 * n + ninputs:]
+    V0 = np.zeros(n)
+    V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
+    H = control_target(fstar, f0, K, x, xa, xn)
+    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
+        return pack_outputs(V0, np.zeros(n), 0, np.inf, NONFINITE, 0.0)
+    if Ginv.size == 0:
+        Ginv = invert(G, max_condition)
+        if Ginv.size == 0:
+            return pack_outputs(V0, np.zeros(n), 0, np.inf, SINGULAR, 0.0)
+    folded = fold(x, W, layout, tables, objects)
+    V, d, iterations, residual, status, rate = iterate(
+        G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition, layout,
+        tables, objects, known)
+    return pack_outputs(V, d, iterations, residual, status, rate)
+
+
+def _uncompiled():
+    """The kernels' plain twins, resolving their calls to each other."""
+    namespace = dict(globals())
+    for name, fun in _SOURCES.items():
+        namespace[name] = types.FunctionType(fun.__code__, namespace, name,
+                                             fun.__defaults__)
+    return types.SimpleNamespace(**{name: namespace[name]
+                                    for name in _SOURCES})
+
+
+#: The uncompiled kernels, for designs with Python objects (see above)
+plain = _uncompiled()
+
+
+#: The compiled kernels (the plain functions themselves without numba)
+compiled = types.SimpleNamespace(**{name: globals()[name]
+                                    for name in _SOURCES})
+
+
+def select(choice, python, what):
+    """The kernels a block runs on: the one rule of the package.
+
+    Compiled when numba is installed and the design needs no Python object
+    (`python`: a factor without a code, or a callback in the solve).
+    `choice` is the user's ``compiled=``: None, when it can; True, raise
+    if it cannot; False, never.
+    """
+    can = numba is not None and not python
+    if choice and not can:
         raise ct.ControlArgument(
             f"compiled: the compiled {what} needs numba (pip install "
-            f"neuroadapt_ctrl[fast]) and bases of 'trig'/'sin' factors"
-            + ("" if applies else ", solver='fixed-point', keep_residual="
-               "False and a basis with a control input"))
-    return structure.args() if can and compiled is not False else None
-
-
-class Structure:
-    """The networks' layout as flat arrays the kernel reads."""
-
-    def __init__(self, networks, ninputs):
-        active = [(i, b, s) for i, (b, s) in
-                  enumerate(zip(networks.bases, networks.slices))
-                  if b is not None]
-        factors = [f for _, b, _ in active
-                   for f in b._state_factors + b._control_factors]
-        self.supported = bool(active) and all(
-            type(f) in _CODES for f in factors)
-        if not self.supported:
-            return
-        count = len(active)
-        kmax = max(max(len(b._state_factors), len(b._control_factors), 1)
-                   for _, b, _ in active)
-        pmax = max(max(b.state_size, b.control_size) for _, b, _ in active)
-        self.channel = np.array([i for i, _, _ in active], dtype=np.int64)
-        self.offset = np.array([s.start for _, _, s in active], dtype=np.int64)
-        shape = (2, count, kmax)
-        self.nfactors = np.zeros((2, count), dtype=np.int64)
-        self.size = np.zeros((2, count), dtype=np.int64)
-        self.index = np.zeros(shape, dtype=np.int64)     # into x or V
-        self.code = np.zeros(shape, dtype=np.int64)
-        self.table = np.zeros((2, count, pmax, kmax), dtype=np.int64)
-        # channels with the same control part share one Phi_v per iteration
-        keys = {}
-        self.group = np.zeros(count, dtype=np.int64)
-        for r, (_, basis, _) in enumerate(active):
-            self.group[r] = keys.setdefault(basis.control_key, len(keys))
-            parts = ((basis._state_factors, basis.state_indices),
-                     (basis._control_factors, np.concatenate(
-                         [basis.u_indices, ninputs + basis.us_indices])))
-            for part, (facs, idx) in enumerate(parts):
-                k = len(facs)
-                self.nfactors[part, r] = k
-                self.size[part, r] = int(np.prod([f.size for f in facs]))
-                if k:
-                    self.index[part, r, :k] = idx
-                    self.code[part, r, :k] = [_CODES[type(f)] for f in facs]
-                    multi = np.indices([f.size for f in facs]).reshape(k, -1).T
-                    self.table[part, r, :len(multi), :k] = multi
-        self.ngroups = len(keys)
-        self.nstates = networks.nstates
-        self.pmax = pmax
-
-    def args(self):
-        return (self.channel, self.offset, self.nfactors, self.size,
-                self.index, self.code, self.table, self.group, self.ngroups,
-                self.nstates, self.pmax)
-
-
-if numba is not None:
-    @numba.njit(cache=True)
-    def _features(z, part, r, nfactors, size, index, code, table, out):
-        """Product-table features of channel row r, part 0 (x) or 1 (V)."""
-        k = nfactors[part, r]
-        sines = np.empty(k)
-        cosines = np.empty(k)
-        for l in range(k):
-            value = z[index[part, r, l]]
-            sines[l] = np.sin(value)
-            cosines[l] = np.cos(value)
-        for j in range(size[part, r]):
-            acc = 1.0
-            for l in range(k):
-                e = table[part, r, j, l]
-                if e == 1:
-                    acc *= sines[l]
-                elif e == 2:
-                    acc *= cosines[l]
-            out[j] = acc
-        return size[part, r]
-
-    @numba.njit(cache=True)
-    def _dhat(V, folded, channel, nfactors, size, index, code, table, group,
-              ngroups, nstates, pmax, out):
-        phi = np.empty((ngroups, pmax))
-        done = np.zeros(ngroups, dtype=np.bool_)
-        out[:] = 0.0
-        for r in range(channel.size):
-            g = group[r]
-            if not done[g]:
-                _features(V, 1, r, nfactors, size, index, code, table, phi[g])
-                done[g] = True
-            acc = 0.0
-            for v in range(size[1, r]):
-                acc += folded[r, v] * phi[g, v]
-            out[channel[r]] = acc
-
-    @numba.njit(cache=True)
-    def _matvec(A, v):
-        # plain loops: BLAS's call overhead dominates for these small G
-        out = np.zeros(A.shape[0])
-        for i in range(A.shape[0]):
-            acc = 0.0
-            for j in range(A.shape[1]):
-                acc += A[i, j] * v[j]
-            out[i] = acc
-        return out
-
-    @numba.njit(cache=True)
-    def _inverse(A):
-        # Gauss-Jordan with partial pivoting; empty when a pivot is zero
-        # (np.linalg.inv would raise inside compiled code)
-        n = A.shape[0]
-        M = A.copy()
-        inv = np.eye(n)
-        for c in range(n):
-            p = c + np.argmax(np.abs(M[c:, c]))
-            if M[p, c] == 0.0:
-                return np.zeros((0, 0))
-            for j in range(n):
-                M[c, j], M[p, j] = M[p, j], M[c, j]
-                inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
-            pivot = M[c, c]
-            for j in range(n):
-                M[c, j] /= pivot
-                inv[c, j] /= pivot
-            for r in range(n):
-                if r != c and M[r, c] != 0.0:
-                    factor = M[r, c]
-                    for j in range(n):
-                        M[r, j] -= factor * M[c, j]
-                        inv[r, j] -= factor * inv[c, j]
-        return inv
-
-    _condition_number = numba.njit(cache=True)(condition_number)
-    _control_target = numba.njit(cache=True)(control_target)
-    _pack_outputs = numba.njit(cache=True)(pack_outputs)
-
-    @numba.njit(cache=True)
-    def solve(inputs, fstar, f0, G, Ginv, K, tol, maxiter, max_condition,
-              ninputs, channel, offset, nfactors, size, index, code, table,
-              group, ngroups, nstates, pmax):
-        """The controller's outputs from its inputs ``[x, xa, xd, ud, W]``.
-
-        ``H`` from `fstar`, `f0` and `K`, then the fixed-point solve from
-        ``V0 = [ud; 0]``; an empty `Ginv` means: invert `G` here.
-        """
-        n = nstates
-        x, xa, xd = inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n]
-        W = inputs[3 * n + ninputs:]
-        V0 = np.zeros(n)
-        V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
-        H = _control_target(fstar, f0, K, x, xa, xd)
-        V, d, iterations, residual, status, rate = _fixed_point(
-            x, W, H, G, Ginv, V0, tol, maxiter, max_condition, channel,
-            offset, nfactors, size, index, code, table, group, ngroups,
-            nstates, pmax)
-        return _pack_outputs(V, d, iterations, residual, status, rate)
-
-    @numba.njit(cache=True)
-    def _fixed_point(x, W, H, G, Ginv, V0, tol, maxiter, max_condition,
-                     channel, offset, nfactors, size, index, code, table,
-                     group, ngroups, nstates, pmax):
-        """Fold the weights at X, iterate V = G^-1 (H - dhat(V))."""
-        d = np.zeros(nstates)
-        if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
-            return V0.copy(), d, 0, np.inf, 3, 0.0
-        if Ginv.size == 0:
-            Ginv = _inverse(G)
-            # the numpy path's test: 1-norm condition number (or singular)
-            if Ginv.size == 0 or not (_condition_number(G, Ginv)
-                                      < max_condition):
-                return V0.copy(), d, 0, np.inf, 2, 0.0
-        count = channel.size
-        folded = np.zeros((count, pmax))
-        phi_x = np.empty(pmax)
-        for r in range(count):
-            ps = _features(x, 0, r, nfactors, size, index, code, table, phi_x)
-            pv = size[1, r]
-            base = offset[r]
-            for s in range(ps):
-                for v in range(pv):
-                    folded[r, v] += phi_x[s] * W[base + s * pv + v]
-        scale = tol * max(1.0, np.max(np.abs(H)))
-        V = V0.copy()
-        _dhat(V, folded, channel, nfactors, size, index, code, table, group,
-              ngroups, nstates, pmax, d)
-        residual = np.inf
-        last = rate = 0.0
-        for k in range(maxiter + 1):
-            residual = np.max(np.abs(_matvec(G, V) + d - H))
-            if not np.isfinite(residual):
-                return V, d, k, residual, 3, rate
-            if residual <= scale:
-                return V, d, k, residual, 0, rate
-            if k == maxiter:
-                break
-            V_new = _matvec(Ginv, H - d)
-            length = np.max(np.abs(V_new - V))
-            if last > 0 and np.isfinite(length):
-                rate = length / last
-            last = length
-            V = V_new
-            _dhat(V, folded, channel, nfactors, size, index, code, table,
-                  group, ngroups, nstates, pmax, d)
-        return V, d, maxiter, residual, 1, rate
-
-    @numba.njit(cache=True)
-    def weight_rates(x, V, W, error, gamma, leak, channel, offset, nfactors,
-                     size, index, code, table, group, ngroups, nstates, pmax):
-        """The adaptive law: gamma_i e_i Phi_i(X, V) - gamma_i sigma_i W_i."""
-        dW = np.zeros(W.size)
-        phi_x = np.empty(pmax)
-        phi_v = np.empty(pmax)
-        for r in range(channel.size):
-            i = channel[r]
-            ps = _features(x, 0, r, nfactors, size, index, code, table, phi_x)
-            pv = _features(V, 1, r, nfactors, size, index, code, table, phi_v)
-            base = offset[r]
-            rate = gamma[i] * error[i]
-            for s in range(ps):
-                scaled = rate * phi_x[s]
-                for v in range(pv):
-                    k = base + s * pv + v
-                    dW[k] = scaled * phi_v[v] - leak[i] * W[k]
-        return dW
-else:   # pragma: no cover
-    solve = weight_rates = None
+            f"neuroadapt_ctrl[fast]), factors of the built-in families "
+            f"('trig', 'sin', PolynomialFactor) and keep_residual=False")
+    return compiled if can and choice is not False else plain

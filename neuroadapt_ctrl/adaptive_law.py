@@ -34,9 +34,9 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         Sigma-modification (leakage) gain, scalar or one per channel
         (non-negative).  Parameter ``nac_sigma`` overrides it.
     compiled : bool, optional
-        Compute the update in the compiled kernel (numba, bases of
-        ``'trig'``/``'sin'`` factors).  None (default): when it can; True:
-        raise if it cannot; False: numpy.  Both give the same numbers.
+        Compute the update on the compiled kernels (numba, factors of the
+        built-in families).  None (default): when it can; True: raise if
+        it cannot; False: the uncompiled kernels, the same functions.
     name : str
         System name.
 
@@ -65,10 +65,12 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     m, ns = ninputs, nslack
     defaults = {'nac_gamma': per_channel(gamma, 'gamma', n, positive=True),
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
-    kernel_args = _kernels.kernel_args(networks, m, compiled, what='update')
-    ix, ixa = slice(0, n), slice(n, 2 * n)
-    iv = slice(2 * n, 2 * n + m + ns)
-    iu, ius = slice(2 * n, 2 * n + m), slice(2 * n + m, 2 * n + m + ns)
+    layout, tables, objects = networks.kernel_data(m)
+    kernels = _kernels.select(compiled, objects is not None, 'update')
+    nw = networks.nweights
+    ni = 2 * n + m + ns
+    ix, ixa, iv = slice(0, n), slice(n, 2 * n), slice(2 * n, ni)
+
     @once_per_params
     def gains(params):
         gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
@@ -78,20 +80,15 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         return gamma, gamma * sigma
 
     def update(t, W, inputs, params):
+        if inputs.shape != (ni,) or W.shape != (nw,):
+            raise ct.ControlDimension(
+                f"{name}: expected {nw} states and {ni} inputs (x, xa, u, "
+                f"us), got {W.size} and {inputs.size}")
         gamma, leak = gains(params)
-        x, xa, u, us = inputs[ix], inputs[ixa], inputs[iu], inputs[ius]
-        error = x - xa
-        if kernel_args is not None:
-            return _kernels.weight_rates(x, inputs[iv], W, error, gamma, leak,
-                                         *kernel_args)
-        dW = np.zeros_like(W)
-        for basis, idx, slices in networks.groups:
-            phi = basis(x, u, us)
-            for i, s in zip(idx, slices):
-                dW[s] = gamma[i] * error[i] * phi - leak[i] * W[s]
-        return dW
+        x = inputs[ix]
+        return kernels.weight_rates(x, inputs[iv], W, x - inputs[ixa], gamma,
+                                    leak, layout, tables, objects)
 
-    nw = networks.nweights
     return ct.nlsys(
         update, None, name=name, params=defaults,
         inputs=labels('x', n) + labels('xa', n) + labels('u', m)

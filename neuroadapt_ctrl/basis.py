@@ -17,6 +17,8 @@ import numpy as np
 import control as ct
 
 from ._validation import positive_int
+from . import _kernels
+from ._kernels import CUSTOM, POLY, SINE, TRIG
 
 __all__ = ['Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
            'KroneckerBasis']
@@ -62,6 +64,10 @@ class Factor:
     size = 0
     lipschitz = np.inf
     bound = np.inf
+    #: The kernels' code of the family (`CUSTOM`: evaluated in Python)
+    code = CUSTOM
+    #: The family's parameter in the kernels (the degree of a polynomial)
+    param = 0.0
 
     def __call__(self, z):
         raise NotImplementedError
@@ -74,13 +80,38 @@ class Factor:
         return f"{type(self).__name__}()"
 
     def __eq__(self, other):
-        return type(self) is type(other) and vars(self) == vars(other)
+        if type(self) is not type(other) or vars(self).keys() != \
+                vars(other).keys():
+            return False
+        return all(np.array_equal(a, vars(other)[k])
+                   for k, a in vars(self).items())
 
     def __hash__(self):
-        return hash((type(self), tuple(sorted(vars(self).items()))))
+        # equal factors have the same type and size (array attributes
+        # have no hash of their own)
+        return hash((type(self), self.size))
 
 
-class TrigFactor(Factor):
+class _CodedFactor(Factor):
+    """A family the kernels evaluate by its `code`: one source for both."""
+
+    def _evaluate(self, z, slope):
+        z = np.asarray(z, dtype=float)
+        if z.ndim == 0:
+            return _kernels.factor_values(self.code, self.param, float(z),
+                                          slope)
+        values = [_kernels.factor_values(self.code, self.param, value, slope)
+                  for value in z.ravel().tolist()]
+        return np.array(values).reshape(z.shape + (self.size,))
+
+    def __call__(self, z):
+        return self._evaluate(z, False)
+
+    def derivative(self, z):
+        return self._evaluate(z, True)
+
+
+class TrigFactor(_CodedFactor):
     """The paper's factor ``[1, sin z, cos z]``.
 
     Examples
@@ -94,23 +125,10 @@ class TrigFactor(Factor):
     size = 3
     lipschitz = 1.0     # ||(0, cos z, -sin z)|| = 1
     bound = math.sqrt(2.0)
-
-    def __call__(self, z):
-        if np.ndim(z) == 0:     # the solver's case: skip array building
-            return np.array([1.0, math.sin(z), math.cos(z)])
-        z = np.asarray(z, dtype=float)
-        out = np.empty(z.shape + (3,))
-        out[..., 0] = 1.0
-        np.sin(z, out=out[..., 1])
-        np.cos(z, out=out[..., 2])
-        return out
-
-    def derivative(self, z):
-        z = np.asarray(z, dtype=float)
-        return np.stack([np.zeros_like(z), np.cos(z), -np.sin(z)], axis=-1)
+    code = TRIG
 
 
-class SineFactor(Factor):
+class SineFactor(_CodedFactor):
     """The paper's factor ``[1, sin z]``.
 
     Examples
@@ -123,22 +141,10 @@ class SineFactor(Factor):
     size = 2
     lipschitz = 1.0
     bound = math.sqrt(2.0)
-
-    def __call__(self, z):
-        if np.ndim(z) == 0:
-            return np.array([1.0, math.sin(z)])
-        z = np.asarray(z, dtype=float)
-        out = np.empty(z.shape + (2,))
-        out[..., 0] = 1.0
-        np.sin(z, out=out[..., 1])
-        return out
-
-    def derivative(self, z):
-        z = np.asarray(z, dtype=float)
-        return np.stack([np.zeros_like(z), np.cos(z)], axis=-1)
+    code = SINE
 
 
-class PolynomialFactor(Factor):
+class PolynomialFactor(_CodedFactor):
     """Monomials ``[1, z, z**2, ..., z**degree]``.
 
     Not globally Lipschitz for ``degree > 1`` (`lipschitz` is ``inf``).
@@ -155,19 +161,13 @@ class PolynomialFactor(Factor):
     array([1., 3., 9.])
     """
 
+    code = POLY
+
     def __init__(self, degree):
         self.degree = positive_int(degree, 'degree')
         self.size = self.degree + 1
         self.lipschitz = 1.0 if self.degree == 1 else np.inf
-
-    def __call__(self, z):
-        z = np.asarray(z, dtype=float)
-        return z[..., None] ** np.arange(self.size)
-
-    def derivative(self, z):
-        z = np.asarray(z, dtype=float)
-        powers = np.arange(self.size)
-        return powers * z[..., None] ** np.maximum(powers - 1, 0)
+        self.param = float(self.degree)
 
     def __repr__(self):
         return f"PolynomialFactor({self.degree})"
@@ -212,76 +212,34 @@ def _as_factor_list(spec, signal):
     return out
 
 
-def _kron_chain(vectors):
-    """Row-wise ``kron(v1, kron(v2, ...))`` by outer products.
+def factor_tables(rows):
+    """The kernels' tables of factor rows, and the Python objects they need.
 
-    Each vector has shape ``batch + (p_k,)``; the result ``batch + (prod p_k,)``.
+    `rows` lists, per row, two lists of ``(factor, index)`` pairs: part 0
+    (state factors, `index` into X) and part 1 (control factors, `index`
+    into the control vector).  Returns ``(nfactors, code, param, index)``
+    (see `neuroadapt_ctrl._kernels`) and ``objects``: None when every factor
+    has a code, else ``objects[part][row]``, the factors, for the
+    uncompiled kernels.
     """
-    out = vectors[0]
-    for vec in vectors[1:]:
-        out = (out[..., :, None] * vec[..., None, :]).reshape(
-            out.shape[:-1] + (-1,))
-    return out
-
-
-class _ProductTable:
-    """``kron(c_1(z_1), ..., c_k(z_k))`` at one point, by one gather and product
-    (or by outer products, where those are faster).
-
-    Row ``j`` of `index` is the multi-index (C order, as ``np.kron``) of
-    term ``j``; the factor values sit in a ``(k, max size)`` matrix, filled
-    with one vectorised call per distinct factor.
-    """
-
-    def __init__(self, factors):
-        self.factors = factors
-        sizes = [f.size for f in factors]
-        self.index = np.indices(sizes).reshape(len(sizes), -1).T
-        self.rows = np.broadcast_to(np.arange(len(sizes)), self.index.shape)
-        self.width = max(sizes)
-        groups = {}
-        for k, f in enumerate(factors):
-            groups.setdefault(f, []).append(k)
-        self.groups = [(f, np.array(pos)) for f, pos in groups.items()]
-        self.single = len(self.groups) == 1
-
-    def matrix(self, z, derivative=False):
-        """Factor values (or derivatives) as a ``(k, width)`` matrix."""
-        if self.single:
-            f = self.groups[0][0]
-            return f.derivative(z) if derivative else f(z)
-        F = np.zeros((len(self.factors), self.width))
-        for f, pos in self.groups:
-            F[pos, :f.size] = f.derivative(z[pos]) if derivative else f(z[pos])
-        return F
-
-    def values(self, z):
-        # Measured: up to three factors, scalar calls and outer products
-        # are fastest; then the gather, up to 256 terms; then outer products
-        if len(self.factors) <= 3:
-            out = self.factors[0](z[0])
-            for f, value in zip(self.factors[1:], z[1:]):
-                out = np.multiply.outer(out, f(value)).ravel()
-            return out
-        F = self.matrix(z)
-        if len(self.index) > 256:
-            # large tables: a chain of outer products beats the gather
-            out = F[0, :self.factors[0].size]
-            for k in range(1, len(self.factors)):
-                out = np.multiply.outer(
-                    out, F[k, :self.factors[k].size]).ravel()
-            return out
-        return np.prod(F[self.rows, self.index], axis=1)
-
-    def jacobian(self, z):
-        terms = self.matrix(z)[self.rows, self.index]
-        slopes = self.matrix(z, derivative=True)[self.rows, self.index]
-        columns = []
-        for k in range(terms.shape[1]):
-            mixed = terms.copy()
-            mixed[:, k] = slopes[:, k]
-            columns.append(np.prod(mixed, axis=1))
-        return np.stack(columns, axis=-1)
+    width = max([len(items) for row in rows for items in row], default=0)
+    shape = (2, len(rows), max(width, 1))
+    nfactors = np.zeros(shape[:2], dtype=np.int64)
+    code = np.zeros(shape, dtype=np.int64)
+    param = np.zeros(shape)
+    index = np.zeros(shape, dtype=np.int64)
+    for r, row in enumerate(rows):
+        for part, items in enumerate(row):
+            nfactors[part, r] = len(items)
+            for l, (factor, i) in enumerate(items):
+                code[part, r, l] = factor.code
+                param[part, r, l] = factor.param
+                index[part, r, l] = i
+    custom = any(factor.code == CUSTOM for row in rows for items in row
+                 for factor, _ in items)
+    objects = [[[factor for factor, _ in row[part]] for row in rows]
+               for part in (0, 1)] if custom else None
+    return (nfactors, code, param, index), objects
 
 
 class KroneckerBasis:
@@ -349,11 +307,25 @@ class KroneckerBasis:
         self.depends_on_control = bool(self._control_factors)
         # Bases with equal keys have equal control parts Phi_v
         self.control_key = (tuple(self._u), tuple(self._us))
-        self._state_table = _ProductTable(self._state_factors) \
-            if self._state_factors else None
-        self._control_table = _ProductTable(self._control_factors) \
-            if self._control_factors else None
-        self._v_index = {}
+        # one row of the kernels' tables: control part indexed locally,
+        # by the position in [u[u_indices], us[us_indices]]
+        self._local = factor_tables([(
+            [(f, i) for i, f in self._x],
+            [(f, k) for k, f in enumerate(self._control_factors)])])
+        self._at = {}       # tables with control indices into V, by ninputs
+
+    def rows(self, ninputs):
+        """The factor rows of this basis with control indices into
+        ``V = [U; Us]`` (see `factor_tables`)."""
+        return ([(f, i) for i, f in self._x],
+                [(f, i) for i, f in self._u]
+                + [(f, ninputs + i) for i, f in self._us])
+
+    def _tables_at(self, ninputs):
+        tables = self._at.get(ninputs)
+        if tables is None:
+            tables = self._at[ninputs] = factor_tables([self.rows(ninputs)])
+        return tables
 
     def __repr__(self):
         def fmt(items):
@@ -372,47 +344,43 @@ class KroneckerBasis:
                     f"{name}: {signal} index {indices.max()} out of range "
                     f"for a signal of size {size}")
 
+    def _each(self, fun, z, part, tables):
+        """`fun` of the kernels at one point, or at each row of a batch."""
+        (tables, objects), kernels = tables, _kernels.select(
+            None, tables[1] is not None, 'basis')
+        z = np.asarray(z, dtype=float)
+        run = getattr(kernels, fun)
+        if z.ndim == 1:
+            return run(z, part, 0, tables, objects)
+        flat = z.reshape(-1, z.shape[-1])
+        values = [run(point, part, 0, tables, objects) for point in flat]
+        if not values:
+            size = run(np.zeros(z.shape[-1]), part, 0, tables, objects).shape
+            return np.zeros(z.shape[:-1] + size)
+        return np.array(values).reshape(z.shape[:-1] + values[0].shape)
+
     def state_features(self, x):
         """State part ``Phi_x(X)``: shape ``x.shape[:-1] + (state_size,)``."""
-        x = np.asarray(x, dtype=float)
-        if not self._state_factors:
-            return np.ones(x.shape[:-1] + (1,))
-        if x.ndim == 1:
-            return self._state_table.values(x[self.state_indices])
-        return _kron_chain([f(x[..., i]) for i, f in self._x])
+        return self._each('features', x, 0, self._local)
 
     def _control_inputs(self, u, us):
-        if not self._us:
-            return np.asarray(u, dtype=float)[..., self.u_indices]
-        if not self._u:
-            return np.asarray(us, dtype=float)[..., self.us_indices]
-        return np.concatenate(
-            [np.asarray(u, dtype=float)[..., self.u_indices],
-             np.asarray(us, dtype=float)[..., self.us_indices]], axis=-1)
+        parts = [np.asarray(value, dtype=float)[..., indices]
+                 for value, indices in ((u, self.u_indices),
+                                        (us, self.us_indices))
+                 if indices.size]
+        return np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
 
     def control_features(self, u=None, us=None):
         """Control part ``Phi_v(U, Us)``: shape ``batch + (control_size,)``."""
         if not self._control_factors:
             batch = np.shape(u)[:-1] if u is not None else ()
             return np.ones(batch + (1,))
-        z = self._control_inputs(u, us)
-        if z.ndim == 1:
-            return self._control_table.values(z)
-        return _kron_chain(
-            [f(z[..., k]) for k, f in enumerate(self._control_factors)])
+        return self._each('features', self._control_inputs(u, us), 1,
+                          self._local)
 
     def control_features_at(self, V, ninputs):
-        """``Phi_v`` at one augmented control ``V = [U; Us]`` (1-D).
-
-        The solver's hot path: one gather from `V`, no concatenation.
-        """
-        if not self._control_factors:
-            return np.ones(1)
-        index = self._v_index.get(ninputs)
-        if index is None:
-            index = self._v_index[ninputs] = np.concatenate(
-                [self.u_indices, ninputs + self.us_indices])
-        return self._control_table.values(V[index])
+        """``Phi_v`` at one augmented control ``V = [U; Us]`` (1-D)."""
+        return self._each('features', V, 1, self._tables_at(ninputs))
 
     def control_jacobian_at(self, V, ninputs):
         """Derivative of `control_features_at` with respect to ``V``.
@@ -421,12 +389,7 @@ class KroneckerBasis:
         -------
         jac : ndarray, shape (control_size, len(V))
         """
-        jac = np.zeros((self.control_size, len(V)))
-        if self._control_factors:
-            self.control_features_at(V, ninputs)     # fills the index cache
-            index = self._v_index[ninputs]
-            jac[:, index] = self._control_table.jacobian(V[index])
-        return jac
+        return self._each('features_jacobian', V, 1, self._tables_at(ninputs))
 
     def control_jacobian(self, u=None, us=None):
         """Derivative of ``Phi_v`` with respect to its inputs.
@@ -440,13 +403,8 @@ class KroneckerBasis:
         if not self._control_factors:
             raise ct.ControlArgument(
                 "control_jacobian: the basis has no control factors")
-        z = self._control_inputs(u, us)
-        values = [f(z[..., k]) for k, f in enumerate(self._control_factors)]
-        derivs = [f.derivative(z[..., k])
-                  for k, f in enumerate(self._control_factors)]
-        columns = [_kron_chain(values[:k] + [derivs[k]] + values[k + 1:])
-                   for k in range(len(values))]
-        return np.stack(columns, axis=-1)
+        return self._each('features_jacobian', self._control_inputs(u, us), 1,
+                          self._local)
 
     def control_lipschitz(self):
         """A Lipschitz constant of ``V -> Phi(X, V)``, valid for every ``X``.
@@ -478,6 +436,10 @@ class KroneckerBasis:
 
     def __call__(self, x, u=None, us=None):
         """Full basis ``Phi(X, U, Us)``: shape ``batch + (size,)``."""
-        return _kron_chain([self.state_features(x),
-                            self.control_features(u, us)]) \
-            if self.depends_on_control else self.state_features(x)
+        state = self.state_features(x)
+        if not self.depends_on_control:
+            return state
+        control = self.control_features(u, us)
+        return (state[..., :, None] * control[..., None, :]).reshape(
+            np.broadcast_shapes(state.shape[:-1], control.shape[:-1])
+            + (self.size,))

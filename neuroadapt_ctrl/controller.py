@@ -19,9 +19,7 @@ from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
 from .networks import ChannelNetworks
-from .solver import (MAX_CONDITION, SOLVERS, SolveResult, SolverStatus,
-                     control_target, invert_control_map, pack_outputs,
-                     solve_fixed_point, solve_newton)
+from .solver import MAX_CONDITION, SOLVERS, invert_control_map
 
 __all__ = ['create_model_following_controller', 'DIAGNOSTIC_OUTPUTS']
 
@@ -88,10 +86,10 @@ def create_model_following_controller(
         Keep the known non-affine remainder ``f(X,U) - f0 - g0 U`` in the
         solve (it must match the approximate system's option).
     compiled : bool, optional
-        Run the fixed-point solve in the compiled kernel (needs numba, the
-        ``fast`` extra, and bases of ``'trig'``/``'sin'`` factors only; not
-        with `keep_residual`).  None (default): when it can; True: raise if
-        it cannot; False: the numpy path.  Both give the same numbers.
+        Run the solve on the compiled kernels (needs numba, the ``fast``
+        extra, factors of the built-in families and no `keep_residual`).
+        None (default): when it can; True: raise if it cannot; False: the
+        uncompiled kernels, the same functions run by Python.
     name : str
         System name.
 
@@ -147,10 +145,10 @@ def create_model_following_controller(
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     choice(solver, 'solver', SOLVERS)
-    kernel_args = _kernels.kernel_args(
-        networks, m, compiled, what='solve',
-        applies=(solver == 'fixed-point' and not keep_residual
-                 and networks.depends_on_control))
+    layout, tables, objects = networks.kernel_data(m)
+    kernels = _kernels.select(compiled, objects is not None or keep_residual,
+                               'solve')
+    iterative = networks.depends_on_control or keep_residual
     defaults = {
         'nac_K': gain_matrix(K, 'K', n),
         'nac_tol': positive_float(tol, 'tol'),
@@ -158,16 +156,18 @@ def create_model_following_controller(
     }
     nominal_rhs, nominal_params = nominal_model.updfcn, nominal_model.params
     nw = networks.nweights
-    iterative = networks.depends_on_control or keep_residual
+    ni = 3 * n + m + nw
+    newton = solver == 'newton'
     constant_G = split.G(0.0, np.zeros(n), {}) if split.G_is_constant else None
-    constant_Ginv = None if constant_G is None else invert_control_map(constant_G)
-    if constant_G is not None and constant_Ginv is None:
-        raise ct.ControlArgument(
-            f"slack: G = [g0 C] is constant and singular or badly "
-            f"conditioned: {np.array2string(constant_G, precision=4)}")
-    # Input layout: x, xa, xd, ud, W
-    ix, ixa, ixd = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
-    iud, iW = slice(3 * n, 3 * n + m), slice(3 * n + m, 3 * n + m + nw)
+    Ginv = NO_INVERSE
+    if constant_G is not None:
+        Ginv = invert_control_map(constant_G)
+        if Ginv is None:
+            raise ct.ControlArgument(
+                f"slack: G = [g0 C] is constant and singular or badly "
+                f"conditioned: {np.array2string(constant_G, precision=4)}")
+    # Input layout: x, xa, xn, un, W
+    ix, ixn, iun = slice(0, n), slice(2 * n, 3 * n), slice(3 * n, 3 * n + m)
 
     @once_per_params
     def parse(params):
@@ -177,79 +177,30 @@ def create_model_following_controller(
                                'nac_tol'),
             maxiter=positive_int(
                 params.get('nac_maxiter', defaults['nac_maxiter']),
-                'nac_maxiter'),
+                'nac_maxiter') if iterative else 1,
             nominal={**nominal_params, **params})
-
-    def solve(t, inputs, params):
-        p = parse(params)
-        x, xa, xd, ud, W = (inputs[ix], inputs[ixa], inputs[ixd],
-                            inputs[iud], inputs[iW])
-        V0 = np.concatenate([ud, np.zeros(ns)])
-        G = split.G(t, x, params) if constant_G is None else constant_G
-        fstar = _vector(nominal_rhs(t, xd, ud, p['nominal']), n,
-                        'nominal_model update f*(t, xd, ud, params)')
-        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
-        H = control_target(fstar, f0, p['K'], x, xa, xd)
-        Ginv = constant_Ginv if constant_G is not None else invert_control_map(G)
-        if Ginv is None:
-            return SolveResult(V0, np.zeros(n), 0, np.inf, SolverStatus.SINGULAR)
-        folded = networks.at_state(W, x)
-        if keep_residual:
-            def dhat(V):
-                return networks.output_folded(folded, V, m) + \
-                    split.residual(t, x, V[:m], params)
-        else:
-            def dhat(V):
-                return networks.output_folded(folded, V, m)
-        if solver == 'fixed-point' or not iterative:
-            return solve_fixed_point(Ginv, G, H, dhat, V0, p['tol'],
-                                     p['maxiter'], iterative=iterative)
-
-        def jacobian(V):
-            jac = networks.jacobian_folded(folded, V, m)
-            if keep_residual:
-                jac[:, :m] += residual_jacobian(t, x, V[:m], params)
-            return jac
-        return solve_newton(G, H, dhat, jacobian, V0, p['tol'], p['maxiter'])
-
-    def residual_jacobian(t, x, u, params, step=1e-6):
-        # central differences: the residual is the user's f, no derivative
-        return np.column_stack([
-            (split.residual(t, x, u + h, params)
-             - split.residual(t, x, u - h, params)) / (2 * step)
-            for h in step * np.eye(m)])
-
-    def numpy_outputs(t, u, params):
-        V, d, iterations, residual, status, rate = solve(t, u, params)
-        # dhat output: the network estimate only, without the residual
-        if keep_residual and status <= SolverStatus.NOT_CONVERGED:
-            d = d - split.residual(t, u[ix], V[:m], params)
-        return pack_outputs(V, d, iterations, residual, status, rate)
-
-    Ginv_arg = NO_INVERSE if constant_G is None else constant_Ginv
-
-    def compiled_outputs(t, u, params):
-        # H, the network output and the solve in one compiled call
-        p = parse(params)
-        x = u[ix]
-        fstar = _vector(nominal_rhs(t, u[ixd], u[iud], p['nominal']), n,
-                        'nominal_model update f*(t, xd, ud, params)')
-        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
-        G = constant_G if constant_G is not None else \
-            np.asarray(split.G(t, x, params), dtype=float)
-        return _kernels.solve(u, fstar, f0, G, Ginv_arg, p['K'], p['tol'],
-                              p['maxiter'], MAX_CONDITION, m, *kernel_args)
-
-    outputs_of = numpy_outputs if kernel_args is None else compiled_outputs
 
     @once_per_input     # interconnect asks several times per step
     def output(t, x, u, params):
         u = np.asarray(u, dtype=float)
+        if u.shape != (ni,):
+            raise ct.ControlDimension(
+                f"{name}: expected {ni} input values (x, xa, xd, ud, W), "
+                f"got shape {u.shape}")
         if not all_finite(u):
-            V0 = np.concatenate([u[iud], np.zeros(ns)])
-            return pack_outputs(V0, np.zeros(n), 0, np.inf,
-                                SolverStatus.NONFINITE, 0.0)
-        return outputs_of(t, u, params)
+            V0 = np.concatenate([u[iun], np.zeros(ns)])
+            return _kernels.pack_outputs(V0, np.zeros(n), 0, np.inf,
+                                         _kernels.NONFINITE, 0.0)
+        p = parse(params)
+        x = u[ix]
+        fstar = _vector(nominal_rhs(t, u[ixn], u[iun], p['nominal']), n,
+                        'nominal_model update f*(t, xd, ud, params)')
+        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
+        G = constant_G if constant_G is not None else split.G(t, x, params)
+        known = _KnownResidual(split, t, x, params) if keep_residual else None
+        return kernels.solve(u, fstar, f0, G, Ginv, p['K'], p['tol'],
+                             p['maxiter'], newton, MAX_CONDITION, m, layout,
+                             tables, objects, known)
 
     return ct.nlsys(
         None, output, name=name, params=defaults,
@@ -257,3 +208,25 @@ def create_model_following_controller(
         + labels('ud', m) + labels('W', nw),
         outputs=labels('u', m) + labels('us', ns) + labels('dhat', n)
         + DIAGNOSTIC_OUTPUTS)
+
+
+class _KnownResidual:
+    """The known non-affine remainder ``f(X, U) - f0 - g0 U`` in the solve."""
+
+    def __init__(self, split, t, x, params, step=1e-6):
+        self.split, self.t, self.x, self.params = split, t, x, params
+        self.step = step
+
+    def value(self, V):
+        m = self.split.ninputs
+        return self.split.residual(self.t, self.x, V[:m], self.params)
+
+    def jacobian(self, V):
+        # central differences: the residual is the user's f, no derivative
+        m, n = self.split.ninputs, self.split.nstates
+        jac = np.zeros((n, V.size))
+        for j in range(m):
+            h = np.zeros(V.size)
+            h[j] = self.step
+            jac[:, j] = (self.value(V + h) - self.value(V - h)) / (2 * self.step)
+        return jac

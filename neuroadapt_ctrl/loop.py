@@ -134,11 +134,6 @@ def _check_state_output(sys, name, n, m):
             f"{name}: expected the outputs to be the state (y = x)")
 
 
-def _compiles(solver, keep_residual):
-    """Whether the controller's solve has a compiled kernel."""
-    return solver == 'fixed-point' and not keep_residual
-
-
 def create_adaptive_loop(
         plant, nominal_model, nominal_controller, networks, split=None,
         slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
@@ -177,7 +172,8 @@ def create_adaptive_loop(
         See `create_approximate_system`.
     compiled : bool, optional
         Use the compiled kernels (numba) in the controller and the adaptive
-        law; None: where they apply.
+        law, by the rule of `create_model_following_controller`: None, where
+        they apply; True, raise where they do not; False, never.
     sensor : InputOutputSystem, optional
         A block between the plant and the adaptive blocks (measurement
         noise, quantisation, a filter): its inputs, in order, take the
@@ -256,9 +252,7 @@ def create_adaptive_loop(
             f"{reference!r}")
     controller = create_model_following_controller(
         nominal_model, split, networks, K=K, tol=tol, maxiter=maxiter,
-        solver=solver, keep_residual=keep_residual,
-        compiled=None if compiled is None else compiled and _compiles(
-            solver, keep_residual))
+        solver=solver, keep_residual=keep_residual, compiled=compiled)
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
     law = create_adaptive_law(networks, m, ns, gamma=gamma, sigma=sigma,

@@ -12,6 +12,7 @@ import control as ct
 from ._validation import (as_finite_array, positive_float,
                           positive_int)
 from ._memo import once_per_params
+from .solver import MAX_CONDITION, invert_control_map
 
 __all__ = ['ModelSplit', 'split_model', 'control_case']
 
@@ -106,10 +107,18 @@ class ModelSplit:
     def G(self, t, x, params):
         """The square control map ``[g0(X)  C(X)]``."""
         g0 = np.asarray(self.g0(t, x, params), dtype=float)
+        if g0.shape != (self.nstates, self.ninputs):
+            raise ct.ControlDimension(
+                f"g0(t, x, params): expected shape "
+                f"{(self.nstates, self.ninputs)}, got shape {g0.shape}")
         if not self.nslack:
-            return g0
-        return np.concatenate(
-            (g0, np.asarray(self.slack(t, x, params), dtype=float)), axis=1)
+            return np.ascontiguousarray(g0)
+        C = np.asarray(self.slack(t, x, params), dtype=float)
+        if C.shape != (self.nstates, self.nslack):
+            raise ct.ControlDimension(
+                f"slack C(t, x, params): expected shape "
+                f"{(self.nstates, self.nslack)}, got shape {C.shape}")
+        return np.concatenate((g0, C), axis=1)
 
     def residual(self, t, x, u, params):
         """Non-affine remainder ``f(X, U) - f0(X) - g0(X) U`` of the known model."""
@@ -121,7 +130,7 @@ class ModelSplit:
                 - np.asarray(self.f0(t, x, params), dtype=float)
                 - np.asarray(self.g0(t, x, params), dtype=float) @ u)
 
-    def check(self, t, x, params, *, max_condition=1e12):
+    def check(self, t, x, params):
         """Check sizes, finiteness and conditioning of the split at a state.
 
         Raises `ct.ControlDimension` for wrong sizes and `ct.ControlArgument`
@@ -132,12 +141,12 @@ class ModelSplit:
                         (self.nstates,))
         G = as_finite_array(self.G(t, x, params), 'G = [g0 C]',
                             (self.nstates, self.nstates))
-        cond = np.linalg.cond(G)
-        if not cond < max_condition:
+        if invert_control_map(G) is None:
             raise ct.ControlArgument(
                 f"slack: G = [g0(X) C(X)] is singular or badly conditioned "
-                f"at X = {np.array2string(x, precision=4)} (condition number "
-                f"{cond:.3g}); choose C so that G is nonsingular")
+                f"at X = {np.array2string(x, precision=4)} (1-norm condition "
+                f"number at least {MAX_CONDITION:.0e}); choose C so that G "
+                f"is nonsingular")
         if self.f is not None:
             as_finite_array(self.f(t, x, np.zeros(self.ninputs), params),
                             'f(t, x, u, params)', (self.nstates,))

@@ -8,7 +8,8 @@ vectors of all channels travel as one flat vector ``W = [W_1; ...; W_n]``
 import numpy as np
 import control as ct
 
-from .basis import KroneckerBasis
+from . import _kernels
+from .basis import KroneckerBasis, factor_tables
 
 __all__ = ['ChannelNetworks']
 
@@ -32,9 +33,6 @@ class ChannelNetworks:
         Length of the flat weight vector.
     depends_on_control : bool
         True when some channel's basis has control or slack factors.
-    groups : list of (KroneckerBasis, ndarray, list of slice)
-        Channels sharing one basis object: the basis, their indices and
-        their weight slices (features are evaluated once per group).
 
     Examples
     --------
@@ -80,21 +78,32 @@ class ChannelNetworks:
         self.nweights = int(edges[-1])
         self.depends_on_control = any(
             b is not None and b.depends_on_control for b in bases)
-        # The channels that have a network, with their weight slices
-        self._active = [(i, b, self.slices[i]) for i, b in enumerate(bases)
-                        if b is not None]
-        # Channels sharing a basis share its feature evaluations
-        groups = {}
-        for i, b, s in self._active:
-            groups.setdefault(id(b), (b, [], []))
-            groups[id(b)][1].append(i)
-            groups[id(b)][2].append(s)
-        self.groups = [(b, np.array(idx), sl) for b, idx, sl in groups.values()]
-        # Channels whose bases have equal control parts share Phi_v(V)
-        control = {}
-        for i, b, _ in self._active:
-            control.setdefault(b.control_key, (b, []))[1].append(i)
-        self._control_groups = [(b, np.array(idx)) for b, idx in control.values()]
+        # kernel rows: the channels with a network, sorted so that channels
+        # whose bases have equal control parts are adjacent (one Phi_v each)
+        keys = {}
+        active = [(keys.setdefault(b.control_key, len(keys)), i)
+                  for i, b in enumerate(bases) if b is not None]
+        self._rows = sorted(active)
+        self._kernel_data = {}
+
+    def kernel_data(self, ninputs):
+        """``(layout, tables, objects)`` for the kernels, with control
+        indices into ``V = [U; Us]`` for `ninputs` controls."""
+        data = self._kernel_data.get(ninputs)
+        if data is None:
+            channel = np.array([i for _, i in self._rows], dtype=np.int64)
+            layout = (
+                channel,
+                np.array([self.slices[i].start for i in channel],
+                         dtype=np.int64),
+                np.array([[self.bases[i].state_size for i in channel],
+                          [self.bases[i].control_size for i in channel]],
+                         dtype=np.int64).reshape(2, -1),
+                np.array([g for g, _ in self._rows], dtype=np.int64))
+            tables, objects = factor_tables(
+                [self.bases[i].rows(ninputs) for i in channel])
+            data = self._kernel_data[ninputs] = (layout, tables, objects)
+        return data
 
     def check_sizes(self, nstates, ninputs, nslack):
         """Raise if the channels or basis indices do not fit the system."""
@@ -102,8 +111,9 @@ class ChannelNetworks:
             raise ct.ControlDimension(
                 f"networks: expected {nstates} channels (one per state), "
                 f"got {self.nstates}")
-        for i, basis, _ in self._active:
-            basis.check_sizes(nstates, ninputs, nslack, name=f"bases[{i}]")
+        for i, basis in enumerate(self.bases):
+            if basis is not None:
+                basis.check_sizes(nstates, ninputs, nslack, name=f"bases[{i}]")
 
     def split(self, W):
         """Per-channel weight vectors (views) of a flat weight vector.
@@ -120,46 +130,37 @@ class ChannelNetworks:
 
     def output(self, W, x, u=None, us=None):
         """Network outputs ``dhat_i = W_i^T Phi_i(X, U, Us)``, shape (n,)."""
-        dhat = np.zeros(self.nstates)
-        for basis, idx, slices in self.groups:
-            phi = basis(x, u, us)
-            for i, s in zip(idx, slices):
-                dhat[i] = W[s] @ phi
-        return dhat
+        u = np.zeros(0) if u is None else np.asarray(u, dtype=float)
+        us = np.zeros(0) if us is None else np.asarray(us, dtype=float)
+        return self.output_folded(self.at_state(W, x),
+                                  np.concatenate([u, us]), u.size)
+
+    def _run(self, fun, ninputs, *args):
+        layout, tables, objects = self.kernel_data(ninputs)
+        kernels = _kernels.select(None, objects is not None, 'networks')
+        return getattr(kernels, fun)(*args, layout, tables, objects)
 
     def at_state(self, W, x):
         """Fold the weights with the state features at a fixed state.
 
-        Returns, per group of channels whose bases have the same control
-        part, the rows ``a_i = M_i^T Phi_x,i(X)`` with ``M_i`` the weights
-        of channel ``i`` reshaped to ``(state_size, control_size)``, so that
-        ``dhat_i(V) = a_i . Phi_v(V)``: the work the control solver does
-        once per solve instead of once per iteration.
+        Row ``r`` of the result (one per channel with a network, see
+        `kernel_data`) is ``a_r = M_r^T Phi_x,r(X)`` with ``M_r`` the
+        channel's weights reshaped to ``(state_size, control_size)``, so
+        that ``dhat_i(V) = a_r . Phi_v(V)``: the work the control solver
+        does once per solve instead of once per iteration.
         """
-        rows = {}
-        for basis, idx, slices in self.groups:
-            phi_x = basis.state_features(x)
-            for i, s in zip(idx, slices):
-                rows[i] = phi_x @ W[s].reshape(basis.state_size,
-                                               basis.control_size)
-        return [(basis, idx, np.array([rows[i] for i in idx]))
-                for basis, idx in self._control_groups]
+        return self._run('fold', 0, np.asarray(x, dtype=float),
+                         np.asarray(W, dtype=float))
 
     def output_folded(self, folded, V, ninputs):
         """Network outputs from `at_state`, at the augmented control ``V``."""
-        dhat = np.zeros(self.nstates)
-        for basis, idx, rows in folded:
-            dhat[idx] = rows @ basis.control_features_at(V, ninputs) \
-                if basis.depends_on_control else rows[:, 0]
-        return dhat
+        return self._run('network_output', ninputs,
+                         np.asarray(V, dtype=float), folded, self.nstates)
 
     def jacobian_folded(self, folded, V, ninputs):
         """Derivative of `output_folded` with respect to ``V = [U; Us]``.
 
         Returns an ``(n, len(V))`` matrix; `folded` is from `at_state`.
         """
-        jac = np.zeros((self.nstates, len(V)))
-        for basis, idx, rows in folded:
-            if basis.depends_on_control:
-                jac[idx] = rows @ basis.control_jacobian_at(V, ninputs)
-        return jac
+        return self._run('network_jacobian', ninputs,
+                         np.asarray(V, dtype=float), folded, self.nstates)

@@ -9,7 +9,9 @@ import enum
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
+
+from . import _kernels
+from .basis import factor_tables
 
 __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
            'solve_fixed_point', 'solve_newton', 'contraction_bound', 'SOLVERS']
@@ -76,69 +78,46 @@ MAX_CONDITION = 1e12
 
 
 def invert_control_map(G):
-    """Inverse of ``G``, or None when it is singular or badly conditioned."""
-    G = np.asarray(G, dtype=float)
-    if not np.isfinite(G).all():
-        return None
-    # LAPACK directly: np.linalg.inv's overhead is several times the work
-    lu, pivots, info = lapack.dgetrf(G)
-    if info != 0:
-        return None
-    Ginv, info = lapack.dgetri(lu, pivots)
-    if info != 0:
-        return None
-    cond = condition_number(G, Ginv)
-    return Ginv if np.isfinite(cond) and cond < MAX_CONDITION else None
+    """Inverse of ``G``, or None when it is singular or badly conditioned.
 
-
-def condition_number(G, Ginv):
-    """1-norm condition number of `G` from its inverse: cheap for small G.
-
-    Plain numpy, so the compiled kernel compiles this same function.
+    The package's one test (`_kernels.invert`): a zero pivot, or a 1-norm
+    condition number not below `MAX_CONDITION`.
     """
-    return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
+    G = np.ascontiguousarray(G, dtype=float)
+    Ginv = _kernels.invert(G, MAX_CONDITION)
+    return Ginv if Ginv.size else None
 
 
-#: What a non-finite output value is reported as (see `pack_outputs`)
-HUGE = np.finfo(float).max
-_SINGULAR, _NONFINITE = int(SolverStatus.SINGULAR), int(SolverStatus.NONFINITE)
+class _Callbacks:
+    """A Python ``dhat`` (and its Jacobian) in the kernels' solve."""
+
+    def __init__(self, value, jacobian=None):
+        self._value, self._jacobian = value, jacobian
+
+    def value(self, V):
+        return np.asarray(self._value(V), dtype=float)
+
+    def jacobian(self, V):
+        return np.asarray(self._jacobian(V), dtype=float)
 
 
-def control_target(fstar, f0, K, x, xa, xd):
-    """``H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)`` (paper eq. 83).
+#: Kernel data of networks with no channel: dhat is the callback's alone
+_NO_NETWORK = (np.zeros((0, 1)),
+               (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                np.zeros((2, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)),
+               *factor_tables([]))
 
-    Plain numpy, so the compiled kernel compiles this same function.
-    """
-    return fstar - K @ (xa - xd) - (x - xa) - f0
 
-
-def pack_outputs(V, dhat, iterations, residual, status, rate):
-    """One solve as the controller's outputs ``[V, dhat, diagnostics]``.
-
-    Every value is finite: `interconnect` multiplies all outputs by a dense
-    connection matrix, so one inf (0 * inf = nan) would poison every signal.
-    NaN becomes 0 and +-inf +-`HUGE`; the status becomes ``NONFINITE``
-    unless it is ``SINGULAR`` with a finite ``V`` (its residual is inf by
-    convention).  Plain numpy, so the compiled kernel compiles it too.
-    """
-    nv, nd = V.size, dhat.size
-    y = np.empty(nv + nd + 4)
-    y[:nv] = V
-    y[nv:nv + nd] = dhat
-    y[nv + nd] = iterations
-    y[nv + nd + 1] = residual
-    y[nv + nd + 2] = status
-    y[nv + nd + 3] = rate
-    if not np.all(np.isfinite(y)):
-        finite_V = np.all(np.isfinite(V))
-        for i in range(y.size):
-            if np.isnan(y[i]):
-                y[i] = 0.0
-            elif np.isinf(y[i]):
-                y[i] = HUGE if y[i] > 0 else -HUGE
-        if status != _SINGULAR or not finite_V:
-            y[nv + nd + 2] = _NONFINITE
-    return y
+def _solve(G, Ginv, H, V0, tol, maxiter, newton, known):
+    G = np.ascontiguousarray(G, dtype=float)
+    Ginv = np.ascontiguousarray(G if Ginv is None else Ginv, dtype=float)
+    H, V0 = np.asarray(H, dtype=float), np.asarray(V0, dtype=float)
+    folded, layout, tables, objects = _NO_NETWORK
+    V, d, k, residual, status, rate = _kernels.plain.iterate(
+        G, Ginv, H, V0, folded, float(tol), int(maxiter), newton,
+        MAX_CONDITION, layout, tables, objects, known)
+    return SolveResult(V, known.value(V), int(k), float(residual),
+                       SolverStatus(status), float(rate))
 
 
 def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
@@ -180,54 +159,8 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
     >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-12)
     True
     """
-    scale = tol * max(1.0, float(np.abs(H).max()))
-    V = V0
-    d = dhat(V)
-    if not iterative:
-        V = Ginv @ (H - d)
-        residual = float(np.abs(G @ V + d - H).max())
-        status = SolverStatus.CONVERGED if residual <= scale else \
-            SolverStatus.NOT_CONVERGED
-        return SolveResult(V, d, 1, residual, status)
-    return _iterate(G, H, dhat, V, d, scale, maxiter,
-                    lambda V, d, F: Ginv @ (H - d))
-
-
-def _iterate(G, H, dhat, V, d, scale, maxiter, step):
-    """The loop both solvers share: residual check, then ``V = step(V, d, F)``."""
-    steps = _Steps()
-    for k in range(maxiter + 1):
-        F = G @ V + d - H
-        residual = float(np.abs(F).max())
-        if not np.isfinite(residual):
-            return SolveResult(V, d, k, residual, SolverStatus.NONFINITE,
-                               steps.rate)
-        if residual <= scale:
-            return SolveResult(V, d, k, residual, SolverStatus.CONVERGED,
-                               steps.rate)
-        if k == maxiter:
-            break
-        try:
-            V = steps.take(V, step(V, d, F))
-        except np.linalg.LinAlgError:     # Newton's Jacobian went singular
-            break
-        d = dhat(V)
-    return SolveResult(V, d, k, residual, SolverStatus.NOT_CONVERGED,
-                       steps.rate)
-
-
-class _Steps:
-    """Ratio of successive step lengths: the local contraction estimate."""
-
-    def __init__(self):
-        self.last, self.rate = 0.0, 0.0
-
-    def take(self, V, V_new):
-        length = float(np.abs(V_new - V).max())
-        if self.last > 0 and np.isfinite(length):
-            self.rate = length / self.last
-        self.last = length
-        return V_new
+    return _solve(G, Ginv, H, V0, tol, maxiter if iterative else 1, False,
+                  _Callbacks(dhat))
 
 
 class ControlSolveError(RuntimeError):
@@ -288,11 +221,8 @@ def solve_newton(G, H, dhat, jacobian, V0, tol, maxiter):
     >>> bool(abs(2 * res.V[0] + 0.5 * np.sin(res.V[0]) - 1) < 1e-14)
     True
     """
-    scale = tol * max(1.0, float(np.abs(H).max()))
-    V = V0
-    d = dhat(V)
-    return _iterate(G, H, dhat, V, d, scale, maxiter,
-                    lambda V, d, F: V - np.linalg.solve(G + jacobian(V), F))
+    return _solve(G, None, H, V0, tol, maxiter, True,
+                  _Callbacks(dhat, jacobian))
 
 
 def contraction_bound(G, networks, W):
