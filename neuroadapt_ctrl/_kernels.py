@@ -20,10 +20,10 @@ functions, whose calls resolve to each other, never to compiled code.
 
 Layout of the networks (see `ChannelNetworks`), one row per channel with a
 network, rows sorted by the group of channels sharing a control part:
-``layout = (channel, offset, size, group)`` with ``size[part, row]`` the
-length of part 0 (state features) and 1 (control features);
-``tables = (nfactors, code, param, index)``, each indexed
-``[part, row, factor]``; `index` points into X (part 0) or V (part 1).
+``layout = (channel, offset, group)``; ``tables = (nfactors, code, param,
+index, size)``: the first four indexed ``[part, row, factor]``, `index`
+into X (part 0, the state features) or V (part 1, the control features),
+and ``size[part, row]`` the length of each part's features.
 """
 
 import math
@@ -103,7 +103,7 @@ def custom_values(objects, part, row, l, z, slope):
 @kernel
 def factor_at(z, part, row, l, tables, objects, slope):
     """Factor ``l`` of a row, at its input in `z`."""
-    nfactors, code, param, index = tables
+    nfactors, code, param, index, size = tables
     value = z[index[part, row, l]]
     if code[part, row, l] == CUSTOM:
         return custom_values(objects, part, row, l, value, slope)
@@ -112,20 +112,31 @@ def factor_at(z, part, row, l, tables, objects, slope):
 
 @kernel
 def features(z, part, row, tables, objects):
-    """``kron(c_1, kron(c_2, ...))`` of a row's factors (``[1]`` if none)."""
-    out = np.ones(1)
+    """``kron(c_1, kron(c_2, ...))`` of a row's factors (``[1]`` if none).
+
+    Expanded in place, from the back, one factor at a time: no temporary
+    per factor (allocations dominate at these sizes when compiled).
+    """
+    out = np.empty(tables[4][part, row])
+    out[0] = 1.0
+    n = 1
     for l in range(tables[0][part, row]):
-        out = np.outer(out, factor_at(z, part, row, l, tables, objects,
-                                      False)).ravel()
+        c = factor_at(z, part, row, l, tables, objects, False)
+        p = c.size
+        for j in range(n - 1, -1, -1):
+            a = out[j]
+            for q in range(p):
+                out[j * p + q] = a * c[q]
+        n *= p
     return out
 
 
 @kernel
 def features_jacobian(z, part, row, tables, objects):
     """Derivative of `features` with respect to `z`: ``(size, z.size)``."""
-    nfactors, code, param, index = tables
+    nfactors, code, param, index, size = tables
     k = nfactors[part, row]
-    jac = np.zeros((features(z, part, row, tables, objects).size, z.size))
+    jac = np.zeros((size[part, row], z.size))
     for l in range(k):
         column = np.ones(1)
         for j in range(k):
@@ -143,7 +154,8 @@ def fold(x, W, layout, tables, objects):
     size, the network output is then ``folded[r] . Phi_v,r(V)``: the work a
     solve does once instead of once per iteration.
     """
-    channel, offset, size, group = layout
+    channel, offset, group = layout
+    size = tables[4]
     folded = np.zeros((channel.size, max(1, size[1].max())))
     for r in range(channel.size):
         phi = features(x, 0, r, tables, objects)
@@ -156,7 +168,8 @@ def fold(x, W, layout, tables, objects):
 @kernel
 def network_output(V, folded, nstates, layout, tables, objects):
     """``dhat_i = folded_i . Phi_v,i(V)``, ``Phi_v`` once per group."""
-    channel, offset, size, group = layout
+    channel, offset, group = layout
+    size = tables[4]
     d = np.zeros(nstates)
     phi = np.ones(1)
     for r in range(channel.size):
@@ -169,7 +182,8 @@ def network_output(V, folded, nstates, layout, tables, objects):
 @kernel
 def network_jacobian(V, folded, nstates, layout, tables, objects):
     """Derivative of `network_output` with respect to ``V``: ``(n, V.size)``."""
-    channel, offset, size, group = layout
+    channel, offset, group = layout
+    size = tables[4]
     jac = np.zeros((nstates, V.size))
     for r in range(channel.size):
         jac[channel[r]] = folded[r, :size[1, r]] @ features_jacobian(
@@ -180,7 +194,7 @@ def network_jacobian(V, folded, nstates, layout, tables, objects):
 @kernel
 def weight_rates(x, V, W, error, gamma, leak, layout, tables, objects):
     """The adaptive law, ``gamma_i e_i Phi_i(X, V) - gamma_i sigma_i W_i``."""
-    channel, offset, size, group = layout
+    channel, offset, group = layout
     dW = np.zeros(W.size)
     for r in range(channel.size):
         i = channel[r]

@@ -228,9 +228,11 @@ def factor_tables(rows):
     code = np.zeros(shape, dtype=np.int64)
     param = np.zeros(shape)
     index = np.zeros(shape, dtype=np.int64)
+    size = np.ones(shape[:2], dtype=np.int64)
     for r, row in enumerate(rows):
         for part, items in enumerate(row):
             nfactors[part, r] = len(items)
+            size[part, r] = np.prod([f.size for f, _ in items], dtype=int)
             for l, (factor, i) in enumerate(items):
                 code[part, r, l] = factor.code
                 param[part, r, l] = factor.param
@@ -239,7 +241,7 @@ def factor_tables(rows):
                  for factor, _ in items)
     objects = [[[factor for factor, _ in row[part]] for row in rows]
                for part in (0, 1)] if custom else None
-    return (nfactors, code, param, index), objects
+    return (nfactors, code, param, index, size), objects
 
 
 class KroneckerBasis:

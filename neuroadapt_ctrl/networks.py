@@ -96,9 +96,6 @@ class ChannelNetworks:
                 channel,
                 np.array([self.slices[i].start for i in channel],
                          dtype=np.int64),
-                np.array([[self.bases[i].state_size for i in channel],
-                          [self.bases[i].control_size for i in channel]],
-                         dtype=np.int64).reshape(2, -1),
                 np.array([g for g, _ in self._rows], dtype=np.int64))
             tables, objects = factor_tables(
                 [self.bases[i].rows(ninputs) for i in channel])

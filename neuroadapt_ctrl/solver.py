@@ -104,7 +104,7 @@ class _Callbacks:
 #: Kernel data of networks with no channel: dhat is the callback's alone
 _NO_NETWORK = (np.zeros((0, 1)),
                (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
-                np.zeros((2, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)),
+                np.zeros(0, dtype=np.int64)),
                *factor_tables([]))
 
 
