@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import control as ct
+import scipy.optimize
 
 import neuroadapt_ctrl as nac
 from neuroadapt_ctrl import _kernels
@@ -62,60 +63,139 @@ def controller_inputs(module, seed):
                                           size=ex.loop.networks.nweights)])
 
 
-@needs_numba
+def diagnostics(ctrl, y):
+    return dict(zip(ctrl.output_labels[-4:], y[-4:]))
+
+
+def both_paths(make, *args, **kwargs):
+    """A block built on the compiled kernels (where numba is installed) and
+    on the uncompiled ones: the same functions, run by Python."""
+    return make(*args, compiled=None, **kwargs), \
+        make(*args, compiled=False, **kwargs)
+
+
 @pytest.mark.parametrize("module", [vdp, dp])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_compiled_solve_matches_numpy(module, seed):
+@pytest.mark.parametrize("solver", ['fixed-point', 'newton'])
+def test_both_paths_agree_on_converged_solves(module, seed, solver):
     ex, inputs = controller_inputs(module, seed)
     loop = ex.loop
-    args = (loop.nominal_model, loop.split, loop.networks)
-    fast = nac.create_model_following_controller(*args, K=3.0, compiled=True)
-    slow = nac.create_model_following_controller(*args, K=3.0, compiled=False)
+    fast, slow = both_paths(nac.create_model_following_controller,
+                            loop.nominal_model, loop.split, loop.networks,
+                            K=3.0, solver=solver)
     y_fast, y_slow = fast.output(0, [], inputs), slow.output(0, [], inputs)
-    diag = fast.output_labels.index('solver_iterations')
-    fast_d = dict(zip(fast.output_labels, y_fast))
-    slow_d = dict(zip(fast.output_labels, y_slow))
-    assert fast_d['solver_status'] == slow_d['solver_status'] == 0
-    np.testing.assert_allclose(y_fast[:diag], y_slow[:diag], atol=1e-12)
-    assert fast_d['solver_iterations'] == slow_d['solver_iterations']
-    assert fast_d['solver_rate'] == pytest.approx(slow_d['solver_rate'],
-                                                  rel=1e-6)
+    d_fast, d_slow = diagnostics(fast, y_fast), diagnostics(slow, y_slow)
+    assert d_fast['solver_status'] == d_slow['solver_status'] == 0
+    # both stop within the solver's tolerance, scaled as the stopping rule
+    # scales it (max(1, |H|)); V differs by at most |G^-1| times that
+    n, m = loop.split.nstates, loop.split.ninputs
+    x, xa, xn, un = (inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n],
+                     inputs[3 * n:3 * n + m])
+    H = (loop.nominal_model.updfcn(0, xn, un, {}) - 3.0 * (xa - xn)
+         - (x - xa) - loop.split.f0(0, x, {}))
+    tol = 1e-10 * max(1.0, np.abs(H).max())
+    G = loop.split.G(0, x, {})
+    gain = np.abs(np.linalg.inv(G)).sum(axis=1).max()
+    assert d_fast['solver_residual'] <= tol
+    assert d_slow['solver_residual'] <= tol
+    np.testing.assert_allclose(y_fast[:n], y_slow[:n], rtol=0,
+                               atol=2 * gain * tol)
+    assert d_fast['solver_iterations'] == d_slow['solver_iterations']
 
 
-@needs_numba
 @pytest.mark.parametrize("module", [vdp, dp])
-def test_compiled_adaptive_law_matches_numpy(module):
+def test_both_paths_agree_on_the_adaptive_law(module):
     ex = module.paper_example()
     nets, split = ex.loop.networks, ex.loop.split
     rng = np.random.default_rng(5)
     W = rng.normal(size=nets.nweights)
     inputs = rng.normal(size=2 * split.nstates + split.nstates)
-    laws = [nac.create_adaptive_law(nets, split.ninputs, split.nslack,
-                                    gamma=7.0, sigma=0.3, compiled=c)
-            for c in (True, False)]
+    laws = both_paths(nac.create_adaptive_law, nets, split.ninputs,
+                      split.nslack, gamma=7.0, sigma=0.3)
     np.testing.assert_allclose(laws[0].dynamics(0, W, inputs),
                                laws[1].dynamics(0, W, inputs), atol=1e-12)
 
 
-def test_compiled_needs_supported_design():
-    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: nac.PolynomialFactor(2)},
-                                                   u={0: 'sin'})])
-    split = nac.ModelSplit(lambda t, x, p: np.zeros(1), [[1.0]], 1, 1)
+class Cube(nac.Factor):
+    """A user factor with no code: [1, z**3], evaluated in Python."""
+
+    size = 2
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.ones_like(z), z ** 3], axis=-1)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.zeros_like(z), 3 * z ** 2], axis=-1)
+
+
+def cube_design(factor):
+    """x' = u, one network on [1, x] x factor(u): hand-checkable."""
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(
+        x={0: nac.PolynomialFactor(1)}, u={0: factor})])
+    split = nac.ModelSplit(lambda t, x, p: np.zeros(1), [[2.0]], 1, 1)
     nominal = ct.nlsys(lambda t, x, u, p: u, None, states=1, inputs=1)
-    with pytest.raises(ct.ControlArgument, match="compiled: the compiled solve"):
+    return nominal, split, nets
+
+
+@pytest.mark.parametrize("solver", ['fixed-point', 'newton'])
+def test_user_factor_runs_the_same_kernels(solver):
+    # Cube and PolynomialFactor(3) without its z and z**2 terms differ;
+    # compare each against the scalar root of 2 u + w . phi(x) [1, u^3] = H
+    nominal, split, nets = cube_design(Cube())
+    ctrl = nac.create_model_following_controller(nominal, split, nets,
+                                                 K=1.0, solver=solver)
+    W = np.array([0.1, 0.05, -0.2, 0.03])   # [1, x] kron [1, u^3]
+    x, xa, xn, un = 0.4, 0.3, 0.0, 0.5
+    y = ctrl.output(0, [], np.concatenate([[x, xa, xn, un], W]))
+    H = un - 1.0 * (xa - xn) - (x - xa)
+    a = W.reshape(2, 2).T @ [1.0, x]        # dhat = a0 + a1 u^3
+    u = scipy.optimize.brentq(lambda v: 2 * v + a[0] + a[1] * v ** 3 - H,
+                              -5, 5, xtol=1e-15)
+    assert diagnostics(ctrl, y)['solver_status'] == 0
+    np.testing.assert_allclose(y[0], u, atol=1e-9)
+    with pytest.raises(ct.ControlArgument, match="compiled: the compiled"):
         nac.create_model_following_controller(nominal, split, nets,
                                               compiled=True)
-    with pytest.raises(ct.ControlArgument, match="compiled: the compiled update"):
-        nac.create_adaptive_law(nets, 1, compiled=True)
 
 
 @needs_numba
+def test_polynomial_factors_compile():
+    nominal, split, nets = cube_design(nac.PolynomialFactor(3))
+    ctrl = nac.create_model_following_controller(nominal, split, nets,
+                                                 compiled=True)
+    law = nac.create_adaptive_law(nets, 1, compiled=True)
+    assert ctrl.output(0, [], np.zeros(4 + 8))[-2] == 0    # converged
+
+
+def test_compiled_needs_numba_or_a_supported_design():
+    nominal, split, nets = cube_design('sin')
+    if not _kernels.available():
+        with pytest.raises(ct.ControlArgument, match="needs numba"):
+            nac.create_model_following_controller(nominal, split, nets,
+                                                  compiled=True)
+    split = nac.split_model(nominal)
+    with pytest.raises(ct.ControlArgument, match="keep_residual=False"):
+        nac.create_model_following_controller(
+            nominal, split, nets, keep_residual=True, compiled=True)
+    with pytest.raises(ct.ControlArgument, match="keep_residual=False"):
+        nac.create_adaptive_loop(
+            nominal, nominal, ct.nlsys(None, lambda t, x, u, p: -u,
+                                       inputs=['xd[0]'], outputs=['ud[0]'],
+                                       name='ctrl'),
+            nets, split=split, keep_residual=True, compiled=True)
+
+
+@pytest.mark.parametrize("compiled", [None, False])
 @pytest.mark.parametrize("x0, expected", [
     (1.0, nac.SolverStatus.CONVERGED), (0.0, nac.SolverStatus.SINGULAR),
     (1e-13, nac.SolverStatus.SINGULAR),
-    # invertible, but G^-1 ~ 1e9 makes the map expand
+    # invertible, but G^-1 ~ 1e9 makes the map expand: status only, the
+    # iterates of an expanding map are not compared
     (1e-9, nac.SolverStatus.NOT_CONVERGED)])
-def test_compiled_and_numpy_agree_on_singular_state_dependent_G(x0, expected):
+def test_singular_state_dependent_G_is_announced_alike(x0, expected,
+                                                       compiled):
     # G = [g0 C(x)] = [[0, x0], [1, 0]]: singular at x0 = 0, 1-norm
     # condition number 1 / |x0| (above MAX_CONDITION = 1e12 for 1e-13)
     split = nac.ModelSplit(lambda t, x, p: np.zeros(2), [[0.0], [1.0]], 2, 1,
@@ -126,10 +206,46 @@ def test_compiled_and_numpy_agree_on_singular_state_dependent_G(x0, expected):
                                                    us={0: 'sin'}), None])
     inputs = np.concatenate([[x0, 0.2], [0.1, 0.1], [0.0, 0.0], [0.3],
                              0.1 * np.ones(nets.nweights)])
-    outputs = [nac.create_model_following_controller(
-        nominal, split, nets, compiled=compiled).output(0.0, [], inputs)
-        for compiled in (True, False)]
-    status = [dict(zip(nac.DIAGNOSTIC_OUTPUTS, y[-4:]))['solver_status']
-              for y in outputs]
-    assert status == [expected, expected]
-    np.testing.assert_allclose(outputs[0], outputs[1], rtol=1e-9, atol=1e-12)
+    ctrl = nac.create_model_following_controller(nominal, split, nets,
+                                                 compiled=compiled)
+    y = ctrl.output(0.0, [], inputs)
+    assert diagnostics(ctrl, y)['solver_status'] == expected
+    assert np.all(np.isfinite(y))
+    if expected == nac.SolverStatus.SINGULAR:    # V0 = [ud; 0], as documented
+        np.testing.assert_array_equal(y[:2], [0.3, 0.0])
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_wrong_sizes_raise_on_both_paths(compiled):
+    ex = vdp.paper_example()
+    loop = ex.loop
+    ctrl = nac.create_model_following_controller(
+        loop.nominal_model, loop.split, loop.networks, compiled=compiled,
+        name='mfc')
+    with pytest.raises(ct.ControlDimension,
+                       match=r"mfc: expected 61 input values .* got shape "
+                             r"\(7,\)"):
+        ctrl.output(0, [], np.zeros(7))
+    law = nac.create_adaptive_law(loop.networks, 1, 1, compiled=compiled,
+                                  name='law')
+    with pytest.raises(ct.ControlDimension,
+                       match="law: expected 54 states and 6 inputs"):
+        law.dynamics(0, np.zeros(54), np.zeros(5))
+    # a callable slack of the wrong shape is named, not used
+    split = nac.ModelSplit(loop.split.f0, loop.split.g0, 2, 1,
+                           slack=lambda t, x, p: np.ones((2, 2)))
+    bad = nac.create_model_following_controller(
+        loop.nominal_model, split, loop.networks, compiled=compiled)
+    with pytest.raises(ct.ControlDimension,
+                       match=r"slack C\(t, x, params\): expected shape "
+                             r"\(2, 1\), got shape \(2, 2\)"):
+        bad.output(0, [], np.zeros(61))
+
+
+def test_one_source_for_the_kernels():
+    # the uncompiled twins run the very code objects numba compiles
+    for name, fun in _kernels._SOURCES.items():
+        assert getattr(_kernels.plain, name).__code__ is fun.__code__
+        compiled = getattr(_kernels.compiled, name)
+        assert getattr(compiled, 'py_func', compiled).__code__ is \
+            fun.__code__
