@@ -9,13 +9,17 @@ from its own seed, spawned from the sweep's, so the table is the same
 whichever executor runs it.
 """
 
+import inspect
 import itertools
+import warnings
 from concurrent.futures import Future
 
 import numpy as np
 import control as ct
 
-from .analysis import signal, signals
+from .analysis import _response, signal, signals
+from ._validation import _short, as_finite_array, flag, positive_float, \
+    positive_int
 
 __all__ = ['sweep', 'SweepResult', 'final_error', 'peak_control',
            'max_weight_norm', 'tracking_error', 'plot_envelope',
@@ -66,20 +70,21 @@ def _cases(parameters, runs, seed):
             if not (callable(v) or hasattr(v, 'rvs'))}
     random = {k: v for k, v in parameters.items() if k not in grid}
     for name, values in grid.items():
-        if np.ndim(values) != 1 or len(values) == 0:
+        try:
+            ndim = np.ndim(values)
+        except ValueError:          # ragged nesting
+            ndim = None
+        if isinstance(values, (str, bytes, dict)) or ndim != 1 \
+                or len(values) == 0:
             raise ct.ControlArgument(
                 f"parameters[{name!r}]: expected a non-empty sequence of "
                 f"values, a scipy.stats distribution or a callable of a "
-                f"numpy Generator, got {values!r}")
+                f"numpy Generator, got {_short(values)}")
     if random and runs is None:
         raise ct.ControlArgument(
             f"runs: expected the number of random draws for "
             f"{sorted(random)}, got None")
-    draws = 1 if runs is None else runs
-    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) \
-            or draws < 1:
-        raise ct.ControlArgument(
-            f"runs: expected a positive integer, got {runs!r}")
+    draws = 1 if runs is None else positive_int(runs, 'runs')
     combos = list(itertools.product(*grid.values())) if grid else [()]
     seeds = np.random.SeedSequence(seed).spawn(len(combos) * draws)
     cases = []
@@ -88,10 +93,186 @@ def _cases(parameters, runs, seed):
         values = dict(zip(grid, combo))
         rng = np.random.default_rng(child)
         for name, dist in random.items():
-            values[name] = float(dist.rvs(random_state=rng)) \
-                if hasattr(dist, 'rvs') else dist(rng)
+            try:
+                values[name] = float(dist.rvs(random_state=rng)) \
+                    if hasattr(dist, 'rvs') else dist(rng)
+            except Exception as exc:
+                raise ct.ControlArgument(
+                    f"parameters[{name!r}]: drawing a value failed "
+                    f"({type(exc).__name__}: {exc}); expected a scipy.stats "
+                    f"frozen distribution or a callable of a numpy "
+                    f"Generator") from exc
         cases.append(values)
     return cases
+
+
+#: Columns of the sweep table besides the parameters and the metrics
+_OWN_COLUMNS = ('run', 'status', 'reason')
+#: The metric factories of this module (to call, not to pass as metrics)
+_FACTORIES = {}
+
+
+def _check_seed(seed):
+    if seed is None or isinstance(seed, np.random.SeedSequence):
+        return seed
+    if isinstance(seed, (bool, np.bool_)) or \
+            not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ct.ControlArgument(
+            f"seed: expected a non-negative integer (or None for fresh "
+            f"entropy), got {_short(seed)}")
+    return int(seed)
+
+
+def _check_timepts(timepts):
+    times = as_finite_array(timepts, 'timepts')
+    if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
+        raise ct.ControlArgument(
+            f"timepts: expected at least 2 increasing finite times, got "
+            f"{_short(timepts)}")
+    return times
+
+
+def _check_build(build, names):
+    """`build` must take every parameter name and need no other."""
+    if not callable(build):
+        raise ct.ControlArgument(
+            f"build: expected a callable returning a case, got {_short(build)}")
+    try:
+        signature = inspect.signature(build)
+    except (TypeError, ValueError):     # builtins: nothing to check
+        return
+    accepted = [p.name for p in signature.parameters.values()
+                if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    takes_any = any(p.kind is p.VAR_KEYWORD
+                    for p in signature.parameters.values())
+    unknown = [name for name in names if name not in accepted]
+    if unknown and not takes_any:
+        raise ct.ControlArgument(
+            f"parameters: unknown name {unknown[0]!r} for build "
+            f"{getattr(build, '__name__', '')}(); it takes {accepted}")
+    missing = [p.name for p in signature.parameters.values()
+               if p.default is p.empty and p.name not in names
+               and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    if missing:
+        raise ct.ControlArgument(
+            f"parameters: build {getattr(build, '__name__', '')}() needs "
+            f"{missing[0]!r}, which has no default and is not swept")
+
+
+def _check_metrics(metrics, names):
+    if not isinstance(metrics, dict):
+        raise ct.ControlArgument(
+            f"metrics: expected a dict of name to metric(resp, case), got "
+            f"{_short(metrics)}")
+    for name, fun in metrics.items():
+        if not isinstance(name, str):
+            raise ct.ControlArgument(
+                f"metrics: expected str names, got {name!r}")
+        if name in _OWN_COLUMNS or name in names:
+            raise ct.ControlArgument(
+                f"metrics[{name!r}]: the name is taken by "
+                f"{'a parameter' if name in names else 'the table'}; "
+                f"expected a name not in {sorted(set(_OWN_COLUMNS) | set(names))}")
+        factory = _FACTORIES.get(id(fun))
+        if factory is fun:
+            raise ct.ControlArgument(
+                f"metrics[{name!r}]: {fun.__name__} makes a metric; expected "
+                f"the metric itself, e.g. {fun.__name__}(period) (call it)")
+        if not callable(fun):
+            raise ct.ControlArgument(
+                f"metrics[{name!r}]: expected a callable metric(resp, case), "
+                f"got {_short(fun)}")
+        try:
+            inspect.signature(fun).bind(None, None)
+        except TypeError:
+            raise ct.ControlArgument(
+                f"metrics[{name!r}]: expected a callable metric(resp, case) "
+                f"of two arguments, got {_short(fun)}, which cannot take "
+                f"them (a factory to call first?)") from None
+        except ValueError:              # no signature: nothing to check
+            pass
+
+
+#: Keywords of ct.input_output_response that a sweep sets itself
+_SET_BY_SWEEP = ('sys', 'timepts', 'T', 'inputs', 'U', 'u', 'initial_state',
+                 'X0', 'x0')
+
+
+def _simulate_keywords():
+    from control import timeresp
+    names = set(inspect.signature(ct.input_output_response).parameters)
+    for key, (aliases, legacy) in timeresp._timeresp_aliases.items():
+        if key in names:
+            names.update(aliases, legacy)
+    names.update(('solve_ivp_method', 'method'))
+    return names - {'kwargs'} - set(_SET_BY_SWEEP)
+
+
+def _check_simulate_kwargs(simulate_kwargs):
+    if simulate_kwargs is None:
+        return {}
+    if not isinstance(simulate_kwargs, dict):
+        raise ct.ControlArgument(
+            f"simulate_kwargs: expected a dict of keywords for "
+            f"ct.input_output_response, got {_short(simulate_kwargs)}")
+    for key in simulate_kwargs:
+        if key in _SET_BY_SWEEP:
+            raise ct.ControlArgument(
+                f"simulate_kwargs: {key!r} is set by the sweep (timepts, "
+                f"no inputs, case.X0); expected other keywords")
+    try:
+        known = _simulate_keywords()
+    except Exception:                   # pragma: no cover - other versions
+        return dict(simulate_kwargs)
+    unknown = [key for key in simulate_kwargs if key not in known]
+    if unknown:
+        raise ct.ControlArgument(
+            f"simulate_kwargs: unknown keyword {unknown[0]!r} for "
+            f"ct.input_output_response; expected some of {sorted(known)}")
+    return dict(simulate_kwargs)
+
+
+def _check_executor(executor):
+    if executor is None:
+        return SerialExecutor()
+    if isinstance(executor, type):
+        raise ct.ControlArgument(
+            f"executor: expected an executor object, got the class "
+            f"{executor.__name__} (create one: {executor.__name__}(...))")
+    if not callable(getattr(executor, 'submit', None)):
+        raise ct.ControlArgument(
+            f"executor: expected an object with submit (concurrent.futures "
+            f"or dask.distributed), got {_short(executor)}")
+    return executor
+
+
+def _check_keep(keep):
+    if isinstance(keep, str):
+        return (keep,)              # one signal name, not its characters
+    try:
+        names = tuple(keep)
+    except TypeError:
+        raise ct.ControlArgument(
+            f"keep: expected a signal name or a sequence of them, got "
+            f"{_short(keep)}") from None
+    for name in names:
+        if not isinstance(name, str) or not name:
+            raise ct.ControlArgument(
+                f"keep: expected signal names (str), got {_short(keep)}")
+    return tuple(dict.fromkeys(names))
+
+
+def _metric_value(name, fun, resp, case):
+    value = fun(resp, case)
+    if callable(value):
+        raise ct.ControlArgument(
+            f"metrics[{name!r}]: returned a callable, not a number; pass "
+            f"the metric (the factory called), not the factory")
+    arr = np.asarray(value)
+    if arr.size != 1 or arr.dtype.kind not in 'biuf':
+        raise ct.ControlArgument(
+            f"metrics[{name!r}]: expected a number, got {_short(value)}")
+    return float(arr.reshape(()))
 
 
 def _run_one(build, params, timepts, metrics, keep, simulate_kwargs):
@@ -103,7 +284,7 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs):
         resp = ct.input_output_response(case.sys, timepts, 0, case.X0,
                                         **simulate_kwargs)
         for name, fun in metrics.items():
-            record['metrics'][name] = float(fun(resp, case))
+            record['metrics'][name] = _metric_value(name, fun, resp, case)
         for name in keep:
             record['histories'][name] = signal(resp, name)
     except Exception as exc:      # recorded, not dropped: the sweep goes on
@@ -162,22 +343,29 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     >>> list(result.table['status'])
     ['ok', 'ok']
     """
-    timepts = np.asarray(timepts, dtype=float)
-    if not callable(build):
+    if not isinstance(parameters, dict):
         raise ct.ControlArgument(
-            f"build: expected a callable returning a case, got {build!r}")
-    if not isinstance(metrics, dict) or not all(map(callable, metrics.values())):
-        raise ct.ControlArgument(
-            f"metrics: expected a dict of name to callable, got {metrics!r}")
-    if executor is not None and not hasattr(executor, 'submit'):
-        raise ct.ControlArgument(
-            f"executor: expected an object with submit (concurrent.futures "
-            f"or dask.distributed), got {executor!r}")
+            f"parameters: expected a dict of name to values, distribution or "
+            f"callable, got {_short(parameters)}")
+    for name in parameters:
+        if not isinstance(name, str) or not name.isidentifier():
+            raise ct.ControlArgument(
+                f"parameters: expected keyword names (str), got {name!r}")
+        if name in _OWN_COLUMNS:
+            raise ct.ControlArgument(
+                f"parameters: {name!r} is a column of the table; expected "
+                f"a name not in {list(_OWN_COLUMNS)}")
+    _check_build(build, list(parameters))
+    _check_metrics(metrics, list(parameters))
+    timepts = _check_timepts(timepts)
+    keep = _check_keep(keep)
+    seed = _check_seed(seed)
+    progress = flag(progress, 'progress')
+    kwargs = _check_simulate_kwargs(simulate_kwargs)
+    executor = _check_executor(executor)
     cases = _cases(dict(parameters), runs, seed)
-    executor = SerialExecutor() if executor is None else executor
-    kwargs = dict(simulate_kwargs or {})
     futures = [executor.submit(_run_one, build, params, timepts, metrics,
-                               tuple(keep), kwargs) for params in cases]
+                               keep, kwargs) for params in cases]
     if progress:
         try:
             from tqdm import tqdm
@@ -187,8 +375,20 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     else:
         futures_iter = futures
     records = [future.result() for future in futures_iter]
+    if all(r['status'] == 'failed' for r in records):
+        warnings.warn(
+            f"sweep: all {len(records)} runs failed; the first: "
+            f"{records[0]['reason']}", RuntimeWarning, stacklevel=2)
     return SweepResult(_table(records, list(parameters), list(metrics)),
                        timepts, _histories(records, keep, timepts.size))
+
+
+def _result(result):
+    if not isinstance(result, SweepResult):
+        raise ct.ControlArgument(
+            f"result: expected a SweepResult (from sweep), got "
+            f"{_short(result)}")
+    return result
 
 
 def _table(records, param_names, metric_names):
@@ -241,6 +441,7 @@ def final_error(resp, case):
     >>> round(nac.final_error(resp, None), 3)
     0.368
     """
+    _response(resp)
     return float(np.abs(signals(resp, 'x')[:, -1]).max())
 
 
@@ -268,6 +469,7 @@ def peak_control(resp, case):
     >>> round(nac.peak_control(resp, None), 6)      # u = 2 t
     2.0
     """
+    _response(resp)
     return float(np.abs(signals(resp, 'u')).max())
 
 
@@ -295,8 +497,14 @@ def max_weight_norm(resp, case):
     >>> bool(0 < value < 10)
     True
     """
-    weights = [row for label, row in zip(resp.state_labels, resp.states)
-               if '_W[' in label]
+    _response(resp)
+    weights = [row for label, row in zip(resp.state_labels or (),
+                                         np.atleast_2d(resp.states))
+               if '_W[' in label] if resp.states is not None else []
+    if not weights:
+        raise ct.ControlArgument(
+            "resp: no weight signals W (states named '<law>_W[k]') in the "
+            "response; expected a run of an adaptive loop")
     return float(np.linalg.norm(np.array(weights), axis=0).max())
 
 
@@ -324,7 +532,11 @@ def tracking_error(period, last=True):
     >>> callable(pickle.loads(pickle.dumps(metric)))
     True
     """
-    return _TrackingError(float(period), bool(last))
+    return _TrackingError(positive_float(period, 'period'),
+                          flag(last, 'last'))
+
+
+_FACTORIES[id(tracking_error)] = tracking_error
 
 
 class _TrackingError:
@@ -334,8 +546,13 @@ class _TrackingError:
         self.period, self.last = period, last
 
     def __call__(self, resp, case):
+        _response(resp)
         r = signals(resp, 'r')
         x = signals(resp, 'x')[0:2 * len(r):2]
+        if len(x) != len(r):
+            raise ct.ControlDimension(
+                f"resp: expected a position x[2k] for each of the {len(r)} "
+                f"references r[k], got {len(x)}")
         window = resp.time >= resp.time[-1] - self.period if self.last \
             else np.ones(resp.time.size, dtype=bool)
         return float(np.abs(x - r)[:, window].max())
@@ -371,9 +588,17 @@ def plot_envelope(result, name, ax=None, reference=None, color='tab:blue'):
     'x[0]'
     """
     import matplotlib.pyplot as plt
+    _result(result)
+    if name not in result.histories:
+        raise ct.ControlArgument(
+            f"name: no history {name!r} in the result; kept are "
+            f"{sorted(result.histories)} (pass keep=[...] to sweep)")
+    data = result.histories[name]
+    if reference is not None:
+        reference = as_finite_array(reference, 'reference',
+                                    np.shape(result.timepts))
     if ax is None:
         _, ax = plt.subplots()
-    data = result.histories[name]
     ax.fill_between(result.timepts, np.nanmin(data, axis=0),
                     np.nanmax(data, axis=0), color=color, alpha=0.25,
                     label='min-max over runs')
@@ -412,6 +637,17 @@ def plot_metric_distributions(result, names, bins=20):
     1
     """
     import matplotlib.pyplot as plt
+    _result(result)
+    names = [names] if isinstance(names, str) else list(names)
+    if not names:
+        raise ct.ControlArgument("names: expected at least one metric name")
+    columns = list(result.table.keys()) if hasattr(result.table, 'keys') \
+        else list(result.table.dtype.names)
+    for name in names:
+        if name not in columns or name in _OWN_COLUMNS:
+            raise ct.ControlArgument(
+                f"names: no metric {name!r} in the table; columns are "
+                f"{[c for c in columns if c not in _OWN_COLUMNS]}")
     fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 3),
                              squeeze=False)
     ok = np.asarray(result.table['status']) == 'ok'
