@@ -5,12 +5,44 @@ import re
 import numpy as np
 import control as ct
 
+from ._validation import _short, as_finite_array, positive_float
+
 __all__ = ['signal', 'signals', 'weight_history', 'weight_norms',
            'approximation_error', 'learning_target', 'rms', 'save_figures']
 
 
+def _response(resp, name='resp'):
+    """Check that `resp` is a simulation result (not its outputs array)."""
+    if not isinstance(resp, ct.TimeResponseData):
+        hint = " (pass the response itself, not resp.outputs)" \
+            if isinstance(resp, np.ndarray) else ""
+        raise ct.ControlArgument(
+            f"{name}: expected a TimeResponseData (the result of "
+            f"ct.input_output_response){hint}, got {_short(resp)}")
+    return resp
+
+
+def _label(value, name):
+    if not isinstance(value, str) or not value:
+        raise ct.ControlArgument(
+            f"{name}: expected a signal name (a non-empty str), got "
+            f"{_short(value)}")
+    return value
+
+
+def _loop(loop):
+    """Check that `loop` is an AdaptiveLoop (what weight readers need)."""
+    if not all(hasattr(loop, attr) for attr in
+               ('adaptive_law', 'networks', 'split', 'plant')):
+        raise ct.ControlArgument(
+            f"loop: expected the AdaptiveLoop that was simulated (from "
+            f"create_adaptive_loop), got {_short(loop)}")
+    return loop
+
+
 def _labelled(resp):
     """(label, row) pairs of outputs, then states, then inputs."""
+    _response(resp)
     out = []
     for labels, data in ((resp.output_labels, resp.outputs),
                          (resp.state_labels, resp.states),
@@ -49,6 +81,8 @@ def signal(resp, name):
     >>> nac.signal(resp, 'y').round(2)
     array([1.  , 0.37])
     """
+    _response(resp)
+    _label(name, 'name')
     for label, row in _labelled(resp):
         if label == name:
             return row
@@ -80,6 +114,12 @@ def signals(resp, base):
     >>> nac.signals(resp, 'x').shape
     (2, 2)
     """
+    _response(resp)
+    _label(base, 'base')
+    if re.search(r"\[\d+\]$", base):
+        raise ct.ControlArgument(
+            f"base: expected a base name such as 'x' (for x[0], x[1], ...), "
+            f"got {base!r}; use signal(resp, {base!r}) for one signal")
     pattern = re.compile(re.escape(base) + r"\[(\d+)\]$")
     found = {}
     for label, row in _labelled(resp):
@@ -122,7 +162,14 @@ def weight_history(resp, loop):
     >>> [w.shape for w in nac.weight_history(resp, ex.loop)]
     [(27, 11), (27, 11)]
     """
+    _response(resp)
+    _loop(loop)
     prefix = f"{loop.adaptive_law.name}_W"
+    if not any(label.startswith(prefix + '[')
+               for label in resp.state_labels or ()):
+        raise ct.ControlArgument(
+            f"resp: no weight states {prefix}[k] in the response; expected "
+            f"a simulation of loop.sys (with return_states)")
     W = signals(resp, prefix)
     return [None if basis is None else piece
             for basis, piece in zip(loop.networks.bases,
@@ -153,7 +200,7 @@ def weight_norms(resp, loop):
     >>> norms.shape, float(norms[0, 0])
     ((2, 11), 0.0)
     """
-    history = weight_history(resp, loop)
+    history = weight_history(resp, loop)      # checks resp and loop
     return np.array([np.zeros(resp.time.size) if w is None else
                      np.linalg.norm(w, axis=0) for w in history])
 
@@ -180,7 +227,12 @@ def approximation_error(resp):
     >>> bool(np.all(ea[:, 0] == 0))         # Xa(0) = X(0)
     True
     """
-    return signals(resp, 'x') - signals(resp, 'xa')
+    x, xa = signals(resp, 'x'), signals(resp, 'xa')
+    if x.shape != xa.shape:
+        raise ct.ControlDimension(
+            f"resp: expected as many xa[i] as x[i] signals, got "
+            f"{len(xa)} and {len(x)}")
+    return x - xa
 
 
 def learning_target(resp, loop, params=None):
@@ -222,8 +274,19 @@ def learning_target(resp, loop, params=None):
     >>> bool(np.allclose(target.sum(axis=0), -np.cos(x2)))
     True
     """
-    params = {} if params is None else params
+    _response(resp)
+    _loop(loop)
+    if params is None:
+        params = {}
+    elif not isinstance(params, dict):
+        raise ct.ControlArgument(
+            f"params: expected a dict of parameters or None, got "
+            f"{_short(params)}")
     x, u = signals(resp, 'x'), signals(resp, 'u')
+    if x.shape[0] != loop.split.nstates:
+        raise ct.ControlDimension(
+            f"resp: expected {loop.split.nstates} signals x[i] (the loop's "
+            f"states), got {x.shape[0]}")
     split = loop.split
     us = signals(resp, 'us') if split.nslack else np.zeros((0, x.shape[1]))
     target = np.empty_like(x)
@@ -262,7 +325,24 @@ def rms(values, axis=-1):
     >>> float(nac.rms([3.0, -3.0]))
     3.0
     """
-    values = np.asarray(values, dtype=float)
+    values = as_finite_array(values, 'values')
+    if values.size == 0:
+        raise ct.ControlArgument(
+            f"values: expected at least one value, got an empty array of "
+            f"shape {values.shape}")
+    if axis is not None:
+        if isinstance(axis, (bool, np.bool_)) or \
+                not isinstance(axis, (int, np.integer)) or \
+                not -max(values.ndim, 1) <= axis < max(values.ndim, 1):
+            raise ct.ControlArgument(
+                f"axis: expected an integer axis of an array with "
+                f"{values.ndim} dimension(s), or None, got {_short(axis)}")
+        if values.ndim == 0:
+            axis = None
+        elif values.shape[axis] == 0:
+            raise ct.ControlArgument(
+                f"values: expected at least one value along axis {axis}, "
+                f"got shape {values.shape}")
     return np.sqrt(np.mean(values ** 2, axis=axis))
 
 
@@ -296,7 +376,26 @@ def save_figures(figures, outdir, dpi=120):
     import pathlib
     import matplotlib.pyplot as plt
 
-    outdir = pathlib.Path(outdir)
+    if not isinstance(figures, dict):
+        raise ct.ControlArgument(
+            f"figures: expected a dict of file name to Figure, got "
+            f"{_short(figures)}")
+    for name, fig in figures.items():
+        if not isinstance(name, str) or not name or '/' in name \
+                or '\\' in name:
+            raise ct.ControlArgument(
+                f"figures: expected file names without folders, got "
+                f"{name!r}")
+        if not hasattr(fig, 'savefig'):
+            raise ct.ControlArgument(
+                f"figures[{name!r}]: expected a matplotlib Figure, got "
+                f"{_short(fig)}")
+    dpi = positive_float(dpi, 'dpi')
+    try:
+        outdir = pathlib.Path(outdir)
+    except TypeError:
+        raise ct.ControlArgument(
+            f"outdir: expected a folder path, got {_short(outdir)}") from None
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, fig in figures.items():
