@@ -10,7 +10,7 @@ import control as ct
 from scipy.linalg import lapack
 
 from ._signals import labels
-from ._validation import (as_finite_array, gain_matrix,
+from ._validation import (_short, as_finite_array, gain_matrix,
                           positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
 
@@ -72,7 +72,16 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
         if np.ndim(xeq) == 0 else as_finite_array(xeq, 'xeq', (n,))
     ueq = np.broadcast_to(as_finite_array(ueq, 'ueq'), (m,)).copy() \
         if np.ndim(ueq) == 0 else as_finite_array(ueq, 'ueq', (m,))
+    if params is not None and not isinstance(params, dict):
+        raise ct.ControlArgument(
+            f"params: expected a dict of parameters or None, got "
+            f"{_short(params)}")
+    Q, R = as_finite_array(Q, 'Q'), as_finite_array(R, 'R')
     linear = ct.linearize(nominal_model, xeq, ueq, params=params)
+    if not (np.all(np.isfinite(linear.A)) and np.all(np.isfinite(linear.B))):
+        raise ct.ControlArgument(
+            f"xeq, ueq: the nominal model's linearisation at xeq = "
+            f"{_short(xeq)}, ueq = {_short(ueq)} is not finite")
     gain, _, _ = ct.lqr(linear, Q, R)
     gain = np.asarray(gain, dtype=float)
 
@@ -80,8 +89,10 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     def output(t, x, xd, params):
         return ueq - gain @ (xd - xeq)
 
-    inputs = list(nominal_model.output_labels) if inputs is None else inputs
-    outputs = labels('ud', m) if outputs is None else outputs
+    inputs = list(nominal_model.output_labels) if inputs is None else \
+        _names(inputs, 'inputs')
+    outputs = labels('ud', m) if outputs is None else \
+        _names(outputs, 'outputs')
     if len(inputs) != n or len(outputs) != m:
         raise ct.ControlDimension(
             f"inputs, outputs: expected {n} input and {m} output names, got "
@@ -123,7 +134,8 @@ def create_dynamic_inversion_controller(
         then ``U = inverse(w)``.  None: Newton's method on ``U`` with a
         finite-difference Jacobian, from ``U = 0``.
     clip : float
-        Relative margin of the clipping below `bound`.
+        Relative margin of the clipping below `bound`, in ``(0, 1)``; it
+        must keep ``inverse(bound (1 - clip))`` finite.
     tol, maxiter : float, int
         Tolerance and iteration limit of the Newton solve.
     name : str
@@ -158,13 +170,22 @@ def create_dynamic_inversion_controller(
             f"nominal_model: expected a NonlinearIOSystem, got "
             f"{nominal_model!r}")
     n, m = nominal_model.nstates, nominal_model.ninputs
+    if nominal_model.noutputs != n:
+        raise ct.ControlDimension(
+            f"nominal_model: expected its outputs to be its {n} states, got "
+            f"{nominal_model.noutputs} outputs")
     pos = _indices(positions, 'positions', n)
     vel = _indices(velocities, 'velocities', n)
     if len(pos) != m or len(vel) != m:
         raise ct.ControlDimension(
             f"positions, velocities: expected {m} pairs (one per input), got "
             f"{len(pos)} and {len(vel)}")
+    if len(set(pos.tolist()) | set(vel.tolist())) != 2 * m:
+        raise ct.ControlArgument(
+            f"positions, velocities: expected distinct state indices, got "
+            f"{_short(positions)} and {_short(velocities)}")
     Kp, Kd = gain_matrix(Kp, 'Kp', m), gain_matrix(Kd, 'Kd', m)
+    clip = _margin(clip)
     if isinstance(input_map, str):
         if input_map not in INPUT_MAPS:
             raise ct.ControlArgument(
@@ -182,8 +203,17 @@ def create_dynamic_inversion_controller(
             raise ct.ControlArgument(
                 "input_map: forward and inverse must be callables")
         limit = np.inf if bound is None else \
-            positive_float(bound, 'bound') * (1 - positive_float(clip, 'clip'))
+            positive_float(bound, 'bound') * (1 - clip)
         probe = 0.5 if bound is None else 0.5 * bound
+        if bound is not None:
+            with np.errstate(all='ignore'):
+                edge = np.asarray(inverse(np.array([-limit, limit])),
+                                  dtype=float)
+            if limit >= bound or not np.all(np.isfinite(edge)):
+                raise ct.ControlArgument(
+                    f"clip: expected a margin that keeps inverse(w) finite "
+                    f"at |w| = bound (1 - clip) = {limit!r}, got {clip!r}; "
+                    f"use a larger clip")
     tol, maxiter = positive_float(tol, 'tol'), positive_int(maxiter, 'maxiter')
     rhs, defaults = nominal_model.updfcn, nominal_model.params
     ir = slice(n, n + m)
@@ -227,8 +257,37 @@ def create_dynamic_inversion_controller(
                     outputs=labels('ud', m) + ['di_clipped', 'di_residual'])
 
 
+def _margin(clip):
+    """The relative clipping margin, in (0, 1)."""
+    try:
+        value = positive_float(clip, 'clip')
+    except ct.ControlArgument:
+        value = None
+    if value is None or value >= 1:
+        raise ct.ControlArgument(
+            f"clip: expected a relative margin in (0, 1), got {_short(clip)}")
+    return value
+
+
+def _names(value, name):
+    """Signal names: one str or a sequence of them."""
+    names = [value] if isinstance(value, str) else value
+    try:
+        names = list(names)
+    except TypeError:
+        names = None
+    if names is None or not all(isinstance(v, str) for v in names):
+        raise ct.ControlArgument(
+            f"{name}: expected signal names (a list of str), got "
+            f"{_short(value)}")
+    return names
+
+
 def _indices(value, name, size):
-    idx = np.atleast_1d(np.asarray(value))
+    try:
+        idx = np.atleast_1d(np.asarray(value))
+    except ValueError:                  # ragged nesting
+        idx = np.zeros((0, 0))
     if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) \
             or np.any(idx < 0) or np.any(idx >= size):
         raise ct.ControlArgument(

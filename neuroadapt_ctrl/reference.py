@@ -9,7 +9,8 @@ import control as ct
 
 from ._signals import labels
 from ._memo import once_per_input
-from ._validation import positive_float, positive_int
+from ._validation import (_short, all_finite, per_channel, positive_float,
+                          positive_int)
 
 __all__ = ['create_reference', 'create_sinusoid_reference']
 
@@ -71,10 +72,19 @@ def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
 
     @once_per_input     # interconnect asks several times per step
     def output(t, x, u, params):
-        return np.concatenate([value(t), first(t), second(t)])
+        y = np.concatenate([value(t), first(t), second(t)])
+        if not all_finite(y):
+            # the cause, here, rather than a NaN state somewhere downstream
+            raise ct.ControlArgument(
+                f"r: expected r(t) and its derivatives to be finite, got "
+                f"R = {_short(y[:size])}, R' = {_short(y[size:2 * size])}, "
+                f"R'' = {_short(y[2 * size:])} at t = {t!r}")
+        return y
 
     try:
         output(0.0, None, None, {})
+    except ct.ControlArgument:      # not finite: already says so
+        raise
     except (TypeError, ValueError) as exc:
         raise ct.ControlDimension(
             f"r: expected r(t) (and its derivatives) to return {size} "
@@ -92,8 +102,8 @@ def create_sinusoid_reference(period, amplitude=1.0, size=1,
     ----------
     period : float
         Period (s), positive.
-    amplitude : float
-        Amplitude.
+    amplitude : float or array_like
+        Amplitude, finite; one per channel or the same for all.
     size : int
         Number of channels.
     name : str
@@ -114,9 +124,9 @@ def create_sinusoid_reference(period, amplitude=1.0, size=1,
     """
     period = positive_float(period, 'period')
     omega = 2 * np.pi / period
-    ones = np.ones(positive_int(size, 'size'))
+    amplitude = per_channel(amplitude, 'amplitude', positive_int(size, 'size'))
     return create_reference(
-        lambda t: amplitude * np.sin(omega * t) * ones,
-        lambda t: amplitude * omega * np.cos(omega * t) * ones,
-        lambda t: -amplitude * omega ** 2 * np.sin(omega * t) * ones,
+        lambda t: amplitude * np.sin(omega * t),
+        lambda t: amplitude * omega * np.cos(omega * t),
+        lambda t: -amplitude * omega ** 2 * np.sin(omega * t),
         size=size, name=name)
