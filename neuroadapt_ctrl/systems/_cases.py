@@ -9,6 +9,28 @@ import control as ct
 __all__ = ["Case", "PaperExample"]
 
 
+def time_grid(tfinal, npoints):
+    """The examples' time grid ``linspace(0, tfinal, npoints)``, checked."""
+    from .._validation import positive_float, positive_int
+    tfinal = positive_float(tfinal, 'tfinal')
+    npoints = positive_int(npoints, 'npoints')
+    if npoints < 2:
+        raise ct.ControlArgument(
+            f"npoints: expected at least 2 points (a start and an end), got "
+            f"{npoints}")
+    return np.linspace(0.0, tfinal, npoints)
+
+
+def loop_keywords(options, name, taken):
+    """Check keywords for `create_adaptive_loop`, but for those in `taken`."""
+    import inspect
+    from ..loop import create_adaptive_loop
+    from .._validation import known_keys
+    known = set(inspect.signature(create_adaptive_loop).parameters) - \
+        set(taken)
+    return known_keys(options, name, known, what='keyword argument')
+
+
 @dataclass(frozen=True)
 class Case:
     """A closed loop with no external input and its initial state.

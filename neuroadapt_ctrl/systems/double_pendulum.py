@@ -27,7 +27,8 @@ from ..model import split_model
 from ..networks import ChannelNetworks
 from ..nominal import create_dynamic_inversion_controller
 from ..reference import create_sinusoid_reference
-from ._cases import Case, PaperExample
+from .._validation import finite_float, flag, known_keys, positive_float
+from ._cases import Case, PaperExample, loop_keywords, time_grid
 
 __all__ = ['TABLE2', 'parameters', 'COEFFICIENTS', 'SLACK', 'G0', 'PERIOD',
            'TFINAL', 'vector_field', 'disturbance', 'create_split',
@@ -41,6 +42,8 @@ TABLE2 = dict(m1=2.0, m2=2.5, J1=0.5, J2=0.625, k=100.0, r=0.5, l=0.5,
 #: Slack matrix, decoded with its minus signs (method.md)
 SLACK = np.array([[-10.0, -10.0], [10.0, 10.0], [0.0, -10.0], [0.0, 10.0]])
 PERIOD = 10.0           #: reference period T (s)
+#: The keys of ``paper_example(plant_options=...)`` (see `create_plant`)
+PLANT_OPTIONS = ('delta', 'Km', 'alpha')
 TFINAL = 30.0           #: run length (s), three periods
 
 
@@ -65,6 +68,11 @@ def parameters(m1, m2, J1, J2, k, r, l, g, b, u_max):
     >>> [round(p[key], 4) for key in ('a1', 'a2', 'b1', 'b2', 'xi1', 's2')]
     [7.12, 9.62, 5.0, 4.0, 40.0, 10.0]
     """
+    m1, m2, k, r, l, g, b = (finite_float(value, key) for value, key in (
+        (m1, 'm1'), (m2, 'm2'), (k, 'k'), (r, 'r'), (l, 'l'), (g, 'g'),
+        (b, 'b')))
+    J1, J2 = positive_float(J1, 'J1'), positive_float(J2, 'J2')
+    u_max = positive_float(u_max, 'u_max')
     out = {}
     for i, (mass, J) in enumerate(((m1, J1), (m2, J2)), start=1):
         out[f'a{i}'] = mass * g * r / J - k * r ** 2 / (4 * J)
@@ -214,6 +222,8 @@ def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
     >>> dp.create_plant().dynamics(0, np.zeros(4), np.zeros(2))
     array([0. , 5.1, 0. , 4.1])
     """
+    delta, Km = finite_float(delta, 'delta'), finite_float(Km, 'Km')
+    alpha = finite_float(alpha, 'alpha')
     return ct.nlsys(
         lambda t, x, u, params: vector_field(x, u)
         + disturbance(x, delta, Km, alpha),
@@ -300,11 +310,11 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
     Parameters
     ----------
     tfinal : float
-        Run length (s); the plant starts at rest.
+        Run length (s), positive; the plant starts at rest.
     npoints : int
-        Points of the time grid.
+        Points of the time grid, at least 2.
     plant_options : dict, optional
-        Passed to `create_plant` (``delta``, ``Km``, ``alpha``).
+        Passed to `create_plant` (keys ``delta``, ``Km``, ``alpha``).
     **loop_options
         Passed to `create_adaptive_loop` (``K``, ``gamma``, ``solver``,
         ``keep_residual``, ...); the paper's values by default.
@@ -326,9 +336,15 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
     >>> bool(np.abs(error).max() > 1)        # DI alone misses by > 1 rad
     True
     """
-    timepts = np.linspace(0.0, tfinal, npoints)
+    timepts = time_grid(tfinal, npoints)
+    plant_options = known_keys(plant_options, 'plant_options',
+                               PLANT_OPTIONS)
+    loop_options = loop_keywords(
+        loop_options, 'paper_example()',
+        ('plant', 'nominal_model', 'nominal_controller', 'networks',
+         'reference', 'name'))
     X0 = np.zeros(4)
-    plant = create_plant(**(plant_options or {}))
+    plant = create_plant(**plant_options)
     nominal_model = create_nominal_model()
     options = dict(split=create_split(nominal_model), K=5.0, gamma=20.0,
                    sigma=1e-6)
@@ -362,7 +378,7 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
             + ['di_clipped', 'di_residual']
             + labels('r', 2), name=name)
 
-    nominal = Case(nominal_loop(create_plant(**(plant_options or {})),
+    nominal = Case(nominal_loop(create_plant(**plant_options),
                                 'nominal'), X0)
     ideal = Case(nominal_loop(create_nominal_model(), 'ideal'), X0)
     return PaperExample(timepts, adaptive, nominal, ideal, loop)
@@ -396,6 +412,8 @@ def scenario(delta=0.2, Km=0.1, alpha=0.01, x1=0.0, x3=0.0, fused=True,
     array([0.1, 0. , 0. , 0. ])
     """
     from ..fused import fuse
+    x1, x3 = finite_float(x1, 'x1'), finite_float(x3, 'x3')
+    fused = flag(fused, 'fused')
     ex = paper_example(plant_options=dict(delta=delta, Km=Km, alpha=alpha),
                        **loop_options)
     loop = ex.loop

@@ -21,7 +21,8 @@ from ..loop import create_adaptive_loop
 from ..model import split_model
 from ..networks import ChannelNetworks
 from ..nominal import create_lqr_controller
-from ._cases import Case, PaperExample
+from .._validation import as_finite_array, finite_float, flag
+from ._cases import Case, PaperExample, loop_keywords, time_grid
 
 __all__ = ['A', 'SLACK', 'X0', 'TFINAL', 'vector_field', 'disturbance',
            'control_map', 'create_split',
@@ -152,6 +153,7 @@ def create_nominal_model(a=A, name='nominal_model'):
     >>> vdp.create_nominal_model().dynamics(0, [1.0, 1.0], [1.0])
     array([1., 2.])
     """
+    a = finite_float(a, 'a')
     return ct.nlsys(lambda t, x, u, params: vector_field(x, u, a), None,
                     states=labels('xd', 2), inputs=['ud[0]'],
                     outputs=labels('xd', 2), name=name)
@@ -178,6 +180,7 @@ def create_plant(a=A, name='plant'):
     >>> vdp.create_plant().dynamics(0, [1.0, 0.0], [0.0])
     array([ 0., -2.])
     """
+    a = finite_float(a, 'a')
     return ct.nlsys(
         lambda t, x, u, params: vector_field(x, u, a) + disturbance(x),
         None, states=labels('x', 2), inputs=['u[0]'], outputs=labels('x', 2),
@@ -239,9 +242,9 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
     X0 : array_like
         Initial state (not given in the paper).
     tfinal : float
-        Run length (s).
+        Run length (s), positive.
     npoints : int
-        Points of the time grid.
+        Points of the time grid, at least 2.
     **loop_options
         Passed to `create_adaptive_loop` (``K``, ``gamma``, ``sigma``, ...);
         the paper's values by default.
@@ -262,8 +265,12 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
     >>> bool(np.all(np.abs(nac.signals(resp, 'x')[:, -1]) < 1e-3))
     True
     """
-    X0 = np.asarray(X0, dtype=float)
-    timepts = np.linspace(0.0, tfinal, npoints)
+    a = finite_float(a, 'a')
+    X0 = as_finite_array(X0, 'X0', (2,))
+    timepts = time_grid(tfinal, npoints)
+    loop_options = loop_keywords(
+        loop_options, 'paper_example()',
+        ('plant', 'nominal_model', 'nominal_controller', 'networks', 'name'))
     plant = create_plant(a)
     nominal_model = create_nominal_model(a)
     nominal_controller = create_nominal_controller(nominal_model)
@@ -319,6 +326,8 @@ def scenario(a=A, x1=X0[0], x2=X0[1], fused=True, **loop_options):
     array([0.5, 1. ])
     """
     from ..fused import fuse
+    x1, x2 = finite_float(x1, 'x1'), finite_float(x2, 'x2')
+    fused = flag(fused, 'fused')
     ex = paper_example(a=a, X0=[x1, x2], **loop_options)
     sys = fuse(ex.adaptive.sys) if fused else ex.adaptive.sys
     return Case(sys, ex.adaptive.X0)
