@@ -312,16 +312,18 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
         Name to ``metric(resp, case) -> float`` (see `final_error`,
         `peak_control`, `max_weight_norm`, `tracking_error`).
     timepts : array_like
-        Time grid of every simulation.
+        Time grid of every simulation: at least 2 increasing finite times.
     runs : int, optional
         Random draws per grid point (required with random parameters).
-    seed : int
-        Seed of the whole sweep; each run gets its own spawned seed.
+    seed : int or None
+        Seed of the whole sweep (non-negative); each run gets its own
+        spawned seed.  None draws fresh entropy (not reproducible).
     executor : object with ``submit``, optional
         ``concurrent.futures.ProcessPoolExecutor``, a
         ``dask.distributed.Client``, ...; serial in this process if None.
-    keep : sequence of str
-        Signals whose histories to keep (for `plot_envelope`).
+    keep : str or sequence of str
+        Signals whose histories to keep (for `plot_envelope`); a single
+        str is one signal name.
     progress : bool
         Show a tqdm progress bar (if tqdm is installed).
     simulate_kwargs : dict, optional
@@ -330,6 +332,18 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    ControlArgument
+        For a bad argument, before any run: names unknown to `build`,
+        a metric factory passed uncalled, bad `timepts`, `runs`, `seed`,
+        `executor`, `keep` or `simulate_kwargs` (see the failure modes).
+
+    Warns
+    -----
+    RuntimeWarning
+        When every run failed, with the first run's reason.
 
     Examples
     --------
