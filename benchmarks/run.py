@@ -96,10 +96,10 @@ def compare_loop(name, module, base, hand, tfinal, repeat):
     t_hand, (_, xh, *_) = median_time(lambda: hand(tfinal), repeat)
     modes = [
         ('block diagram, RK4', ex.adaptive.sys, RK4),
-        ('block diagram, RK4, numpy only', slow.adaptive.sys, RK4),
+        ('block diagram, RK4, uncompiled', slow.adaptive.sys, RK4),
         ('block diagram, default integrator', ex.adaptive.sys, {}),
         ('fused, RK4', fused, RK4),
-        ('fused, RK4, numpy only', fused_slow, RK4),
+        ('fused, RK4, uncompiled', fused_slow, RK4),
         ('fused, default integrator', fused, {}),
     ]
     results = {}
@@ -134,7 +134,7 @@ def compare_loop(name, module, base, hand, tfinal, repeat):
         'fused vs block diagram (RK4)': np.abs(
             nac.signals(results['fused, RK4'][1], 'x') - x_rk4).max(),
         'numpy-only vs compiled (RK4)': np.abs(
-            nac.signals(results['block diagram, RK4, numpy only'][1], 'x')
+            nac.signals(results['block diagram, RK4, uncompiled'][1], 'x')
             - x_rk4).max(),
         'default integrator vs RK4 (accuracy)': np.abs(
             nac.signals(results['block diagram, default integrator'][1], 'x')
@@ -183,24 +183,27 @@ def solve_cost(repeat):
         clock = iter(range(10 ** 9))      # a new time each call: no cache hit
         micro = per_call(lambda: ctrl.outfcn(next(clock), [], u, params))
         iterations = int(ctrl.outfcn(-2.0, [], u, params)[-4])
-        label = 'compiled' if compiled else 'numpy only'
+        label = 'compiled' if compiled else 'uncompiled'
         print(f"  block output, {label:10s} (f*, f0, H, network output, "
               f"solve): {micro:6.1f} us  ({iterations} iterations)")
-    if _kernels.available():
-        # the kernel alone: H, network output and fixed-point solve
-        split, n = ex.loop.split, ex.loop.split.nstates
-        x = u[:n]
-        fstar = ex.loop.nominal_model.updfcn(20.0, u[2 * n:3 * n],
-                                             u[3 * n:3 * n + 2], {})
-        f0 = split.f0(20.0, x, {})
-        G = split.G(20.0, x, {})
-        args = _kernels.kernel_args(ex.loop.networks, 2, True)
-        Ginv = invert_control_map(G)
-        micro = per_call(lambda: _kernels.solve(
-            u, fstar, f0, G, Ginv, 5.0 * np.eye(n), 1e-10, 100,
-            MAX_CONDITION, 2, *args))
-        print(f"  compiled kernel alone (H, network output, solve):"
-              f"          {micro:6.1f} us")
+    # the kernel alone: H, network output and fixed-point solve
+    split, n = ex.loop.split, ex.loop.split.nstates
+    x = u[:n]
+    fstar = ex.loop.nominal_model.updfcn(20.0, u[2 * n:3 * n],
+                                         u[3 * n:3 * n + 2], {})
+    f0 = split.f0(20.0, x, {})
+    G = split.G(20.0, x, {})
+    layout, tables, objects = ex.loop.networks.kernel_data(2)
+    Ginv = invert_control_map(G)
+    for label, kernels in (('compiled', _kernels.compiled),
+                           ('uncompiled', _kernels.plain)):
+        if label == 'compiled' and not _kernels.available():
+            continue
+        micro = per_call(lambda: kernels.solve(
+            u, fstar, f0, G, Ginv, 5.0 * np.eye(n), 1e-10, 100, False,
+            MAX_CONDITION, 2, layout, tables, objects, None))
+        print(f"  {label} kernel alone (H, network output, solve):"
+              f"      {micro:6.1f} us")
 
 
 def scaling_basis(repeat, tfinal):

@@ -390,6 +390,9 @@ def select(choice, python, what):
     `choice` is the user's ``compiled=``: None, when it can; True, raise
     if it cannot; False, never.
     """
+    if choice is not None and not isinstance(choice, (bool, np.bool_)):
+        raise ct.ControlArgument(
+            f"compiled: expected None, True or False, got {choice!r}")
     can = numba is not None and not python
     if choice and not can:
         raise ct.ControlArgument(

@@ -13,7 +13,7 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import (all_finite, choice, gain_matrix,
+from ._validation import (all_finite, choice, flag, gain_matrix,
                           positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
@@ -140,7 +140,7 @@ def create_model_following_controller(
     check_nominal_model(nominal_model, split)
     n, m, ns = split.nstates, split.ninputs, split.nslack
     networks.check_sizes(n, m, ns)
-    if keep_residual and split.f is None:
+    if flag(keep_residual, 'keep_residual') and split.f is None:
         raise ct.ControlArgument(
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")

@@ -9,6 +9,7 @@ import numpy as np
 import control as ct
 
 from . import _kernels
+from ._validation import positive_int
 from .basis import KroneckerBasis, factor_tables
 
 __all__ = ['ChannelNetworks']
@@ -52,7 +53,7 @@ class ChannelNetworks:
                 raise ct.ControlArgument(
                     "nstates: expected the number of channels when a single "
                     "basis is given")
-            bases = [bases] * int(nstates)
+            bases = [bases] * positive_int(nstates, 'nstates')
         try:
             bases = list(bases)
         except TypeError:
