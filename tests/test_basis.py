@@ -35,7 +35,10 @@ def test_van_der_pol_basis_is_the_papers_kron_product():
     x, us = np.array([0.3, -1.2]), np.array([0.8])
     c = nac.TrigFactor()
     expected = np.kron(c(x[0]), np.kron(c(x[1]), c(us[0])))
-    np.testing.assert_allclose(basis(x, u=[5.0], us=us), expected, rtol=1e-15)
+    # products of sines and cosines (|.| <= 1) by two routes: equal to
+    # rounding, whatever the machine's sin/cos (a wrong order is off by O(1))
+    np.testing.assert_allclose(basis(x, u=[5.0], us=us), expected, rtol=1e-15,
+                               atol=1e-12)
     assert basis.size == 27 and expected.size == 27
 
 
@@ -48,7 +51,9 @@ def test_pendulum_basis_order_and_size():
     expected = c(0.1)
     for vec in (c(0.2), s(0.3), s(0.4), s(0.5), s(0.6)):
         expected = np.kron(expected, vec)
-    np.testing.assert_allclose(basis(x, u, us), expected, rtol=1e-15)
+    # products of sines and cosines, |.| <= 1 (see above)
+    np.testing.assert_allclose(basis(x, u, us), expected, rtol=1e-15,
+                               atol=1e-12)
     assert (basis.size, basis.state_size, basis.control_size) == (144, 9, 16)
 
 
@@ -73,7 +78,7 @@ def test_basis_is_vectorised_over_leading_axes():
 def test_state_only_basis_has_unit_control_part():
     basis = nac.KroneckerBasis(x={0: 'trig'})
     assert not basis.depends_on_control and basis.control_size == 1
-    np.testing.assert_allclose(basis([0.0]), [1.0, 0.0, 1.0])
+    np.testing.assert_allclose(basis([0.0]), [1.0, 0.0, 1.0], atol=1e-15)
 
 
 def test_control_jacobian_matches_central_difference():
@@ -126,12 +131,17 @@ def test_solver_hot_path_matches_generic_evaluation():
                                us={0: 'sin'})
     u, us = np.array([0.3, -0.5]), np.array([0.9])
     V = np.concatenate([u, us])
+    # values and derivatives of products of sines and cosines, |.| <= 1, by
+    # two routes; the Jacobian has exact zeros (derivatives of the constant
+    # 1), so an absolute tolerance at that scale
     np.testing.assert_allclose(basis.control_features_at(V, 2),
-                               basis.control_features(u, us), rtol=1e-15)
+                               basis.control_features(u, us), rtol=1e-15,
+                               atol=1e-12)
     c, s = nac.TrigFactor(), nac.SineFactor()
     np.testing.assert_allclose(basis.control_features_at(V, 2),
                                np.kron(s(-0.5), np.kron(c(0.3), s(0.9))),
-                               rtol=1e-15)
+                               rtol=1e-15, atol=1e-12)
     jac = basis.control_jacobian_at(V, 2)
     generic = basis.control_jacobian(u, us)    # columns: u[1], u[0], us[0]
-    np.testing.assert_allclose(jac[:, [1, 0, 2]], generic, rtol=1e-14)
+    np.testing.assert_allclose(jac[:, [1, 0, 2]], generic, rtol=1e-14,
+                               atol=1e-12)

@@ -267,7 +267,11 @@ def test_controller_van_der_pol_by_hand():
     fstar = np.array([1.0, 1.0 + 2 * 0.5])
     H = fstar - (xa - xd) - (x - xa) - np.array([2.0, -1.0])
     G = np.array([[0.0, -10.0], [6.0, 10.0]])
-    np.testing.assert_allclose(y[:2], np.linalg.solve(G, H), rtol=1e-8)
+    # V = [0, 0.2]: the zero comes out exact or as rounding noise (0.0 here,
+    # -1.85e-17 on another machine), so an absolute tolerance at the scale
+    # of H (|H| = 2)
+    np.testing.assert_allclose(y[:2], np.linalg.solve(G, H), rtol=1e-8,
+                               atol=1e-12 * np.abs(H).max())
     np.testing.assert_array_equal(y[2:4], [0.0, 0.0])
 
 

@@ -119,7 +119,11 @@ def test_split_of_tanh_model_matches_analytic(seed):
     numeric = nac.split_model(dp.create_nominal_model(), slack=dp.SLACK)
     f0 = [x[1], C['a1'] * np.sin(x[0]) + C['b1'] + C['s1'] * np.sin(x[3]),
           x[3], C['a2'] * np.sin(x[2]) + C['b2'] + C['s2'] * np.sin(x[1])]
-    np.testing.assert_allclose(numeric.f0(0, x, {}), f0, rtol=1e-14)
+    # sums of terms up to max |C| = 40 (sines computed by two routes): an
+    # absolute tolerance at that scale, cancellation can bring a sum near 0
+    scale = max(abs(v) for v in C.values())
+    np.testing.assert_allclose(numeric.f0(0, x, {}), f0, rtol=1e-14,
+                               atol=1e-12 * scale)
     np.testing.assert_allclose(numeric.g0(0, x, {}), dp.G0, atol=1e-7)
     u = np.array([0.4, -0.9])
     np.testing.assert_allclose(

@@ -50,7 +50,8 @@ def test_square_affine_closed_form_by_hand():
     # H = ud - K (xa - xd) - (x - xa) = [1 - 0.6 - 0.1, 2 + 1.2 + 0.1]
     d0 = 0.2 + 0.5 * np.sin(0.5)
     np.testing.assert_allclose(V, [0.3 - d0, 3.3 / 2], rtol=1e-13)
-    np.testing.assert_allclose(dhat, [d0, 0.0], rtol=1e-13)
+    # dhat[1] = 0 (no network on channel 1): rtol alone cannot hold a zero
+    np.testing.assert_allclose(dhat, [d0, 0.0], rtol=1e-13, atol=1e-13)
     assert (iterations, status) == (1, SolverStatus.CONVERGED)
     assert residual < 1e-14
 
