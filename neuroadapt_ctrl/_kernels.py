@@ -10,7 +10,7 @@ Two arguments reach Python objects, and are None on the compiled path
 (numba then prunes the branches that use them):
 
 - ``objects``: the user's `Factor` instances, for factors that have no
-  code (``CUSTOM``); ``objects[part][row][l]`` is factor ``l``.
+  code (``CUSTOM``); ``objects[part][row][f]`` is factor ``f``.
 - ``known``: a callback with ``value(V)`` and ``jacobian(V)``, added to the
   network output inside the solve (the known non-affine residual, or the
   whole ``dhat`` of the public solvers).
@@ -91,23 +91,23 @@ def factor_values(code, param, z, slope):
 
 
 @kernel
-def custom_values(objects, part, row, l, z, slope):
+def custom_values(objects, part, row, f, z, slope):
     """A user factor's values, on the uncompiled path only."""
     if objects is None:
         return np.zeros(0)
-    factor = objects[part][row][l]
+    factor = objects[part][row][f]
     values = factor.derivative(z) if slope else factor(z)
     return np.asarray(values, dtype=np.float64).reshape(-1)
 
 
 @kernel
-def factor_at(z, part, row, l, tables, objects, slope):
-    """Factor ``l`` of a row, at its input in `z`."""
+def factor_at(z, part, row, f, tables, objects, slope):
+    """Factor ``f`` of a row, at its input in `z`."""
     nfactors, code, param, index, size = tables
-    value = z[index[part, row, l]]
-    if code[part, row, l] == CUSTOM:
-        return custom_values(objects, part, row, l, value, slope)
-    return factor_values(code[part, row, l], param[part, row, l], value, slope)
+    value = z[index[part, row, f]]
+    if code[part, row, f] == CUSTOM:
+        return custom_values(objects, part, row, f, value, slope)
+    return factor_values(code[part, row, f], param[part, row, f], value, slope)
 
 
 @kernel
@@ -120,8 +120,8 @@ def features(z, part, row, tables, objects):
     out = np.empty(tables[4][part, row])
     out[0] = 1.0
     n = 1
-    for l in range(tables[0][part, row]):
-        c = factor_at(z, part, row, l, tables, objects, False)
+    for f in range(tables[0][part, row]):
+        c = factor_at(z, part, row, f, tables, objects, False)
         p = c.size
         for j in range(n - 1, -1, -1):
             a = out[j]
@@ -137,12 +137,12 @@ def features_jacobian(z, part, row, tables, objects):
     nfactors, code, param, index, size = tables
     k = nfactors[part, row]
     jac = np.zeros((size[part, row], z.size))
-    for l in range(k):
+    for f in range(k):
         column = np.ones(1)
         for j in range(k):
             column = np.outer(column, factor_at(z, part, row, j, tables,
-                                                objects, j == l)).ravel()
-        jac[:, index[part, row, l]] += column
+                                                objects, j == f)).ravel()
+        jac[:, index[part, row, f]] += column
     return jac
 
 

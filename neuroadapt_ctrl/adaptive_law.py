@@ -5,7 +5,6 @@
 The Lyapunov argument gives ultimate boundedness of ``e_a`` and ``W``.
 """
 
-import numpy as np
 import control as ct
 
 from ._validation import per_channel

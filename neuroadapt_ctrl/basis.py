@@ -233,10 +233,10 @@ def factor_tables(rows):
         for part, items in enumerate(row):
             nfactors[part, r] = len(items)
             size[part, r] = np.prod([f.size for f, _ in items], dtype=int)
-            for l, (factor, i) in enumerate(items):
-                code[part, r, l] = factor.code
-                param[part, r, l] = factor.param
-                index[part, r, l] = i
+            for f, (factor, i) in enumerate(items):
+                code[part, r, f] = factor.code
+                param[part, r, f] = factor.param
+                index[part, r, f] = i
     custom = any(factor.code == CUSTOM for row in rows for items in row
                  for factor, _ in items)
     objects = [[[factor for factor, _ in row[part]] for row in rows]

@@ -167,6 +167,10 @@ def test_polynomial_factors_compile():
                                                  compiled=True)
     law = nac.create_adaptive_law(nets, 1, compiled=True)
     assert ctrl.output(0, [], np.zeros(4 + 8))[-2] == 0    # converged
+    # x = 1, e = x - xa = 1, u = 2, W = 0: dW = gamma kron([1, x], [1, u..u^3])
+    np.testing.assert_allclose(
+        law.dynamics(0, np.zeros(8), [1.0, 0.0, 2.0]),
+        10.0 * np.kron([1.0, 1.0], [1.0, 2.0, 4.0, 8.0]), atol=1e-12)
 
 
 def test_compiled_needs_numba_or_a_supported_design():
