@@ -206,6 +206,19 @@ def weight_rates(x, V, W, error, gamma, leak, layout, tables, objects):
 
 
 @kernel
+def matvec(A, v):
+    """``A @ v`` by plain loops: for the small G here, BLAS's call overhead
+    is several times the work when compiled."""
+    out = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * v[j]
+        out[i] = acc
+    return out
+
+
+@kernel
 def condition_number(G, Ginv):
     """1-norm condition number of `G` from its inverse: cheap for small G."""
     return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
@@ -278,7 +291,7 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     last = rate = 0.0
     residual = np.inf
     for k in range(maxiter + 1):
-        F = G @ V + d - H
+        F = matvec(G, V) + d - H
         residual = np.max(np.abs(F))
         if not np.isfinite(residual):
             return V, network, k, residual, NONFINITE, rate
@@ -293,9 +306,9 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
             Jinv = invert(J, max_condition)
             if Jinv.size == 0:      # the Jacobian went singular
                 return V, network, k, residual, NOT_CONVERGED, rate
-            V_new = V - Jinv @ F
+            V_new = V - matvec(Jinv, F)
         else:
-            V_new = Ginv @ (H - d)
+            V_new = matvec(Ginv, H - d)
         length = np.max(np.abs(V_new - V))
         if last > 0 and np.isfinite(length):
             rate = length / last
