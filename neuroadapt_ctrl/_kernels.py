@@ -21,9 +21,10 @@ functions, whose calls resolve to each other, never to compiled code.
 Layout of the networks (see `ChannelNetworks`), one row per channel with a
 network, rows sorted by the group of channels sharing a control part:
 ``layout = (channel, offset, group)``; ``tables = (nfactors, code, param,
-index, size)``: the first four indexed ``[part, row, factor]``, `index`
-into X (part 0, the state features) or V (part 1, the control features),
-and ``size[part, row]`` the length of each part's features.
+index, size)``: the first four indexed ``[part, row, factor]`` (`param`
+has one more axis: the family's parameter vector), `index` into X (part
+0, the state features) or V (part 1, the control features), and
+``size[part, row]`` the length of each part's features.
 """
 
 import math
@@ -42,8 +43,9 @@ try:
 except ImportError:     # pragma: no cover - depends on the machine
     numba = None
 
-#: Factor codes: values [1, sin z, cos z], [1, sin z], [1, z, ..., z**d]
-TRIG, SINE, POLY, CUSTOM = 0, 1, 2, -1
+#: Factor codes: values [1, sin z, cos z], [1, sin z], [1, z, ..., z**d],
+#: Gaussian bumps ([1,] exp(-(z - c_k)^2 / (2 w^2)))
+TRIG, SINE, POLY, GAUSS, CUSTOM = 0, 1, 2, 3, -1
 
 #: Solver outcomes (the values of `SolverStatus`)
 CONVERGED, NOT_CONVERGED, SINGULAR, NONFINITE = 0, 1, 2, 3
@@ -67,7 +69,11 @@ def kernel(fun):
 
 @kernel
 def factor_values(code, param, z, slope):
-    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor."""
+    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor.
+
+    `param` is the family's parameter vector: ``[degree]`` (POLY) or
+    ``[width, bias, count, centre_1, ..., centre_count]`` (GAUSS).
+    """
     if code == TRIG:
         if slope:
             return np.array([0.0, math.cos(z), -math.sin(z)])
@@ -76,7 +82,17 @@ def factor_values(code, param, z, slope):
         if slope:
             return np.array([0.0, math.cos(z)])
         return np.array([1.0, math.sin(z)])
-    degree = int(param)
+    if code == GAUSS:
+        width, bias, count = param[0], int(param[1]), int(param[2])
+        out = np.zeros(bias + count)
+        if bias and not slope:
+            out[0] = 1.0
+        for k in range(count):
+            offset = (z - param[3 + k]) / width
+            bump = math.exp(-0.5 * offset * offset)
+            out[bias + k] = -offset / width * bump if slope else bump
+        return out
+    degree = int(param[0])
     out = np.zeros(degree + 1)
     power = 1.0
     for k in range(degree + 1):

@@ -18,10 +18,10 @@ import control as ct
 
 from ._validation import positive_int
 from . import _kernels
-from ._kernels import CUSTOM, POLY, SINE, TRIG
+from ._kernels import CUSTOM, GAUSS, POLY, SINE, TRIG
 
 __all__ = ['Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
-           'KroneckerBasis']
+           'GaussianFactor', 'KroneckerBasis']
 
 
 class Factor:
@@ -66,8 +66,8 @@ class Factor:
     bound = np.inf
     #: The kernels' code of the family (`CUSTOM`: evaluated in Python)
     code = CUSTOM
-    #: The family's parameter in the kernels (the degree of a polynomial)
-    param = 0.0
+    #: The family's parameter vector in the kernels (see `_kernels`)
+    param = np.zeros(1)
 
     def __call__(self, z):
         raise NotImplementedError
@@ -167,10 +167,76 @@ class PolynomialFactor(_CodedFactor):
         self.degree = positive_int(degree, 'degree')
         self.size = self.degree + 1
         self.lipschitz = 1.0 if self.degree == 1 else np.inf
-        self.param = float(self.degree)
+        self.param = np.array([float(self.degree)])
 
     def __repr__(self):
         return f"PolynomialFactor({self.degree})"
+
+
+class GaussianFactor(_CodedFactor):
+    """Gaussian radial basis functions ``exp(-(z - c_k)^2 / (2 w^2))``.
+
+    Parameters
+    ----------
+    centres : array_like
+        The centres ``c_k`` (finite, at least one).
+    width : float
+        The common width ``w`` (positive).
+    bias : bool
+        Lead with a constant 1, as the paper's factors do, so that a
+        Kronecker product keeps the other factors' terms alone.
+
+    Notes
+    -----
+    Each bump is at most 1 and its slope at most ``1 / (w sqrt(e))``, so
+    `bound` is ``sqrt(size)`` and `lipschitz` ``sqrt(count) / (w sqrt(e))``.
+    `GaussianFactor.grid` spreads centres evenly over an operating range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> rbf = nac.GaussianFactor([-1.0, 0.0, 1.0], width=1.0)
+    >>> rbf(0.0).round(4)
+    array([1.    , 0.6065, 1.    , 0.6065])
+    >>> rbf.size, rbf == nac.GaussianFactor([-1, 0, 1], 1.0)
+    (4, True)
+    """
+
+    code = GAUSS
+
+    def __init__(self, centres, width, bias=True):
+        from ._validation import as_finite_array, flag, positive_float
+        self.centres = as_finite_array(centres, 'centres').reshape(-1)
+        if not self.centres.size:
+            raise ct.ControlArgument("centres: expected at least one centre")
+        self.width = positive_float(width, 'width')
+        self.bias = flag(bias, 'bias')
+        count = self.centres.size
+        self.size = count + self.bias
+        self.bound = math.sqrt(self.size)
+        self.lipschitz = math.sqrt(count) / (self.width * math.sqrt(math.e))
+        self.param = np.concatenate([[self.width, float(self.bias), count],
+                                     self.centres])
+
+    @classmethod
+    def grid(cls, low, high, count, width=None, bias=True):
+        """`count` centres evenly over ``[low, high]``; the width defaults
+        to their spacing (neighbouring bumps cross at ``exp(-1/8)``)."""
+        from ._validation import positive_int
+        count = positive_int(count, 'count')
+        if not (np.isfinite(low) and np.isfinite(high) and high > low):
+            raise ct.ControlArgument(
+                f"low, high: expected finite bounds with low < high, got "
+                f"{low!r}, {high!r}")
+        centres = np.linspace(low, high, count)
+        if width is None:
+            width = (high - low) / max(count - 1, 1)
+        return cls(centres, width, bias=bias)
+
+    def __repr__(self):
+        return (f"GaussianFactor({np.array2string(self.centres, precision=4)},"
+                f" width={self.width:g}, bias={self.bias})")
 
 
 _NAMED_FACTORS = {'trig': TrigFactor, 'sin': SineFactor}
@@ -224,9 +290,11 @@ def factor_tables(rows):
     """
     width = max([len(items) for row in rows for items in row], default=0)
     shape = (2, len(rows), max(width, 1))
+    nparam = max([np.size(factor.param) for row in rows for items in row
+                  for factor, _ in items], default=1)
     nfactors = np.zeros(shape[:2], dtype=np.int64)
     code = np.zeros(shape, dtype=np.int64)
-    param = np.zeros(shape)
+    param = np.zeros(shape + (nparam,))
     index = np.zeros(shape, dtype=np.int64)
     size = np.ones(shape[:2], dtype=np.int64)
     for r, row in enumerate(rows):
@@ -235,7 +303,8 @@ def factor_tables(rows):
             size[part, r] = np.prod([f.size for f, _ in items], dtype=int)
             for f, (factor, i) in enumerate(items):
                 code[part, r, f] = factor.code
-                param[part, r, f] = factor.param
+                values = np.ravel(factor.param)
+                param[part, r, f, :values.size] = values
                 index[part, r, f] = i
     custom = any(factor.code == CUSTOM for row in rows for items in row
                  for factor, _ in items)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import control as ct
+import scipy.optimize
 
 import neuroadapt_ctrl as nac
 
@@ -145,3 +146,58 @@ def test_solver_hot_path_matches_generic_evaluation():
     generic = basis.control_jacobian(u, us)    # columns: u[1], u[0], us[0]
     np.testing.assert_allclose(jac[:, [1, 0, 2]], generic, rtol=1e-14,
                                atol=1e-12)
+
+
+def test_gaussian_factor_by_hand_and_its_slope():
+    rbf = nac.GaussianFactor([-1.0, 0.5], width=0.5)
+    z = 0.2
+    bumps = np.exp(-0.5 * ((z - np.array([-1.0, 0.5])) / 0.5) ** 2)
+    np.testing.assert_allclose(rbf(z), np.concatenate([[1.0], bumps]),
+                               rtol=1e-14, atol=1e-15)
+    h = 1e-6
+    np.testing.assert_allclose(rbf.derivative(z),
+                               (rbf(z + h) - rbf(z - h)) / (2 * h),
+                               atol=1e-8)
+    # vectorised: a (2, 3) grid gives (2, 3, size)
+    zz = np.linspace(-2, 2, 6).reshape(2, 3)
+    assert rbf(zz).shape == (2, 3, 3)
+    np.testing.assert_allclose(rbf(zz)[1, 2], rbf(zz[1, 2]), atol=1e-15)
+    # the declared Lipschitz constant bounds the slope's 2-norm
+    grid = np.linspace(-4, 4, 2001)
+    slopes = np.linalg.norm(rbf.derivative(grid), axis=-1)
+    assert slopes.max() <= rbf.lipschitz
+
+
+def test_gaussian_factor_equality_hash_and_grid():
+    a = nac.GaussianFactor.grid(-1.0, 1.0, 5)
+    b = nac.GaussianFactor(np.linspace(-1, 1, 5), width=0.5)
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    assert a != nac.GaussianFactor(np.linspace(-1, 1, 5), width=0.4)
+    # a basis of array-holding factors builds (it hashes its factors)
+    basis = nac.KroneckerBasis(x={0: a}, u={0: a})
+    assert basis.size == 36
+    with pytest.raises(ct.ControlArgument, match="width: expected a positive"):
+        nac.GaussianFactor([0.0], width=0.0)
+    with pytest.raises(ct.ControlArgument, match="centres: expected at least"):
+        nac.GaussianFactor([], width=1.0)
+    with pytest.raises(ct.ControlArgument, match="low, high: expected finite"):
+        nac.GaussianFactor.grid(1.0, -1.0, 3)
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_gaussian_factors_in_a_controller(compiled):
+    # x' = u, dhat = W . kron([1, bumps(x)], [1, bumps(u)]): scalar root
+    rbf = nac.GaussianFactor.grid(-1.0, 1.0, 3)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: rbf}, u={0: rbf})])
+    split = nac.ModelSplit(lambda t, x, p: np.zeros(1), [[2.0]], 1, 1)
+    nominal = ct.nlsys(lambda t, x, u, p: u, None, states=1, inputs=1)
+    ctrl = nac.create_model_following_controller(nominal, split, nets,
+                                                 compiled=compiled)
+    W = np.linspace(-0.1, 0.1, 16)
+    y = ctrl.output(0, [], np.concatenate([[0.3, 0.2, 0.0, 0.4], W]))
+    H = 0.4 - (0.2 - 0.0) - (0.3 - 0.2)
+    u = scipy.optimize.brentq(
+        lambda v: 2 * v + W @ np.kron(rbf(0.3), rbf(v)) - H, -5, 5,
+        xtol=1e-15)
+    assert y[-2] == 0
+    np.testing.assert_allclose(y[0], u, atol=1e-9)
