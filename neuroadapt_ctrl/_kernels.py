@@ -363,14 +363,36 @@ def solve(inputs, fstar, f0, G, Ginv, K, tol, maxiter, newton, max_condition,
     return pack_outputs(V, d, iterations, residual, status, rate)
 
 
+class Kernels(types.SimpleNamespace):
+    """A set of kernels, pickled by name: `plain` or `compiled` of this module.
+
+    The plain twins are made with `types.FunctionType` and cannot be found
+    by pickle; a block holding a set pickles the name and finds the set
+    again on unpickling.
+    """
+
+    def __init__(self, name, functions):
+        super().__init__(**functions)
+        self._name = name
+
+    def __reduce__(self):
+        return kernel_set, (self._name,)
+
+
+def kernel_set(name):
+    """The kernel set called `name` ('plain' or 'compiled')."""
+    if name not in ('plain', 'compiled'):
+        raise ValueError(f"no kernel set {name!r}")
+    return globals()[name]
+
+
 def _uncompiled():
     """The kernels' plain twins, resolving their calls to each other."""
     namespace = dict(globals())
     for name, fun in _SOURCES.items():
         namespace[name] = types.FunctionType(fun.__code__, namespace, name,
                                              fun.__defaults__)
-    return types.SimpleNamespace(**{name: namespace[name]
-                                    for name in _SOURCES})
+    return Kernels('plain', {name: namespace[name] for name in _SOURCES})
 
 
 #: The uncompiled kernels, for designs with Python objects (see above)
@@ -378,8 +400,7 @@ plain = _uncompiled()
 
 
 #: The compiled kernels (the plain functions themselves without numba)
-compiled = types.SimpleNamespace(**{name: globals()[name]
-                                    for name in _SOURCES})
+compiled = Kernels('compiled', {name: globals()[name] for name in _SOURCES})
 
 
 def select(choice, python, what):

@@ -69,28 +69,51 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     kernels = _kernels.select(compiled, objects is not None, 'update')
     nw = networks.nweights
     ni = 2 * n + m + ns
-    ix, ixa, iv = slice(0, n), slice(n, 2 * n), slice(2 * n, ni)
-
-    @once_per_params
-    def gains(params):
-        gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
-                            'nac_gamma', n, positive=True)
-        sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),
-                            'nac_sigma', n, nonnegative=True)
-        return gamma, gamma * sigma
-
-    def update(t, W, inputs, params):
-        if inputs.shape != (ni,) or W.shape != (nw,):
-            raise ct.ControlDimension(
-                f"{name}: expected {nw} states and {ni} inputs (x, xa, u, "
-                f"us), got {W.size} and {inputs.size}")
-        gamma, leak = gains(params)
-        x = inputs[ix]
-        return kernels.weight_rates(x, inputs[iv], W, x - inputs[ixa], gamma,
-                                    leak, layout, tables, objects)
+    gains = once_per_params(_Gains(defaults, n))
+    update = _WeightUpdate(name, n, nw, ni, m, gains, kernels, layout, tables,
+                           objects)
 
     return ct.nlsys(
         update, None, name=name, params=defaults,
         inputs=labels('x', n) + labels('xa', n) + labels('u', m)
         + labels('us', ns),
         states=labels('W', nw), outputs=labels('W', nw))
+
+
+class _Gains:
+    """``(gamma, gamma * sigma)`` from the parameters and the defaults."""
+
+    def __init__(self, defaults, n):
+        self.defaults, self.n = defaults, n
+
+    def __call__(self, params):
+        defaults, n = self.defaults, self.n
+        gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
+                            'nac_gamma', n, positive=True)
+        sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),
+                            'nac_sigma', n, nonnegative=True)
+        return gamma, gamma * sigma
+
+
+class _WeightUpdate:
+    """The adaptive law's update function, the weight rates."""
+
+    def __init__(self, name, n, nw, ni, m, gains, kernels, layout, tables,
+                 objects):
+        self.name, self.nw, self.ni, self.gains = name, nw, ni, gains
+        self.kernels = kernels
+        self.layout, self.tables, self.objects = layout, tables, objects
+        self.ix, self.ixa, self.iv = slice(0, n), slice(n, 2 * n), \
+            slice(2 * n, ni)
+
+    def __call__(self, t, W, inputs, params):
+        ni, nw = self.ni, self.nw
+        if inputs.shape != (ni,) or W.shape != (nw,):
+            raise ct.ControlDimension(
+                f"{self.name}: expected {nw} states and {ni} inputs (x, xa, "
+                f"u, us), got {W.size} and {inputs.size}")
+        gamma, leak = self.gains(params)
+        x = inputs[self.ix]
+        return self.kernels.weight_rates(
+            x, inputs[self.iv], W, x - inputs[self.ixa], gamma, leak,
+            self.layout, self.tables, self.objects)

@@ -76,12 +76,33 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     n, m, ns = split.nstates, split.ninputs, split.nslack
-    ix, iu, ius = slice(0, n), slice(n, n + m), slice(n + m, n + m + ns)
-    idhat, istatus = slice(n + m + ns, 2 * n + m + ns), 2 * n + m + ns
+    update = _ApproximateUpdate(split, keep_residual, on_failure)
 
-    def update(t, xa, inputs, params):
-        x, u, us, dhat = inputs[ix], inputs[iu], inputs[ius], inputs[idhat]
-        status = inputs[istatus]
+    return ct.nlsys(
+        update, None, name=name,
+        inputs=labels('x', n) + labels('u', m) + labels('us', ns)
+        + labels('dhat', n) + ['solver_status'],
+        states=labels('xa', n), outputs=labels('xa', n))
+
+
+class _ApproximateUpdate:
+    """The approximate system's update function, with the failure policy."""
+
+    def __init__(self, split, keep_residual, on_failure):
+        self.split, self.keep_residual = split, keep_residual
+        self.on_failure = on_failure
+        n, m, ns = split.nstates, split.ninputs, split.nslack
+        self.ns = ns
+        self.ix, self.iu = slice(0, n), slice(n, n + m)
+        self.ius = slice(n + m, n + m + ns)
+        self.idhat = slice(n + m + ns, 2 * n + m + ns)
+        self.istatus = 2 * n + m + ns
+
+    def __call__(self, t, xa, inputs, params):
+        split, on_failure = self.split, self.on_failure
+        x, u, us = inputs[self.ix], inputs[self.iu], inputs[self.ius]
+        dhat = inputs[self.idhat]
+        status = inputs[self.istatus]
         if status != CONVERGED:
             # a diverged loop cannot go on, whatever the policy
             if status == NONFINITE or on_failure == 'raise':
@@ -89,16 +110,10 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
             if on_failure == 'warn':
                 warnings.warn(failure_message(int(status), t, x),
                               RuntimeWarning, stacklevel=2)
-        if keep_residual:
+        if self.keep_residual:
             known = split.f(t, x, u, params)
         else:
             known = split.f0(t, x, params) + split.g0(t, x, params) @ u
-        if ns:
+        if self.ns:
             known = known + split.slack(t, x, params) @ us
         return known + dhat + (x - xa)
-
-    return ct.nlsys(
-        update, None, name=name,
-        inputs=labels('x', n) + labels('u', m) + labels('us', ns)
-        + labels('dhat', n) + ['solver_status'],
-        states=labels('xa', n), outputs=labels('xa', n))

@@ -12,7 +12,7 @@ function: python-control's `interconnect` cannot solve algebraic loops.
 import numpy as np
 import control as ct
 
-from ._signals import labels
+from ._signals import labels, static_system
 from ._validation import (all_finite, choice, flag, gain_matrix,
                           positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
@@ -166,48 +166,79 @@ def create_model_following_controller(
             raise ct.ControlArgument(
                 f"slack: G = [g0 C] is constant and singular or badly "
                 f"conditioned: {np.array2string(constant_G, precision=4)}")
-    # Input layout: x, xa, xn, un, W
-    ix, ixn, iun = slice(0, n), slice(2 * n, 3 * n), slice(3 * n, 3 * n + m)
+    parse = once_per_params(_Parameters(defaults, n, iterative, nominal_params))
+    output = once_per_input(_Solve(   # interconnect asks several times per step
+        name, n, m, ns, ni, nominal_rhs, split, constant_G, Ginv, newton,
+        keep_residual, kernels, layout, tables, objects, parse))
 
-    @once_per_params
-    def parse(params):
+    return static_system(
+        output, name=name, params=defaults,
+        inputs=labels('x', n) + labels('xa', n) + labels('xd', n)
+        + labels('ud', m) + labels('W', nw),
+        outputs=labels('u', m) + labels('us', ns) + labels('dhat', n)
+        + DIAGNOSTIC_OUTPUTS)
+
+
+class _Parameters:
+    """The controller's parameters, checked, with the defaults filled in."""
+
+    def __init__(self, defaults, n, iterative, nominal_params):
+        self.defaults, self.n, self.iterative = defaults, n, iterative
+        self.nominal_params = nominal_params
+
+    def __call__(self, params):
+        defaults, n = self.defaults, self.n
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
             tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
                                'nac_tol'),
             maxiter=positive_int(
                 params.get('nac_maxiter', defaults['nac_maxiter']),
-                'nac_maxiter') if iterative else 1,
-            nominal={**nominal_params, **params})
+                'nac_maxiter') if self.iterative else 1,
+            nominal={**self.nominal_params, **params})
 
-    @once_per_input     # interconnect asks several times per step
-    def output(t, x, u, params):
+
+class _Solve:
+    """The controller's output function: the solve of ``G V = H - dhat``."""
+
+    def __init__(self, name, n, m, ns, ni, nominal_rhs, split, constant_G,
+                 Ginv, newton, keep_residual, kernels, layout, tables,
+                 objects, parse):
+        self.name, self.n, self.m, self.ns, self.ni = name, n, m, ns, ni
+        self.nominal_rhs, self.split = nominal_rhs, split
+        self.constant_G, self.Ginv, self.newton = constant_G, Ginv, newton
+        self.keep_residual, self.kernels = keep_residual, kernels
+        self.layout, self.tables, self.objects = layout, tables, objects
+        self.parse = parse
+        # Input layout: x, xa, xn, un, W
+        self.ix, self.ixn = slice(0, n), slice(2 * n, 3 * n)
+        self.iun = slice(3 * n, 3 * n + m)
+
+    def __call__(self, t, x, u, params):
+        n, m, ns, ni, split = self.n, self.m, self.ns, self.ni, self.split
         u = np.asarray(u, dtype=float)
         if u.shape != (ni,):
             raise ct.ControlDimension(
-                f"{name}: expected {ni} input values (x, xa, xd, ud, W), "
+                f"{self.name}: expected {ni} input values (x, xa, xd, ud, W), "
                 f"got shape {u.shape}")
         if not all_finite(u):
-            V0 = np.concatenate([u[iun], np.zeros(ns)])
+            V0 = np.concatenate([u[self.iun], np.zeros(ns)])
             return _kernels.pack_outputs(V0, np.zeros(n), 0, np.inf,
                                          _kernels.NONFINITE, 0.0)
-        p = parse(params)
-        x = u[ix]
-        fstar = _vector(nominal_rhs(t, u[ixn], u[iun], p['nominal']), n,
+        p = self.parse(params)
+        x = u[self.ix]
+        fstar = _vector(self.nominal_rhs(t, u[self.ixn], u[self.iun],
+                                         p['nominal']), n,
                         'nominal_model update f*(t, xd, ud, params)')
         f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
-        G = constant_G if constant_G is not None else split.G(t, x, params)
-        known = _KnownResidual(split, t, x, params) if keep_residual else None
-        return kernels.solve(u, fstar, f0, G, Ginv, p['K'], p['tol'],
-                             p['maxiter'], newton, MAX_CONDITION, m, layout,
-                             tables, objects, known)
-
-    return ct.nlsys(
-        None, output, name=name, params=defaults,
-        inputs=labels('x', n) + labels('xa', n) + labels('xd', n)
-        + labels('ud', m) + labels('W', nw),
-        outputs=labels('u', m) + labels('us', ns) + labels('dhat', n)
-        + DIAGNOSTIC_OUTPUTS)
+        G = self.constant_G if self.constant_G is not None \
+            else split.G(t, x, params)
+        known = _KnownResidual(split, t, x, params) if self.keep_residual \
+            else None
+        return self.kernels.solve(u, fstar, f0, G, self.Ginv, p['K'],
+                                  p['tol'], p['maxiter'], self.newton,
+                                  MAX_CONDITION, m, self.layout, self.tables,
+                                  self.objects, known)
 
 
 class _KnownResidual:

@@ -43,14 +43,51 @@ def _gather(matrix):
         if cols.size and np.array_equal(cols, np.arange(cols[0],
                                                         cols[0] + cols.size)):
             # a contiguous block: a slice copy is cheaper than a gather
-            first, last = int(cols[0]), int(cols[0] + cols.size)
-            return lambda y: y[first:last].copy()
-        return lambda y: y[cols]
+            return _Slice(int(cols[0]), int(cols[0] + cols.size))
+        return _Take(cols)
     if not rows.size:
-        zeros = np.zeros(dense.shape[0])
-        return lambda y: zeros
-    sparse = scipy.sparse.csr_array(dense)
-    return lambda y: sparse @ y
+        return _Zeros(np.zeros(dense.shape[0]))
+    return _Product(scipy.sparse.csr_array(dense))
+
+
+class _Slice:
+    """``y -> y[first:last].copy()``."""
+
+    def __init__(self, first, last):
+        self.first, self.last = first, last
+
+    def __call__(self, y):
+        return y[self.first:self.last].copy()
+
+
+class _Take:
+    """``y -> y[cols]``."""
+
+    def __init__(self, cols):
+        self.cols = cols
+
+    def __call__(self, y):
+        return y[self.cols]
+
+
+class _Zeros:
+    """``y -> zeros`` (the same array every call)."""
+
+    def __init__(self, zeros):
+        self.zeros = zeros
+
+    def __call__(self, y):
+        return self.zeros
+
+
+class _Product:
+    """``y -> sparse @ y``."""
+
+    def __init__(self, sparse):
+        self.sparse = sparse
+
+    def __call__(self, y):
+        return self.sparse @ y
 
 
 def fuse(sys, name=None):
@@ -138,39 +175,61 @@ def fuse(sys, name=None):
     output_map = _gather(sys.output_map)
     y = np.zeros(nout[-1])
 
-    @once_per_params
-    def hand_out(params):
-        # as InterconnectedSystem._update_params does, once per run
-        for block in blocks:
-            block._update_params({**block.params, **params})
-
-    def inputs_of(entry, u):
-        _, _, _, from_outputs, from_inputs = entry
-        values = from_outputs(y)
-        return values if from_inputs is None else values + from_inputs(u)
-
-    def evaluate(t, x, u, params):
-        hand_out(params)
-        for ys, xs in state_outputs:
-            y[ys] = x[xs]
-        for block, xs, ys, _, _ in sources:
-            y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
-        for entry in ordered:
-            block, xs, ys = entry[:3]
-            y[ys] = block._out(t, x[xs], inputs_of(entry, u))
-
-    def update(t, x, u, params):
-        evaluate(t, x, u, params)
-        dx = np.empty(nst[-1])
-        for entry in stateful:
-            block, xs = entry[:2]
-            dx[xs] = block._rhs(t, x[xs], inputs_of(entry, u))
-        return dx
-
-    def output(t, x, u, params):
-        evaluate(t, x, u, params)
-        return output_map(y).copy()
+    fused = _Fused(blocks, state_outputs, sources, ordered, stateful,
+                   output_map, y, nst[-1])
+    update, output = fused.update, fused.output
 
     return ct.nlsys(update, output, name=name or f"{sys.name}_fused",
                     inputs=sys.input_labels, outputs=sys.output_labels,
                     states=sys.state_labels, params=sys.params)
+
+
+class _HandOut:
+    """Each block's parameters, as `InterconnectedSystem._update_params`."""
+
+    def __init__(self, blocks):
+        self.blocks = blocks
+
+    def __call__(self, params):
+        # as InterconnectedSystem._update_params does, once per run
+        for block in self.blocks:
+            block._update_params({**block.params, **params})
+
+
+class _Fused:
+    """The fused system's update and output functions, over one buffer."""
+
+    def __init__(self, blocks, state_outputs, sources, ordered, stateful,
+                 output_map, y, nstates):
+        self.hand_out = once_per_params(_HandOut(blocks))
+        self.state_outputs, self.sources = state_outputs, sources
+        self.ordered, self.stateful = ordered, stateful
+        self.output_map, self.y, self.nstates = output_map, y, nstates
+
+    def inputs_of(self, entry, u):
+        _, _, _, from_outputs, from_inputs = entry
+        values = from_outputs(self.y)
+        return values if from_inputs is None else values + from_inputs(u)
+
+    def evaluate(self, t, x, u, params):
+        y = self.y
+        self.hand_out(params)
+        for ys, xs in self.state_outputs:
+            y[ys] = x[xs]
+        for block, xs, ys, _, _ in self.sources:
+            y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
+        for entry in self.ordered:
+            block, xs, ys = entry[:3]
+            y[ys] = block._out(t, x[xs], self.inputs_of(entry, u))
+
+    def update(self, t, x, u, params):
+        self.evaluate(t, x, u, params)
+        dx = np.empty(self.nstates)
+        for entry in self.stateful:
+            block, xs = entry[:2]
+            dx[xs] = block._rhs(t, x[xs], self.inputs_of(entry, u))
+        return dx
+
+    def output(self, t, x, u, params):
+        self.evaluate(t, x, u, params)
+        return self.output_map(self.y).copy()

@@ -10,7 +10,7 @@ from typing import Optional
 import numpy as np
 import control as ct
 
-from ._signals import labels
+from ._signals import interconnect, labels
 from ._validation import as_finite_array
 from .adaptive_law import create_adaptive_law
 from .approximate import create_approximate_system
@@ -337,7 +337,7 @@ def create_adaptive_loop(
     if reference is not None:
         outlist += [f"{R}.{label}" for label in reference.output_labels]
         outputs += list(reference.output_labels)
-    closed = ct.interconnect(
+    closed = interconnect(
         blocks, connections=connections, inplist=[], outlist=outlist,
         outputs=outputs, name=name)
     return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,

@@ -27,8 +27,17 @@ def _constant_or_callable(value, name, shape):
     if matrix.shape != shape:
         raise ct.ControlDimension(
             f"{name}: expected shape {shape}, got shape {matrix.shape}")
-    matrix = matrix.copy()
-    return (lambda t, x, params: matrix), True
+    return _Constant(matrix.copy()), True
+
+
+class _Constant:
+    """``fun(t, x, params)`` returning a constant matrix."""
+
+    def __init__(self, matrix):
+        self.matrix = matrix
+
+    def __call__(self, t, x, params):
+        return self.matrix
 
 
 class ModelSplit:
@@ -194,25 +203,56 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     updfcn = sys.updfcn
     nstates, ninputs = sys.nstates, sys.ninputs
 
-    merged = once_per_params(lambda params: {**defaults, **params})
-
-    def f(t, x, u, params):
-        return np.asarray(updfcn(t, x, u, merged(params)),
-                          dtype=float).reshape(-1)
-
-    zero = np.zeros(ninputs)
-    steps = eps * np.eye(ninputs)
-
-    def f0(t, x, params):
-        return f(t, x, zero, params)
-
+    f = _KnownModel(updfcn, once_per_params(_Merged(defaults)))
+    f0 = _Drift(f, np.zeros(ninputs))
     if g0 is None:
-        def g0(t, x, params):
-            return np.column_stack([
-                (f(t, x, h, params) - f(t, x, -h, params)) / (2 * eps)
-                for h in steps])
+        g0 = _ControlMap(f, eps * np.eye(ninputs), eps)
 
     return ModelSplit(f0, g0, nstates, ninputs, slack=slack, f=f)
+
+
+class _Merged:
+    """``params -> {**defaults, **params}``: a system's parameters, merged."""
+
+    def __init__(self, defaults):
+        self.defaults = defaults
+
+    def __call__(self, params):
+        return {**self.defaults, **params}
+
+
+class _KnownModel:
+    """``f(t, x, u, params)`` of a python-control system, as a flat vector."""
+
+    def __init__(self, updfcn, merged):
+        self.updfcn, self.merged = updfcn, merged
+
+    def __call__(self, t, x, u, params):
+        return np.asarray(self.updfcn(t, x, u, self.merged(params)),
+                          dtype=float).reshape(-1)
+
+
+class _Drift:
+    """``f0(t, x, params) = f(t, x, 0, params)``."""
+
+    def __init__(self, f, zero):
+        self.f, self.zero = f, zero
+
+    def __call__(self, t, x, params):
+        return self.f(t, x, self.zero, params)
+
+
+class _ControlMap:
+    """``g0(t, x, params)``: central differences of ``f`` at ``U = 0``."""
+
+    def __init__(self, f, steps, eps):
+        self.f, self.steps, self.eps = f, steps, eps
+
+    def __call__(self, t, x, params):
+        f, eps = self.f, self.eps
+        return np.column_stack([
+            (f(t, x, h, params) - f(t, x, -h, params)) / (2 * eps)
+            for h in self.steps])
 
 
 def control_case(split, networks):

@@ -9,10 +9,11 @@ import numpy as np
 import control as ct
 from scipy.linalg import lapack
 
-from ._signals import labels
+from ._signals import labels, static_system
 from ._validation import (_short, as_finite_array, gain_matrix,
                           positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
+from .model import _Merged
 
 __all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
@@ -85,9 +86,7 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     gain, _, _ = ct.lqr(linear, Q, R)
     gain = np.asarray(gain, dtype=float)
 
-    @once_per_input
-    def output(t, x, xd, params):
-        return ueq - gain @ (xd - xeq)
+    output = once_per_input(_StateFeedback(ueq, gain, xeq))
 
     inputs = list(nominal_model.output_labels) if inputs is None else \
         _names(inputs, 'inputs')
@@ -97,8 +96,8 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
         raise ct.ControlDimension(
             f"inputs, outputs: expected {n} input and {m} output names, got "
             f"{len(inputs)} and {len(outputs)}")
-    return ct.nlsys(None, output, name=name, params={'lqr_gain': gain},
-                    inputs=inputs, outputs=outputs)
+    return static_system(output, name=name, params={'lqr_gain': gain},
+                         inputs=inputs, outputs=outputs)
 
 
 #: Input maps with a known inverse: (forward, inverse, bound on |forward|)
@@ -192,6 +191,7 @@ def create_dynamic_inversion_controller(
                 f"input_map: expected one of {sorted(INPUT_MAPS)} or a "
                 f"(forward, inverse, bound) tuple, got {input_map!r}")
         input_map = INPUT_MAPS[input_map]
+    inverse = probe = limit = None
     if input_map is not None:
         try:
             forward, inverse, bound = input_map
@@ -216,45 +216,85 @@ def create_dynamic_inversion_controller(
                     f"use a larger clip")
     tol, maxiter = positive_float(tol, 'tol'), positive_int(maxiter, 'maxiter')
     rhs, defaults = nominal_model.updfcn, nominal_model.params
-    ir = slice(n, n + m)
-    ird, irdd = slice(n + m, n + 2 * m), slice(n + 2 * m, n + 3 * m)
-
-    def velocity_rows(t, x, u, params):
-        return np.asarray(rhs(t, x, u, params), dtype=float)[vel]
-
-    merged = once_per_params(lambda params: {**defaults, **params})
+    velocity_rows = _VelocityRows(rhs, vel)
+    merged = once_per_params(_Merged(defaults))
+    u_zero = u_probes = None
     if input_map is not None:
         # the controls at w = 0 and w = probe e_k do not depend on the state
         u_zero = inverse(np.zeros(m))
         u_probes = [inverse(probe * e) for e in np.eye(m)]
+    output = once_per_input(_DynamicInversion(   # asked several times a step
+        n, m, pos, vel, Kp, Kd, input_map, inverse, u_zero, u_probes, probe,
+        limit, tol, maxiter, velocity_rows, merged))
 
-    @once_per_input     # interconnect asks several times per step
-    def output(t, _, inputs, params):
-        params = merged(params)
-        x, r, rdot, rddot = inputs[:n], inputs[ir], inputs[ird], inputs[irdd]
-        desired = rddot - Kd @ (x[vel] - rdot) - Kp @ (x[pos] - r)
+    inputs = list(nominal_model.output_labels) + labels('r', m) \
+        + labels('rdot', m) + labels('rddot', m)
+    return static_system(output, name=name, inputs=inputs,
+                         outputs=labels('ud', m) + ['di_clipped', 'di_residual'])
+
+
+class _StateFeedback:
+    """``u = ueq - gain (xd - xeq)``."""
+
+    def __init__(self, ueq, gain, xeq):
+        self.ueq, self.gain, self.xeq = ueq, gain, xeq
+
+    def __call__(self, t, x, xd, params):
+        return self.ueq - self.gain @ (xd - self.xeq)
+
+
+class _VelocityRows:
+    """The velocity rows of the nominal model's right-hand side."""
+
+    def __init__(self, rhs, vel):
+        self.rhs, self.vel = rhs, vel
+
+    def __call__(self, t, x, u, params):
+        return np.asarray(self.rhs(t, x, u, params), dtype=float)[self.vel]
+
+
+class _DynamicInversion:
+    """The dynamic inversion controller's output ``[u, clipped, residual]``."""
+
+    def __init__(self, n, m, pos, vel, Kp, Kd, input_map, inverse, u_zero,
+                 u_probes, probe, limit, tol, maxiter, velocity_rows, merged):
+        self.n, self.m, self.pos, self.vel, self.Kp, self.Kd = \
+            n, m, pos, vel, Kp, Kd
+        self.input_map, self.inverse = input_map, inverse
+        self.u_zero, self.u_probes, self.probe, self.limit = \
+            u_zero, u_probes, probe, limit
+        self.tol, self.maxiter = tol, maxiter
+        self.velocity_rows, self.merged = velocity_rows, merged
+        self.ir = slice(n, n + m)
+        self.ird, self.irdd = slice(n + m, n + 2 * m), \
+            slice(n + 2 * m, n + 3 * m)
+
+    def __call__(self, t, _, inputs, params):
+        n, m, vel, pos = self.n, self.m, self.vel, self.pos
+        velocity_rows, probe, limit = self.velocity_rows, self.probe, \
+            self.limit
+        params = self.merged(params)
+        x, r, rdot, rddot = inputs[:n], inputs[self.ir], inputs[self.ird], \
+            inputs[self.irdd]
+        desired = rddot - self.Kd @ (x[vel] - rdot) - self.Kp @ (x[pos] - r)
         clipped = 0
-        if input_map is not None:
+        if self.input_map is not None:
             # The rows are affine in w = forward(u): q + B w
-            q = velocity_rows(t, x, u_zero, params)
-            B = np.array([velocity_rows(t, x, up, params) for up in u_probes])
+            q = velocity_rows(t, x, self.u_zero, params)
+            B = np.array([velocity_rows(t, x, up, params)
+                          for up in self.u_probes])
             B = (B.T - q[:, None]) / probe
             # LAPACK directly: np.linalg.solve's overhead is 5x the solve's
             *_, w, info = lapack.dgesv(B, desired - q)
             if info != 0:
                 w = np.zeros(m)
             clipped = np.count_nonzero(np.abs(w) > limit)
-            u = inverse(np.minimum(np.maximum(w, -limit), limit))
+            u = self.inverse(np.minimum(np.maximum(w, -limit), limit))
         else:
             u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
-                        np.zeros(m), tol, maxiter)
+                        np.zeros(m), self.tol, self.maxiter)
         residual = np.abs(velocity_rows(t, x, u, params) - desired).max()
         return np.concatenate([u, [clipped, residual]])
-
-    inputs = list(nominal_model.output_labels) + labels('r', m) \
-        + labels('rdot', m) + labels('rddot', m)
-    return ct.nlsys(None, output, name=name, inputs=inputs,
-                    outputs=labels('ud', m) + ['di_clipped', 'di_residual'])
 
 
 def _margin(clip):

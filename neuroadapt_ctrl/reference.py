@@ -7,7 +7,7 @@ the diagram, and another reference is another block.
 import numpy as np
 import control as ct
 
-from ._signals import labels
+from ._signals import labels, static_system
 from ._memo import once_per_input
 from ._validation import (_short, all_finite, per_channel, positive_float,
                           positive_int)
@@ -55,31 +55,7 @@ def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
     size = positive_int(size, 'size')
     h = positive_float(step, 'step')
 
-    def value(t):
-        return np.asarray(r(t), dtype=float).reshape(size)
-
-    def first(t):
-        if rdot is not None:
-            return np.asarray(rdot(t), dtype=float).reshape(size)
-        return (value(t + h) - value(t - h)) / (2 * h)
-
-    def second(t):
-        if rddot is not None:
-            return np.asarray(rddot(t), dtype=float).reshape(size)
-        if rdot is not None:
-            return (first(t + h) - first(t - h)) / (2 * h)
-        return (value(t + h) - 2 * value(t) + value(t - h)) / h ** 2
-
-    @once_per_input     # interconnect asks several times per step
-    def output(t, x, u, params):
-        y = np.concatenate([value(t), first(t), second(t)])
-        if not all_finite(y):
-            # the cause, here, rather than a NaN state somewhere downstream
-            raise ct.ControlArgument(
-                f"r: expected r(t) and its derivatives to be finite, got "
-                f"R = {_short(y[:size])}, R' = {_short(y[size:2 * size])}, "
-                f"R'' = {_short(y[2 * size:])} at t = {t!r}")
-        return y
+    output = once_per_input(_Reference(r, rdot, rddot, size, h))
 
     try:
         output(0.0, None, None, {})
@@ -89,9 +65,9 @@ def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
         raise ct.ControlDimension(
             f"r: expected r(t) (and its derivatives) to return {size} "
             f"values ({exc})") from None
-    return ct.nlsys(None, output, inputs=0, name=name,
-                    outputs=labels('r', size) + labels('rdot', size)
-                    + labels('rddot', size))
+    return static_system(output, inputs=0, name=name,
+                         outputs=labels('r', size) + labels('rdot', size)
+                         + labels('rddot', size))
 
 
 def create_sinusoid_reference(period, amplitude=1.0, size=1,
@@ -126,7 +102,57 @@ def create_sinusoid_reference(period, amplitude=1.0, size=1,
     omega = 2 * np.pi / period
     amplitude = per_channel(amplitude, 'amplitude', positive_int(size, 'size'))
     return create_reference(
-        lambda t: amplitude * np.sin(omega * t),
-        lambda t: amplitude * omega * np.cos(omega * t),
-        lambda t: -amplitude * omega ** 2 * np.sin(omega * t),
-        size=size, name=name)
+        _Sinusoid(amplitude, omega, 0), _Sinusoid(amplitude, omega, 1),
+        _Sinusoid(amplitude, omega, 2), size=size, name=name)
+
+
+class _Sinusoid:
+    """``amplitude sin(omega t)`` or its first or second derivative."""
+
+    def __init__(self, amplitude, omega, order):
+        self.amplitude, self.omega, self.order = amplitude, omega, order
+
+    def __call__(self, t):
+        amplitude, omega = self.amplitude, self.omega
+        if self.order == 0:
+            return amplitude * np.sin(omega * t)
+        if self.order == 1:
+            return amplitude * omega * np.cos(omega * t)
+        return -amplitude * omega ** 2 * np.sin(omega * t)
+
+
+class _Reference:
+    """The reference block's output ``[R, R', R'']`` at time t."""
+
+    def __init__(self, r, rdot, rddot, size, h):
+        self.r, self.rdot, self.rddot = r, rdot, rddot
+        self.size, self.h = size, h
+
+    def value(self, t):
+        return np.asarray(self.r(t), dtype=float).reshape(self.size)
+
+    def first(self, t):
+        if self.rdot is not None:
+            return np.asarray(self.rdot(t), dtype=float).reshape(self.size)
+        h = self.h
+        return (self.value(t + h) - self.value(t - h)) / (2 * h)
+
+    def second(self, t):
+        h = self.h
+        if self.rddot is not None:
+            return np.asarray(self.rddot(t), dtype=float).reshape(self.size)
+        if self.rdot is not None:
+            return (self.first(t + h) - self.first(t - h)) / (2 * h)
+        return (self.value(t + h) - 2 * self.value(t)
+                + self.value(t - h)) / h ** 2
+
+    def __call__(self, t, x, u, params):
+        size = self.size
+        y = np.concatenate([self.value(t), self.first(t), self.second(t)])
+        if not all_finite(y):
+            # the cause, here, rather than a NaN state somewhere downstream
+            raise ct.ControlArgument(
+                f"r: expected r(t) and its derivatives to be finite, got "
+                f"R = {_short(y[:size])}, R' = {_short(y[size:2 * size])}, "
+                f"R'' = {_short(y[2 * size:])} at t = {t!r}")
+        return y

@@ -20,7 +20,7 @@ import math
 import numpy as np
 import control as ct
 
-from .._signals import labels
+from .._signals import interconnect, labels
 from ..basis import KroneckerBasis
 from ..loop import create_adaptive_loop
 from ..model import split_model
@@ -154,6 +154,18 @@ G0 = np.array([[0.0, 0.0], [COEFFICIENTS['xi1'], 0.0], [0.0, 0.0],
                [0.0, COEFFICIENTS['xi2']]])
 
 
+class _Model:
+    """``f*(X, U)`` (the nominal model), plus ``d(X)`` for the plant."""
+
+    def __init__(self, disturbance=None):
+        self.disturbance = disturbance     # (delta, Km, alpha) or None
+
+    def __call__(self, t, x, u, params):
+        if self.disturbance is not None:
+            return vector_field(x, u) + disturbance(x, *self.disturbance)
+        return vector_field(x, u)
+
+
 def create_split(nominal_model):
     """The known-model split of eq. (75), with the analytic ``g0``.
 
@@ -194,7 +206,7 @@ def create_nominal_model(name='nominal_model'):
     >>> dp.create_nominal_model().dynamics(0, np.zeros(4), np.zeros(2))
     array([0., 5., 0., 4.])
     """
-    return ct.nlsys(lambda t, x, u, params: vector_field(x, u), None,
+    return ct.nlsys(_Model(), None,
                     states=labels('xd', 4), inputs=labels('ud', 2),
                     outputs=labels('xd', 4), name=name)
 
@@ -225,9 +237,8 @@ def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
     delta, Km = finite_float(delta, 'delta'), finite_float(Km, 'Km')
     alpha = finite_float(alpha, 'alpha')
     return ct.nlsys(
-        lambda t, x, u, params: vector_field(x, u)
-        + disturbance(x, delta, Km, alpha),
-        None, states=labels('x', 4), inputs=labels('u', 2),
+        _Model((delta, Km, alpha)), None, states=labels('x', 4),
+        inputs=labels('u', 2),
         outputs=labels('x', 4), name=name)
 
 
@@ -368,7 +379,7 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
                         for j in range(2)]
         connections += [[f"di.{label}", f"reference.{label}"]
                         for label in create_reference().output_labels]
-        return ct.interconnect(
+        return interconnect(
             [model, ctrl, create_reference()], connections=connections,
             inplist=[], outlist=[f"{mp}.{label}" for label in model.output_labels]
             + ['di.ud[0]', 'di.ud[1]', 'di.di_clipped', 'di.di_residual',

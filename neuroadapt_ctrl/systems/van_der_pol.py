@@ -15,7 +15,7 @@ with ``c(z) = [1, sin z, cos z]`` (eq. 71).
 import numpy as np
 import control as ct
 
-from .._signals import labels
+from .._signals import interconnect, labels
 from ..basis import KroneckerBasis
 from ..loop import create_adaptive_loop
 from ..model import split_model
@@ -109,6 +109,18 @@ def control_map(t, x, params):
     return np.array([[0.0], [1.0 + x[0] ** 2 + x[1] ** 2]])
 
 
+class _Model:
+    """``f*(X, U)`` (the nominal model), plus ``d(X)`` for the plant."""
+
+    def __init__(self, a, disturbed):
+        self.a, self.disturbed = a, disturbed
+
+    def __call__(self, t, x, u, params):
+        if self.disturbed:
+            return vector_field(x, u, self.a) + disturbance(x)
+        return vector_field(x, u, self.a)
+
+
 def create_split(nominal_model):
     """The known-model split with the analytic ``g0`` and ``C``.
 
@@ -154,7 +166,7 @@ def create_nominal_model(a=A, name='nominal_model'):
     array([1., 2.])
     """
     a = finite_float(a, 'a')
-    return ct.nlsys(lambda t, x, u, params: vector_field(x, u, a), None,
+    return ct.nlsys(_Model(a, False), None,
                     states=labels('xd', 2), inputs=['ud[0]'],
                     outputs=labels('xd', 2), name=name)
 
@@ -182,8 +194,8 @@ def create_plant(a=A, name='plant'):
     """
     a = finite_float(a, 'a')
     return ct.nlsys(
-        lambda t, x, u, params: vector_field(x, u, a) + disturbance(x),
-        None, states=labels('x', 2), inputs=['u[0]'], outputs=labels('x', 2),
+        _Model(a, True), None, states=labels('x', 2), inputs=['u[0]'],
+        outputs=labels('x', 2),
         name=name)
 
 
@@ -285,13 +297,13 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
     direct = create_nominal_controller(
         nominal_model, inputs=plant.output_labels,
         outputs=plant.input_labels, name='lqr')
-    nominal = Case(ct.interconnect(
+    nominal = Case(interconnect(
         [plant, direct], inplist=[], outlist=['plant.x[0]', 'plant.x[1]',
                                               'lqr.u[0]'],
         outputs=labels('x', 2) + ['u[0]'], name='nominal'), X0)
 
     # The nominal controller on the nominal model
-    ideal = Case(ct.interconnect(
+    ideal = Case(interconnect(
         [create_nominal_model(a), create_nominal_controller(nominal_model)],
         inplist=[], outlist=['nominal_model.xd[0]', 'nominal_model.xd[1]',
                              'nominal_controller.ud[0]'],
