@@ -448,5 +448,6 @@ def select(choice, python, what):
         raise ct.ControlArgument(
             f"compiled: the compiled {what} needs numba (pip install "
             f"neuroadapt_ctrl[fast]), factors of the built-in families "
-            f"('trig', 'sin', PolynomialFactor) and keep_residual=False")
+            f"('trig', 'sin', PolynomialFactor, GaussianFactor) and"
+            f" keep_residual=False")
     return compiled if can and choice is not False else plain
