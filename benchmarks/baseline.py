@@ -58,7 +58,7 @@ def rk4(rhs, y0, tfinal, dt=0.01):
 def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):
     """The Van der Pol loop: returns (t, x, xd, xa, W) histories."""
     ex = vdp.paper_example()
-    gain = ex.loop.nominal_controller.params['lqr_gain']
+    gain = ex.loop.nominal_controller.lqr_gain
     C = vdp.SLACK
     K = np.eye(2)
     gamma, sigma = 10.0, 1e-6

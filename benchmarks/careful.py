@@ -38,7 +38,7 @@ def fixed_point(Ginv, G, H, dhat, V0):
 def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):
     """The Van der Pol loop: returns (t, x, xd, xa, W) histories."""
     ex = vdp.paper_example()
-    gain = ex.loop.nominal_controller.params['lqr_gain']
+    gain = ex.loop.nominal_controller.lqr_gain
     C = vdp.SLACK
     gamma, sigma = 10.0, 1e-6
 

@@ -261,9 +261,9 @@ def scaling_channels(repeat, tfinal):
         plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.5 * np.sin(x),
                          None, states=names, outputs=names,
                          inputs=[f'u[{i}]' for i in range(n)], name='plant')
-        nominal = ct.nlsys(model, None, states=[f'xd[{i}]' for i in range(n)],
-                           outputs=[f'xd[{i}]' for i in range(n)],
-                           inputs=[f'ud[{i}]' for i in range(n)],
+        nominal = ct.nlsys(model, None, states=[f'xn[{i}]' for i in range(n)],
+                           outputs=[f'xn[{i}]' for i in range(n)],
+                           inputs=[f'un[{i}]' for i in range(n)],
                            name='nominal_model')
         ctrl = nac.create_lqr_controller(nominal, np.eye(n), np.eye(n))
         nets = nac.ChannelNetworks([nac.KroneckerBasis(x={i: 'trig'},

@@ -80,7 +80,7 @@ def figures(ex, responses):
 
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5.5))
     for j, ax in enumerate(axes):
-        ax.plot(t, nac.signal(adaptive, f'ud[{j}]'), 'k--',
+        ax.plot(t, nac.signal(adaptive, f'un[{j}]'), 'k--',
                 label='nominal $u_d$ (DI on the nominal model state)')
         ax.plot(t, nac.signal(adaptive, f'u[{j}]'), color='tab:blue',
                 label='modified $u$ (adaptive)')

@@ -35,7 +35,7 @@ def summary(ex, responses):
     """The key figures, as a dict."""
     adaptive = responses['adaptive']
     t = adaptive.time
-    x, xd = nac.signals(adaptive, 'x'), nac.signals(adaptive, 'xd')
+    x, xd = nac.signals(adaptive, 'x'), nac.signals(adaptive, 'xn')
     dhat = nac.signals(adaptive, 'dhat')
     target = nac.learning_target(adaptive, ex.loop)
     late = t >= t[-1] / 2

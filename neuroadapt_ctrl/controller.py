@@ -96,7 +96,7 @@ def create_model_following_controller(
     Returns
     -------
     NonlinearIOSystem
-        Static system with inputs ``x[i], xa[i], xd[i], ud[j], W[k]`` and
+        Static system with inputs ``x[i], xa[i], xn[i], un[j], W[k]`` and
         outputs ``u[j], us[k], dhat[i], solver_iterations,
         solver_residual, solver_status`` (see `SolverStatus`) and
         ``solver_rate`` (ratio of the last two step lengths, a local
@@ -173,8 +173,8 @@ def create_model_following_controller(
 
     return static_system(
         output, name=name, params=defaults,
-        inputs=labels('x', n) + labels('xa', n) + labels('xd', n)
-        + labels('ud', m) + labels('W', nw),
+        inputs=labels('x', n) + labels('xa', n) + labels('xn', n)
+        + labels('un', m) + labels('W', nw),
         outputs=labels('u', m) + labels('us', ns) + labels('dhat', n)
         + DIAGNOSTIC_OUTPUTS)
 

@@ -11,6 +11,7 @@ same dynamics, in one pass.
 
 import numpy as np
 import scipy.sparse
+import scipy.sparse.csgraph
 import control as ct
 
 from ._memo import once_per_params
@@ -113,7 +114,10 @@ def fuse(sys, name=None):
     A block counts as having no feedthrough when it is a
     `NonlinearIOSystem` with states and no output function (its output is
     its state) or a `StateSpace` with ``D = 0``; every other block is
-    evaluated after the blocks it reads.  The block functions are called
+    evaluated after the blocks it reads.  Blocks that read each other (a
+    plant with an output function and a static controller, say) are
+    evaluated in turn until their outputs settle, as `interconnect` does,
+    and raise if they do not (a true algebraic loop).  The block functions are called
     as `interconnect` calls them (their private ``_rhs`` and ``_out``, with
     parameters merged the same way).
 
@@ -141,21 +145,27 @@ def fuse(sys, name=None):
     connect, inmap = np.asarray(sys.connect_map), np.asarray(sys.input_map)
     feeds = [_has_feedthrough(b) for b in blocks]
 
-    # Order the feedthrough blocks so that each comes after those it reads
-    order, placed = [], [not f for f in feeds]
-    while len(order) < sum(feeds):
-        ready = [j for j, b in enumerate(blocks) if not placed[j] and all(
-            placed[i] or not np.any(connect[nin[j]:nin[j + 1],
-                                            nout[i]:nout[i + 1]])
-            for i in range(len(blocks)))]
-        if not ready:
-            raise ct.ControlArgument(
-                "sys: the static and feedthrough blocks "
-                f"{[b.name for b, p in zip(blocks, placed) if not p]} form "
-                "an algebraic loop; fuse cannot order them")
-        for j in ready:
-            placed[j] = True
-            order.append(j)
+    # Groups of feedthrough blocks that read each other (strongly connected
+    # components), each after the groups it reads: a group of one block is
+    # evaluated once, a larger one settled as interconnect settles signals
+    reads = np.array([[feeds[i] and feeds[j] and bool(np.any(
+        connect[nin[j]:nin[j + 1], nout[i]:nout[i + 1]]))
+        for i in range(len(blocks))] for j in range(len(blocks))])
+    _, label = scipy.sparse.csgraph.connected_components(
+        scipy.sparse.csr_array(reads), directed=True, connection='strong')
+    members = {}
+    for j in range(len(blocks)):
+        if feeds[j]:
+            members.setdefault(label[j], []).append(j)
+    groups, placed = [], [not f for f in feeds]
+    while len(groups) < len(members):
+        for group in members.values():
+            if not placed[group[0]] and all(
+                    placed[i] or label[i] == label[group[0]]
+                    for j in group for i in np.flatnonzero(reads[j])):
+                groups.append(group)
+                for j in group:
+                    placed[j] = True
 
     # Per block: its state slice, output slice and input gatherers
     plan = []
@@ -170,7 +180,9 @@ def fuse(sys, name=None):
                      for block, xs, ys, _, _ in plan if _is_state_output(block)]
     sources = [entry for j, entry in enumerate(plan) if not feeds[j]
                and not _is_state_output(entry[0])]
-    ordered = [plan[j] for j in order]
+    ordered = [([plan[j] for j in group],
+                len(group) > 1 or bool(reads[group[0], group[0]]))
+               for group in groups]
     stateful = [p for p in plan if p[0].nstates]
     output_map = _gather(sys.output_map)
     y = np.zeros(nout[-1])
@@ -218,9 +230,33 @@ class _Fused:
             y[ys] = x[xs]
         for block, xs, ys, _, _ in self.sources:
             y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
-        for entry in self.ordered:
-            block, xs, ys = entry[:3]
-            y[ys] = block._out(t, x[xs], self.inputs_of(entry, u))
+        for group, loops in self.ordered:
+            if loops:
+                self.settle(group, t, x, u)
+            else:
+                self.evaluate_block(group[0], t, x, u)
+
+    def evaluate_block(self, entry, t, x, u):
+        block, xs, ys = entry[:3]
+        self.y[ys] = block._out(t, x[xs], self.inputs_of(entry, u))
+
+    def settle(self, group, t, x, u):
+        """Evaluate a group of blocks that read each other until their
+        outputs settle, as `interconnect` does (at most one pass a block,
+        and one more)."""
+        outputs = [entry[2] for entry in group]
+        previous = None
+        for _ in range(len(group) + 1):
+            for entry in group:
+                self.evaluate_block(entry, t, x, u)
+            current = np.concatenate([self.y[ys] for ys in outputs])
+            if previous is not None and np.array_equal(current, previous,
+                                                       equal_nan=True):
+                return
+            previous = current
+        raise RuntimeError(
+            f"blocks {[entry[0].name for entry in group]}: algebraic loop, "
+            f"their outputs did not settle at t = {t:.6g}")
 
     def update(self, t, x, u, params):
         self.evaluate(t, x, u, params)

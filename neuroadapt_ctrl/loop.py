@@ -10,6 +10,7 @@ from typing import Optional
 import numpy as np
 import control as ct
 
+from ._memo import once_per_params
 from ._signals import interconnect, labels
 from ._validation import as_finite_array
 from .adaptive_law import create_adaptive_law
@@ -117,6 +118,44 @@ adaptive_law : NonlinearIOSystem
         return np.concatenate(parts)
 
 
+class _OwnParams:
+    """A block function that reads its block's parameters under its name.
+
+    `ct.interconnect` hands every block the union of all blocks' params,
+    so a plant and its model that both declare ``m`` would both see one
+    value.  Inside the loop a user block's params are keyed
+    ``'<name>.<param>'`` and this wrapper hands the block its own, as it
+    declared them, updated by any ``'<name>.<param>'`` given at simulation.
+    """
+
+    def __init__(self, fun, prefix, defaults):
+        self.fun, self.prefix, self.defaults = fun, prefix, dict(defaults)
+        self.local = once_per_params(self._local)
+
+    def _local(self, params):
+        n = len(self.prefix)
+        own = {key[n:]: value for key, value in params.items()
+               if isinstance(key, str) and key.startswith(self.prefix)}
+        return {**self.defaults, **own}
+
+    def __call__(self, t, x, u, params):
+        return self.fun(t, x, u, self.local(params))
+
+
+def _own_params(sys):
+    """`sys` with its params namespaced by its name (see `_OwnParams`)."""
+    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.params \
+            or isinstance(sys, ct.InterconnectedSystem):
+        return sys
+    prefix = f"{sys.name}."
+    wrap = [None if fun is None else _OwnParams(fun, prefix, sys.params)
+            for fun in (sys.updfcn, sys.outfcn)]
+    return ct.nlsys(*wrap, states=sys.state_labels, inputs=sys.input_labels,
+                    outputs=sys.output_labels, name=sys.name, dt=sys.dt,
+                    params={prefix + key: value
+                            for key, value in sys.params.items()})
+
+
 def _check_state_output(sys, name, n, m):
     """A plant or nominal model must have n states, m inputs and y = x."""
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
@@ -151,10 +190,13 @@ def create_adaptive_loop(
     nominal_controller : InputOutputSystem
         Any python-control system computing ``Ud``: its inputs are
         connected by name to the nominal model's outputs and the
-        reference's outputs; its outputs named as the nominal model's
-        inputs feed them (or, if it has exactly as many outputs as the
-        model has inputs, in order), and its other outputs become outputs
-        of the loop.
+        reference's outputs, and those that match neither become the
+        loop's inputs (``ct.create_statefbk_iosystem(nominal_model, K)``
+        plugs in as it comes: its ``xd[i]``, ``ud[j]``, the desired
+        trajectory, are then given as ``U`` to ``ct.input_output_response``);
+        its outputs named as the nominal model's inputs feed them (or, if
+        it has exactly as many outputs as the model has inputs, in order),
+        and its other outputs become outputs of the loop.
     networks : ChannelNetworks
         The networks, one per state channel.
     split : ModelSplit, optional
@@ -183,11 +225,25 @@ def create_adaptive_loop(
     name : str
         Name of the closed loop.
 
+    Notes
+    -----
+    Parameters per block: `ct.interconnect` hands every block the union of
+    all blocks' params, so a plant and a nominal model that both declare
+    ``m`` would silently share one value.  Inside the loop the params a
+    user block declares (plant, nominal model, nominal controller,
+    reference, sensor) are keyed by its name, ``'plant.m'`` and
+    ``'nominal_model.m'``; each block reads its own, and
+    ``params={'plant.m': 5.0}`` at simulation changes the plant only.
+    Blocks that declare no params see the flat dict, as python-control
+    gives it; the adaptive blocks read their ``nac_*`` keys.
+
     Returns
     -------
     AdaptiveLoop
-        ``.sys`` is the closed loop, with no inputs, outputs ``x[i]``,
-        ``u[j]``, ``us[k]``, ``xd[i]``, ``ud[j]``, ``xa[i]``, ``dhat[i]``,
+        ``.sys`` is the closed loop, with the nominal controller's unfed
+        inputs (none for a controller fed by the model and a reference),
+        outputs ``x[i]``,
+        ``u[j]``, ``us[k]``, ``xn[i]``, ``un[j]``, ``xa[i]``, ``dhat[i]``,
         the solver diagnostics and the reference outputs; the blocks are
         attributes.  ``.initial_state(x0)`` builds the state vector.
 
@@ -203,8 +259,8 @@ def create_adaptive_loop(
     >>> plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.5, None,
     ...                  states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
     ...                  name='plant')
-    >>> nominal = ct.nlsys(model, None, states=['xd[0]'], inputs=['ud[0]'],
-    ...                    outputs=['xd[0]'], name='nominal_model')
+    >>> nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+    ...                    outputs=['xn[0]'], name='nominal_model')
     >>> lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
     >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
     >>> loop = nac.create_adaptive_loop(plant, nominal, lqr, nets, gamma=20)
@@ -217,6 +273,9 @@ def create_adaptive_loop(
     if not isinstance(networks, ChannelNetworks):
         raise ct.ControlArgument(
             f"networks: expected a ChannelNetworks, got {networks!r}")
+    plant, nominal_model, nominal_controller, reference, sensor = map(
+        _own_params, (plant, nominal_model, nominal_controller, reference,
+                      sensor))
     if split is None:
         split = split_model(nominal_model, slack=slack)
     elif slack is not None:
@@ -290,7 +349,7 @@ def create_adaptive_loop(
         connections += [[f"{C}.{xi}", measured[i]],
                         [f"{A}.{xi}", measured[i]],
                         [f"{L}.{xi}", measured[i]],
-                        [f"{C}.xd[{i}]", f"{N}.{nx[i]}"],
+                        [f"{C}.xn[{i}]", f"{N}.{nx[i]}"],
                         [f"{C}.{xai}", f"{A}.{xai}"],
                         [f"{L}.{xai}", f"{A}.{xai}"],
                         [f"{A}.dhat[{i}]", f"{C}.dhat[{i}]"]]
@@ -300,7 +359,7 @@ def create_adaptive_loop(
                         [f"{A}.{uj}", f"{C}.{uj}"],
                         [f"{L}.{uj}", f"{C}.{uj}"],
                         [f"{N}.{nu[j]}", f"{NC}.{control_outputs[j]}"],
-                        [f"{C}.ud[{j}]", f"{NC}.{control_outputs[j]}"]]
+                        [f"{C}.un[{j}]", f"{NC}.{control_outputs[j]}"]]
     for k in range(ns):
         connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
                         [f"{L}.us[{k}]", f"{C}.us[{k}]"]]
@@ -310,13 +369,14 @@ def create_adaptive_loop(
     sources = {label: N for label in nx}
     if reference is not None:
         sources.update({label: R for label in reference.output_labels})
+    # the nominal controller's inputs no block feeds (a desired state and
+    # input, as ct.create_statefbk_iosystem's xd, ud) are the loop's inputs
+    loop_inputs = []
     for label in nominal_controller.input_labels:
-        if label not in sources:
-            raise ct.ControlArgument(
-                f"nominal_controller: input {label!r} matches no output of "
-                f"the nominal model {list(nx)} or the reference; name the "
-                f"controller's inputs after them")
-        connections.append([f"{NC}.{label}", f"{sources[label]}.{label}"])
+        if label in sources:
+            connections.append([f"{NC}.{label}", f"{sources[label]}.{label}"])
+        else:
+            loop_inputs.append(label)
 
     outlist = [f"{P}.{label}" for label in px] \
         + [f"{C}.u[{j}]" for j in range(m)] \
@@ -327,7 +387,7 @@ def create_adaptive_loop(
         + [f"{C}.dhat[{i}]" for i in range(n)] \
         + [f"{C}.{label}" for label in DIAGNOSTIC_OUTPUTS]
     outputs = labels('x', n) + labels('u', m) + labels('us', ns) \
-        + labels('xd', n) + labels('ud', m) + labels('xa', n) \
+        + labels('xn', n) + labels('un', m) + labels('xa', n) \
         + labels('dhat', n) + DIAGNOSTIC_OUTPUTS
     outlist += [f"{NC}.{label}" for label in extra_outputs]
     outputs += extra_outputs
@@ -338,8 +398,9 @@ def create_adaptive_loop(
         outlist += [f"{R}.{label}" for label in reference.output_labels]
         outputs += list(reference.output_labels)
     closed = interconnect(
-        blocks, connections=connections, inplist=[], outlist=outlist,
-        outputs=outputs, name=name)
+        blocks, connections=connections,
+        inplist=[f"{NC}.{label}" for label in loop_inputs],
+        inputs=loop_inputs, outlist=outlist, outputs=outputs, name=name)
     return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,
                         controller, approximate, law, split, networks,
                         reference, bool(keep_residual), tuple(blocks))

@@ -38,7 +38,7 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     params : dict, optional
         Parameters for the linearisation.
     inputs, outputs : list of str, optional
-        Signal names; default the nominal model's outputs and ``ud[j]``.
+        Signal names; default the nominal model's outputs and inputs.
         Name them after a plant's signals to drive the plant directly.
     name : str
         System name.
@@ -47,8 +47,8 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     -------
     NonlinearIOSystem
         Static controller, by default with inputs named as the nominal
-        model's outputs and outputs ``ud[j]``.
-        The gain is in its `params` as ``lqr_gain`` (read-only use).
+        model's outputs and outputs named as its inputs.  The gain is its
+        attribute ``lqr_gain`` (fixed at design: not a parameter).
 
     Examples
     --------
@@ -59,7 +59,7 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
     >>> plant = ct.nlsys(lambda t, x, u, p: u, None, states=1, inputs=1,
     ...                  outputs=1)
     >>> ctrl = nac.create_lqr_controller(plant, Q=1, R=1)
-    >>> float(ctrl.params['lqr_gain'][0, 0].round(12))
+    >>> float(ctrl.lqr_gain[0, 0].round(12))
     1.0
     >>> ctrl.output(0, [], [2.0])
     array([-2.])
@@ -90,14 +90,15 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
 
     inputs = list(nominal_model.output_labels) if inputs is None else \
         _names(inputs, 'inputs')
-    outputs = labels('ud', m) if outputs is None else \
+    outputs = list(nominal_model.input_labels) if outputs is None else \
         _names(outputs, 'outputs')
     if len(inputs) != n or len(outputs) != m:
         raise ct.ControlDimension(
             f"inputs, outputs: expected {n} input and {m} output names, got "
             f"{len(inputs)} and {len(outputs)}")
-    return static_system(output, name=name, params={'lqr_gain': gain},
-                         inputs=inputs, outputs=outputs)
+    ctrl = static_system(output, name=name, inputs=inputs, outputs=outputs)
+    ctrl.lqr_gain = gain
+    return ctrl
 
 
 #: Input maps with a known inverse: (forward, inverse, bound on |forward|)
@@ -144,7 +145,8 @@ def create_dynamic_inversion_controller(
     -------
     NonlinearIOSystem
         Static, inputs the nominal model's outputs and ``r[k], rdot[k],
-        rddot[k]`` (see `create_reference`); outputs ``ud[j]``,
+        rddot[k]`` (see `create_reference`); outputs named as the
+        nominal model's inputs,
         ``di_clipped`` (number of clipped channels) and ``di_residual``
         (``max |f*_v - desired|``, non-zero when clipped or unsolved).
 
@@ -230,7 +232,8 @@ def create_dynamic_inversion_controller(
     inputs = list(nominal_model.output_labels) + labels('r', m) \
         + labels('rdot', m) + labels('rddot', m)
     return static_system(output, name=name, inputs=inputs,
-                         outputs=labels('ud', m) + ['di_clipped', 'di_residual'])
+                         outputs=list(nominal_model.input_labels)
+                         + ['di_clipped', 'di_residual'])
 
 
 class _StateFeedback:

@@ -36,7 +36,7 @@ def test_yardstick_matches_block_diagram(module, name, tfinal, yardstick):
     weights = np.vstack([w for w in nac.weight_history(resp, ex.loop)
                          if w is not None])
     for label, values, expected in (
-            ('x', x, nac.signals(resp, 'x')), ('xd', xd, nac.signals(resp, 'xd')),
+            ('x', x, nac.signals(resp, 'x')), ('xn', xd, nac.signals(resp, 'xn')),
             ('xa', xa, nac.signals(resp, 'xa')), ('W', W, weights)):
         np.testing.assert_allclose(values, expected, rtol=0, atol=1e-10,
                                    err_msg=label)

@@ -282,12 +282,12 @@ def test_lqr_controller_van_der_pol_gain_by_hand():
     # p12 = sqrt(2) - 1 and p22 = a + sqrt(a^2 + 1 + 2 p12); K = [p12, p22]
     ctrl = vdp.create_nominal_controller(vdp.create_nominal_model())
     p12 = np.sqrt(2) - 1
-    np.testing.assert_allclose(ctrl.params['lqr_gain'],
+    np.testing.assert_allclose(ctrl.lqr_gain,
                                [[p12, 1 + np.sqrt(2 + 2 * p12)]], rtol=1e-6)
     np.testing.assert_allclose(ctrl.output(0, [], [1.0, 0.0]), [-p12],
                                rtol=1e-6)
-    assert ctrl.input_labels == ['xd[0]', 'xd[1]']
-    assert ctrl.output_labels == ['ud[0]']
+    assert ctrl.input_labels == ['xn[0]', 'xn[1]']
+    assert ctrl.output_labels == ['un[0]']
 
 
 def test_lqr_controller_bad_arguments():

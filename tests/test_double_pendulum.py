@@ -179,7 +179,7 @@ def test_contract(results):
         np.testing.assert_array_equal(case.X0[:4], np.zeros(4))
         labels = set(out['responses'][name].output_labels)
         assert {'x[0]', 'x[3]', 'u[0]', 'u[1]', 'r[0]', 'r[1]'} <= labels
-    assert {'xd[3]', 'xa[3]', 'us[1]', 'dhat[3]'} <= \
+    assert {'xn[3]', 'xa[3]', 'us[1]', 'dhat[3]'} <= \
         set(out['responses']['adaptive'].output_labels)
 
 

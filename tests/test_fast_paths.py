@@ -40,16 +40,39 @@ def test_fused_passes_params_to_every_block():
             ex.adaptive.sys.dynamics(0.3, X, [], params=params), atol=1e-13)
 
 
-def test_fuse_refuses_algebraic_loops_and_other_systems():
-    a = ct.nlsys(None, lambda t, x, u, p: u, inputs=['b'], outputs=['a'],
-                 name='A')
-    b = ct.nlsys(None, lambda t, x, u, p: u, inputs=['a'], outputs=['b'],
-                 name='B')
+def test_fuse_settles_loops_of_feedthrough_blocks_as_interconnect_does():
+    a = ct.nlsys(None, lambda t, x, u, p: u + 1.0, inputs=['b'],
+                 outputs=['a'], name='A')
+    b = ct.nlsys(None, lambda t, x, u, p: 0.5 * u, inputs=['a'],
+                 outputs=['b'], name='B')
+    # a = b + 1, b = a / 2 has a unique solution but no finite settling:
+    # interconnect and fuse both give up and say so
     loop = ct.interconnect([a, b], inplist=[], outlist=['a'])
-    with pytest.raises(ct.ControlArgument, match="form an algebraic loop"):
-        nac.fuse(loop)
+    with pytest.raises(RuntimeError, match="[Aa]lgebraic loop"):
+        loop.output(0.0, [], [])
+    with pytest.raises(RuntimeError, match="A', 'B'.*did not settle"):
+        nac.fuse(loop).output(0.0, [], [])
     with pytest.raises(ct.ControlArgument, match="sys: expected a continuous"):
         nac.fuse(a)
+
+
+def test_plant_with_an_output_function_fuses():
+    # y = x written as an output function: no feedthrough, but it looks like
+    # one to the block test, so fuse settles plant and controller together
+    nominal = vdp.create_nominal_model()
+    plant = vdp.create_plant()
+    plant = ct.nlsys(plant.updfcn, lambda t, x, u, params: x,
+                     states=plant.state_labels, inputs=plant.input_labels,
+                     outputs=plant.output_labels, name='plant')
+    loop = nac.create_adaptive_loop(
+        plant, nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), slack=vdp.SLACK)
+    T = np.arange(0, 1.0 + 1e-9, 0.01)
+    X0 = loop.initial_state([1.0, 1.0])
+    diagram = ct.input_output_response(loop.sys, T, 0, X0, **RK4)
+    fused = ct.input_output_response(nac.fuse(loop.sys), T, 0, X0, **RK4)
+    np.testing.assert_allclose(fused.states, diagram.states, atol=1e-12,
+                               rtol=0)
 
 
 def controller_inputs(module, seed):
@@ -186,7 +209,7 @@ def test_compiled_needs_numba_or_a_supported_design():
     with pytest.raises(ct.ControlArgument, match="keep_residual=False"):
         nac.create_adaptive_loop(
             nominal, nominal, ct.nlsys(None, lambda t, x, u, p: -u,
-                                       inputs=['xd[0]'], outputs=['ud[0]'],
+                                       inputs=['xn[0]'], outputs=['un[0]'],
                                        name='ctrl'),
             nets, split=split, keep_residual=True, compiled=True)
 

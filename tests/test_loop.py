@@ -23,8 +23,8 @@ def test_initial_state_follows_state_labels():
     loop = vdp_loop()
     X0 = loop.initial_state([1.0, 2.0], xa0=[3.0, 4.0], W0=np.arange(54.0))
     labels = loop.sys.state_labels
-    assert labels[:6] == ['plant_x[0]', 'plant_x[1]', 'nominal_model_xd[0]',
-                          'nominal_model_xd[1]', 'approximate_xa[0]',
+    assert labels[:6] == ['plant_x[0]', 'plant_x[1]', 'nominal_model_xn[0]',
+                          'nominal_model_xn[1]', 'approximate_xa[0]',
                           'approximate_xa[1]']
     np.testing.assert_array_equal(X0[:6], [1, 2, 1, 2, 3, 4])
     np.testing.assert_array_equal(X0[6:], np.arange(54.0))
@@ -35,7 +35,7 @@ def test_approximate_state_equals_nominal_state_when_started_together():
     loop = vdp_loop()
     resp = ct.input_output_response(loop.sys, np.linspace(0, 3, 31), 0,
                                     loop.initial_state([1.0, 1.0]), **TIGHT)
-    xa, xd = nac.signals(resp, 'xa'), nac.signals(resp, 'xd')
+    xa, xd = nac.signals(resp, 'xa'), nac.signals(resp, 'xn')
     assert np.max(np.abs(xa - xd)) < 1e-8
     assert np.max(np.abs(nac.signals(resp, 'x') - xd)) > 1e-3
 
@@ -48,7 +48,7 @@ def test_approximate_error_decays_with_gain_K(K):
     X0 = loop.initial_state([1.0, 1.0], xa0=np.array([1.0, 1.0]) + e0)
     t = np.linspace(0, 2, 21)
     resp = ct.input_output_response(loop.sys, t, 0, X0, **TIGHT)
-    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xd')
+    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xn')
     np.testing.assert_allclose(error, np.outer(e0, np.exp(-K * t)),
                                rtol=1e-6, atol=1e-10)
 
@@ -60,7 +60,7 @@ def test_gain_K_from_params():
     t = np.linspace(0, 1, 11)
     resp = ct.input_output_response(loop.sys, t, 0, X0, params={'nac_K': 3.0},
                                     **TIGHT)
-    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xd')
+    error = nac.signals(resp, 'xa') - nac.signals(resp, 'xn')
     np.testing.assert_allclose(error, np.outer(e0, np.exp(-3.0 * t)),
                                rtol=1e-6, atol=1e-10)
 
@@ -69,16 +69,16 @@ def swapped_loops():
     """The same LQR gain as the helper, as statefbk and as a plain nlsys."""
     nominal = vdp.create_nominal_model()
     lqr = vdp.create_nominal_controller(nominal)
-    gain = lqr.params['lqr_gain']
+    gain = lqr.lqr_gain
     statefbk, _ = ct.create_statefbk_iosystem(
         nominal, gain, xd_labels='xref[{i}]', ud_labels='uref[{i}]',
-        inputs=['xref[0]', 'xref[1]', 'uref[0]', 'xd[0]', 'xd[1]'],
-        outputs=['ud[0]'], name='statefbk')
+        inputs=['xref[0]', 'xref[1]', 'uref[0]', 'xn[0]', 'xn[1]'],
+        outputs=['un[0]'], name='statefbk')
     regulation = ct.nlsys(None, lambda t, x, u, p: np.zeros(3),
                           inputs=0, outputs=['xref[0]', 'xref[1]', 'uref[0]'],
                           name='setpoint')
-    plain = ct.nlsys(None, lambda t, x, u, p: -gain @ u, inputs=['xd[0]', 'xd[1]'],
-                     outputs=['ud[0]'], name='plain')
+    plain = ct.nlsys(None, lambda t, x, u, p: -gain @ u, inputs=['xn[0]', 'xn[1]'],
+                     outputs=['un[0]'], name='plain')
     return [(lqr, None), (statefbk, regulation), (plain, None)]
 
 
@@ -154,13 +154,9 @@ def builder_args():
                          states=2, inputs=1, outputs=2, name='p2')),
      ct.ControlArgument, r"plant: expected the outputs to be the state"),
     (dict(nominal_controller=ct.nlsys(None, lambda t, x, u, p: u,
-                                      inputs=['q'], outputs=['ud[0]'],
+                                      inputs=['xn[0]', 'xn[1]'], outputs=2,
                                       name='nc')),
-     ct.ControlArgument, "nominal_controller: input 'q' matches no output"),
-    (dict(nominal_controller=ct.nlsys(None, lambda t, x, u, p: u,
-                                      inputs=['xd[0]', 'xd[1]'], outputs=2,
-                                      name='nc')),
-     ct.ControlDimension, r"nominal_controller: expected outputs named \['ud\[0\]'\]"),
+     ct.ControlDimension, r"nominal_controller: expected outputs named \['un\[0\]'\]"),
     (dict(reference=ct.nlsys(None, lambda t, x, u, p: u, inputs=1, outputs=1,
                              name='r')),
      ct.ControlArgument, "reference: expected an InputOutputSystem with no"),
@@ -276,5 +272,5 @@ def test_slack_turning_singular_during_the_run(policy):
         # where singular, the nominal control goes to the plant
         late = status == nac.SolverStatus.SINGULAR
         np.testing.assert_allclose(nac.signal(resp, 'u[0]')[late],
-                                   nac.signal(resp, 'ud[0]')[late])
+                                   nac.signal(resp, 'un[0]')[late])
         assert np.all(x1[late] < 0.5)

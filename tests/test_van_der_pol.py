@@ -31,7 +31,7 @@ def test_contract(example):
         assert case.sys.ninputs == 0
         assert {'x[0]', 'x[1]', 'u[0]'} <= set(resp.output_labels)
         np.testing.assert_array_equal(nac.signals(resp, 'x')[:, 0], vdp.X0)
-    assert {'xd[0]', 'xd[1]', 'xa[0]', 'xa[1]', 'us[0]', 'dhat[0]',
+    assert {'xn[0]', 'xn[1]', 'xa[0]', 'xa[1]', 'us[0]', 'dhat[0]',
             'dhat[1]'} <= set(responses['adaptive'].output_labels)
     assert isinstance(ex.adaptive.sys, ct.InterconnectedSystem)
     assert ex.adaptive.sys is ex.loop.sys
@@ -55,7 +55,7 @@ def test_adaptive_controller_brings_both_states_to_origin(example):
 def test_adaptive_plant_follows_nominal_model(example):
     _, responses = example
     resp = responses['adaptive']
-    error = nac.signals(resp, 'x') - nac.signals(resp, 'xd')
+    error = nac.signals(resp, 'x') - nac.signals(resp, 'xn')
     late = resp.time >= 7.5
     assert np.all(nac.rms(error) < 0.03)
     assert np.max(np.abs(error[:, late])) < 2e-3

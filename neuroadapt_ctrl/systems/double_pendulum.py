@@ -188,7 +188,7 @@ def create_split(nominal_model):
 
 
 def create_nominal_model(name='nominal_model'):
-    """The nominal model, states ``xd[i]``, inputs ``ud[j]``.
+    """The nominal model, states ``xn[i]``, inputs ``un[j]``.
 
     Parameters
     ----------
@@ -207,8 +207,8 @@ def create_nominal_model(name='nominal_model'):
     array([0., 5., 0., 4.])
     """
     return ct.nlsys(_Model(), None,
-                    states=labels('xd', 4), inputs=labels('ud', 2),
-                    outputs=labels('xd', 4), name=name)
+                    states=labels('xn', 4), inputs=labels('un', 2),
+                    outputs=labels('xn', 4), name=name)
 
 
 def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
@@ -375,14 +375,14 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
         mp = model.name
         connections = [[f"di.{ctrl.input_labels[i]}", f"{mp}.{model.output_labels[i]}"]
                        for i in range(4)]
-        connections += [[f"{mp}.{model.input_labels[j]}", f"di.ud[{j}]"]
+        connections += [[f"{mp}.{model.input_labels[j]}", f"di.un[{j}]"]
                         for j in range(2)]
         connections += [[f"di.{label}", f"reference.{label}"]
                         for label in create_reference().output_labels]
         return interconnect(
             [model, ctrl, create_reference()], connections=connections,
             inplist=[], outlist=[f"{mp}.{label}" for label in model.output_labels]
-            + ['di.ud[0]', 'di.ud[1]', 'di.di_clipped', 'di.di_residual',
+            + ['di.un[0]', 'di.un[1]', 'di.di_clipped', 'di.di_residual',
                'reference.r[0]',
                'reference.r[1]'],
             outputs=labels('x', 4) + labels('u', 2)

@@ -146,7 +146,7 @@ def create_split(nominal_model):
 
 
 def create_nominal_model(a=A, name='nominal_model'):
-    """The nominal model, states ``xd[i]``, input ``ud[0]``, output the state.
+    """The nominal model, states ``xn[i]``, input ``un[0]``, output the state.
 
     Parameters
     ----------
@@ -167,8 +167,8 @@ def create_nominal_model(a=A, name='nominal_model'):
     """
     a = finite_float(a, 'a')
     return ct.nlsys(_Model(a, False), None,
-                    states=labels('xd', 2), inputs=['ud[0]'],
-                    outputs=labels('xd', 2), name=name)
+                    states=labels('xn', 2), inputs=['un[0]'],
+                    outputs=labels('xn', 2), name=name)
 
 
 def create_plant(a=A, name='plant'):
@@ -220,7 +220,7 @@ def create_nominal_controller(nominal_model, inputs=None, outputs=None,
     --------
     >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
     >>> ctrl = vdp.create_nominal_controller(vdp.create_nominal_model())
-    >>> ctrl.params['lqr_gain'].round(4)
+    >>> ctrl.lqr_gain.round(4)
     array([[0.4142, 2.6818]])
     """
     return create_lqr_controller(nominal_model, Q=np.eye(2), R=1.0,
@@ -305,8 +305,8 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, **loop_options):
     # The nominal controller on the nominal model
     ideal = Case(interconnect(
         [create_nominal_model(a), create_nominal_controller(nominal_model)],
-        inplist=[], outlist=['nominal_model.xd[0]', 'nominal_model.xd[1]',
-                             'nominal_controller.ud[0]'],
+        inplist=[], outlist=['nominal_model.xn[0]', 'nominal_model.xn[1]',
+                             'nominal_controller.un[0]'],
         outputs=labels('x', 2) + ['u[0]'], name='ideal'), X0)
     return PaperExample(timepts, adaptive, nominal, ideal, loop)
 

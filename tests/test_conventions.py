@@ -1,0 +1,84 @@
+"""python-control conventions: statefbk plugs in, the desired trajectory is
+a loop input, each block keeps its own parameters."""
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.systems import van_der_pol as vdp
+
+RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+
+
+def test_statefbk_with_default_labels_tracks_a_trajectory_given_as_U():
+    nominal = vdp.create_nominal_model()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    ctrl, nominal_loop = ct.create_statefbk_iosystem(nominal, K)
+    loop = nac.create_adaptive_loop(vdp.create_plant(), nominal, ctrl,
+                                    vdp.create_networks(), slack=vdp.SLACK)
+    assert loop.sys.input_labels == ['xd[0]', 'xd[1]', 'ud[0]']
+    T = np.arange(0, 20 + 1e-9, 0.01)
+    xd = np.vstack([0.5 * np.sin(0.5 * T), 0.25 * np.cos(0.5 * T)])
+    U = np.vstack([xd, np.zeros_like(T)])
+    X0 = loop.initial_state([0.0, 0.25])
+    resp = ct.input_output_response(loop.sys, T, U, X0, **RK4)
+    # the nominal half of the loop is python-control's own closed loop
+    ref = ct.input_output_response(nominal_loop, T, U, [0.0, 0.25], **RK4)
+    np.testing.assert_allclose(nac.signals(resp, 'xn'), ref.states,
+                               atol=1e-9, rtol=0)
+    # and the plant follows it once the networks have learned
+    late = T > 10
+    error = nac.signals(resp, 'x')[:, late] - nac.signals(resp, 'xn')[:, late]
+    assert np.abs(error).max() < 5e-3
+    # without the augmentation the plant does not follow (d = -cos x2)
+    alone = ct.interconnect(
+        [vdp.create_plant(), ctrl], inplist=['xd[0]', 'xd[1]', 'ud[0]'],
+        connections=[['plant.u[0]', f'{ctrl.name}.un[0]'],
+                     [f'{ctrl.name}.xn[0]', 'plant.x[0]'],
+                     [f'{ctrl.name}.xn[1]', 'plant.x[1]']],
+        outlist=['plant.x[0]', 'plant.x[1]'])
+    base = ct.input_output_response(alone, T, U, [0.0, 0.25], **RK4)
+    assert np.abs(base.outputs[:, late] - ref.states[:, late]).max() > 0.2
+
+
+def mass_block(name, m, state):
+    """x' = u / m: a plant and its model that both declare params m."""
+    return ct.nlsys(lambda t, x, u, p: u / p['m'], None, name=name,
+                    states=[f'{state}[0]'], inputs=[f'{"u" if state == "x" else "un"}[0]'],
+                    outputs=[f'{state}[0]'], params={'m': m})
+
+
+def test_plant_and_model_keep_their_own_params():
+    plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
+                                                              4.0, 'xn')
+    lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    assert loop.sys.params['plant.m'] == 4.8
+    assert loop.sys.params['nominal_model.m'] == 4.0
+    X = loop.initial_state([0.7])
+    labels = loop.sys.state_labels
+    ip, inn = labels.index('plant_x[0]'), labels.index('nominal_model_xn[0]')
+
+    def rates(params=None):
+        y = dict(zip(loop.sys.output_labels,
+                     loop.sys.output(0.0, X, [], params=params)))
+        dx = loop.sys.dynamics(0.0, X, [], params=params)
+        return dx[ip], dx[inn], y['u[0]'], y['un[0]']
+
+    xdot, xndot, u, un = rates()
+    assert xdot == pytest.approx(u / 4.8, rel=1e-12)
+    assert xndot == pytest.approx(un / 4.0, rel=1e-12)
+    # overriding the plant's at simulation time changes the plant only
+    xdot, xndot, u, un = rates({'plant.m': 6.0})
+    assert xdot == pytest.approx(u / 6.0, rel=1e-12)
+    assert xndot == pytest.approx(un / 4.0, rel=1e-12)
+    # a flat 'm' reaches neither: each block reads its own
+    xdot, xndot, u, un = rates({'m': 100.0})
+    assert xdot == pytest.approx(u / 4.8, rel=1e-12)
+    # the fused loop hands out the same params
+    fused = nac.fuse(loop.sys)
+    np.testing.assert_allclose(
+        fused.dynamics(0.0, X, [], params={'plant.m': 6.0}),
+        loop.sys.dynamics(0.0, X, [], params={'plant.m': 6.0}), atol=1e-14)
