@@ -35,7 +35,7 @@ def summary(ex, responses):
     """The key figures, as a dict."""
     adaptive = responses['adaptive']
     t = adaptive.time
-    x, xd = nac.signals(adaptive, 'x'), nac.signals(adaptive, 'xn')
+    x, xn = nac.signals(adaptive, "x"), nac.signals(adaptive, "xn")
     dhat = nac.signals(adaptive, 'dhat')
     target = nac.learning_target(adaptive, ex.loop)
     late = t >= t[-1] / 2
@@ -43,7 +43,7 @@ def summary(ex, responses):
     return {
         'final_x': {name: nac.signals(r, 'x')[:, -1]
                     for name, r in responses.items()},
-        'rms_x_minus_xd': nac.rms(x - xd),
+        'rms_x_minus_xn': nac.rms(x - xn),
         'rms_network_error_late': nac.rms((dhat - target)[:, late]),
         'rms_sum_dhat_minus_d_late': float(nac.rms(dhat.sum(0)[late] - d2[late])),
         'max_iterations': int(nac.signal(adaptive, 'solver_iterations').max()),
@@ -102,8 +102,8 @@ def main(outdir='figures'):
     print("Van der Pol (paper section 3.1), default integrator, 15 s")
     for name, x in key['final_x'].items():
         print(f"  final x1 {name:9s}: {x[0]: .3e}   final x2: {x[1]: .3e}")
-    print("  RMS x - xd (adaptive):        ",
-          np.array2string(key['rms_x_minus_xd'], precision=4))
+    print("  RMS x - xn (adaptive):        ",
+          np.array2string(key['rms_x_minus_xn'], precision=4))
     print("  RMS network error, 2nd half:  ",
           np.array2string(key['rms_network_error_late'], precision=4))
     print(f"  RMS sum(dhat) - d2, 2nd half:  "

@@ -18,6 +18,12 @@ def test_readme_quick_start_runs(capsys):
     namespace = {}
     for block in python_blocks():
         exec(compile(block, str(README), 'exec'), namespace)
-    final = namespace['nac'].signals(namespace['resp'], 'x')[:, -1]
+    nac = namespace['nac']
+    final = nac.signals(namespace['resp'], 'x')[:, -1]
     assert abs(final).max() < 1e-3
+    # the trajectory given as U: the plant follows the nominal model
+    tracked = namespace['tracked']
+    late = tracked.time > 10
+    assert abs(nac.signals(tracked, 'x') - nac.signals(tracked, 'xn'))[
+        :, late].max() < 5e-3
     assert capsys.readouterr().out.strip()

@@ -86,7 +86,7 @@ def test_example_script_writes_figures_and_prints(tmp_path, capsys):
     module = runpy.run_path(str(EXAMPLES / 'van_der_pol.py'), run_name='test')
     figures = module['main'](tmp_path)
     out = capsys.readouterr().out
-    assert 'final x1 nominal' in out and 'RMS x - xd' in out
+    assert 'final x1 nominal' in out and 'RMS x - xn' in out
     assert (tmp_path / 'van_der_pol_fig1_states.png').stat().st_size > 10000
     assert (tmp_path / 'van_der_pol_fig2_controls_networks.png').stat().st_size > 10000
     assert abs(figures['final_x']['nominal'][0]) > 0.5
