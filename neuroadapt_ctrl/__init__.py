@@ -9,7 +9,7 @@ re-exported here, flat, so that ``nac.<name>`` sits beside ``ct.<name>``.
 
 from . import (basis, networks, model, solver, controller, approximate,
                adaptive_law, nominal, reference, loop, analysis, integrators,
-               fused, studies)
+               fused, studies, plots)
 from .basis import *            # noqa: F401,F403
 from .networks import *         # noqa: F401,F403
 from .model import *            # noqa: F401,F403
@@ -24,10 +24,12 @@ from .analysis import *         # noqa: F401,F403
 from .integrators import *      # noqa: F401,F403
 from .fused import *            # noqa: F401,F403
 from .studies import *          # noqa: F401,F403
+from .plots import *            # noqa: F401,F403
 
 __version__ = '0.1.0'
 
 __all__ = [name for module in (basis, networks, model, solver, controller,
                                approximate, adaptive_law, nominal, reference,
-                               loop, analysis, integrators, fused, studies)
+                               loop, analysis, integrators, fused, studies,
+                               plots)
            for name in module.__all__]

@@ -104,6 +104,20 @@ def flag(value, name):
     return bool(value)
 
 
+#: The parameters the adaptive blocks read from ``params``
+NAC_PARAMS = ('nac_K', 'nac_tol', 'nac_maxiter', 'nac_gamma', 'nac_sigma')
+
+
+def check_nac_params(params):
+    """A ``nac_*`` key the adaptive blocks do not read is a typo: raise."""
+    unknown = [key for key in params if isinstance(key, str)
+               and key.startswith('nac_') and key not in NAC_PARAMS]
+    if unknown:
+        raise ct.ControlArgument(
+            f"params: unknown adaptive parameter {unknown[0]!r}; expected "
+            f"some of {list(NAC_PARAMS)}")
+
+
 def known_keys(options, name, known, what='option'):
     """Check an options dict: a dict whose keys are all in `known`.
 

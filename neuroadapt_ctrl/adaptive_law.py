@@ -7,7 +7,7 @@ The Lyapunov argument gives ultimate boundedness of ``e_a`` and ``W``.
 
 import control as ct
 
-from ._validation import per_channel
+from ._validation import check_nac_params, per_channel
 from ._memo import once_per_params
 from . import _kernels
 from ._signals import labels
@@ -87,6 +87,7 @@ class _Gains:
 
     def __call__(self, params):
         defaults, n = self.defaults, self.n
+        check_nac_params(params)
         gamma = per_channel(params.get('nac_gamma', defaults['nac_gamma']),
                             'nac_gamma', n, positive=True)
         sigma = per_channel(params.get('nac_sigma', defaults['nac_sigma']),

@@ -13,8 +13,8 @@ import numpy as np
 import control as ct
 
 from ._signals import labels, static_system
-from ._validation import (all_finite, choice, flag, gain_matrix,
-                          positive_float, positive_int)
+from ._validation import (all_finite, check_nac_params, choice, flag,
+                          gain_matrix, positive_float, positive_int)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
@@ -188,6 +188,7 @@ class _Parameters:
 
     def __call__(self, params):
         defaults, n = self.defaults, self.n
+        check_nac_params(params)
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
             tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
@@ -219,7 +220,7 @@ class _Solve:
         u = np.asarray(u, dtype=float)
         if u.shape != (ni,):
             raise ct.ControlDimension(
-                f"{self.name}: expected {ni} input values (x, xa, xd, ud, W), "
+                f"{self.name}: expected {ni} input values (x, xa, xn, un, W), "
                 f"got shape {u.shape}")
         if not all_finite(u):
             V0 = np.concatenate([u[self.iun], np.zeros(ns)])
@@ -229,7 +230,7 @@ class _Solve:
         x = u[self.ix]
         fstar = _vector(self.nominal_rhs(t, u[self.ixn], u[self.iun],
                                          p['nominal']), n,
-                        'nominal_model update f*(t, xd, ud, params)')
+                        'nominal_model update f*(t, xn, un, params)')
         f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
         G = self.constant_G if self.constant_G is not None \
             else split.G(t, x, params)

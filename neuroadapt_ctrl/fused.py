@@ -233,8 +233,11 @@ class _Fused:
         for group, loops in self.ordered:
             if loops:
                 self.settle(group, t, x, u)
-            else:
-                self.evaluate_block(group[0], t, x, u)
+                continue
+            block, xs, ys, from_outputs, from_inputs = group[0]   # inlined
+            values = from_outputs(y)
+            y[ys] = block._out(t, x[xs], values if from_inputs is None
+                               else values + from_inputs(u))
 
     def evaluate_block(self, entry, t, x, u):
         block, xs, ys = entry[:3]

@@ -82,3 +82,36 @@ def test_plant_and_model_keep_their_own_params():
     np.testing.assert_allclose(
         fused.dynamics(0.0, X, [], params={'plant.m': 6.0}),
         loop.sys.dynamics(0.0, X, [], params={'plant.m': 6.0}), atol=1e-14)
+
+
+def test_a_misspelt_adaptive_parameter_raises_naming_it():
+    ex = vdp.paper_example(tfinal=0.1)
+    with pytest.raises(ct.ControlArgument,
+                       match=r"params: unknown adaptive parameter 'nac_gama'; "
+                             r"expected some of \['nac_K'"):
+        ct.input_output_response(ex.adaptive.sys, ex.timepts, 0,
+                                 ex.adaptive.X0, params={'nac_gama': 1.0})
+
+
+def test_plot_loop_draws_the_signals_it_names():
+    import matplotlib
+    matplotlib.use('Agg')
+    ex = vdp.paper_example(tfinal=2.0)
+    resp = ct.input_output_response(ex.adaptive.sys, ex.timepts, 0,
+                                    ex.adaptive.X0)
+    fig = nac.plot_loop(resp, ex.loop)
+    states, controls, slack, networks = (fig.axes[:2], fig.axes[2],
+                                         fig.axes[3], fig.axes[4])
+    for i, ax in enumerate(states):
+        plant, model = ax.get_lines()
+        np.testing.assert_array_equal(plant.get_ydata(),
+                                      nac.signal(resp, f'x[{i}]'))
+        np.testing.assert_array_equal(model.get_ydata(),
+                                      nac.signal(resp, f'xn[{i}]'))
+    assert [line.get_label() for line in controls.get_lines()] == \
+        ['u[0]', 'un[0] (nominal)']
+    np.testing.assert_array_equal(slack.get_lines()[0].get_ydata(),
+                                  nac.signal(resp, 'us[0]'))
+    target = nac.learning_target(resp, ex.loop)
+    np.testing.assert_array_equal(networks.get_lines()[1].get_ydata(),
+                                  target[0])

@@ -272,7 +272,7 @@ def test_wrong_size_model_functions_name_the_culprit(compiled, bad):
     nets = nac.ChannelNetworks([nac.KroneckerBasis(u={0: 'sin'}), None])
     ctrl = nac.create_model_following_controller(nominal, split, nets,
                                                  compiled=compiled)
-    culprit = {"nominal": r"nominal_model update f\*\(t, xd, ud, params\)",
+    culprit = {"nominal": r"nominal_model update f\*\(t, xn, un, params\)",
                "f0": r"split.f0\(t, x, params\)"}[bad]
     match = culprit + ": expected 2 values, got shape"
     with pytest.raises(ct.ControlDimension, match=match):
