@@ -9,15 +9,17 @@ dependencies, and evaluates each output once, then each update once: the
 same dynamics, in one pass.
 """
 
+import copy
+
 import numpy as np
 import scipy.sparse
 import scipy.sparse.csgraph
 import control as ct
 
-from ._memo import once_per_params
+from ._signals import _Interconnected
 
 
-__all__ = ['fuse']
+__all__ = ['fuse', 'FusedSystem']
 
 
 def _has_feedthrough(sys):
@@ -105,9 +107,11 @@ def fuse(sys, name=None):
 
     Returns
     -------
-    NonlinearIOSystem
-        Same inputs, outputs, states (in the same order) and parameters as
-        `sys`, and the same dynamics.
+    FusedSystem
+        An `InterconnectedSystem` with the same blocks, connections, inputs,
+        outputs, states (in the same order) and parameters as `sys`
+        (``syslist`` and ``connection_table()`` work as on `sys`), and the
+        same dynamics.
 
     Notes
     -----
@@ -187,33 +191,57 @@ def fuse(sys, name=None):
     output_map = _gather(sys.output_map)
     y = np.zeros(nout[-1])
 
-    fused = _Fused(blocks, state_outputs, sources, ordered, stateful,
-                   output_map, y, nst[-1])
-    update, output = fused.update, fused.output
+    # the same interconnection (blocks, maps, signals, params), evaluated by
+    # the plan: a shallow copy whose class says how it is evaluated
+    fused = copy.copy(sys)
+    fused.__class__ = FusedSystem
+    fused._plan = _Fused(state_outputs, sources, ordered, stateful,
+                         output_map, y, nst[-1])
+    fused.name = name or f"{sys.name}_fused"
+    fused.params = dict(sys.params)
+    fused.updfcn = _Interconnected(fused, '_rhs')
+    fused.outfcn = _Interconnected(fused, '_out')
+    return fused
 
-    return ct.nlsys(update, output, name=name or f"{sys.name}_fused",
-                    inputs=sys.input_labels, outputs=sys.output_labels,
-                    states=sys.state_labels, params=sys.params)
 
+class FusedSystem(ct.InterconnectedSystem):
+    """An interconnection evaluated in one pass (made by `fuse`).
 
-class _HandOut:
-    """Each block's parameters, as `InterconnectedSystem._update_params`."""
+    The same blocks, connections, signals and parameters as the
+    `InterconnectedSystem` it was made from (``syslist``,
+    ``connection_table()``, ``params``, state and signal labels); only the
+    evaluation differs: each block's output once per right-hand side, in
+    an order computed once.  Parameters reach the blocks as
+    `InterconnectedSystem` hands them out.
 
-    def __init__(self, blocks):
-        self.blocks = blocks
+    Parameters
+    ----------
+    syslist, connections, inplist, outlist, **kwargs
+        As for `InterconnectedSystem`; build one with `fuse` instead.
 
-    def __call__(self, params):
-        # as InterconnectedSystem._update_params does, once per run
-        for block in self.blocks:
-            block._update_params({**block.params, **params})
+    Examples
+    --------
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol
+    >>> sys = van_der_pol.paper_example().adaptive.sys
+    >>> fused = nac.fuse(sys)
+    >>> isinstance(fused, ct.InterconnectedSystem), fused.syslist == sys.syslist
+    (True, True)
+    """
+
+    def _rhs(self, t, x, u):
+        return self._plan.update(t, np.asarray(x), np.asarray(u))
+
+    def _out(self, t, x, u):
+        return self._plan.output(t, np.asarray(x), np.asarray(u))
 
 
 class _Fused:
     """The fused system's update and output functions, over one buffer."""
 
-    def __init__(self, blocks, state_outputs, sources, ordered, stateful,
+    def __init__(self, state_outputs, sources, ordered, stateful,
                  output_map, y, nstates):
-        self.hand_out = once_per_params(_HandOut(blocks))
         self.state_outputs, self.sources = state_outputs, sources
         self.ordered, self.stateful = ordered, stateful
         self.output_map, self.y, self.nstates = output_map, y, nstates
@@ -223,9 +251,8 @@ class _Fused:
         values = from_outputs(self.y)
         return values if from_inputs is None else values + from_inputs(u)
 
-    def evaluate(self, t, x, u, params):
+    def evaluate(self, t, x, u):
         y = self.y
-        self.hand_out(params)
         for ys, xs in self.state_outputs:
             y[ys] = x[xs]
         for block, xs, ys, _, _ in self.sources:
@@ -261,14 +288,14 @@ class _Fused:
             f"blocks {[entry[0].name for entry in group]}: algebraic loop, "
             f"their outputs did not settle at t = {t:.6g}")
 
-    def update(self, t, x, u, params):
-        self.evaluate(t, x, u, params)
+    def update(self, t, x, u):
+        self.evaluate(t, x, u)
         dx = np.empty(self.nstates)
         for entry in self.stateful:
             block, xs = entry[:2]
             dx[xs] = block._rhs(t, x[xs], self.inputs_of(entry, u))
         return dx
 
-    def output(self, t, x, u, params):
-        self.evaluate(t, x, u, params)
+    def output(self, t, x, u):
+        self.evaluate(t, x, u)
         return self.output_map(self.y).copy()

@@ -24,6 +24,11 @@ def test_fused_loop_gives_the_block_diagram_trajectories(module, horizon):
     fused = ct.input_output_response(nac.fuse(ex.adaptive.sys), T, 0,
                                      ex.adaptive.X0, **RK4)
     assert fused.output_labels == diagram.output_labels
+    # a fused loop is the same interconnection, evaluated in one pass
+    sys = nac.fuse(ex.adaptive.sys)
+    assert isinstance(sys, ct.InterconnectedSystem)
+    assert sys.syslist == ex.adaptive.sys.syslist
+    np.testing.assert_array_equal(sys.connect_map, ex.adaptive.sys.connect_map)
     np.testing.assert_allclose(fused.states, diagram.states, atol=1e-8,
                                rtol=0)
     np.testing.assert_allclose(fused.outputs, diagram.outputs, atol=1e-8,
