@@ -363,8 +363,8 @@ def create_adaptive_loop(
     for k in range(ns):
         connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
                         [f"{L}.us[{k}]", f"{C}.us[{k}]"]]
-    for k in range(networks.nweights):
-        connections.append([f"{C}.W[{k}]", f"{L}.W[{k}]"])
+    if networks.nweights:       # by base name: every W[k] in one entry
+        connections.append([f"{C}.W", f"{L}.W"])
     connections.append([f"{A}.solver_status", f"{C}.solver_status"])
     sources = {label: N for label in nx}
     if reference is not None:
