@@ -252,7 +252,8 @@ def learning_target(resp, loop, params=None):
     loop : AdaptiveLoop
         The loop that was simulated.
     params : dict, optional
-        The parameters of the simulation.
+        The parameters of the simulation; default those the response
+        records (``resp.params``).
 
     Returns
     -------
@@ -276,8 +277,8 @@ def learning_target(resp, loop, params=None):
     """
     _response(resp)
     _loop(loop)
-    if params is None:
-        params = {}
+    if params is None:      # the parameters the response was simulated with
+        params = dict(getattr(resp, 'params', None) or {})
     elif not isinstance(params, dict):
         raise ct.ControlArgument(
             f"params: expected a dict of parameters or None, got "

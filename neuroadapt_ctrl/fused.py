@@ -139,9 +139,11 @@ def fuse(sys, name=None):
     True
     """
     if not isinstance(sys, ct.InterconnectedSystem) or not sys.isctime():
+        hint = " (pass loop.sys, the loop's system)" if hasattr(
+            sys, 'sys') else ""
         raise ct.ControlArgument(
-            f"sys: expected a continuous-time InterconnectedSystem, got "
-            f"{sys!r}")
+            f"sys: expected a continuous-time InterconnectedSystem{hint}, "
+            f"got {type(sys).__name__} {getattr(sys, 'name', '')!r}")
     blocks = sys.syslist
     nin = np.cumsum([0] + [b.ninputs for b in blocks])
     nout = np.cumsum([0] + [b.noutputs for b in blocks])

@@ -4,6 +4,7 @@ Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
 signals and returns them with the closed loop built by `ct.interconnect`.
 """
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -136,6 +137,17 @@ class _OwnParams:
         n = len(self.prefix)
         own = {key[n:]: value for key, value in params.items()
                if isinstance(key, str) and key.startswith(self.prefix)}
+        unknown = [key for key in own if key not in self.defaults]
+        if unknown:
+            raise ct.ControlArgument(
+                f"params: {self.prefix + unknown[0]!r} is no parameter of "
+                f"{self.prefix[:-1]}; it declares {sorted(self.defaults)}")
+        flat = [key for key in params if key in self.defaults]
+        if flat:
+            warnings.warn(
+                f"params: {flat[0]!r} reaches no block as given: inside the "
+                f"loop {self.prefix[:-1]}'s parameters are keyed "
+                f"{self.prefix + flat[0]!r}", UserWarning, stacklevel=2)
         return {**self.defaults, **own}
 
     def __call__(self, t, x, u, params):
@@ -156,6 +168,11 @@ def _own_params(sys):
                             for key, value in sys.params.items()})
 
 
+def outputs_of_blocks(blocks):
+    """Every output label of the blocks."""
+    return {label for block in blocks for label in block.output_labels}
+
+
 def _check_state_output(sys, name, n, m):
     """A plant or nominal model must have n states, m inputs and y = x."""
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
@@ -168,6 +185,11 @@ def _check_state_output(sys, name, n, m):
             f"state), got {sys.nstates} states, {sys.ninputs} inputs and "
             f"{sys.noutputs} outputs")
     probe = np.linspace(0.3, 0.9, n)
+    rates = np.shape(sys.updfcn(0.0, probe, np.zeros(m), sys.params))
+    if int(np.prod(rates)) != n:
+        raise ct.ControlDimension(
+            f"{name}: its update function returns {int(np.prod(rates))} "
+            f"values (shape {rates}) for {n} states")
     if not np.allclose(sys.output(0.0, probe, np.zeros(m)), probe):
         raise ct.ControlArgument(
             f"{name}: expected the outputs to be the state (y = x)")
@@ -377,6 +399,16 @@ def create_adaptive_loop(
             connections.append([f"{NC}.{label}", f"{sources[label]}.{label}"])
         else:
             loop_inputs.append(label)
+    clash = [label for label in loop_inputs
+             if label in px or label in outputs_of_blocks(
+                 [controller, approximate, law])]
+    if clash:
+        raise ct.ControlArgument(
+            f"nominal_controller: input {clash[0]!r} is a signal of the "
+            f"loop, not of the nominal model {list(nx)}; the nominal "
+            f"controller reads the nominal model (build it on "
+            f"nominal_model, as ct.create_statefbk_iosystem(nominal_model, "
+            f"K)), and its other inputs become the loop's")
 
     outlist = [f"{P}.{label}" for label in px] \
         + [f"{C}.u[{j}]" for j in range(m)] \

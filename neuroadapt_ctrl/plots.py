@@ -17,7 +17,8 @@ def plot_loop(resp, loop, params=None, figsize=None):
     loop : AdaptiveLoop
         The loop that was simulated (for what the networks should learn).
     params : dict, optional
-        The parameters of the simulation, if any were given.
+        The parameters of the simulation; default those the response
+        records (``resp.params``).
     figsize : (float, float), optional
         Figure size; default grows with the number of rows.
 

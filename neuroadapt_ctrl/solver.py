@@ -178,9 +178,12 @@ class ControlSolveError(RuntimeError):
 
 
 _FAILURE_TEXT = {
-    SolverStatus.NOT_CONVERGED: "the control solve did not converge "
-    "(iteration limit reached; raise nac_maxiter or check that the map "
-    "contracts)",
+    SolverStatus.NOT_CONVERGED: "the control solve did not converge: the "
+    "map V -> G^-1 (H - dhat(V)) does not contract at this state, or too "
+    "slowly for nac_maxiter. Read solver_rate (the ratio of the last two "
+    "steps): at or above 1 it does not contract, and a larger slack matrix "
+    "C or a smaller gamma is the remedy, not nac_maxiter (docs: guide, 'The "
+    "solver's diagnostics'); below 1, raise nac_maxiter",
     SolverStatus.SINGULAR: "G = [g0(X) C(X)] is singular or badly "
     "conditioned (choose another slack matrix C)",
     SolverStatus.NONFINITE: "a non-finite value reached the controller "

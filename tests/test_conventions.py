@@ -74,8 +74,9 @@ def test_plant_and_model_keep_their_own_params():
     xdot, xndot, u, un = rates({'plant.m': 6.0})
     assert xdot == pytest.approx(u / 6.0, rel=1e-12)
     assert xndot == pytest.approx(un / 4.0, rel=1e-12)
-    # a flat 'm' reaches neither: each block reads its own
-    xdot, xndot, u, un = rates({'m': 100.0})
+    # a flat 'm' reaches neither (each block reads its own), and says so
+    with pytest.warns(UserWarning, match="reaches no block as given"):
+        xdot, xndot, u, un = rates({'m': 100.0})
     assert xdot == pytest.approx(u / 4.8, rel=1e-12)
     # the fused loop hands out the same params
     fused = nac.fuse(loop.sys)
@@ -115,3 +116,59 @@ def test_plot_loop_draws_the_signals_it_names():
     target = nac.learning_target(resp, ex.loop)
     np.testing.assert_array_equal(networks.get_lines()[1].get_ydata(),
                                   target[0])
+
+
+def test_block_params_misspelt_or_flat_are_not_silent():
+    plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
+                                                              4.0, 'xn')
+    lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    X = loop.initial_state([0.7])
+    with pytest.raises(ct.ControlArgument,
+                       match=r"params: 'plant.mm' is no parameter of plant; "
+                             r"it declares \['m'\]"):
+        loop.sys.dynamics(0.0, X, [], params={'plant.mm': 5.0})
+    with pytest.warns(UserWarning, match=r"params: 'm' reaches no block as "
+                                         r"given: .* keyed "
+                                         r"'(plant|nominal_model).m'"):
+        loop.sys.dynamics(0.0, X, [], params={'m': 5.0})
+
+
+def test_a_controller_built_on_the_plant_is_refused():
+    nominal, plant = vdp.create_nominal_model(), vdp.create_plant()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    on_plant, _ = ct.create_statefbk_iosystem(plant, K)
+    with pytest.raises(ct.ControlArgument,
+                       match=r"nominal_controller: input 'x\[0\]' is a signal "
+                             r"of the loop, not of the nominal model"):
+        nac.create_adaptive_loop(plant, nominal, on_plant,
+                                 vdp.create_networks(), slack=vdp.SLACK)
+
+
+def test_an_update_function_of_the_wrong_size_is_refused():
+    nominal = vdp.create_nominal_model()
+    short = ct.nlsys(lambda t, x, u, p: [x[1]], None, name='plant',
+                     states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                     outputs=['x[0]', 'x[1]'])
+    with pytest.raises(ct.ControlDimension,
+                       match=r"plant: its update function returns 1 values "
+                             r"\(shape \(1,\)\) for 2 states"):
+        nac.create_adaptive_loop(short, nominal,
+                                 vdp.create_nominal_controller(nominal),
+                                 vdp.create_networks(), slack=vdp.SLACK)
+
+
+def test_learning_target_defaults_to_the_simulated_params():
+    plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
+                                                              4.0, 'xn')
+    lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    T = np.linspace(0, 1, 11)
+    resp = ct.input_output_response(loop.sys, T, 0, loop.initial_state([0.7]),
+                                    params={'plant.m': 6.0})
+    u = nac.signal(resp, 'u[0]')
+    # the plant x' = u / 6 against the known model u / 4
+    np.testing.assert_allclose(nac.learning_target(resp, loop)[0],
+                               u / 6.0 - u / 4.0, atol=1e-12)
