@@ -12,13 +12,14 @@ import numpy as np
 import control as ct
 
 from ._memo import once_per_params
-from ._signals import interconnect, labels
-from ._validation import as_finite_array
+from ._signals import interconnect, labels, no_states
+from ._validation import _short, all_finite, as_finite_array
 from .adaptive_law import create_adaptive_law
 from .approximate import create_approximate_system
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
+from .solver import ControlSolveError
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
 
@@ -119,21 +120,30 @@ adaptive_law : NonlinearIOSystem
         return np.concatenate(parts)
 
 
-class _OwnParams:
-    """A block function that reads its block's parameters under its name.
+class _UserFunction:
+    """A user block's update or output function, as the loop calls it.
 
-    `ct.interconnect` hands every block the union of all blocks' params,
-    so a plant and its model that both declare ``m`` would both see one
-    value.  Inside the loop a user block's params are keyed
-    ``'<name>.<param>'`` and this wrapper hands the block its own, as it
-    declared them, updated by any ``'<name>.<param>'`` given at simulation.
+    Two things python-control does not: parameters per block, and a
+    non-finite result named by its block.
+
+    - `ct.interconnect` hands every block the union of all blocks' params,
+      so a plant and its model that both declare ``m`` would both see one
+      value.  Inside the loop the params a block declares are keyed
+      ``'<name>.<param>'`` and this wrapper hands the block its own, updated
+      by any ``'<name>.<param>'`` given at simulation.
+    - A NaN or inf from a block at a finite state and input is announced
+      here, with the block, the time and the values; downstream it would
+      only show as python-control's "algebraic loop detected".
     """
 
-    def __init__(self, fun, prefix, defaults):
-        self.fun, self.prefix, self.defaults = fun, prefix, dict(defaults)
+    def __init__(self, fun, name, what, defaults):
+        self.fun, self.name, self.what = fun, name, what
+        self.prefix, self.defaults = f"{name}.", dict(defaults)
         self.local = once_per_params(self._local)
 
     def _local(self, params):
+        if not self.defaults:       # a block that declares none sees all
+            return params
         n = len(self.prefix)
         own = {key[n:]: value for key, value in params.items()
                if isinstance(key, str) and key.startswith(self.prefix)}
@@ -141,31 +151,57 @@ class _OwnParams:
         if unknown:
             raise ct.ControlArgument(
                 f"params: {self.prefix + unknown[0]!r} is no parameter of "
-                f"{self.prefix[:-1]}; it declares {sorted(self.defaults)}")
+                f"{self.name}; it declares {sorted(self.defaults)}")
         flat = [key for key in params if key in self.defaults]
         if flat:
             warnings.warn(
                 f"params: {flat[0]!r} reaches no block as given: inside the "
-                f"loop {self.prefix[:-1]}'s parameters are keyed "
+                f"loop {self.name}'s parameters are keyed "
                 f"{self.prefix + flat[0]!r}", UserWarning, stacklevel=2)
         return {**self.defaults, **own}
 
     def __call__(self, t, x, u, params):
-        return self.fun(t, x, u, self.local(params))
+        value = self.fun(t, x, u, self.local(params))
+        result = np.asarray(value, dtype=float)
+        if all_finite(result):
+            return value
+        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        if not (all_finite(x) and all_finite(u)):
+            return value        # the cause is upstream, and named there
+        size = max(np.abs(x).max(initial=0.0), np.abs(u).max(initial=0.0))
+        if size > _DIVERGED:
+            raise ControlSolveError(
+                f"at t = {t:.6g}, X = {_short(x)}: the loop has diverged "
+                f"({self.name}'s {self.what} function overflowed at values "
+                f"of {size:.3g}); an unstable design or a gain too high, not "
+                f"a bad block")
+        raise ControlSolveError(
+            f"at t = {t:.6g}: {self.name}'s {self.what} function returned "
+            f"non-finite values {_short(result)} at the finite state "
+            f"{_short(x)} and input {_short(u)}; the cause is in {self.name}")
 
 
-def _own_params(sys):
-    """`sys` with its params namespaced by its name (see `_OwnParams`)."""
-    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.params \
+#: A state or input beyond this has blown up: no physical signal gets here
+_DIVERGED = 1e100
+
+
+def _user_block(sys):
+    """`sys` with its functions wrapped (see `_UserFunction`)."""
+    if not isinstance(sys, ct.NonlinearIOSystem) \
             or isinstance(sys, ct.InterconnectedSystem):
         return sys
-    prefix = f"{sys.name}."
-    wrap = [None if fun is None else _OwnParams(fun, prefix, sys.params)
-            for fun in (sys.updfcn, sys.outfcn)]
-    return ct.nlsys(*wrap, states=sys.state_labels, inputs=sys.input_labels,
-                    outputs=sys.output_labels, name=sys.name, dt=sys.dt,
-                    params={prefix + key: value
-                            for key, value in sys.params.items()})
+    wrap = [None if fun is None else
+            _UserFunction(fun, sys.name, what, sys.params)
+            for fun, what in ((sys.updfcn, 'update'), (sys.outfcn, 'output'))]
+    if sys.nstates == 0:
+        wrap[0] = no_states
+    wrapped = ct.nlsys(
+        *wrap, states=sys.state_labels, inputs=sys.input_labels,
+        outputs=sys.output_labels, name=sys.name, dt=sys.dt,
+        params={f"{sys.name}.{key}": value for key, value in sys.params.items()})
+    for key, value in vars(sys).items():    # what the user set (lqr_gain)
+        vars(wrapped).setdefault(key, value)
+    return wrapped
 
 
 def outputs_of_blocks(blocks):
@@ -296,7 +332,7 @@ def create_adaptive_loop(
         raise ct.ControlArgument(
             f"networks: expected a ChannelNetworks, got {networks!r}")
     plant, nominal_model, nominal_controller, reference, sensor = map(
-        _own_params, (plant, nominal_model, nominal_controller, reference,
+        _user_block, (plant, nominal_model, nominal_controller, reference,
                       sensor))
     if split is None:
         split = split_model(nominal_model, slack=slack)

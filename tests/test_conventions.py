@@ -172,3 +172,42 @@ def test_learning_target_defaults_to_the_simulated_params():
     # the plant x' = u / 6 against the known model u / 4
     np.testing.assert_allclose(nac.learning_target(resp, loop)[0],
                                u / 6.0 - u / 4.0, atol=1e-12)
+
+
+def nan_after(fun, t0=0.5):
+    """`fun`, returning NaN after t0."""
+    def wrapped(t, x, u, p):
+        value = np.asarray(fun(t, x, u, p), dtype=float)
+        return value + (np.nan if t > t0 else 0.0)
+    return wrapped
+
+
+@pytest.mark.parametrize("fused", [False, True])
+@pytest.mark.parametrize("block", ['plant', 'nominal_model',
+                                   'nominal_controller'])
+def test_a_nan_from_a_block_is_announced_with_its_name(block, fused):
+    nominal, plant = vdp.create_nominal_model(), vdp.create_plant()
+    ctrl = vdp.create_nominal_controller(nominal)
+    blocks = {'plant': plant, 'nominal_model': nominal,
+              'nominal_controller': ctrl}
+    old = blocks[block]
+    if block == 'nominal_controller':
+        blocks[block] = ct.nlsys(None, nan_after(old.outfcn), name=old.name,
+                                 inputs=old.input_labels,
+                                 outputs=old.output_labels)
+    else:
+        blocks[block] = ct.nlsys(nan_after(old.updfcn), None, name=old.name,
+                                 states=old.state_labels,
+                                 inputs=old.input_labels,
+                                 outputs=old.output_labels, params=old.params)
+    loop = nac.create_adaptive_loop(
+        blocks['plant'], blocks['nominal_model'], blocks['nominal_controller'],
+        vdp.create_networks(), slack=vdp.SLACK)
+    sys = nac.fuse(loop.sys) if fused else loop.sys
+    what = 'output' if block == 'nominal_controller' else 'update'
+    with pytest.raises(nac.ControlSolveError,
+                       match=rf"at t = 0\.5\d*: {block}'s {what} function "
+                             rf"returned non-finite values .* the cause is "
+                             rf"in {block}"):
+        ct.input_output_response(sys, np.linspace(0, 1, 101), 0,
+                                 loop.initial_state([1.0, 1.0]), **RK4)

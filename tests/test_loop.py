@@ -192,8 +192,8 @@ def diverging_loop(on_failure):
 @pytest.mark.parametrize("fused", [False, True])
 @pytest.mark.parametrize("policy, match", [
     ('raise', "the control solve did not converge"),
-    ('warn', "a non-finite value reached the controller"),
-    ('ignore', "a non-finite value reached the controller"),
+    ('warn', "the loop has diverged"),
+    ('ignore', "the loop has diverged"),
 ])
 def test_divergence_is_announced_under_every_policy(policy, match, fused):
     loop = diverging_loop(policy)
@@ -210,7 +210,7 @@ def test_divergence_is_announced_under_every_policy(policy, match, fused):
 def test_divergence_warns_before_it_raises():
     loop = diverging_loop('warn')
     with pytest.warns(RuntimeWarning, match="did not converge"):
-        with pytest.raises(nac.ControlSolveError, match="non-finite"):
+        with pytest.raises(nac.ControlSolveError, match="the loop has diverged"):
             ct.input_output_response(
                 loop.sys, np.arange(0, 2, 0.01), 0,
                 loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
