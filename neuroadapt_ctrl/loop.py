@@ -139,11 +139,11 @@ class _UserFunction:
     def __init__(self, fun, name, what, defaults):
         self.fun, self.name, self.what = fun, name, what
         self.prefix, self.defaults = f"{name}.", dict(defaults)
-        self.local = once_per_params(self._local)
+        # a block that declares no params sees them all, as python-control
+        # gives them: no per-call lookup
+        self.local = once_per_params(self._local) if defaults else None
 
     def _local(self, params):
-        if not self.defaults:       # a block that declares none sees all
-            return params
         n = len(self.prefix)
         own = {key[n:]: value for key, value in params.items()
                if isinstance(key, str) and key.startswith(self.prefix)}
@@ -161,7 +161,8 @@ class _UserFunction:
         return {**self.defaults, **own}
 
     def __call__(self, t, x, u, params):
-        value = self.fun(t, x, u, self.local(params))
+        value = self.fun(t, x, u, params if self.local is None
+                         else self.local(params))
         result = np.asarray(value, dtype=float)
         if all_finite(result):
             return value
