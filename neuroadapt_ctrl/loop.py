@@ -136,8 +136,8 @@ class _UserFunction:
       only show as python-control's "algebraic loop detected".
     """
 
-    def __init__(self, fun, name, what, defaults):
-        self.fun, self.name, self.what = fun, name, what
+    def __init__(self, fun, name, what, defaults, check=True):
+        self.fun, self.name, self.what, self.check = fun, name, what, check
         self.prefix, self.defaults = f"{name}.", dict(defaults)
         # a block that declares no params sees them all, as python-control
         # gives them: no per-call lookup
@@ -163,6 +163,8 @@ class _UserFunction:
     def __call__(self, t, x, u, params):
         value = self.fun(t, x, u, params if self.local is None
                          else self.local(params))
+        if not self.check:
+            return value
         result = np.asarray(value, dtype=float)
         if all_finite(result):
             return value
@@ -186,13 +188,16 @@ class _UserFunction:
 _DIVERGED = 1e100
 
 
-def _user_block(sys):
-    """`sys` with its functions wrapped (see `_UserFunction`)."""
+def _user_block(sys, check=True):
+    """`sys` with its functions wrapped (see `_UserFunction`); with `check`
+    False, only its params (the view the controller and the model split
+    evaluate many times per step, and check themselves)."""
     if not isinstance(sys, ct.NonlinearIOSystem) \
-            or isinstance(sys, ct.InterconnectedSystem):
+            or isinstance(sys, ct.InterconnectedSystem) \
+            or not (check or sys.params):
         return sys
     wrap = [None if fun is None else
-            _UserFunction(fun, sys.name, what, sys.params)
+            _UserFunction(fun, sys.name, what, sys.params, check)
             for fun, what in ((sys.updfcn, 'update'), (sys.outfcn, 'output'))]
     if sys.nstates == 0:
         wrap[0] = no_states
@@ -332,11 +337,13 @@ def create_adaptive_loop(
     if not isinstance(networks, ChannelNetworks):
         raise ct.ControlArgument(
             f"networks: expected a ChannelNetworks, got {networks!r}")
+    # f*, f0 and g0 come from the nominal model's params-only view
+    nominal_view = _user_block(nominal_model, check=False)
     plant, nominal_model, nominal_controller, reference, sensor = map(
         _user_block, (plant, nominal_model, nominal_controller, reference,
                       sensor))
     if split is None:
-        split = split_model(nominal_model, slack=slack)
+        split = split_model(nominal_view, slack=slack)
     elif slack is not None:
         raise ct.ControlArgument(
             "slack: give the slack matrix in split, not both")
@@ -369,7 +376,7 @@ def create_adaptive_loop(
             f"reference: expected an InputOutputSystem with no inputs, got "
             f"{reference!r}")
     controller = create_model_following_controller(
-        nominal_model, split, networks, K=K, tol=tol, maxiter=maxiter,
+        nominal_view, split, networks, K=K, tol=tol, maxiter=maxiter,
         solver=solver, keep_residual=keep_residual, compiled=compiled)
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
