@@ -49,12 +49,17 @@ def mass_block(name, m, state):
                     outputs=[f'{state}[0]'], params={'m': m})
 
 
-def test_plant_and_model_keep_their_own_params():
+def mass_loop():
+    """A plant (m = 4.8) and its model (m = 4.0), both declaring m."""
     plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
                                                               4.0, 'xn')
     lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
     nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
-    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    return nac.create_adaptive_loop(plant, model, lqr, nets)
+
+
+def test_plant_and_model_keep_their_own_params():
+    loop = mass_loop()
     assert loop.sys.params['plant.m'] == 4.8
     assert loop.sys.params['nominal_model.m'] == 4.0
     X = loop.initial_state([0.7])
@@ -119,11 +124,7 @@ def test_plot_loop_draws_the_signals_it_names():
 
 
 def test_block_params_misspelt_or_flat_are_not_silent():
-    plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
-                                                              4.0, 'xn')
-    lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
-    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
-    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    loop = mass_loop()
     X = loop.initial_state([0.7])
     with pytest.raises(ct.ControlArgument,
                        match=r"params: 'plant.mm' is no parameter of plant; "
@@ -160,11 +161,7 @@ def test_an_update_function_of_the_wrong_size_is_refused():
 
 
 def test_learning_target_defaults_to_the_simulated_params():
-    plant, model = mass_block('plant', 4.8, 'x'), mass_block('nominal_model',
-                                                              4.0, 'xn')
-    lqr = nac.create_lqr_controller(model, Q=1.0, R=1.0)
-    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
-    loop = nac.create_adaptive_loop(plant, model, lqr, nets)
+    loop = mass_loop()
     T = np.linspace(0, 1, 11)
     resp = ct.input_output_response(loop.sys, T, 0, loop.initial_state([0.7]),
                                     params={'plant.m': 6.0})
