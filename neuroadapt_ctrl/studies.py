@@ -18,8 +18,8 @@ import numpy as np
 import control as ct
 
 from .analysis import _response, signal, signals
-from ._validation import _short, as_finite_array, flag, positive_float, \
-    positive_int
+from ._validation import _short, as_finite_array, flag, known_keys, \
+    positive_float, positive_int
 
 __all__ = ['sweep', 'SweepResult', 'final_error', 'peak_control',
            'max_weight_norm', 'tracking_error', 'plot_envelope',
@@ -224,12 +224,9 @@ def _check_simulate_kwargs(simulate_kwargs):
         known = _simulate_keywords()
     except Exception:                   # pragma: no cover - other versions
         return dict(simulate_kwargs)
-    unknown = [key for key in simulate_kwargs if key not in known]
-    if unknown:
-        raise ct.ControlArgument(
-            f"simulate_kwargs: unknown keyword {unknown[0]!r} for "
-            f"ct.input_output_response; expected some of {sorted(known)}")
-    return dict(simulate_kwargs)
+    # the keywords of ct.input_output_response
+    return known_keys(simulate_kwargs, 'simulate_kwargs', known,
+                      what='keyword')
 
 
 def _check_executor(executor):

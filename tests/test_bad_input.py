@@ -151,7 +151,7 @@ def build_a(a):
     (dict(build='decay'), "build: expected a callable returning a case"),
     (dict(progress='yes'), "progress: expected True or False"),
     (dict(simulate_kwargs={'solve_ivp_methd': 'LSODA'}),
-     "simulate_kwargs: unknown keyword 'solve_ivp_methd' for ct.input_output_response"),
+     "simulate_kwargs: unknown keyword 'solve_ivp_methd'; expected some of"),
     (dict(simulate_kwargs={'X0': [0.0]}), "simulate_kwargs: 'X0' is set by the sweep"),
     (dict(simulate_kwargs=['LSODA']), "simulate_kwargs: expected a dict"),
 ])
