@@ -16,7 +16,7 @@ import math
 import numpy as np
 import control as ct
 
-from ._validation import positive_int
+from ._validation import as_finite_array, flag, positive_float, positive_int
 from . import _kernels
 from ._kernels import CUSTOM, GAUSS, POLY, SINE, TRIG
 
@@ -206,7 +206,6 @@ class GaussianFactor(_CodedFactor):
     code = GAUSS
 
     def __init__(self, centres, width, bias=True):
-        from ._validation import as_finite_array, flag, positive_float
         self.centres = as_finite_array(centres, 'centres').reshape(-1)
         if not self.centres.size:
             raise ct.ControlArgument("centres: expected at least one centre")
@@ -223,7 +222,6 @@ class GaussianFactor(_CodedFactor):
     def grid(cls, low, high, count, width=None, bias=True):
         """`count` centres evenly over ``[low, high]``; the width defaults
         to their spacing (neighbouring bumps cross at ``exp(-1/8)``)."""
-        from ._validation import positive_int
         count = positive_int(count, 'count')
         if not (np.isfinite(low) and np.isfinite(high) and high > low):
             raise ct.ControlArgument(
