@@ -65,10 +65,16 @@ def available():
     return numba is not None
 
 
-def kernel(fun):
-    """Compile `fun` with numba when it is installed; record its source."""
+def kernel(fun=None, *, cache=True):
+    """Compile `fun` with numba when it is installed; record its source.
+
+    ``cache=False`` for a kernel that takes a function as an argument:
+    numba compiles it anew per function and cannot cache that on disk.
+    """
+    if fun is None:
+        return lambda fun: kernel(fun, cache=cache)
     _SOURCES[fun.__name__] = fun
-    return numba.njit(cache=True)(fun) if numba is not None else fun
+    return numba.njit(cache=cache)(fun) if numba is not None else fun
 
 
 @kernel
@@ -534,6 +540,94 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
         G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition, layout,
         tables, objects, known, allocator)
     return pack_outputs(V, d, iterations, residual, status, rate)
+
+
+@kernel
+def unsolved(inputs, n, ninputs, nv):
+    """The controller's outputs for inputs that are not all finite: no
+    solve, ``V = [un; 0]``, status ``NONFINITE`` (the cause is upstream)."""
+    V0 = np.zeros(nv)
+    V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
+    return pack_outputs(V0, np.zeros(n), 0, np.inf, NONFINITE, 0.0)
+
+
+@kernel
+def approximate_rate(f0, G, V, dhat, x, xa):
+    """``Xa' = f0(X) + G(X) V + dhat + (X - Xa)`` (paper eq. 76), with
+    ``G V = g0 U + C Us``."""
+    return f0 + matvec(G, V) + dhat + (x - xa)
+
+
+@kernel
+def record_solve(meta, times, states, residuals, first_state, t, x, residual):
+    """Record a solve in a ring of recent ones (see `SolveHistory`).
+
+    ``meta = [count, last time, first time]``; a time equal to the last is
+    not recorded again, a time not after the first starts a new run.
+    """
+    if t == meta[1]:
+        return
+    count = int(meta[0])
+    if count > 0 and t <= meta[2]:
+        count = 0                   # a new run
+    if count == 0:
+        meta[2] = t
+        first_state[:] = x
+    i = count % times.size
+    times[i] = t
+    states[i, :] = x
+    residuals[i] = residual
+    meta[0] = count + 1
+    meta[1] = t
+
+
+@kernel(cache=False)
+def central_difference(f, t, x, steps, eps, params):
+    """``g0 = df/dU (X, 0)`` by central differences, column ``j`` with the
+    step ``steps[j]`` (``eps e_j``); `f` is ``f(t, x, u, params)``."""
+    g0 = np.empty((x.size, steps.shape[0]))
+    for j in range(steps.shape[0]):
+        g0[:, j] = (f(t, x, steps[j], params) - f(t, x, -steps[j], params)) \
+            / (2 * eps)
+    return g0
+
+
+@kernel
+def state_feedback(ueq, gain, xd, xeq):
+    """``u = ueq - gain (xd - xeq)``."""
+    return ueq - matvec(gain, xd - xeq)
+
+
+@kernel
+def tracking_demand(x, r, rdot, rddot, pos, vel, Kp, Kd):
+    """``R'' - Kd (v - R') - Kp (p - R)``: what dynamic inversion asks of
+    the velocity rows."""
+    return rddot - matvec(Kd, x[vel] - rdot) - matvec(Kp, x[pos] - r)
+
+
+@kernel
+def affine_inverse(q, B, desired, limit, max_condition):
+    """``w`` with ``q + B w = desired``, clipped to ``|w| <= limit``, and the
+    number clipped; ``w = 0`` where ``B`` is singular."""
+    Binv = invert(B, max_condition)
+    w = np.zeros(q.size) if Binv.size == 0 else matvec(Binv, desired - q)
+    clipped = 0
+    for k in range(w.size):
+        if abs(w[k]) > limit:
+            clipped += 1
+            w[k] = math.copysign(limit, w[k])
+    return w, clipped
+
+
+@kernel
+def sinusoid(amplitude, omega, order, t):
+    """``amplitude sin(omega t)`` (order 0), or its first or second
+    derivative."""
+    if order == 0:
+        return amplitude * np.sin(omega * t)
+    if order == 1:
+        return amplitude * omega * np.cos(omega * t)
+    return -amplitude * omega ** 2 * np.sin(omega * t)
 
 
 class Kernels(types.SimpleNamespace):

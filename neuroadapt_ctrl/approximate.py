@@ -8,8 +8,10 @@ networks' training error is ``e_a = X - Xa``.
 
 import warnings
 
+import numpy as np
 import control as ct
 
+from . import _kernels
 from ._validation import choice, flag, instance_of, system_name
 from ._signals import labels
 from .model import ModelSplit
@@ -110,7 +112,7 @@ class _ApproximateUpdate:
         self.ius = slice(n + m, n + m + ns)
         self.idhat = slice(n + m + ns, 2 * n + m + ns)
         self.istatus = 2 * n + m + ns
-        self.history = SolveHistory()
+        self.history = SolveHistory(n)
 
     def message(self, status, t, x, inputs, params):
         """The failure's text, with its cause (read on a failure only)."""
@@ -137,10 +139,12 @@ class _ApproximateUpdate:
                               RuntimeWarning, stacklevel=2)
         elif t != self.history.last_t:
             self.history.record(t, x, inputs[self.istatus + 1])
-        if self.keep_residual:
-            known = split.f(t, x, u, params)
-        else:
-            known = split.f0(t, x, params) + split.g0(t, x, params) @ u
+        if not self.keep_residual:
+            return _kernels.plain.approximate_rate(
+                np.asarray(split.f0(t, x, params), dtype=float),
+                split.G(t, x, params), inputs[self.iu.start:self.ius.stop],
+                dhat, x, xa)
+        known = split.f(t, x, u, params)
         if self.ns:
             known = known + split.slack(t, x, params) @ us
         return known + dhat + (x - xa)

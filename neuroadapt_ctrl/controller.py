@@ -255,9 +255,7 @@ class _Solve:
                 f"{self.name}: expected {ni} input values (x, xa, xn, un, W), "
                 f"got shape {u.shape}")
         if not all_finite(u):
-            V0 = np.concatenate([u[self.iun], np.zeros(ns)])
-            return _kernels.pack_outputs(V0, np.zeros(n), 0, np.inf,
-                                         _kernels.NONFINITE, 0.0)
+            return _kernels.plain.unsolved(u, n, m, m + ns)
         p = self.parse(params)
         x = u[self.ix]
         fstar = _vector(self.nominal_rhs(t, u[self.ixn], u[self.iun],

@@ -335,10 +335,9 @@ class _ControlMap:
         self.f, self.steps, self.eps = f, steps, eps
 
     def __call__(self, t, x, params):
-        f, eps = self.f, self.eps
-        return np.column_stack([
-            (f(t, x, h, params) - f(t, x, -h, params)) / (2 * eps)
-            for h in self.steps])
+        return _kernels.plain.central_difference(
+            self.f, t, np.asarray(x, dtype=float), self.steps, self.eps,
+            params)
 
     def check_one_sided(self, t, x, params):
         """Raise when the forward and backward differences at ``U = 0``

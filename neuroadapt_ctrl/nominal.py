@@ -7,14 +7,15 @@ block's), its outputs in order to the nominal model's inputs.
 
 import numpy as np
 import control as ct
-from scipy.linalg import lapack
 
+from . import _kernels
 from ._signals import labels, static_system
 from ._validation import (_short, as_finite_array, check_state_output,
                           gain_matrix, positive_float, positive_int,
                           system_name)
 from ._memo import once_per_input, once_per_params
 from .model import _Merged
+from .solver import MAX_CONDITION
 
 __all__ = ['create_lqr_controller', 'create_dynamic_inversion_controller']
 
@@ -242,7 +243,8 @@ class _StateFeedback:
         self.ueq, self.gain, self.xeq = ueq, gain, xeq
 
     def __call__(self, t, x, xd, params):
-        return self.ueq - self.gain @ (xd - self.xeq)
+        return _kernels.plain.state_feedback(
+            self.ueq, self.gain, np.asarray(xd, dtype=float), self.xeq)
 
 
 class _VelocityRows:
@@ -278,7 +280,8 @@ class _DynamicInversion:
         params = self.merged(params)
         x, r, rdot, rddot = inputs[:n], inputs[self.ir], inputs[self.ird], \
             inputs[self.irdd]
-        desired = rddot - self.Kd @ (x[vel] - rdot) - self.Kp @ (x[pos] - r)
+        desired = _kernels.plain.tracking_demand(
+            x, r, rdot, rddot, pos, vel, self.Kp, self.Kd)
         clipped = 0
         if self.input_map is not None:
             # The rows are affine in w = forward(u): q + B w
@@ -286,12 +289,9 @@ class _DynamicInversion:
             B = np.array([velocity_rows(t, x, up, params)
                           for up in self.u_probes])
             B = (B.T - q[:, None]) / probe
-            # LAPACK directly: np.linalg.solve's overhead is 5x the solve's
-            *_, w, info = lapack.dgesv(B, desired - q)
-            if info != 0:
-                w = np.zeros(m)
-            clipped = np.count_nonzero(np.abs(w) > limit)
-            u = self.inverse(np.minimum(np.maximum(w, -limit), limit))
+            w, clipped = _kernels.plain.affine_inverse(q, B, desired, limit,
+                                                       MAX_CONDITION)
+            u = self.inverse(w)
         else:
             u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
                         np.zeros(m), self.tol, self.maxiter)

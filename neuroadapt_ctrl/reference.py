@@ -7,6 +7,7 @@ the diagram, and another reference is another block.
 import numpy as np
 import control as ct
 
+from . import _kernels
 from ._signals import labels, static_system
 from ._memo import once_per_input
 from ._validation import (_short, all_finite, per_channel, positive_float,
@@ -115,12 +116,8 @@ class _Sinusoid:
         self.amplitude, self.omega, self.order = amplitude, omega, order
 
     def __call__(self, t):
-        amplitude, omega = self.amplitude, self.omega
-        if self.order == 0:
-            return amplitude * np.sin(omega * t)
-        if self.order == 1:
-            return amplitude * omega * np.cos(omega * t)
-        return -amplitude * omega ** 2 * np.sin(omega * t)
+        return _kernels.plain.sinusoid(self.amplitude, self.omega, self.order,
+                                       t)
 
 
 class _Reference:

@@ -227,48 +227,62 @@ DIVERGING_SIZE = 1.0
 class SolveHistory:
     """A small record of the recent solves, kept by the block that raises.
 
-    One entry per distinct time (``t``, the state's size ``||X||_inf``
-    and the solve's residual), the last `length` of them, and the first
-    entry of the run; O(1) per call (a comparison, and a copy of ``X`` at
-    a new time).  A time not after the run's first starts a new run.  Read
-    only when a solve fails, to tell a diverging loop from a map that does
-    not contract (`failure_message`).
+    One entry per distinct time (``t``, the state ``X`` and the solve's
+    residual), the last `length` of them, and the first entry of the run;
+    O(1) per call.  A time not after the run's first starts a new run.
+    Read only when a solve fails, to tell a diverging loop from a map that
+    does not contract (`failure_message`).  The entries live in arrays
+    that `_kernels.record_solve` fills in place, on the Python path and in
+    a compiled loop alike (`neuroadapt_ctrl.compiled`).
     """
 
-    def __init__(self, length=32):
-        self.length = length
-        self.clear()
+    def __init__(self, nstates, length=32):
+        self.nstates, self.length = nstates, length
+        self.meta = np.array([0.0, np.nan, np.nan])   # count, last t, first t
+        self.times = np.zeros(length)
+        self.states = np.zeros((length, nstates))
+        self.residuals = np.zeros(length)
+        self.first_state = np.zeros(nstates)
+
+    def arrays(self):
+        """The arrays `_kernels.record_solve` takes after ``meta``."""
+        return (self.meta, self.times, self.states, self.residuals,
+                self.first_state)
 
     def clear(self):
-        self.records, self.first, self.last_t = [None] * self.length, None, None
-        self.count = 0
+        self.meta[:] = (0.0, np.nan, np.nan)
+
+    @property
+    def count(self):
+        """Solves recorded in this run."""
+        return int(self.meta[0])
+
+    @property
+    def last_t(self):
+        return None if not self.meta[0] else float(self.meta[1])
+
+    @property
+    def first(self):
+        return None if not self.meta[0] else (float(self.meta[2]),
+                                              self.first_state.copy())
 
     def record(self, t, x, residual):
-        if t == self.last_t:
-            return
-        if self.first is not None and t <= self.first[0]:
-            self.clear()                    # a new run
-        entry = (t, x.copy(), residual)
-        if self.first is None:
-            self.first = entry
-        self.records[self.count % self.length] = entry
-        self.count += 1
-        self.last_t = t
+        _kernels.plain.record_solve(*self.arrays(), float(t),
+                                    np.asarray(x, dtype=float),
+                                    float(residual))
 
     def window(self):
-        """The recorded entries, oldest first."""
-        k, n = self.count, self.length
-        if k <= n:
-            return self.records[:k]
-        i = k % n
-        return self.records[i:] + self.records[:i]
+        """The recorded entries ``(t, X, residual)``, oldest first."""
+        k, n = int(self.meta[0]), self.length
+        order = range(k) if k <= n else [(k + i) % n for i in range(n)]
+        return [(float(self.times[i]), self.states[i].copy(),
+                 float(self.residuals[i])) for i in order]
 
     def __getstate__(self):                 # a fresh history after pickling
-        return {'length': self.length}
+        return {'nstates': self.nstates, 'length': self.length}
 
     def __setstate__(self, state):
-        self.length = state['length']
-        self.clear()
+        self.__init__(state['nstates'], state['length'])
 
 
 def growth(history, t, x, residual):

@@ -16,10 +16,10 @@ with ``c(z) = [1, sin z, cos z]`` (eq. 71).
 import functools
 
 import numpy as np
-import control as ct
 
 from .._signals import interconnect, labels, static_system
 from ..basis import KroneckerBasis
+from ..compilable import compilable, compilable_system, jitable
 from ..loop import create_adaptive_loop
 from ..model import split_model
 from ..networks import ChannelNetworks
@@ -42,6 +42,7 @@ SNAC_DESIGN = dict(region=1.0, dt=0.01, degree=7, nsamples=400, stages=5,
                    seed=0)
 
 
+@jitable
 def vector_field(x, u, a=A):
     """Nominal model ``f*(X, U)`` (eq. 63).
 
@@ -69,6 +70,7 @@ def vector_field(x, u, a=A):
                      + (1 + x1 ** 2 + x2 ** 2) * u[0]])
 
 
+@jitable
 def disturbance(x):
     """The plant's unknown term ``d(X) = [0, -cos x2]`` (eq. 65).
 
@@ -116,16 +118,14 @@ def control_map(t, x, params):
     return np.array([[0.0], [1.0 + x[0] ** 2 + x[1] ** 2]])
 
 
-class _Model:
-    """``f*(X, U)`` (the nominal model), plus ``d(X)`` for the plant."""
+def _nominal(t, x, u, p):
+    """The nominal model's update, ``p = [a]`` (numba compiles it)."""
+    return vector_field(x, u, p[0])
 
-    def __init__(self, a, disturbed):
-        self.a, self.disturbed = a, disturbed
 
-    def __call__(self, t, x, u, params):
-        if self.disturbed:
-            return vector_field(x, u, self.a) + disturbance(x)
-        return vector_field(x, u, self.a)
+def _plant(t, x, u, p):
+    """The plant's update, ``p = [a]`` (numba compiles it)."""
+    return vector_field(x, u, p[0]) + disturbance(x)
 
 
 def create_split(nominal_model):
@@ -149,7 +149,7 @@ def create_split(nominal_model):
     array([[  0., -10.],
            [  1.,  10.]])
     """
-    return split_model(nominal_model, slack=SLACK, g0=control_map)
+    return split_model(nominal_model, slack=SLACK, g0=compilable(control_map))
 
 
 def create_nominal_model(a=A, name='nominal_model'):
@@ -173,9 +173,9 @@ def create_nominal_model(a=A, name='nominal_model'):
     array([1., 2.])
     """
     a = finite_float(a, 'a')
-    return ct.nlsys(_Model(a, False), None,
-                    states=labels('xn', 2), inputs=['un[0]'],
-                    outputs=labels('xn', 2), name=name)
+    return compilable_system(_nominal, params={'a': a},
+                             states=labels('xn', 2), inputs=['un[0]'],
+                             outputs=labels('xn', 2), name=name)
 
 
 def create_plant(a=A, name='plant'):
@@ -200,10 +200,9 @@ def create_plant(a=A, name='plant'):
     array([ 0., -2.])
     """
     a = finite_float(a, 'a')
-    return ct.nlsys(
-        _Model(a, True), None, states=labels('x', 2), inputs=['u[0]'],
-        outputs=labels('x', 2),
-        name=name)
+    return compilable_system(_plant, params={'a': a}, states=labels('x', 2),
+                             inputs=['u[0]'], outputs=labels('x', 2),
+                             name=name)
 
 
 def create_nominal_controller(nominal_model, inputs=None, outputs=None,
@@ -240,8 +239,8 @@ def create_nominal_controller(nominal_model, inputs=None, outputs=None,
         return create_lqr_controller(nominal_model, Q=np.eye(2), R=1.0,
                                      inputs=inputs, outputs=outputs,
                                      name=name)
-    a = nominal_model.updfcn.a if isinstance(nominal_model.updfcn, _Model) \
-        else None
+    a = nominal_model.params.get('a') if getattr(
+        nominal_model.updfcn, 'fun', None) is _nominal else None
     if a is None:
         return create_snac_controller(nominal_model, Q=np.eye(2), R=1.0,
                                       inputs=inputs, outputs=outputs,

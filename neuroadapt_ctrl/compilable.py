@@ -1,0 +1,192 @@
+"""Dynamics numba can compile: plain functions of arrays.
+
+python-control hands a block's functions a ``params`` dict, which numba
+cannot compile.  `compilable` wraps ``fun(t, x, u, p)`` (or ``fun(t, x,
+p)``), with ``p`` a float vector of the named parameters in order, as a
+python-control callback ``(t, x, u, params)``: the Python path calls it
+with ``p`` read from the dict, and a compiled loop (`simulate`,
+`neuroadapt_ctrl.compiled`) compiles the same function with numba.
+`compilable_system` is ``ct.nlsys`` with such callbacks.
+"""
+
+import inspect
+
+import numpy as np
+import control as ct
+
+from ._kernels import numba
+from ._memo import once_per_params
+from ._validation import _short
+
+__all__ = ['compilable', 'compilable_system', 'jitable']
+
+
+class ArrayFunction:
+    """``fun(..., p)`` called as ``(..., params)``: ``p`` the values of
+    `names` in the params dict, in order (see `compilable`)."""
+
+    def __init__(self, fun, names):
+        self.fun, self.names = fun, names
+        self.vector = once_per_params(_Vector(fun, names))
+
+    def __call__(self, *args):
+        return self.fun(*args[:-1], self.vector(args[-1]))
+
+
+class _Vector:
+    """``params -> [params[name] for name in names]`` as a float vector."""
+
+    def __init__(self, fun, names):
+        self.fun, self.names = fun, names
+
+    def __call__(self, params):
+        missing = [name for name in self.names if name not in params]
+        if missing:
+            raise ct.ControlArgument(
+                f"params: {getattr(self.fun, '__name__', 'the function')} "
+                f"reads {missing[0]!r}, which the params lack (they have "
+                f"{sorted(map(str, params))})")
+        values = [params[name] for name in self.names]
+        try:
+            p = np.array(values, dtype=float).reshape(len(self.names))
+        except (TypeError, ValueError):
+            p = None
+        if p is None or not np.all(np.isfinite(p)):
+            raise ct.ControlArgument(
+                f"params: expected finite numbers for "
+                f"{list(self.names)} (the vector p of "
+                f"{getattr(self.fun, '__name__', 'the function')}), got "
+                f"{_short(values)}")
+        return p
+
+
+def compilable(fun, params=()):
+    """A function of arrays as a python-control callback.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(t, x, u, p)`` (an update or output function) or ``fun(t, x,
+        p)`` (``g0``, a slack matrix ``C(X)``): plain numpy and Python in the
+        subset numba compiles, returning an array.  ``p`` is a float vector
+        of the parameters `params`, in order.  A numba dispatcher
+        (``@numba.njit``) is accepted; its Python function is used.
+    params : sequence of str or dict
+        The names of the parameters ``p`` holds (a dict: its keys, in order).
+
+    Returns
+    -------
+    callable
+        ``(t, x, u, params)`` (or ``(t, x, params)``): what python-control
+        calls, reading ``p`` from the params dict.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> def pendulum(t, x, u, p):
+    ...     return np.array([x[1], -p[0] * np.sin(x[0]) + u[0]])
+    >>> f = nac.compilable(pendulum, ['g'])
+    >>> f(0.0, np.array([0.0, 1.0]), np.array([2.0]), {'g': 9.81})
+    array([1., 2.])
+    """
+    fun = getattr(fun, 'py_func', fun)      # a numba dispatcher's function
+    if not callable(fun):
+        raise ct.ControlArgument(
+            f"fun: expected a function fun(t, x, u, p) or fun(t, x, p), got "
+            f"{_short(fun)}")
+    if isinstance(params, str) or not all(
+            isinstance(name, str) for name in params):
+        raise ct.ControlArgument(
+            f"params: expected parameter names (strings, or a dict), got "
+            f"{_short(params)}")
+    return ArrayFunction(fun, tuple(params))
+
+
+def compilable_system(updfcn, outfcn=None, params=None, **keywords):
+    """``ct.nlsys`` with callbacks numba can compile.
+
+    Parameters
+    ----------
+    updfcn, outfcn : callable or None
+        ``f(t, x, u, p)`` as for `compilable`; `outfcn` None outputs the
+        state, as for ``ct.nlsys``.
+    params : dict, optional
+        Parameter defaults, in the order of ``p``.  ``params=`` of a
+        simulation changes them as for any python-control system.
+    **keywords
+        Passed to ``ct.nlsys`` (``states``, ``inputs``, ``outputs``,
+        ``name``, ...).
+
+    Returns
+    -------
+    NonlinearIOSystem
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> def rhs(t, x, u, p):
+    ...     return np.array([x[1], -p[0] * x[0] - p[1] * x[1] + u[0]])
+    >>> sys = nac.compilable_system(rhs, params={'k': 4.0, 'c': 0.5},
+    ...                             states=2, inputs=1, outputs=2)
+    >>> sys.dynamics(0.0, [1.0, 0.0], [1.0], params={'k': 2.0})
+    array([ 0., -1.])
+    """
+    params = {} if params is None else params
+    if not isinstance(params, dict):
+        raise ct.ControlArgument(
+            f"params: expected a dict of parameter defaults, got "
+            f"{_short(params)}")
+    update = compilable(updfcn, list(params))
+    output = None if outfcn is None else compilable(outfcn, list(params))
+    sys = ct.nlsys(update, output, params=params, **keywords)
+    update.vector(sys.params)       # the defaults are numbers
+    return sys
+
+
+def jitable(fun):
+    """Mark a helper that a `compilable` function calls.
+
+    numba compiles only the functions it is given and those marked so; a
+    marked helper stays the plain Python function when Python calls it
+    (numba's ``register_jitable``; without numba, `fun` itself).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> @nac.jitable
+    ... def spring(x, k):
+    ...     return -k * x
+    >>> spring(2.0, 3.0)
+    -6.0
+    """
+    if numba is None:
+        return fun
+    from numba.extending import register_jitable
+    return register_jitable(fun)
+
+
+_JITTED = {}
+
+
+def jit(fun):
+    """`fun` compiled by numba, once per function (cached on disk when
+    numba can cache it: a function defined at module level in a file)."""
+    if numba is None:
+        return fun
+    jitted = _JITTED.get(fun)
+    if jitted is None:
+        jitted = _JITTED[fun] = numba.njit(cache=_cacheable(fun))(fun)
+    return jitted
+
+
+def _cacheable(fun):
+    try:
+        source = inspect.getsourcefile(fun)
+    except TypeError:
+        return False
+    return bool(source) and not fun.__code__.co_freevars and \
+        '<' not in fun.__qualname__ and source.endswith('.py')
