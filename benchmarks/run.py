@@ -1,22 +1,30 @@
-"""Benchmark: the paper's loops in every mode, against a plain baseline.
+"""Benchmark: the paper's loops in every mode, against numpy yardsticks.
 
 Times, in one run and on one machine, (a) the block diagram through
 ``ct.interconnect`` and ``ct.input_output_response`` (fixed-step RK4,
-dt = 0.01, and the default integrator), (b) the fused mode and the numpy-
-only paths, (c) the plain numpy script in ``baseline.py`` and the careful
-one in ``careful.py``, and python-control's own cost with trivial blocks
-(the ceiling of every ratio); checks that
-they give the same trajectories; prints medians and ratios, the cost of one
-control solve, and how the cost grows with the basis size, the number of
-channels and the horizon.
+dt = 0.01, and the default integrator), (b) the fused loop on the Python
+path and with its right-hand side compiled, (c) `nac.simulate` compiled
+whole and on the Python path, (d) three numpy scripts of the method
+(``careful.py``, hand-specialised, the fastest here and the one the ratios
+are against; ``plain.py``, the lean script with ``np.kron``;
+``baseline.py``, naive), and python-control's own cost with trivial blocks
+(the ceiling of every ratio through it); checks that they give the same
+trajectories; prints medians and ratios; the first compiled simulation in
+a new process, with an empty and a filled compile cache; then the cost of
+one control solve, and how the cost grows with the basis size, the number
+of channels and the horizon.
 
     python benchmarks/run.py [--repeat 3] [--horizon-scale 1.0] [--loops-only]
+                             [--no-first-call]
 
 Timings go to stdout only; the tests check the trajectories, not the time.
 """
 
 import argparse
 import copy
+import os
+import subprocess
+import tempfile
 import statistics
 import sys
 import time
@@ -29,6 +37,7 @@ import control as ct
 sys.path.insert(0, str(Path(__file__).parent))
 import baseline     # noqa: E402
 import careful      # noqa: E402
+import plain        # noqa: E402
 
 import neuroadapt_ctrl as nac   # noqa: E402
 from neuroadapt_ctrl import _kernels   # noqa: E402
@@ -87,43 +96,56 @@ def trivial_copy(sys):
     return floor
 
 
-def compare_loop(name, module, base, hand, tfinal, repeat):
-    """All modes of one paper loop; returns the rows printed."""
+def compare_loop(name, module, yardsticks, tfinal, repeat):
+    """All modes of one paper loop; returns the rows printed.
+
+    `yardsticks`: (label, function of tfinal) pairs, plain numpy scripts;
+    the first is the one the ratios are against.
+    """
     T = grid(tfinal)
     ex = module.paper_example(tfinal=tfinal)
     slow = module.paper_example(tfinal=tfinal, compiled=False)
     X0 = ex.adaptive.X0
     fused = nac.fuse(ex.adaptive.sys)
-    fused_slow = nac.fuse(slow.adaptive.sys)
-    for system in (ex.adaptive.sys, fused):      # compile the kernels first
+    fused_python = nac.fuse(ex.adaptive.sys, compiled=False)
+    fused_slow = nac.fuse(slow.adaptive.sys, compiled=False)
+    for system in (ex.adaptive.sys, fused, fused_python):   # compile first
         simulate(system, X0, T[:3], **RK4)
+    direct(ex.adaptive.sys, X0, T[:3])
 
-    t_base, (tb, xb, *_) = median_time(lambda: base(tfinal), max(1, repeat // 2))
-    t_hand, (_, xh, *_) = median_time(lambda: hand(tfinal), repeat)
+    scripts = []
+    for label, script in yardsticks:
+        seconds, (_, x, *_) = median_time(lambda: script(tfinal), repeat)
+        scripts.append((label, seconds, x))
+    base = scripts[0][1]
     modes = [
         ('block diagram, RK4', ex.adaptive.sys, RK4),
-        ('block diagram, RK4, uncompiled', slow.adaptive.sys, RK4),
+        ('block diagram, RK4, uncompiled kernels', slow.adaptive.sys, RK4),
         ('block diagram, default integrator', ex.adaptive.sys, {}),
-        ('fused, RK4', fused, RK4),
-        ('fused, RK4, uncompiled', fused_slow, RK4),
-        ('fused, default integrator', fused, {}),
-        ('nac.simulate, block diagram given', ex.adaptive.sys, None),
-        ('nac.simulate, fused given', fused, None),
-        ('nac.simulate, fused given, uncompiled', fused_slow, None),
+        ('fused, RK4, Python path', fused_python, RK4),
+        ('fused, RK4, compiled right-hand side', fused, RK4),
+        ('fused, RK4, uncompiled kernels', fused_slow, RK4),
+        ('fused, default integrator, compiled', fused, {}),
+        ('nac.simulate, Python path', fused_python, 'python'),
+        ('nac.simulate, compiled', ex.adaptive.sys, 'compiled'),
     ]
     results = {}
-    print(f"\n{name}, {tfinal:g} s (medians of {repeat}; baseline "
-          f"{max(1, repeat // 2)}):")
-    print(f"  {'mode':38s} {'time (s)':>9s} {'vs baseline':>12s}")
-    print(f"  {'plain numpy baseline, RK4':38s} {t_base:9.3f} {1.0:11.1f}x")
-    print(f"  {'careful numpy (careful.py), RK4':38s} {t_hand:9.3f} "
-          f"{t_base / t_hand:11.1f}x")
-    for label, system, kwargs in modes:
-        seconds, resp = median_time(
-            (lambda: direct(system, X0, T)) if kwargs is None else
-            (lambda: simulate(system, X0, T, **kwargs)), repeat)
+    print(f"\n{name}, {tfinal:g} s (medians of {repeat}; ratios against "
+          f"{scripts[0][0]}):")
+    print(f"  {'mode':40s} {'time (s)':>9s} {'ratio':>9s}")
+    for label, seconds, _ in scripts:
+        print(f"  {label:40s} {seconds:9.3f} {base / seconds:8.1f}x")
+    for label, system, how in modes:
+        if how == 'python':
+            run = lambda: nac.simulate(system, T, 0, X0, step=0.01,  # noqa: E731
+                                       compiled=False)
+        elif how == 'compiled':
+            run = lambda: direct(system, X0, T)     # noqa: E731
+        else:
+            run = lambda: simulate(system, X0, T, **how)    # noqa: E731
+        seconds, resp = median_time(run, repeat)
         results[label] = (seconds, resp)
-        print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x")
+        print(f"  {label:40s} {seconds:9.3f} {base / seconds:8.1f}x")
     # What python-control and scipy cost alone: the ceilings of the ratios
     floors = [
         ('floor: same wiring, trivial blocks, RK4', trivial_copy(ex.adaptive.sys)),
@@ -135,42 +157,49 @@ def compare_loop(name, module, base, hand, tfinal, repeat):
     for label, system in floors:
         seconds, _ = median_time(lambda: simulate(system, X0, T, **RK4), repeat)
         floors_seen[label] = seconds
-        print(f"  {label:38s} {seconds:9.3f} {t_base / seconds:11.1f}x"
+        print(f"  {label:40s} {seconds:9.3f} {base / seconds:8.1f}x"
               f"  (ceiling)")
     x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')
-    checks = {
-        'baseline vs block diagram (RK4)': np.abs(xb - x_rk4).max(),
-        'careful numpy vs block diagram (RK4)': np.abs(xh - x_rk4).max(),
-        'fused vs block diagram (RK4)': np.abs(
-            nac.signals(results['fused, RK4'][1], 'x') - x_rk4).max(),
-        'nac.simulate vs block diagram (RK4)': np.abs(nac.signals(
-            results['nac.simulate, block diagram given'][1], 'x') - x_rk4).max(),
-        'numpy-only vs compiled (RK4)': np.abs(
-            nac.signals(results['block diagram, RK4, uncompiled'][1], 'x')
-            - x_rk4).max(),
-        'default integrator vs RK4 (accuracy)': np.abs(
-            nac.signals(results['block diagram, default integrator'][1], 'x')
-            - x_rk4).max(),
-    }
+    checks = {f'{label} vs block diagram (RK4)': np.abs(x - x_rk4).max()
+              for label, _, x in scripts}
+    for label in ('fused, RK4, Python path',
+                  'fused, RK4, compiled right-hand side',
+                  'nac.simulate, Python path', 'nac.simulate, compiled',
+                  'block diagram, RK4, uncompiled kernels'):
+        checks[f'{label} vs block diagram (RK4)'] = np.abs(
+            nac.signals(results[label][1], 'x') - x_rk4).max()
+    checks['default integrator vs RK4 (accuracy)'] = np.abs(
+        nac.signals(results['block diagram, default integrator'][1], 'x')
+        - x_rk4).max()
     for label, value in checks.items():
-        print(f"  max |x difference|, {label:38s} {value:.1e}")
-    print(f"  fused (RK4) against careful numpy: "
-          f"{t_hand / results['fused, RK4'][0]:.2f}x")
-    for given in ('block diagram', 'fused'):
-        ours = results[f'nac.simulate, {given} given'][0]
-        through = results[f'{given}, RK4'][0]
-        print(f"  nac.simulate, {given} given: {through / ours:.2f}x "
-              f"ct.input_output_response with RK4 on the same system, "
-              f"{t_hand / ours:.2f}x careful numpy")
-    # per right-hand side, with python-control's own cost taken out
+        print(f"  max |x difference|, {label:58s} {value:.1e}")
+    ours = results['nac.simulate, compiled'][0]
+    for label, seconds, _ in scripts:
+        print(f"  nac.simulate, compiled: {seconds / ours:6.1f}x {label}")
     evaluations = 4 * (len(T) - 1)
     floor = floors_seen['floor: one trivial system, RK4']
-    fused_own = results['fused, RK4'][0] - floor
-    print(f"  per right-hand side: fused {1e6 * fused_own / evaluations:.0f}"
-          f" us beyond python-control's {1e6 * floor / evaluations:.0f} us;"
-          f" nac.simulate {1e6 * results['nac.simulate, fused given'][0] / evaluations:.0f}"
-          f" us in all; careful numpy {1e6 * t_hand / evaluations:.0f} us in all")
-    return t_base, results
+    print(f"  per right-hand side: compiled {1e6 * ours / evaluations:.1f} us"
+          f" in all; fused compiled through python-control "
+          f"{1e6 * results['fused, RK4, compiled right-hand side'][0] / evaluations:.0f}"
+          f" us, of which python-control's own {1e6 * floor / evaluations:.0f} us")
+    return base, results
+
+
+def first_call(module_name, tfinal):
+    """Seconds of the first compiled simulation in a new process, with an
+    empty compile cache (it compiles) and again with it filled (it loads)."""
+    code = (f"import time; t = time.perf_counter(); import neuroadapt_ctrl as "
+            f"nac; from neuroadapt_ctrl.systems import {module_name} as m; "
+            f"ex = m.paper_example(tfinal={tfinal}); nac.simulate("
+            f"ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0, compiled=True); "
+            f"print(time.perf_counter() - t)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NEUROADAPT_CACHE_DIR=cache,
+                   NUMBA_CACHE_DIR=cache)
+        return [float(subprocess.run(
+            [sys.executable, '-c', code], env=env, check=True,
+            capture_output=True, text=True).stdout.split()[-1])
+            for _ in ('cold', 'warm')]
 
 
 def solve_cost(repeat):
@@ -321,6 +350,8 @@ def main():
     parser.add_argument('--repeat', type=int, default=3)
     parser.add_argument('--horizon-scale', type=float, default=1.0,
                         help='scale the paper horizons (15 s, 30 s)')
+    parser.add_argument('--no-first-call', action='store_true',
+                        help='skip the compile-time runs in new processes')
     parser.add_argument('--loops-only', action='store_true',
                         help='the two paper loops only (no solve cost or '
                              'scaling sections)')
@@ -332,13 +363,24 @@ def main():
     print(f"np.kron of two small vectors here: {kron:.1f} us a call (the "
           f"baseline's main cost)")
     scale = args.horizon_scale
-    compare_loop('Van der Pol', van_der_pol, baseline.van_der_pol,
-                 careful.van_der_pol,
-                 van_der_pol.TFINAL * scale, args.repeat)
-    compare_loop('double inverted pendulum', double_pendulum,
-                 baseline.double_pendulum, careful.double_pendulum,
-                 double_pendulum.TFINAL * scale,
-                 args.repeat)
+    compare_loop('Van der Pol', van_der_pol, [
+        ('careful numpy (careful.py), RK4', careful.van_der_pol),
+        ('plain numpy script (plain.py), RK4', plain.van_der_pol),
+        ('naive numpy (baseline.py), RK4', baseline.van_der_pol)],
+        van_der_pol.TFINAL * scale, args.repeat)
+    compare_loop('double inverted pendulum', double_pendulum, [
+        ('careful numpy (careful.py), RK4', careful.double_pendulum),
+        ('plain numpy script (plain.py), RK4', plain.double_pendulum),
+        ('naive numpy (baseline.py), RK4', baseline.double_pendulum)],
+        double_pendulum.TFINAL * scale, args.repeat)
+    if _kernels.available() and not args.no_first_call:
+        print("\nfirst compiled simulation in a new process (s), import "
+              "included:")
+        for module_name, tfinal in (('van_der_pol', 15.0),
+                                    ('double_pendulum', 30.0)):
+            cold, warm = first_call(module_name, tfinal)
+            print(f"  {module_name:16s} empty cache (compiles) {cold:6.1f}"
+                  f"   filled cache (loads) {warm:5.2f}")
     if args.loops_only:
         return
     solve_cost(args.repeat)

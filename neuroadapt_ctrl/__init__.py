@@ -10,8 +10,9 @@ re-exported here, flat, so that ``nac.<name>`` sits beside ``ct.<name>``.
 from . import (basis, networks, model, solver, controller, approximate,
                adaptive_law, nominal, reference, loop, analysis, integrators,
                fused, studies, plots, slack, following, actuator, mrac,
-               allocation, snac)
+               allocation, snac, compiled)
 from . import simulate as _simulate     # the module; nac.simulate is the function
+from . import compilable as _compilable     # the module; likewise
 from .basis import *            # noqa: F401,F403
 from .networks import *         # noqa: F401,F403
 from .model import *            # noqa: F401,F403
@@ -34,6 +35,8 @@ from .actuator import *         # noqa: F401,F403
 from .mrac import *             # noqa: F401,F403
 from .allocation import *       # noqa: F401,F403
 from .snac import *             # noqa: F401,F403
+from .compilable import *       # noqa: F401,F403
+from .compiled import *         # noqa: F401,F403
 
 __version__ = '0.1.0'
 
@@ -41,5 +44,5 @@ __all__ = [name for module in (basis, networks, model, solver, controller,
                                approximate, adaptive_law, nominal, reference,
                                loop, analysis, integrators, fused, _simulate,
                                studies, plots, slack, following, actuator,
-                               mrac, allocation, snac)
+                               mrac, allocation, snac, _compilable, compiled)
            for name in module.__all__]

@@ -31,6 +31,7 @@ has one more axis: the family's parameter vector), `index` into X (part
 ``size[part, row]`` the length of each part's features.
 """
 
+import inspect
 import math
 import os
 import types
@@ -75,6 +76,158 @@ def kernel(fun=None, *, cache=True):
         return lambda fun: kernel(fun, cache=cache)
     _SOURCES[fun.__name__] = fun
     return numba.njit(cache=cache)(fun) if numba is not None else fun
+
+
+def primitive(loops):
+    """A small array operation: `fun`'s numpy for Python, `loops` compiled.
+
+    At the sizes here BLAS's call overhead and numba's temporaries cost
+    more than the arithmetic, so compiled code runs `loops` (a numba
+    overload); the plain path keeps numpy, which is fast in Python.  Both
+    compute the same sums, in the same order but for BLAS's blocking.
+    """
+    def register(fun):
+        if numba is not None:
+            # numba's typing function takes the implementation's arguments
+            arguments = ', '.join(inspect.signature(loops).parameters)
+            namespace = {'loops': loops}
+            exec(f"def typing({arguments}):\n    return loops", namespace)
+            numba.extending.overload(fun, jit_options={'cache': True})(
+                namespace['typing'])
+        return fun
+    return register
+
+
+def _matvec_loops(A, v):
+    out = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * v[j]
+        out[i] = acc
+    return out
+
+
+@primitive(_matvec_loops)
+def matvec(A, v):
+    """``A @ v``."""
+    return A @ v
+
+
+def _dot_loops(a, b):
+    acc = 0.0
+    for i in range(a.size):
+        acc += a[i] * b[i]
+    return acc
+
+
+@primitive(_dot_loops)
+def dot(a, b):
+    """``a . b`` of two vectors."""
+    return float(a @ b)
+
+
+def _vecmat_loops(v, W, start, ncols):
+    out = np.zeros(ncols)
+    for i in range(v.size):
+        vi = v[i]
+        base = start + i * ncols
+        for j in range(ncols):
+            out[j] += vi * W[base + j]
+    return out
+
+
+@primitive(_vecmat_loops)
+def vecmat(v, W, start, ncols):
+    """``v @ M`` with ``M`` the ``(v.size, ncols)`` block of the flat `W`
+    from `start`, row-major."""
+    return v @ W[start:start + v.size * ncols].reshape(v.size, ncols)
+
+
+def _outer_loops(a, b):
+    out = np.empty(a.size * b.size)
+    for i in range(a.size):
+        for j in range(b.size):
+            out[i * b.size + j] = a[i] * b[j]
+    return out
+
+
+@primitive(_outer_loops)
+def outer(a, b):
+    """``np.outer(a, b).ravel()``."""
+    return np.outer(a, b).ravel()
+
+
+def _combine_loops(a, x, b, y):
+    out = np.empty(x.size)
+    for i in range(x.size):
+        out[i] = a * x[i] + b * y[i]
+    return out
+
+
+@primitive(_combine_loops)
+def combine(a, x, b, y):
+    """``a x + b y``."""
+    return a * x + b * y
+
+
+def _residual_loops(G, V, d, H, unmet):
+    F = np.empty(H.size)
+    for i in range(H.size):
+        acc = 0.0
+        for j in range(V.size):
+            acc += G[i, j] * V[j]
+        F[i] = acc + d[i] - H[i] - unmet[i]
+    return F
+
+
+@primitive(_residual_loops)
+def equation_residual(G, V, d, H, unmet):
+    """``G V + d - H - unmet``."""
+    return G @ V + d - H - unmet
+
+
+def _max_abs_loops(v):
+    out = 0.0
+    for i in range(v.size):
+        a = abs(v[i])
+        if not a <= out:        # NaN wins, as in numpy's max
+            out = a
+    return out
+
+
+@primitive(_max_abs_loops)
+def max_abs(v):
+    """``max |v|`` (0 for an empty vector; NaN if any entry is NaN)."""
+    return float(np.max(np.abs(v), initial=0.0))
+
+
+def _max_abs_difference_loops(a, b):
+    out = 0.0
+    for i in range(a.size):
+        d = abs(a[i] - b[i])
+        if not d <= out:
+            out = d
+    return out
+
+
+@primitive(_max_abs_difference_loops)
+def max_abs_difference(a, b):
+    """``max |a - b|``."""
+    return float(np.max(np.abs(a - b), initial=0.0))
+
+
+def _finite_loops(v):
+    for x in v.flat:
+        if not math.isfinite(x):
+            return False
+    return True
+
+
+@primitive(_finite_loops)
+def finite(v):
+    """Whether every entry of the array `v` is finite."""
+    return bool(np.all(np.isfinite(v)))
 
 
 @kernel
@@ -143,16 +296,31 @@ def features(z, part, row, tables, objects):
     Expanded in place, from the back, one factor at a time: no temporary
     per factor (allocations dominate at these sizes when compiled).
     """
-    out = np.empty(tables[4][part, row])
+    nfactors, code, param, index, size = tables
+    out = np.empty(size[part, row])
     out[0] = 1.0
     n = 1
-    for f in range(tables[0][part, row]):
-        c = factor_at(z, part, row, f, tables, objects, False)
-        p = c.size
+    for f in range(nfactors[part, row]):
+        kind = code[part, row, f]
+        if kind == TRIG or kind == SINE:
+            # [1, sin z(, cos z)] without a temporary: the common case
+            value = z[index[part, row, f]]
+            s, c = math.sin(value), math.cos(value)
+            p = 3 if kind == TRIG else 2
+            for j in range(n - 1, -1, -1):
+                a = out[j]
+                out[j * p] = a
+                out[j * p + 1] = a * s
+                if p == 3:
+                    out[j * p + 2] = a * c
+            n *= p
+            continue
+        values = factor_at(z, part, row, f, tables, objects, False)
+        p = values.size
         for j in range(n - 1, -1, -1):
             a = out[j]
             for q in range(p):
-                out[j * p + q] = a * c[q]
+                out[j * p + q] = a * values[q]
         n *= p
     return out
 
@@ -184,10 +352,9 @@ def fold(x, W, layout, tables, objects):
     size = tables[4]
     folded = np.zeros((channel.size, max(1, size[1].max())))
     for r in range(channel.size):
-        phi = features(x, 0, r, tables, objects)
-        ns, nv = size[0, r], size[1, r]
-        block = np.ascontiguousarray(W[offset[r]:offset[r] + ns * nv])
-        folded[r, :nv] = phi @ block.reshape((ns, nv))
+        nv = size[1, r]
+        folded[r, :nv] = vecmat(features(x, 0, r, tables, objects), W,
+                                offset[r], nv)
     return folded
 
 
@@ -201,7 +368,7 @@ def network_output(V, folded, nstates, layout, tables, objects):
     for r in range(channel.size):
         if r == 0 or group[r] != group[r - 1]:
             phi = features(V, 1, r, tables, objects)
-        d[channel[r]] = folded[r, :size[1, r]] @ phi
+        d[channel[r]] = dot(folded[r, :size[1, r]], phi)
     return d
 
 
@@ -236,14 +403,14 @@ def robust_rate(phi, W, e, gamma, sigma, emod, bound, tolerance):
     ``1 - f`` (zero on the bound, so ``||W||`` never crosses it).  `e` is
     already through the dead zone (`dead_zone_error`).
     """
-    y = gamma * (e * phi - (sigma + emod * abs(e)) * W)
+    y = combine(gamma * e, phi, -gamma * (sigma + emod * abs(e)), W)
     if not math.isinf(bound):
-        outward = W @ y
+        outward = dot(W, y)
         if outward > 0.0:
-            norm2, bound2 = W @ W, bound * bound
+            norm2, bound2 = dot(W, W), bound * bound
             f = ((1.0 + tolerance) * norm2 - bound2) / (tolerance * bound2)
             if f > 0.0:
-                y = y - W * (outward / norm2 * f)
+                y = combine(1.0, y, -(outward / norm2 * f), W)
     return y
 
 
@@ -258,10 +425,12 @@ def weight_rates(x, V, W, error, gamma, sigma, emod, dead_zone, bound,
     """
     channel, offset, group = layout
     dW = np.zeros(W.size)
+    phi_v = np.ones(1)
     for r in range(channel.size):
         i = channel[r]
-        phi = np.outer(features(x, 0, r, tables, objects),
-                       features(V, 1, r, tables, objects)).ravel()
+        if r == 0 or group[r] != group[r - 1]:
+            phi_v = features(V, 1, r, tables, objects)
+        phi = outer(features(x, 0, r, tables, objects), phi_v)
         a, b = offset[r], offset[r] + phi.size
         dW[a:b] = robust_rate(phi, W[a:b], dead_zone_error(error[i],
                                                             dead_zone[i]),
@@ -331,19 +500,6 @@ def mrac_rates(x, xm, r, phi, gains, PB, gamma, sigma, emod, dead_zone,
 
 
 @kernel
-def matvec(A, v):
-    """``A @ v`` by plain loops: for the small G here, BLAS's call overhead
-    is several times the work when compiled."""
-    out = np.zeros(A.shape[0])
-    for i in range(A.shape[0]):
-        acc = 0.0
-        for j in range(A.shape[1]):
-            acc += A[i, j] * v[j]
-        out[i] = acc
-    return out
-
-
-@kernel
 def condition_number(G, Ginv):
     """1-norm condition number of `G` from its inverse: cheap for small G."""
     return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
@@ -359,7 +515,7 @@ def invert(G, max_condition):
     """
     n = G.shape[0]
     empty = np.zeros((0, 0))
-    if not np.all(np.isfinite(G)):
+    if not finite(G):
         return empty
     M = G.copy()
     inv = np.eye(n)
@@ -398,7 +554,7 @@ def allocation_map(G, winv, max_condition):
     n, m = G.shape
     if n == m:
         return invert(G, max_condition)
-    if not np.all(np.isfinite(G)):
+    if not finite(G):
         return np.zeros((0, 0))
     WGt = np.empty((m, n))      # W^-1 G^T
     for j in range(m):
@@ -413,7 +569,7 @@ def allocation_map(G, winv, max_condition):
 @kernel
 def control_target(fstar, f0, K, x, xa, xd):
     """``H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)`` (paper eq. 83)."""
-    return fstar - K @ (xa - xd) - (x - xa) - f0
+    return fstar - matvec(K, xa - xd) - (x - xa) - f0
 
 
 @kernel
@@ -449,15 +605,15 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     V = V0.copy()
     network, d = total_dhat(V, folded, n, layout, tables, objects, known)
     last = rate = 0.0
-    residual = np.inf
+    size = np.inf
     unmet = np.zeros(n)
     for k in range(maxiter + 1):
-        F = matvec(G, V) + d - H - unmet
-        residual = np.max(np.abs(F))
-        if not np.isfinite(residual):
-            return V, network, k, residual, NONFINITE, rate
-        if residual <= scale and (allocator is None or k > 0):
-            return V, network, k, residual, CONVERGED, rate
+        F = equation_residual(G, V, d, H, unmet)
+        size = max_abs(F)
+        if not np.isfinite(size):
+            return V, network, k, size, NONFINITE, rate
+        if size <= scale and (allocator is None or k > 0):
+            return V, network, k, size, CONVERGED, rate
         if k == maxiter:
             break
         if newton:
@@ -466,19 +622,19 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
                 J = J + known.jacobian(V)
             Jinv = invert(J, max_condition)
             if Jinv.size == 0:      # the Jacobian went singular
-                return V, network, k, residual, NOT_CONVERGED, rate
+                return V, network, k, size, NOT_CONVERGED, rate
             V_new = V - matvec(Jinv, F)
         elif allocator is not None:
             V_new, unmet = allocator.allocate(H - d)
         else:
             V_new = matvec(Ginv, H - d)
-        length = np.max(np.abs(V_new - V))
+        length = max_abs_difference(V_new, V)
         if last > 0 and np.isfinite(length):
             rate = length / last
         last = length
         V = V_new
         network, d = total_dhat(V, folded, n, layout, tables, objects, known)
-    return V, network, maxiter, residual, NOT_CONVERGED, rate
+    return V, network, maxiter, size, NOT_CONVERGED, rate
 
 
 @kernel
@@ -499,8 +655,8 @@ def pack_outputs(V, dhat, iterations, residual, status, rate):
     y[nv + nd + 1] = residual
     y[nv + nd + 2] = status
     y[nv + nd + 3] = rate
-    if not np.all(np.isfinite(y)):
-        finite_V = np.all(np.isfinite(V))
+    if not finite(y):
+        finite_V = finite(V)
         for i in range(y.size):
             if np.isnan(y[i]):
                 y[i] = 0.0
@@ -529,7 +685,7 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
     V0 = np.zeros(max(n, ninputs))
     V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
     H = control_target(fstar, f0, K, x, xa, xn)
-    if not (np.all(np.isfinite(G)) and np.all(np.isfinite(H))):
+    if not (finite(G) and finite(H)):
         return pack_outputs(V0, np.zeros(n), 0, np.inf, NONFINITE, 0.0)
     if Ginv.size == 0 and allocator is None:
         Ginv = allocation_map(G, winv, max_condition)

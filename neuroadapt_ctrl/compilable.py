@@ -25,9 +25,9 @@ class ArrayFunction:
     """``fun(..., p)`` called as ``(..., params)``: ``p`` the values of
     `names` in the params dict, in order (see `compilable`)."""
 
-    def __init__(self, fun, names):
+    def __init__(self, fun, names, defaults=None):
         self.fun, self.names = fun, names
-        self.vector = once_per_params(_Vector(fun, names))
+        self.vector = once_per_params(_Vector(fun, names, defaults or {}))
 
     def __call__(self, *args):
         return self.fun(*args[:-1], self.vector(args[-1]))
@@ -36,10 +36,11 @@ class ArrayFunction:
 class _Vector:
     """``params -> [params[name] for name in names]`` as a float vector."""
 
-    def __init__(self, fun, names):
-        self.fun, self.names = fun, names
+    def __init__(self, fun, names, defaults):
+        self.fun, self.names, self.defaults = fun, names, defaults
 
     def __call__(self, params):
+        params = {**self.defaults, **params}
         missing = [name for name in self.names if name not in params]
         if missing:
             raise ct.ControlArgument(
@@ -72,7 +73,9 @@ def compilable(fun, params=()):
         of the parameters `params`, in order.  A numba dispatcher
         (``@numba.njit``) is accepted; its Python function is used.
     params : sequence of str or dict
-        The names of the parameters ``p`` holds (a dict: its keys, in order).
+        The names of the parameters ``p`` holds; a dict gives their
+        defaults too (its keys, in order), used where a call's params lack
+        one.
 
     Returns
     -------
@@ -100,7 +103,8 @@ def compilable(fun, params=()):
         raise ct.ControlArgument(
             f"params: expected parameter names (strings, or a dict), got "
             f"{_short(params)}")
-    return ArrayFunction(fun, tuple(params))
+    return ArrayFunction(fun, tuple(params),
+                         dict(params) if isinstance(params, dict) else None)
 
 
 def compilable_system(updfcn, outfcn=None, params=None, **keywords):
@@ -139,8 +143,8 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
         raise ct.ControlArgument(
             f"params: expected a dict of parameter defaults, got "
             f"{_short(params)}")
-    update = compilable(updfcn, list(params))
-    output = None if outfcn is None else compilable(outfcn, list(params))
+    update = compilable(updfcn, params)
+    output = None if outfcn is None else compilable(outfcn, params)
     sys = ct.nlsys(update, output, params=params, **keywords)
     update.vector(sys.params)       # the defaults are numbers
     return sys

@@ -1,24 +1,38 @@
 """A fused loop compiled whole: every block, the wiring and RK4 in numba.
 
 `fuse` orders a loop's blocks once; here that order becomes the source of
-one function, ``evaluate(t, x, u, data, fault)``, which calls each block's
-*compiled form* in turn, and of a fixed-step RK4 driver around it, both
-compiled by numba.  A block's compiled form is a function ``(t, x, u,
-data)`` numba compiles, calling the same kernels (`_kernels`) as the
-block's Python function, and ``pack(params) -> data``, the block's
-parameters as numbers, read once per simulation.  Forms come from the
-block's functions by the rules below (one per kind of library block and
-wrapper, and `compilable` user functions); a block without one is named
-by `NotCompilable`.
+a module: each block's *compiled form*, ``evaluate(t, x, u, data,
+fault)`` calling them in that order, ``rates`` and a fixed-step RK4 driver
+(`simulate`).  The module is written to a cache directory under the hash
+of its text and of every source file it calls, and imported, so numba
+caches its compiled code on disk: a second process (a sweep's worker, the
+next session) loads it instead of compiling.
 
-Faults: what the Python path raises or warns about (a failed solve, a
-non-finite value from a block) is not raised in compiled code.  A form
+A block's compiled form is the source of a function ``(t, x, u, data)``
+that calls the same kernels (`_kernels`) as the block's Python function,
+with ``pack(params) -> data``, the block's parameters as numbers, read
+once per simulation.  Forms come from the block's functions by the rules
+below (one per kind of library block and wrapper; `compilable` user
+functions are compiled as they are); a block without one is named by
+`NotCompilable`.
+
+Faults: what the Python path raises or warns about (a failed solve, an
+``adapt`` input outside [0, 1]) is not raised in compiled code.  A form
 that can fault sets ``fault[0]``; the driver stops at the first fault or
-non-finite rate and reports the point, and the Python path is evaluated
-there, so the error raised is the Python path's own (the solve history
-the messages read is shared, see `SolveHistory`).
+non-finite rate and reports the point, and the caller evaluates the
+Python path there, so the error raised is the Python path's own (the
+solve history its messages read is shared, see `SolveHistory`).
 """
 
+import ast
+import hashlib
+import importlib.util
+import inspect
+import os
+import sys
+import tempfile
+import textwrap
+import warnings
 
 import numpy as np
 import control as ct
@@ -27,7 +41,7 @@ from . import _kernels
 from ._kernels import numba
 from ._memo import _Memo
 from ._signals import no_states
-from .compilable import ArrayFunction, jit
+from .compilable import ArrayFunction
 from .solver import MAX_CONDITION
 
 __all__ = ['NotCompilable', 'CompiledPathWarning']
@@ -42,19 +56,19 @@ class CompiledPathWarning(UserWarning):
     form (see the guide, "Compiled simulation")."""
 
 
-def _jit(fun):
-    return numba.njit(fun) if numba is not None else fun
-
-
 class Form:
-    """A compiled form: ``fun(t, x, u, data[, fault])`` and ``pack(params)``."""
+    """A compiled form: ``pack(params) -> data`` and either `fun` (a user
+    function, compiled as it is) or `template`, the source of a function
+    with ``{name}`` and one field per entry of `calls` (the forms it
+    calls)."""
 
-    def __init__(self, fun, pack, faults=False):
-        self.fun, self.pack, self.faults = fun, pack, faults
+    def __init__(self, pack, fun=None, template=None, calls=None,
+                 faults=False):
+        self.pack, self.fun, self.template = pack, fun, template
+        self.calls, self.faults = calls or {}, faults
 
 
 _RULES = {}
-_CLOSURES = {}
 
 
 def _rule(*types):
@@ -63,14 +77,6 @@ def _rule(*types):
             _RULES[kind] = rule
         return rule
     return register
-
-
-def _closure(key, make):
-    """``make()`` once per key: loops built alike share compiled code."""
-    made = _CLOSURES.get(key)
-    if made is None:
-        made = _CLOSURES[key] = _jit(make())
-    return made
 
 
 def form(fun, what):
@@ -90,16 +96,47 @@ def _then(pack, mapping):
     return lambda params: pack(mapping(params))
 
 
+def _template(text, **constants):
+    """A template with its constants filled in (``{name}`` and the calls
+    stay fields)."""
+    text = textwrap.dedent(text).strip('\n') + '\n'
+    for key, value in constants.items():
+        text = text.replace('{' + key + '}', repr(value))
+    return text
+
+
+def specialised(kernel, argument):
+    """The source of a kernel taking a function `argument`, as a template
+    in which that argument is the call ``{<argument>}``: numba cannot cache
+    code that is handed a function, so the function is written in."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(
+        _kernels._SOURCES[kernel])))
+    fun = tree.body[0]
+    fun.decorator_list = []
+    fun.name = '__name__'
+    fun.args.args = [a for a in fun.args.args if a.arg != argument]
+    for node in ast.walk(fun):
+        if isinstance(node, ast.Name) and node.id == argument:
+            node.id = f'__{argument}__'
+    text = ast.unparse(fun).replace('{', '{{').replace('}', '}}')
+    return text.replace('__name__', '{name}').replace(
+        f'__{argument}__', '{' + argument + '}') + '\n'
+
+
 # --- wrappers and user functions ---------------------------------------------
 
 @_rule(ArrayFunction)
 def _array_function(fun, what):
-    return Form(jit(fun.fun), fun.vector)
+    return Form(fun.vector, fun=fun.fun)
 
 
 @_rule(_Memo)
 def _memo(fun, what):
     return form(fun.fun, what)
+
+
+def _passing(inner, pack):
+    return Form(pack, inner.fun, inner.template, inner.calls, inner.faults)
 
 
 def _register_wrappers():
@@ -109,76 +146,66 @@ def _register_wrappers():
     @_rule(_UserFunction)
     def _user_function(fun, what):
         inner = form(fun.fun, what)
-        if fun.local is None:
-            return inner
-        return Form(inner.fun, _then(inner.pack, fun.local), inner.faults)
+        return inner if fun.local is None else _passing(
+            inner, _then(inner.pack, fun.local))
 
     @_rule(_KnownModel)
     def _known_model(fun, what):
         inner = form(fun.updfcn, what)
-        return Form(inner.fun, _then(inner.pack, fun.merged))
+        return _passing(inner, _then(inner.pack, fun.merged))
 
     @_rule(_Reading)
     def _reading(fun, what):
         inner = form(fun.fun, what)
-        return Form(inner.fun, _then(inner.pack, fun.mapping))
+        return _passing(inner, _then(inner.pack, fun.mapping))
 
     @_rule(_Drift)
     def _drift(fun, what):
-        f, m = form(fun.f, what), fun.zero.size
-
-        def make():
-            model = f.fun
-
-            def drift(t, x, data):
-                return model(t, x, np.zeros(m), data)
-            return drift
-        return Form(_closure(('drift', f.fun, m), make), f.pack)
+        f = form(fun.f, what)
+        return Form(f.pack, template=_template('''
+            def {name}(t, x, data):
+                return {model}(t, x, np.zeros({m}), data)
+            ''', m=int(fun.zero.size)), calls={'model': f})
 
     @_rule(_Constant)
     def _constant(fun, what):
         matrix = np.ascontiguousarray(fun.matrix, dtype=float)
-        return Form(_constant_value, lambda params: matrix)
+        return Form(lambda params: matrix, template=_CONSTANT)
 
     @_rule(_ControlMap)
     def _control_map(fun, what):
         f = form(fun.f, what)
         steps, eps = np.asarray(fun.steps, dtype=float), float(fun.eps)
-
-        def make():
-            model, difference = f.fun, _kernels.compiled.central_difference
-
-            def control_map(t, x, data):
-                return difference(model, t, x, data[1], data[2], data[0])
-            return control_map
-        return Form(_closure(('g0', f.fun), make),
-                    lambda params: (f.pack(params), steps, eps))
+        difference = Form(None, template=specialised('central_difference',
+                                                     'f'), calls={'f': f})
+        return Form(lambda params: (f.pack(params), steps, eps),
+                    template=_template('''
+            def {name}(t, x, data):
+                return {difference}(t, x, data[1], data[2], data[0])
+            '''), calls={'difference': difference})
 
 
-@_jit
-def _constant_value(t, x, data):
-    return data
+_CONSTANT = _template('''
+    def {name}(t, x, data):
+        return data
+    ''')
 
 
 def control_map_form(split):
-    """``G(t, x, data) = [g0(X) C(X)]`` of a split, compiled."""
+    """The form of ``G(t, x) = [g0(X) C(X)]`` of a split."""
     g0 = form(split.g0, 'g0')
     n, m, ns = split.nstates, split.ninputs, split.nslack
     if not ns:
         return g0
     C = form(split.slack, 'slack matrix')
-
-    def make():
-        g0f, Cf = g0.fun, C.fun
-
-        def control_map(t, x, data):
-            G = np.empty((n, m + ns))
-            G[:, :m] = g0f(t, x, data[0])
-            G[:, m:] = Cf(t, x, data[1])
+    return Form(lambda params: (g0.pack(params), C.pack(params)),
+                template=_template('''
+        def {name}(t, x, data):
+            G = np.empty(({n}, {columns}))
+            G[:, :{m}] = {g0}(t, x, data[0])
+            G[:, {m}:] = {slack}(t, x, data[1])
             return G
-        return control_map
-    return Form(_closure(('G', g0.fun, C.fun, n, m, ns), make),
-                lambda params: (g0.pack(params), C.pack(params)))
+        ''', n=n, m=m, columns=m + ns), calls={'g0': g0, 'slack': C})
 
 
 # --- the library's blocks ----------------------------------------------------
@@ -203,36 +230,30 @@ def _register_blocks():
         fstar = form(fun.nominal_rhs, 'nominal model')
         f0 = form(fun.split.f0, 'drift f0')
         if fun.constant_G is not None:
-            G = Form(_constant_value, lambda params: fun.constant_G)
+            G = Form(lambda params: fun.constant_G, template=_CONSTANT)
         else:
             G = control_map_form(fun.split)
-        n, m, ns, newton = fun.n, fun.m, fun.ns, bool(fun.newton)
-        layout, tables, winv, Ginv = fun.layout, fun.tables, fun.winv, fun.Ginv
-
-        def make():
-            model, drift, control_map = fstar.fun, f0.fun, G.fun
-            solve, unsolved = _kernels.compiled.solve, _kernels.compiled.unsolved
-
-            def output(t, _, u, data):
-                (pf, p0, pG, K, tol, maxiter, Ginv, winv, layout,
-                 tables) = data
-                if not np.all(np.isfinite(u)):
-                    return unsolved(u, n, m, m + ns)
-                x = u[:n]
-                return solve(u, model(t, u[2 * n:3 * n], u[3 * n:3 * n + m],
-                                      pf),
-                             drift(t, x, p0), control_map(t, x, pG), Ginv,
-                             winv, K, tol, maxiter, newton, MAX_CONDITION, m,
-                             layout, tables, None, None, None)
-            return output
+        n, m, ns = fun.n, fun.m, fun.ns
 
         def pack(params):
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
-                    p['K'], float(p['tol']), int(p['maxiter']), Ginv, winv,
-                    layout, tables)
-        key = ('solve', fstar.fun, f0.fun, G.fun, n, m, ns, newton)
-        return Form(_closure(key, make), pack)
+                    p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
+                    fun.winv, fun.layout, fun.tables)
+        return Form(pack, template=_template('''
+            def {name}(t, _, u, data):
+                pf, p0, pG, K, tol, maxiter, Ginv, winv, layout, tables = data
+                if not kernels.finite(u):
+                    return kernels.unsolved(u, {n}, {m}, {nv})
+                x = u[:{n}]
+                fstar = {model}(t, u[{n2}:{n3}], u[{n3}:{n3m}], pf)
+                return kernels.solve(
+                    u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
+                    Ginv, winv, K, tol, maxiter, {newton}, {max_condition},
+                    {m}, layout, tables, None, None, None)
+            ''', n=n, m=m, nv=m + ns, n2=2 * n, n3=3 * n, n3m=3 * n + m,
+            newton=bool(fun.newton), max_condition=MAX_CONDITION),
+            calls={'model': fstar, 'drift': f0, 'control_map': G})
 
     @_rule(_ApproximateUpdate)
     def _approximate(fun, what):
@@ -242,76 +263,68 @@ def _register_blocks():
         split = fun.split
         f0, G = form(split.f0, 'drift f0'), control_map_form(split)
         n, m, ns = split.nstates, split.ninputs, split.nslack
-        stops = {'raise': 2, 'warn': 1, 'ignore': 0}[fun.on_failure]
         history = fun.history
-
-        def make():
-            drift, control_map = f0.fun, G.fun
-            rate, record = _kernels.compiled.approximate_rate, \
-                _kernels.compiled.record_solve
-            CONVERGED, NONFINITE = _kernels.CONVERGED, _kernels.NONFINITE
-            status_at = 2 * n + m + ns
-
-            def update(t, xa, inputs, data, fault):
+        return Form(
+            lambda params: (f0.pack(params), G.pack(params),
+                            *history.arrays()),
+            template=_template('''
+            def {name}(t, xa, inputs, data, fault):
                 p0, pG, meta, times, states, residuals, first = data
-                x = inputs[:n]
-                status = inputs[status_at]
-                if status != CONVERGED:
-                    if status == NONFINITE or stops:
+                x = inputs[:{n}]
+                status = inputs[{status}]
+                if status != {converged}:
+                    if status == {nonfinite} or {stops}:
                         fault[0] = 1.0      # the Python path raises or warns
                 elif t != meta[1]:
-                    record(meta, times, states, residuals, first, t, x,
-                           inputs[status_at + 1])
-                return rate(drift(t, x, p0), control_map(t, x, pG),
-                            inputs[n:n + m + ns], inputs[n + m + ns:status_at],
-                            x, xa)
-            return update
-        key = ('approximate', f0.fun, G.fun, n, m, ns, stops)
-        return Form(_closure(key, make),
-                    lambda params: (f0.pack(params), G.pack(params),
-                                    *history.arrays()), faults=True)
+                    kernels.record_solve(meta, times, states, residuals,
+                                         first, t, x, inputs[{status} + 1])
+                return kernels.approximate_rate(
+                    {drift}(t, x, p0), {control_map}(t, x, pG),
+                    inputs[{n}:{dhat}], inputs[{dhat}:{status}], x, xa)
+            ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
+                converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
+                stops=fun.on_failure != 'ignore'),
+            calls={'drift': f0, 'control_map': G}, faults=True)
 
     @_rule(_WeightUpdate)
     def _weight_update(fun, what):
         if fun.kernels is not _kernels.compiled:
             raise NotCompilable("it runs on the uncompiled kernels "
                                 "(compiled=False, or a factor without code)")
-        n, ni, enable = fun.ix.stop, fun.iv.stop, fun.enable
-        has_enable = enable is not None
-
-        def make():
-            rates = _kernels.compiled.weight_rates
-
-            def update(t, W, inputs, data, fault):
-                gamma, sigma, options, layout, tables = data
-                adapt = 1.0
-                if has_enable:
-                    adapt = inputs[ni]
-                    if not 0.0 <= adapt <= 1.0:
-                        fault[0] = 1.0      # the Python path raises
-                    if adapt == 0.0:
-                        return np.zeros(W.size)
-                x = inputs[:n]
-                emod, dead_zone, bound, tolerance = options
-                dW = rates(x, inputs[2 * n:ni], W, x - inputs[n:2 * n], gamma,
-                           sigma, emod, dead_zone, bound, tolerance, layout,
-                           tables, None)
-                return dW * adapt if adapt != 1.0 else dW
-            return update
+        n, ni = fun.ix.stop, fun.iv.stop
+        enable = fun.enable is not None
 
         def pack(params):
             gamma, sigma = fun.gains(params)
             return (gamma, sigma, tuple(fun.options), fun.layout, fun.tables)
-        return Form(_closure(('law', n, ni, has_enable), make), pack,
-                    faults=True)
+        return Form(pack, template=_template('''
+            def {name}(t, W, inputs, data, fault):
+                gamma, sigma, options, layout, tables = data
+                emod, dead_zone, bound, tolerance = options
+                adapt = inputs[{ni}] if {enable} else 1.0
+                if not 0.0 <= adapt <= 1.0:
+                    fault[0] = 1.0          # the Python path raises
+                if adapt == 0.0:
+                    return np.zeros(W.size)
+                x = inputs[:{n}]
+                dW = kernels.weight_rates(
+                    x, inputs[{n2}:{ni}], W, x - inputs[{n}:{n2}], gamma,
+                    sigma, emod, dead_zone, bound, tolerance, layout, tables,
+                    None)
+                return dW * adapt if adapt != 1.0 else dW
+            ''', n=n, n2=2 * n, ni=ni, enable=enable), faults=True)
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):
-        ueq = np.asarray(fun.ueq, dtype=float).reshape(-1)
         gain = np.ascontiguousarray(fun.gain, dtype=float)
+        ueq = np.asarray(fun.ueq, dtype=float).reshape(-1)
         xeq = np.asarray(fun.xeq, dtype=float).reshape(-1) * np.ones(
             gain.shape[1])
-        return Form(_state_feedback_form, lambda params: (ueq, gain, xeq))
+        return Form(lambda params: (ueq, gain, xeq), template=_template('''
+            def {name}(t, x, u, data):
+                ueq, gain, xeq = data
+                return kernels.state_feedback(ueq, gain, u, xeq)
+            '''))
 
     @_rule(_DynamicInversion)
     def _dynamic_inversion(fun, what):
@@ -325,33 +338,31 @@ def _register_blocks():
         probes = np.array(fun.u_probes, dtype=float)
         pos, vel = np.asarray(fun.pos), np.asarray(fun.vel)
 
-        def make():
-            model = rows.fun
-            demand, inverse = _kernels.compiled.tracking_demand, \
-                _kernels.compiled.affine_inverse
-
-            def output(t, _, inputs, data):
-                (p, Kp, Kd, pos, vel, u_zero, probes, probe, limit) = data
-                x = inputs[:n]
-                desired = demand(x, inputs[n:n + m], inputs[n + m:n + 2 * m],
-                                 inputs[n + 2 * m:n + 3 * m], pos, vel, Kp, Kd)
-                q = model(t, x, u_zero, p)[vel]
-                B = np.empty((m, m))
-                for k in range(m):
-                    B[:, k] = (model(t, x, probes[k], p)[vel] - q) / probe
-                w, clipped = inverse(q, B, desired, limit, MAX_CONDITION)
-                u = np.arctanh(w)
-                out = np.empty(m + 2)
-                out[:m] = u
-                out[m] = clipped
-                out[m + 1] = np.max(np.abs(model(t, x, u, p)[vel] - desired))
-                return out
-            return output
-
         def pack(params):
             return (rows.pack(fun.merged(params)), fun.Kp, fun.Kd, pos, vel,
                     u_zero, probes, float(fun.probe), float(fun.limit))
-        return Form(_closure(('di', rows.fun, n, m), make), pack)
+        return Form(pack, template=_template('''
+            def {name}(t, _, inputs, data):
+                p, Kp, Kd, pos, vel, u_zero, probes, probe, limit = data
+                x = inputs[:{n}]
+                desired = kernels.tracking_demand(
+                    x, inputs[{n}:{nm}], inputs[{nm}:{n2m}],
+                    inputs[{n2m}:{n3m}], pos, vel, Kp, Kd)
+                q = {model}(t, x, u_zero, p)[vel]
+                B = np.empty(({m}, {m}))
+                for k in range({m}):
+                    B[:, k] = ({model}(t, x, probes[k], p)[vel] - q) / probe
+                w, clipped = kernels.affine_inverse(q, B, desired, limit,
+                                                    {max_condition})
+                u = np.arctanh(w)
+                out = np.empty({m} + 2)
+                out[:{m}] = u
+                out[{m}] = clipped
+                out[{m} + 1] = np.max(np.abs({model}(t, x, u, p)[vel]
+                                              - desired))
+                return out
+            ''', n=n, m=m, nm=n + m, n2m=n + 2 * m, n3m=n + 3 * m,
+            max_condition=MAX_CONDITION), calls={'model': rows})
 
     @_rule(_Reference)
     def _reference(fun, what):
@@ -363,32 +374,23 @@ def _register_blocks():
         amplitude = np.asarray(fun.r.amplitude, dtype=float) * np.ones(
             fun.size)
         omega = float(fun.r.omega)
-        return Form(_sinusoid_form, lambda params: (amplitude, omega))
+        return Form(lambda params: (amplitude, omega), template=_template('''
+            def {name}(t, x, u, data):
+                amplitude, omega = data
+                out = np.empty(3 * {size})
+                for order in range(3):
+                    for k in range({size}):
+                        out[order * {size} + k] = kernels.sinusoid(
+                            amplitude[k], omega, order, t)
+                return out
+            ''', size=int(fun.size)))
 
 
-@_jit
-def _state_feedback_form(t, x, u, data):
-    ueq, gain, xeq = data
-    return _kernels.state_feedback(ueq, gain, u, xeq)
-
-
-@_jit
-def _sinusoid_form(t, x, u, data):
-    amplitude, omega = data
-    size = amplitude.size
-    out = np.empty(3 * size)
-    for order in range(3):
-        for k in range(size):
-            out[order * size + k] = _kernels.sinusoid(
-                amplitude[k], omega, order, t)
-    return out
-
-
-@_jit
-def _linear_form(t, x, u, data):
-    M, N = data
-    return _kernels.matvec(M, x) + _kernels.matvec(N, u)
-
+_LINEAR = _template('''
+    def {name}(t, x, u, data):
+        M, N = data
+        return kernels.matvec(M, x) + kernels.matvec(N, u)
+    ''')
 
 _registered = []
 
@@ -406,8 +408,8 @@ def block_forms(block):
     if isinstance(block, ct.StateSpace):
         A, B, C, D = (np.ascontiguousarray(M, dtype=float)
                       for M in (block.A, block.B, block.C, block.D))
-        return (Form(_linear_form, lambda params: (C, D)),
-                Form(_linear_form, lambda params: (A, B))
+        return (Form(lambda params: (C, D), template=_LINEAR),
+                Form(lambda params: (A, B), template=_LINEAR)
                 if block.nstates else None)
     if not isinstance(block, ct.NonlinearIOSystem) or isinstance(
             block, ct.InterconnectedSystem):
@@ -420,34 +422,165 @@ def block_forms(block):
     return output, update
 
 
-# --- the loop: its wiring as source, and the RK4 driver ------------------------
+# --- the loop: its wiring as a module, and the RK4 driver ----------------------
+
+def jit_cached(fun):
+    """numba's compiler with its disk cache (the generated modules' own)."""
+    return numba.njit(cache=True)(fun) if numba is not None else fun
+
+
+def jit_uncached(fun):
+    """numba's compiler for a module run from memory (not cacheable)."""
+    return numba.njit(fun) if numba is not None else fun
+
+
+def inline_cached(fun):
+    """numba's compiler, the function inlined where it is called: numba
+    optimises each compiled function with all it calls, so every level
+    of calls would optimise the kernels again."""
+    return numba.njit(cache=True, inline='always')(fun) \
+        if numba is not None else fun
+
+
+def inline_uncached(fun):
+    """`inline_cached` for a module run from memory."""
+    return numba.njit(inline='always')(fun) if numba is not None else fun
+
+
+class _Module:
+    """The source of a loop's module, form by form."""
+
+    def __init__(self):
+        self.header = ["import numpy as np",
+                       "from neuroadapt_ctrl import _kernels as kernels",
+                       "from neuroadapt_ctrl.compilable import jit as user_jit"]
+        self.lines, self.names, self.namespace = [], {}, {}
+        self.files = {_kernels.__file__, __file__}
+        self.cacheable = True
+
+    def emit(self, found):
+        """The name of a form's function, emitting it (once) if new."""
+        if found.fun is not None:
+            return self.function(found.fun)
+        calls = {key: self.emit(sub) for key, sub in found.calls.items()}
+        body = found.template.format(name='{name}', **calls)
+        name = self.names.get(body)
+        if name is None:
+            name = self.names[body] = f"f{len(self.names)}"
+            self.lines.append("@inline\n" + body.replace('{name}', name))
+        return name
+
+    def function(self, fun):
+        """A user's function, imported by name where it can be."""
+        name = self.names.get(fun)
+        if name is not None:
+            return name
+        name = self.names[fun] = f"user{len(self.names)}"
+        module = sys.modules.get(fun.__module__)
+        source = getattr(module, '__file__', None)
+        if source and fun.__qualname__ == fun.__name__ and \
+                getattr(module, fun.__name__, None) is fun:
+            self.header.append(
+                f"from {fun.__module__} import {fun.__name__} as _{name}")
+            self.files.add(source)
+        else:                       # a lambda or a closure: from memory
+            self.namespace[f"_{name}"] = fun
+            self.cacheable = False
+        self.lines.append(f"{name} = user_jit(_{name})")
+        return name
+
+    def text(self, glue):
+        how = 'cached' if self.cacheable else 'uncached'
+        return "\n".join(
+            self.header + [f"from neuroadapt_ctrl.compiled import "
+                           f"jit_{how} as jit, inline_{how} as inline", "",
+                           ""]
+            + ["\n\n".join(self.lines), "", glue, _DRIVER])
+
 
 def _gather_code(gather, var, name, namespace):
     """Source of ``gather(var)`` (see `fused._gather`)."""
     from .fused import _Product, _Slice, _Take, _Zeros
     if isinstance(gather, _Slice):
-        return f"{var}[{gather.first}:{gather.last}].copy()"
+        return f"{var}[{gather.first}:{gather.last}]"
     if isinstance(gather, _Take):
-        namespace[name] = np.asarray(gather.cols, dtype=np.int64)
+        cols = ", ".join(str(int(c)) for c in gather.cols)
+        namespace.append(f"{name} = np.array([{cols}], dtype=np.int64)")
         return f"{var}[{name}]"
     if isinstance(gather, _Zeros):
         return f"np.zeros({gather.zeros.size})"
     if isinstance(gather, _Product):
-        namespace[name] = np.ascontiguousarray(gather.sparse.toarray(),
-                                               dtype=float)
-        return f"matvec({name}, {var})"
+        dense = gather.sparse.toarray()
+        rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]"
+                         for row in dense)
+        namespace.append(f"{name} = np.array([{rows}])")
+        return f"kernels.matvec({name}, {var})"
     raise NotCompilable(f"no source for the connection {gather!r}")
 
 
-def _inputs_code(entry, tag, namespace):
+def _inputs_code(entry, tag, constants):
     _, _, _, from_outputs, from_inputs = entry
-    code = _gather_code(from_outputs, 'y', f'Y{tag}', namespace)
+    code = _gather_code(from_outputs, 'y', f'Y{tag}', constants)
     if from_inputs is not None:
-        code += " + " + _gather_code(from_inputs, 'u', f'U{tag}', namespace)
+        code += " + " + _gather_code(from_inputs, 'u', f'U{tag}', constants)
     return code
 
 
+def _glue(plan, module):
+    """The source of ``evaluate``, ``rates`` and ``evaluated`` for a fused
+    plan, and the (form, block) behind each ``data[k]``."""
+    forms, per_block, constants = [], {}, []
+
+    def call(entry, kind, inputs):
+        block, xs = entry[0], entry[1]
+        if id(block) not in per_block:
+            try:
+                per_block[id(block)] = block_forms(block)
+            except NotCompilable as reason:
+                raise NotCompilable(f"block {block.name!r}: {reason}") \
+                    from None
+        found = per_block[id(block)][0 if kind == 'out' else 1]
+        k = len(forms)
+        forms.append((found, block))
+        fault = ", fault" if found.faults else ""
+        return (f"{module.emit(found)}(t, x[{xs.start}:{xs.stop}], "
+                f"{inputs}, data[{k}]{fault})")
+
+    lines = ["@inline", "def evaluate(t, x, u, data, fault):",
+             f"    y = np.zeros({plan.y.size})"]
+    for ys, xs in plan.state_outputs:
+        lines.append(f"    y[{ys.start}:{ys.stop}] = x[{xs.start}:{xs.stop}]")
+    for entry in plan.sources:
+        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
+                     + call(entry, 'out', f"np.zeros({entry[0].ninputs})"))
+    for group, loops in plan.ordered:
+        if loops:
+            raise NotCompilable(
+                f"blocks {[e[0].name for e in group]} read each other (an "
+                f"algebraic loop the Python path settles by iteration)")
+        entry = group[0]
+        inputs = _inputs_code(entry, len(forms), constants)
+        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
+                     + call(entry, 'out', inputs))
+    lines.append("    return y")
+    lines += ["", "", "@jit", "def rates(t, x, u, data, fault, updates):",
+              "    y = evaluate(t, x, u, data, fault)",
+              f"    dx = np.zeros({plan.nstates})",
+              "    if updates:"]
+    for entry in plan.stateful:
+        xs = entry[1]
+        inputs = _inputs_code(entry, len(forms), constants)
+        lines.append(f"        dx[{xs.start}:{xs.stop}] = "
+                     + call(entry, 'upd', inputs))
+    out = _gather_code(plan.output_map, 'y', 'OUT', constants)
+    lines.append(f"    return dx, {out}")
+    noutputs = plan.output_map(plan.y).size
+    return "\n".join(constants + [f"NOUTPUTS = {noutputs}", "", ""]
+                     + lines) + "\n", forms
+
+
 _DRIVER = '''
+@jit
 def interpolate(T, U, t):
     """U at t, as simulate's _Interpolation (python-control's ufun)."""
     last = T.size - 1
@@ -456,6 +589,7 @@ def interpolate(T, U, t):
     return U[:, i - 1] * (1.0 - s) + U[:, i] * s
 
 
+@jit
 def run_rk4(T, U, x0, t_eval, h, data, fault):
     """Fixed-step RK4 as nac.RK4 steps and simulate samples it.
 
@@ -465,12 +599,13 @@ def run_rk4(T, U, x0, t_eval, h, data, fault):
     t_fail (RK4's own failure).
     """
     n, nt = x0.size, t_eval.size
+    full, only = nt >= 0, nt < 0     # not literals: one compilation of rates
     states = np.zeros((n, nt))
     outputs = np.zeros((NOUTPUTS, nt))
     t0, t_bound = T[0], T[-1]
     t, y = t0, x0.copy()
-    f, out = rates(t, y, interpolate(T, U, t), data, fault)
-    if fault[0] != 0.0 or not np.all(np.isfinite(f)):
+    f, out = rates(t, y, interpolate(T, U, t), data, fault, full)
+    if fault[0] != 0.0 or not kernels.finite(f):
         return states, outputs, 0, 1, t, y
     first, count = 0, 0
     while t < t_bound:
@@ -484,17 +619,18 @@ def run_rk4(T, U, x0, t_eval, h, data, fault):
         for j in range(3):
             tau = t + (step if j == 2 else step / 2)
             stage = y + (step if j == 2 else step / 2) * (f if j == 0 else k[j - 1])
-            if not np.all(np.isfinite(stage)):
+            if not kernels.finite(stage):
                 return states, outputs, first, 2, t, y
-            kj, _ = rates(tau, stage, interpolate(T, U, tau), data, fault)
+            kj, _ = rates(tau, stage, interpolate(T, U, tau), data, fault, full)
             k[j] = kj
-            if fault[0] != 0.0 or not np.all(np.isfinite(kj)):
+            if fault[0] != 0.0 or not kernels.finite(kj):
                 return states, outputs, first, 1, tau, stage
         y_new = y + step / 6 * (f + 2 * k[0] + 2 * k[1] + k[2])
-        if not np.all(np.isfinite(y_new)):
+        if not kernels.finite(y_new):
             return states, outputs, first, 2, t, y
-        f_new, out = rates(t_new, y_new, interpolate(T, U, t_new), data, fault)
-        if fault[0] != 0.0 or not np.all(np.isfinite(f_new)):
+        f_new, out = rates(t_new, y_new, interpolate(T, U, t_new), data, fault,
+                           full)
+        if fault[0] != 0.0 or not kernels.finite(f_new):
             return states, outputs, first, 1, t_new, y_new
         last = np.searchsorted(t_eval, t_new, side='right')
         for i in range(first, last):
@@ -507,69 +643,82 @@ def run_rk4(T, U, x0, t_eval, h, data, fault):
             h10 = s * (1 - s) ** 2
             h01 = s ** 2 * (3 - 2 * s)
             h11 = s ** 2 * (s - 1)
-            states[:, i] = (y * h00 + step * f * h10 + y_new * h01
-                            + step * f_new * h11)
-            outputs[:, i] = evaluated(t_eval[i], states[:, i],
-                                      interpolate(T, U, t_eval[i]), data, fault)
+            x_i = y * h00 + step * f * h10 + y_new * h01 + step * f_new * h11
+            states[:, i] = x_i
+            _, outputs[:, i] = rates(t_eval[i], x_i,
+                                     interpolate(T, U, t_eval[i]), data,
+                                     fault, only)
         first = last
         t, y, f = t_new, y_new, f_new
     return states, outputs, first, 0, t, y
 '''
 
 
-def _source(plan, namespace):
-    """The source of ``evaluate``, ``rates`` and ``outputs`` for a fused
-    plan, with the forms it calls (``F<k>`` in `namespace`, ``data[k]``)."""
-    forms, per_block = [], {}
+def cache_directory():
+    """Where the loops' modules (and numba's cache of them) are written:
+    ``$NEUROADAPT_CACHE_DIR``, else ``~/.cache/neuroadapt_ctrl``, else the
+    temporary directory."""
+    given = os.environ.get('NEUROADAPT_CACHE_DIR')
+    home = os.path.join(os.environ.get('XDG_CACHE_HOME') or os.path.join(
+        os.path.expanduser('~'), '.cache'), 'neuroadapt_ctrl')
+    for path in ([given] if given else []) + [
+            home, os.path.join(tempfile.gettempdir(),
+                               f"neuroadapt_ctrl-{os.getuid()}")]:
+        try:
+            os.makedirs(path, exist_ok=True)
+            if os.access(path, os.W_OK):
+                return path
+        except OSError:
+            continue
+    return None
 
-    def call(entry, kind, inputs):
-        block, xs = entry[0], entry[1]
-        if id(block) not in per_block:
-            try:
-                per_block[id(block)] = block_forms(block)
-            except NotCompilable as reason:
-                raise NotCompilable(f"block {block.name!r}: {reason}") \
-                    from None
-        found = per_block[id(block)][0 if kind == 'out' else 1]
-        k = len(forms)
-        forms.append((found, block))
-        namespace[f"F{k}"] = found.fun
-        fault = ", fault" if found.faults else ""
-        return (f"F{k}(t, x[{xs.start}:{xs.stop}].copy(), {inputs}, "
-                f"data[{k}]{fault})")
 
-    lines = ["def evaluate(t, x, u, data, fault):",
-             f"    y = np.zeros({plan.y.size})"]
-    for ys, xs in plan.state_outputs:
-        lines.append(f"    y[{ys.start}:{ys.stop}] = x[{xs.start}:{xs.stop}]")
-    for entry in plan.sources:
-        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
-                     + call(entry, 'out', f"np.zeros({entry[0].ninputs})"))
-    for group, loops in plan.ordered:
-        if loops:
-            raise NotCompilable(
-                f"blocks {[e[0].name for e in group]} read each other (an "
-                f"algebraic loop the Python path settles by iteration)")
-        entry = group[0]
-        inputs = _inputs_code(entry, len(forms), namespace)
-        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
-                     + call(entry, 'out', inputs))
-    lines.append("    return y")
-    lines += ["", "", "def rates(t, x, u, data, fault):",
-              "    y = evaluate(t, x, u, data, fault)",
-              f"    dx = np.empty({plan.nstates})"]
-    for entry in plan.stateful:
-        xs = entry[1]
-        inputs = _inputs_code(entry, len(forms), namespace)
-        lines.append(f"    dx[{xs.start}:{xs.stop}] = "
-                     + call(entry, 'upd', inputs))
-    out = _gather_code(plan.output_map, 'y', 'OUT', namespace)
-    lines.append(f"    return dx, {out}")
-    lines += ["", "", "def evaluated(t, x, u, data, fault):",
-              "    y = evaluate(t, x, u, data, fault)",
-              f"    return {out}"]
-    namespace['NOUTPUTS'] = plan.output_map(plan.y).size
-    return "\n".join(lines) + "\n" + _DRIVER, forms
+_MODULES = {}
+_FILE_HASHES = {}
+
+
+def _file_hash(path):
+    stamp = (path, os.path.getmtime(path), os.path.getsize(path))
+    digest = _FILE_HASHES.get(stamp)
+    if digest is None:
+        with open(path, 'rb') as handle:
+            digest = _FILE_HASHES[stamp] = hashlib.sha256(
+                handle.read()).hexdigest()
+    return digest
+
+
+def load_module(text, module):
+    """The loop's module: from the cache directory when every function it
+    calls can be imported by name (so numba caches it on disk), else run
+    from memory."""
+    digest = hashlib.sha256(text.encode())
+    for path in sorted(module.files):
+        digest.update(_file_hash(path).encode())
+    digest.update(str(getattr(numba, '__version__', None)).encode())
+    key = digest.hexdigest()[:20]
+    loaded = _MODULES.get(key)
+    if loaded is not None:
+        return loaded
+    name = f"neuroadapt_ctrl_loop_{key}"
+    directory = cache_directory() if module.cacheable else None
+    if directory is None:
+        namespace = dict(module.namespace, __name__=name)
+        exec(compile(text, f"<loop {key}>", 'exec'), namespace)
+        loaded = type(sys)(name)
+        vars(loaded).update(namespace)
+    else:
+        path = os.path.join(directory, name + '.py')
+        if not os.path.exists(path):
+            temporary = f"{path}.{os.getpid()}.tmp"
+            with open(temporary, 'w') as handle:
+                handle.write(text)
+            os.replace(temporary, path)     # atomic: workers may race
+        spec = importlib.util.spec_from_file_location(name, path)
+        loaded = importlib.util.module_from_spec(spec)
+        sys.modules[name] = loaded
+        spec.loader.exec_module(loaded)
+    _MODULES[key] = loaded
+    return loaded
 
 
 class CompiledLoop:
@@ -580,19 +729,24 @@ class CompiledLoop:
     fused : FusedSystem
         The loop; every block must have a compiled form, else
         `NotCompilable` names the first that has none.
+
+    Attributes
+    ----------
+    rates, run_rk4 : numba dispatchers
+        ``rates(t, x, u, data, fault, updates) -> (dx, y)`` (``dx`` zero
+        unless `updates`: outputs only) and the RK4 driver (see its
+        docstring in the module's source).
+    source : str
+        The module's text.
     """
 
     def __init__(self, fused):
-        namespace = {'np': np, 'matvec': _kernels.compiled.matvec}
-        source, self.forms = _source(fused._plan, namespace)
-        self.source = source
-        exec(compile(source, f"<compiled loop {fused.name}>", 'exec'),
-             namespace)
-        for name in ('interpolate', 'evaluate', 'rates', 'evaluated',
-                     'run_rk4'):
-            namespace[name] = _jit(namespace[name])
-        self.rates, self.outputs = namespace['rates'], namespace['evaluated']
-        self.run_rk4 = namespace['run_rk4']
+        module = _Module()
+        glue, self.forms = _glue(fused._plan, module)
+        self.source = module.text(glue)
+        loaded = load_module(self.source, module)
+        self.rates = loaded.rates
+        self.run_rk4 = loaded.run_rk4
         self.fault = np.zeros(1)
 
     def pack(self):
@@ -602,8 +756,8 @@ class CompiledLoop:
 
 
 def compiled_loop(fused):
-    """The fused loop's `CompiledLoop`, built once (None when it has none:
-    numba missing, or a block without a compiled form, `NotCompilable`)."""
+    """The fused loop's `CompiledLoop`, built once; `NotCompilable` when
+    numba is missing or a block has no compiled form."""
     loop = getattr(fused, '_compiled', None)
     if loop is None:
         if numba is None:
@@ -611,3 +765,106 @@ def compiled_loop(fused):
                                 "neuroadapt_ctrl[fast])")
         loop = fused._compiled = CompiledLoop(fused)
     return loop
+
+
+class CompiledRates:
+    """A fused loop's right-hand side and outputs on the compiled path.
+
+    What the compiled code flags (a fault, a non-finite rate) is handed to
+    the Python plan at the same point, which raises, warns or returns as
+    the Python path does.  The first evaluation after new parameters is
+    checked against the Python plan: a disagreement beyond rounding turns
+    the compiled path off with a `CompiledPathWarning` (it would be a bug
+    here, not the user's).
+    """
+
+    def __init__(self, fused, loop):
+        self.fused, self.loop = fused, loop
+        self.data, self.checked = None, False
+
+    def repack(self):
+        self.data, self.checked = None, False
+
+    def packed(self):
+        if self.data is None:
+            self.data = self.loop.pack()
+        return self.data
+
+    def check(self, t, x, u):
+        """The Python plan against the compiled code at one point: False
+        (and a warning) if they disagree."""
+        python = np.asarray(self.fused._plan.update(t, x, u), dtype=float)
+        fault = self.loop.fault
+        fault[0] = 0.0
+        try:
+            compiled, _ = self.loop.rates(t, x, u, self.packed(), fault, True)
+        except numba.core.errors.NumbaError as error:
+            self.fused._fast_rates = NotCompilable(
+                f"numba cannot compile it: "
+                f"{str(error).strip().splitlines()[0]}")
+            warnings.warn(f"{self.fused.name} runs on the Python path: "
+                          f"{self.fused._fast_rates}", CompiledPathWarning,
+                          stacklevel=4)
+            return False
+        flagged = fault[0] != 0.0
+        fault[0] = 0.0
+        scale = 1e-9 * (1.0 + np.abs(python))
+        if flagged or np.any(np.abs(compiled - python) > scale):
+            worst = int(np.argmax(np.abs(compiled - python) - scale))
+            warnings.warn(
+                f"{self.fused.name}: the compiled loop disagrees with the "
+                f"Python path at t = {t:.6g} (state "
+                f"{self.fused.state_labels[worst]!r}'s rate "
+                f"{compiled[worst]:.17g} against {python[worst]:.17g}); "
+                f"running the Python path (please report this)",
+                CompiledPathWarning, stacklevel=4)
+            self.fused._fast_rates = NotCompilable("it disagreed with the "
+                                                   "Python path")
+            return False
+        self.checked = True
+        return True
+
+    def rates(self, t, x, u):
+        fault = self.loop.fault
+        dx, _ = self.loop.rates(t, x, u, self.packed(), fault, True)
+        if fault[0] != 0.0 or not np.all(np.isfinite(dx)):
+            fault[0] = 0.0
+            return self.fused._plan.update(t, x, u)
+        return dx
+
+    def outputs(self, t, x, u):
+        fault = self.loop.fault
+        _, y = self.loop.rates(t, x, u, self.packed(), fault, False)
+        if fault[0] != 0.0 or not np.all(np.isfinite(y)):
+            fault[0] = 0.0
+            return self.fused._plan.output(t, x, u)
+        return y
+
+
+def compiled_rates(fused, choice=None, notice=None):
+    """The fused loop's `CompiledRates`, or None for the Python path.
+
+    `choice` is the user's ``compiled=``: None, compiled where it can
+    be; True, raise `ct.ControlArgument` where it cannot; False, never.
+    `notice` names the caller: falling back is then announced, once per
+    system, with a `CompiledPathWarning` naming the cause.
+    """
+    if choice is False:
+        return None
+    fast = fused.__dict__.get('_fast_rates')
+    if fast is None:
+        try:
+            fast = CompiledRates(fused, compiled_loop(fused))
+        except NotCompilable as reason:
+            fast = reason
+        fused._fast_rates = fast
+    if isinstance(fast, CompiledRates):
+        return fast
+    if choice:
+        raise ct.ControlArgument(
+            f"compiled: {fused.name} has no compiled path: {fast}")
+    if notice is not None and not fused.__dict__.get('_noticed'):
+        fused._noticed = True
+        warnings.warn(f"{notice}: {fused.name} runs on the Python path: "
+                      f"{fast}", CompiledPathWarning, stacklevel=3)
+    return None

@@ -94,7 +94,7 @@ class _Product:
         return self.sparse @ y
 
 
-def fuse(sys, name=None):
+def fuse(sys, name=None, compiled=None):
     """Turn an interconnected system into one system evaluated in one pass.
 
     Parameters
@@ -105,6 +105,12 @@ def fuse(sys, name=None):
         algebraic loop.
     name : str, optional
         Name of the fused system; default ``sys.name + '_fused'``.
+    compiled : bool, optional
+        Evaluate the loop compiled whole (`neuroadapt_ctrl.compiled`, numba):
+        None (default), where every block has a compiled form; True, raise
+        where one has not; False, never.  The code is compiled at the first
+        evaluation (seconds, once per kind of loop: it is cached on disk),
+        and checked against the Python path there.
 
     Returns
     -------
@@ -146,6 +152,9 @@ def fuse(sys, name=None):
             f"sys: expected a continuous-time InterconnectedSystem{hint}, "
             f"got {type(sys).__name__} {getattr(sys, 'name', '')!r}")
     system_name(name)
+    if compiled is not None and not isinstance(compiled, (bool, np.bool_)):
+        raise ct.ControlArgument(
+            f"compiled: expected None, True or False, got {compiled!r}")
     blocks = sys.syslist
     nin = np.cumsum([0] + [b.ninputs for b in blocks])
     nout = np.cumsum([0] + [b.noutputs for b in blocks])
@@ -202,6 +211,7 @@ def fuse(sys, name=None):
     fused._plan = _Fused(state_outputs, sources, ordered, stateful,
                          output_map, y, nst[-1])
     fused.name = name or f"{sys.name}_fused"
+    fused._compiled_choice = compiled
     fused.params = dict(sys.params)
     fused.updfcn = _Interconnected(fused, '_rhs')
     fused.outfcn = _Interconnected(fused, '_out')
@@ -234,11 +244,45 @@ class FusedSystem(ct.InterconnectedSystem):
     (True, True)
     """
 
+    def _fast(self, t, x, u):
+        """The compiled path (`compiled.CompiledRates`) or None."""
+        fast = self.__dict__.get('_fast_rates')
+        if fast is None and self._compiled_choice is not False:
+            from .compiled import compiled_rates
+            fast = compiled_rates(self, self._compiled_choice)
+        if fast is None or isinstance(fast, Exception):
+            return None
+        if not fast.checked and not fast.check(t, x, u):
+            return None
+        return fast
+
     def _rhs(self, t, x, u):
-        return self._plan.update(t, np.asarray(x), np.asarray(u))
+        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        fast = self._fast(t, x, u)
+        if fast is not None:
+            self._plan.stale = True     # its buffer is not this evaluation's
+            return fast.rates(t, x, u)
+        return self._plan.update(t, x, u)
 
     def _out(self, t, x, u):
-        return self._plan.output(t, np.asarray(x), np.asarray(u))
+        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        fast = self.__dict__.get('_fast_rates')
+        if fast is not None and not isinstance(fast, Exception) and \
+                fast.checked:
+            return fast.outputs(t, x, u)
+        return self._plan.output(t, x, u)
+
+    def _update_params(self, params):
+        super()._update_params(params)
+        fast = self.__dict__.get('_fast_rates')
+        if fast is not None and not isinstance(fast, Exception):
+            fast.repack()
+
+    def __getstate__(self):
+        state = self.__dict__.copy()   # compiled code is rebuilt, not pickled
+        for key in ('_fast_rates', '_compiled', '_noticed'):
+            state.pop(key, None)
+        return state
 
 
 class _Fused:
@@ -249,6 +293,7 @@ class _Fused:
         self.state_outputs, self.sources = state_outputs, sources
         self.ordered, self.stateful = ordered, stateful
         self.output_map, self.y, self.nstates = output_map, y, nstates
+        self.stale = True       # y holds no update's outputs yet
 
     def inputs_of(self, entry, u):
         _, _, _, from_outputs, from_inputs = entry
@@ -293,6 +338,7 @@ class _Fused:
             f"their outputs did not settle at t = {t:.6g}")
 
     def update(self, t, x, u):
+        self.stale = False
         self.evaluate(t, x, u)
         dx = np.empty(self.nstates)
         for entry in self.stateful:

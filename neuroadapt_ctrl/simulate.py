@@ -20,6 +20,7 @@ import control as ct
 from control.timeresp import TimeResponseData, TimeResponseList
 
 from ._validation import _short, as_finite_array, flag, known_keys, positive_float
+from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .integrators import DEFAULT_STEP, RK4
 
@@ -44,7 +45,8 @@ _DEFAULTS = dict(T=None, U=0.0, X0=0.0, method='RK4', return_states=False,
 def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
              rtol=1e-3, atol=1e-6, *, evaluation_times='T',
              return_states=False, squeeze=None, transpose=False,
-             ignore_errors=False, solve_ivp_kwargs=None, **aliases):
+             ignore_errors=False, solve_ivp_kwargs=None, compiled=None,
+             **aliases):
     """Simulate a system as `ct.input_output_response` does, faster.
 
     A drop-in for ``ct.input_output_response(sys, T, U, X0, params=params,
@@ -103,6 +105,14 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         Options for `solve_ivp` (``max_step``, ``first_step``, ``rtol``, ...)
         with an adaptive method, or ``{'step': ...}`` with RK4, as
         python-control takes them.
+    compiled : bool, optional
+        Run the loop compiled whole (numba; see `neuroadapt_ctrl.compiled`
+        and the guide's "Compiled simulation"): None (default), where every
+        block has a compiled form, and otherwise the Python path with a
+        `CompiledPathWarning` naming the block that has none; True, raise
+        where it cannot; False, the Python path.  With RK4 the steps, the
+        interpolation and the outputs are compiled too; with an adaptive
+        method, the right-hand side.
     **aliases
         python-control's names: ``timepts``, ``inputs``, ``initial_state``,
         ``return_x``, ``t_eval``, ``solve_ivp_method``.
@@ -179,9 +189,12 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             f"sys: expected a continuous-time NonlinearIOSystem (loop.sys, a "
             f"fused loop), got {_short(sys)}")
     run = sys
+    if compiled is not None and not isinstance(compiled, (bool, np.bool_)):
+        raise ct.ControlArgument(
+            f"compiled: expected None, True or False, got {compiled!r}")
     if isinstance(sys, ct.InterconnectedSystem) and not isinstance(
             sys, FusedSystem):
-        run = fuse(sys)
+        run = fuse(sys, compiled=compiled)
 
     T = _times(T)
     U = _inputs(U, T, sys.ninputs)
@@ -197,7 +210,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
 
     inputs = _Interpolation(T, U)
     run._update_params(params)
-    rhs = _RightHandSide(run, inputs)
+    rhs = _RightHandSide(run, inputs, python=compiled is False)
     if sys.nstates == 0:
         u = np.array([inputs(t) for t in t_eval]).T.reshape(U.shape[0], -1)
         y = _sample_outputs(rhs, sys, t_eval, np.zeros((0, t_eval.size)))
@@ -207,8 +220,18 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             title="Input/output response for " + sys.name, sysname=sys.name,
             transpose=transpose, return_x=return_states, squeeze=squeeze)
 
-    known = {}
-    if options is None:
+    known, fast = {}, None
+    if isinstance(run, FusedSystem):
+        fast = compiled_rates(run, compiled, notice='simulate')
+    y = None
+    if options is None and fast is not None and fast.check(
+            T[0], X0, inputs(T[0])):
+        result = _rk4_compiled(fast, run, T, U, X0, t_eval, step, inputs)
+        if result is not None:
+            times, states, y, message = result
+    if y is not None:
+        pass
+    elif options is None:
         times, states, known, message = _rk4(rhs, T[0], X0, T[-1], step,
                                              t_eval)
     else:
@@ -222,7 +245,8 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             raise RuntimeError(message)
     states = states.reshape(sys.nstates, times.size)
     u = np.array([inputs(t) for t in times]).T.reshape(U.shape[0], times.size)
-    y = _sample_outputs(rhs, sys, times, states, known)
+    if y is None:
+        y = _sample_outputs(rhs, sys, times, states, known)
     return TimeResponseData(
         times, y, states, u, params=params, issiso=sys.issiso(),
         output_labels=sys.output_labels, input_labels=sys.input_labels,
@@ -364,14 +388,21 @@ class _RightHandSide:
     """``(t, x) -> sys._rhs(t, x, U(t))``; for a fused system, the outputs
     of its last evaluation can be read back (`last_outputs`)."""
 
-    def __init__(self, sys, inputs):
+    def __init__(self, sys, inputs, python=False):
         self.sys, self.inputs = sys, inputs
         self.plan = sys._plan if isinstance(sys, FusedSystem) else None
+        # compiled=False: the fused plan itself, whatever the system's own
+        # choice
+        self.python = python and self.plan is not None
         self.last = None
 
     def __call__(self, t, x):
         self.last = None
-        dx = self.sys._rhs(t, x, self.inputs(t))
+        if self.python:
+            dx = self.plan.update(t, np.asarray(x, dtype=float),
+                                  self.inputs(t))
+        else:
+            dx = self.sys._rhs(t, x, self.inputs(t))
         self.last = (t, x)
         return dx
 
@@ -379,7 +410,7 @@ class _RightHandSide:
         """The outputs at (t, x) if the last evaluation was there and left
         them in the fused plan (its outputs are those of `sys._out` at the
         same arguments), else None."""
-        if self.plan is None or self.last is None:
+        if self.plan is None or self.last is None or self.plan.stale:
             return None
         seen_t, seen_x = self.last
         if seen_t != t or not (seen_x is x or np.array_equal(seen_x, x)):
@@ -387,6 +418,9 @@ class _RightHandSide:
         return self.plan.output_map(self.plan.y).copy()
 
     def outputs(self, t, x):
+        if self.python:
+            return self.plan.output(t, np.asarray(x, dtype=float),
+                                    self.inputs(t))
         return self.sys._out(t, x, self.inputs(t))
 
 
@@ -405,6 +439,26 @@ def _sample_outputs(rhs, sys, times, states, known=None):
                 f"{sys.noutputs}, output function returned {value.size}")
         y[:, i] = value
     return y
+
+
+def _rk4_compiled(fast, run, T, U, X0, t_eval, step, inputs):
+    """RK4 on the compiled path: ``(times, states, outputs, message)``, or
+    None when the Python path must run the whole (a point the compiled
+    code flagged at which the Python path raised nothing)."""
+    fault = fast.loop.fault
+    fault[0] = 0.0
+    states, outputs, count, code, t, x = fast.loop.run_rk4(
+        T, np.ascontiguousarray(U, dtype=float), X0, t_eval,
+        DEFAULT_STEP if step is None else float(step), fast.packed(), fault)
+    fault[0] = 0.0
+    message = None
+    if code == 1:
+        # the Python path at the point decides: it raises its own error
+        run._plan.update(t, x, inputs(t))
+        return None
+    if code == 2:
+        message = f"non-finite state after t = {t:.6g} (diverged)"
+    return t_eval[:count], states[:, :count], outputs[:, :count], message
 
 
 def _rk4(rhs, t0, y0, t_bound, step, t_eval):

@@ -1,7 +1,8 @@
 """Robustness studies: many simulations over uncertain parameters.
 
-`sweep` builds a scenario per parameter set, simulates it with
-`ct.input_output_response`, computes the metrics asked for and returns one
+`sweep` builds a scenario per parameter set, simulates it with `simulate`
+(python-control's arguments and default integrator; the loop compiled
+where it can be), computes the metrics asked for and returns one
 table row per run, failures included (never dropped).  Runs go to any
 executor with ``submit`` (serial by default, a `concurrent.futures`
 process pool, a `dask.distributed` client); every run's random draws come
@@ -192,7 +193,7 @@ def _simulate_keywords():
     for key, (aliases, legacy) in timeresp._timeresp_aliases.items():
         if key in names:
             names.update(aliases, legacy)
-    names.update(('solve_ivp_method', 'method'))
+    names.update(('solve_ivp_method', 'method', 'compiled', 'step'))
     return names - {'kwargs'} - set(_SET_BY_SWEEP)
 
 
@@ -260,7 +261,26 @@ def _metric_value(name, fun, resp, case):
     return float(arr.reshape(()))
 
 
-def _run_one(build, params, timepts, metrics, keep, simulate_kwargs):
+def _simulation(sys, timepts, X0, simulate_kwargs, quiet):
+    """The run's response: `simulate` (compiled where the loop can be) with
+    python-control's default integrator unless one is given, or
+    python-control itself for a sampled (discrete-time) loop."""
+    from .compiled import CompiledPathWarning
+    from .simulate import simulate
+    if not (isinstance(sys, ct.NonlinearIOSystem) and sys.isctime()):
+        return ct.input_output_response(sys, timepts, 0, X0,
+                                        **simulate_kwargs)
+    options = dict(simulate_kwargs)
+    if 'solve_ivp_method' not in options and 'method' not in options:
+        options['method'] = 'RK45'      # python-control's default
+    with warnings.catch_warnings():
+        if quiet:       # the first run, in the caller's process, said it
+            warnings.simplefilter('ignore', CompiledPathWarning)
+        return simulate(sys, timepts, 0, X0, **options)
+
+
+def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
+             quiet=True):
     """One run: never raises; a failure becomes a row with its reason."""
     record = {'params': params, 'metrics': {}, 'histories': {},
               'status': 'ok', 'reason': ''}
@@ -271,8 +291,7 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs):
                 f"build: expected a case with sys and X0 (a Case), got "
                 f"{_short(case)}")
         X0 = initial_state(case.X0, 'case.X0', case.sys)
-        resp = ct.input_output_response(case.sys, timepts, 0, X0,
-                                        **simulate_kwargs)
+        resp = _simulation(case.sys, timepts, X0, simulate_kwargs, quiet)
         for name, fun in metrics.items():
             record['metrics'][name] = _metric_value(name, fun, resp, case)
         for name in keep:
@@ -317,7 +336,14 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     progress : bool
         Show a tqdm progress bar (if tqdm is installed).
     simulate_kwargs : dict, optional
-        Passed to `ct.input_output_response` (``solve_ivp_method``, ...).
+        Keywords of `ct.input_output_response` (``solve_ivp_method``,
+        ``solve_ivp_kwargs``, ``params``, ...), and ``compiled`` and
+        ``step`` of `simulate`, which runs each case (python-control for a
+        sampled loop).  The default integrator is python-control's (RK45);
+        ``solve_ivp_method=nac.RK4`` gives the compiled whole loop.  The
+        first run is done here before the others go to the executor, so a
+        compiled loop compiles once and the workers load it from the disk
+        cache (see `simulate`).
 
     Returns
     -------
@@ -368,8 +394,12 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     kwargs = _check_simulate_kwargs(simulate_kwargs)
     executor = _check_executor(executor)
     cases = _cases(dict(parameters), runs, seed)
+    # the first run here: it compiles the loop once (workers then load it
+    # from the disk cache) and gives any notice once
+    first = [_run_one(build, cases[0], timepts, metrics, keep, kwargs,
+                      quiet=False)] if cases else []
     futures = [executor.submit(_run_one, build, params, timepts, metrics,
-                               keep, kwargs) for params in cases]
+                               keep, kwargs) for params in cases[1:]]
     if progress:
         try:
             from tqdm import tqdm
@@ -378,7 +408,7 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
             futures_iter = futures
     else:
         futures_iter = futures
-    records = [future.result() for future in futures_iter]
+    records = first + [future.result() for future in futures_iter]
     if all(r['status'] == 'failed' for r in records):
         warnings.warn(
             f"sweep: all {len(records)} runs failed; the first: "

@@ -18,6 +18,7 @@ from neuroadapt_ctrl.systems import double_pendulum, van_der_pol
 sys.path.insert(0, str(Path(__file__).parents[1] / 'benchmarks'))
 import baseline   # noqa: E402
 import careful    # noqa: E402
+import plain      # noqa: E402
 import run        # noqa: E402
 
 RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
@@ -25,7 +26,7 @@ CASES = [(van_der_pol, 'van_der_pol', 1.0), (double_pendulum, 'double_pendulum',
 
 
 @pytest.mark.parametrize('module, name, tfinal', CASES)
-@pytest.mark.parametrize('yardstick', [baseline, careful])
+@pytest.mark.parametrize('yardstick', [baseline, careful, plain])
 def test_yardstick_matches_block_diagram(module, name, tfinal, yardstick):
     ex = module.paper_example(tfinal=tfinal)
     T = np.arange(0.0, tfinal + 1e-9, 0.01)
@@ -61,13 +62,16 @@ def test_trivial_copy_keeps_the_wiring():
 
 def test_benchmark_runs_and_checks_agreement(capsys):
     # a smoke run of one comparison, short horizon: the script must not rot
-    run.compare_loop('Van der Pol', van_der_pol, baseline.van_der_pol,
-                     careful.van_der_pol, 0.2, 1)
+    run.compare_loop('Van der Pol', van_der_pol, [
+        ('plain numpy script', plain.van_der_pol),
+        ('careful numpy', careful.van_der_pol)], 0.2, 1)
     printed = capsys.readouterr().out
-    for label in ('plain numpy baseline', 'careful numpy', 'fused, RK4',
-                  'nac.simulate, block diagram given', 'nac.simulate, fused given',
+    for label in ('plain numpy script', 'careful numpy',
+                  'fused, RK4, Python path',
+                  'fused, RK4, compiled right-hand side',
+                  'nac.simulate, compiled', 'nac.simulate, Python path',
                   'floor: same wiring', 'per right-hand side'):
         assert label in printed
     differences = [float(line.split()[-1]) for line in printed.splitlines()
                    if 'max |x difference|' in line and 'accuracy' not in line]
-    assert len(differences) == 5 and max(differences) < 1e-10
+    assert len(differences) == 7 and max(differences) < 1e-10

@@ -68,7 +68,8 @@ def test_plant_with_an_output_function_fuses():
     plant = vdp.create_plant()
     plant = ct.nlsys(plant.updfcn, lambda t, x, u, params: x,
                      states=plant.state_labels, inputs=plant.input_labels,
-                     outputs=plant.output_labels, name='plant')
+                     outputs=plant.output_labels, params=plant.params,
+                     name='plant')
     loop = nac.create_adaptive_loop(
         plant, nominal, vdp.create_nominal_controller(nominal),
         vdp.create_networks(), slack=vdp.SLACK)

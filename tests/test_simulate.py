@@ -28,6 +28,14 @@ def assert_same_response(resp, ref, atol):
             continue
         value, expected = getattr(resp, name), getattr(ref, name)
         assert np.shape(value) == np.shape(expected), name
+        if name == 'outputs' and 'solver_rate' in ref.output_labels:
+            # the ratio of the last two fixed-point steps, both at rounding
+            # level once converged: a ratio of rounding errors, compared
+            # loosely where the loop ran compiled
+            rate = ref.output_labels.index('solver_rate')
+            np.testing.assert_allclose(value[rate], expected[rate], atol=1e-3)
+            keep = np.arange(len(ref.output_labels)) != rate
+            value, expected = value[keep], expected[keep]
         np.testing.assert_allclose(value, expected, rtol=0, atol=atol,
                                    err_msg=name)
 

@@ -18,10 +18,10 @@ bases of eqs. (79-80).
 import math
 
 import numpy as np
-import control as ct
 
 from .._signals import interconnect, labels
 from ..basis import KroneckerBasis
+from ..compilable import compilable_system, jitable
 from ..loop import create_adaptive_loop
 from ..model import split_model
 from ..networks import ChannelNetworks
@@ -108,15 +108,33 @@ def vector_field(x, u, c=COEFFICIENTS):
     >>> dp.vector_field(np.zeros(4), [np.arctanh(0.5), 0.0])
     array([ 0., 25.,  0.,  4.])
     """
-    # math on scalars: numpy's per-call overhead is 3x the work here
-    x1, x2, x3, x4 = (float(value) for value in x)
+    return _field(np.asarray(x, dtype=float), np.asarray(u, dtype=float),
+                  coefficient_vector(c))
+
+
+#: The order of the coefficients in the vector the compiled model reads
+COEFFICIENT_NAMES = ('a1', 'a2', 'b1', 'b2', 'xi1', 'xi2', 's1', 's2')
+
+
+def coefficient_vector(c):
+    """The coefficients `c` (a dict) as a vector in `COEFFICIENT_NAMES`
+    order."""
+    return np.array([c[key] for key in COEFFICIENT_NAMES], dtype=float)
+
+
+@jitable
+def _field(x, u, c):
+    """``f*(X, U)`` with the coefficient vector `c`: the one formula."""
+    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
     return np.array([
         x2,
-        c['a1'] * math.sin(x1) + c['b1'] + c['xi1'] * math.tanh(u[0])
-        + c['s1'] * math.sin(x4),
+        c[0] * math.sin(x1) + c[2] + c[4] * math.tanh(u[0])
+        + c[6] * math.sin(x4),
         x4,
-        c['a2'] * math.sin(x3) + c['b2'] + c['xi2'] * math.tanh(u[1])
-        + c['s2'] * math.sin(x2)])
+        c[1] * math.sin(x3) + c[3] + c[5] * math.tanh(u[1])
+        + c[7] * math.sin(x2)])
+
+
 
 
 def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
@@ -144,9 +162,16 @@ def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
     >>> dp.disturbance(np.zeros(4))
     array([0. , 0.1, 0. , 0.1])
     """
+    return _disturbance(np.asarray(x, dtype=float), delta, Km, alpha,
+                        coefficient_vector(c))
+
+
+@jitable
+def _disturbance(x, delta, Km, alpha, c):
+    """``d(X)`` with the coefficient vector `c`: the one formula."""
     return np.array([
-        0.0, delta * c['a1'] * np.sin(x[0]) + Km * np.exp(alpha * x[0]),
-        0.0, delta * c['a2'] * np.sin(x[2]) + Km * np.exp(alpha * x[2])])
+        0.0, delta * c[0] * math.sin(x[0]) + Km * math.exp(alpha * x[0]),
+        0.0, delta * c[1] * math.sin(x[2]) + Km * math.exp(alpha * x[2])])
 
 
 #: The known control map g0 = df*/dU (X, 0) (eq. 75), constant
@@ -154,16 +179,18 @@ G0 = np.array([[0.0, 0.0], [COEFFICIENTS['xi1'], 0.0], [0.0, 0.0],
                [0.0, COEFFICIENTS['xi2']]])
 
 
-class _Model:
-    """``f*(X, U)`` (the nominal model), plus ``d(X)`` for the plant."""
+_NOMINAL = coefficient_vector(COEFFICIENTS)
 
-    def __init__(self, disturbance=None):
-        self.disturbance = disturbance     # (delta, Km, alpha) or None
 
-    def __call__(self, t, x, u, params):
-        if self.disturbance is not None:
-            return vector_field(x, u) + disturbance(x, *self.disturbance)
-        return vector_field(x, u)
+def _nominal(t, x, u, p):
+    """The nominal model's update (numba compiles it)."""
+    return _field(x, u, _NOMINAL)
+
+
+def _plant(t, x, u, p):
+    """The plant's update, ``p = [delta, Km, alpha]`` (numba compiles it)."""
+    return _field(x, u, _NOMINAL) + _disturbance(x, p[0], p[1], p[2],
+                                                 _NOMINAL)
 
 
 def create_split(nominal_model):
@@ -206,9 +233,9 @@ def create_nominal_model(name='nominal_model'):
     >>> dp.create_nominal_model().dynamics(0, np.zeros(4), np.zeros(2))
     array([0., 5., 0., 4.])
     """
-    return ct.nlsys(_Model(), None,
-                    states=labels('xn', 4), inputs=labels('un', 2),
-                    outputs=labels('xn', 4), name=name)
+    return compilable_system(_nominal, states=labels('xn', 4),
+                             inputs=labels('un', 2), outputs=labels('xn', 4),
+                             name=name)
 
 
 def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
@@ -236,9 +263,9 @@ def create_plant(delta=0.2, Km=0.1, alpha=0.01, name='plant'):
     """
     delta, Km = finite_float(delta, 'delta'), finite_float(Km, 'Km')
     alpha = finite_float(alpha, 'alpha')
-    return ct.nlsys(
-        _Model((delta, Km, alpha)), None, states=labels('x', 4),
-        inputs=labels('u', 2),
+    return compilable_system(
+        _plant, params={'delta': delta, 'Km': Km, 'alpha': alpha},
+        states=labels('x', 4), inputs=labels('u', 2),
         outputs=labels('x', 4), name=name)
 
 

@@ -1,0 +1,307 @@
+"""The loop compiled whole (neuroadapt_ctrl.compiled): the same results as
+the block diagram, the Python path's own errors, and a named fallback."""
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+from neuroadapt_ctrl import _kernels, compiled
+from neuroadapt_ctrl.systems import double_pendulum, van_der_pol
+
+needs_numba = pytest.mark.skipif(not _kernels.available(),
+                                 reason="the compiled path needs numba")
+RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+
+
+def block_diagram(sys, T, X0, **kwargs):
+    """The reference: loop.sys through python-control, unfused, in Python."""
+    return ct.input_output_response(sys, T, 0, X0, return_x=True, **RK4,
+                                    **kwargs)
+
+
+def assert_same(resp, ref, atol=1e-9):
+    """States and outputs to `atol`, but ``solver_rate``: the ratio of the
+    last two fixed-point step lengths, both near rounding at convergence, so
+    a ratio of rounding errors, not a result (it is compared loosely)."""
+    assert resp.output_labels == ref.output_labels
+    np.testing.assert_allclose(resp.states, ref.states, rtol=0, atol=atol)
+    keep = [i for i, label in enumerate(ref.output_labels)
+            if label != 'solver_rate']
+    np.testing.assert_allclose(resp.outputs[keep], ref.outputs[keep], rtol=0,
+                               atol=atol)
+    np.testing.assert_allclose(nac.signal(resp, 'solver_rate'),
+                               nac.signal(ref, 'solver_rate'), atol=1e-3)
+
+
+# --- a small loop of our own, with a g0 by central differences ---------------
+
+def drift_plant(t, x, u, p):
+    """x' = -x + u + offset (the model lacks the offset)."""
+    return np.array([-x[0] + np.tanh(u[0]) + p[0]])
+
+
+def drift_model(t, x, u, p):
+    return np.array([-x[0] + np.tanh(u[0])])
+
+
+def scalar_loop(**options):
+    plant = nac.compilable_system(drift_plant, params={'offset': 0.5},
+                                  states=['x[0]'], inputs=['u[0]'],
+                                  outputs=['x[0]'], name='plant')
+    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
+                                    inputs=['un[0]'], outputs=['xn[0]'],
+                                    name='nominal_model')
+    lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    return nac.create_adaptive_loop(plant, nominal, lqr, nets, gamma=20,
+                                    **options)
+
+
+@needs_numba
+@pytest.mark.parametrize('example, tfinal', [(van_der_pol, 15.0),
+                                             (double_pendulum, 5.0)])
+def test_compiled_simulation_equals_the_block_diagram(example, tfinal):
+    ex = example.paper_example(tfinal=tfinal, npoints=int(100 * tfinal) + 1)
+    resp = nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0,
+                        return_states=True, compiled=True)
+    assert_same(resp, block_diagram(ex.adaptive.sys, ex.timepts,
+                                    ex.adaptive.X0))
+
+
+@needs_numba
+def test_the_fused_loop_through_python_control_runs_compiled():
+    ex = van_der_pol.paper_example(tfinal=3.0, npoints=301)
+    fused = nac.fuse(ex.adaptive.sys, compiled=True)
+    resp = ct.input_output_response(fused, ex.timepts, 0, ex.adaptive.X0,
+                                    return_x=True, **RK4)
+    assert isinstance(fused._fast_rates, compiled.CompiledRates)
+    assert fused._fast_rates.checked
+    assert_same(resp, block_diagram(ex.adaptive.sys, ex.timepts,
+                                    ex.adaptive.X0))
+
+
+@needs_numba
+def test_params_reach_the_compiled_blocks():
+    loop = scalar_loop()
+    T = np.linspace(0, 5, 501)
+    X0 = loop.initial_state([1.0])
+    params = {'plant.offset': -0.8, 'nac_gamma': 5.0, 'nac_K': 2.0}
+    resp = nac.simulate(loop.sys, T, 0, X0, params=params, compiled=True,
+                        return_states=True)
+    assert_same(resp, block_diagram(loop.sys, T, X0, params=params))
+    default = nac.simulate(loop.sys, T, 0, X0, compiled=True)
+    assert np.abs(default.outputs - resp.outputs).max() > 1e-3
+
+
+@needs_numba
+def test_inputs_reach_the_compiled_loop():
+    loop = scalar_loop(adaptation_input=True)
+    T = np.linspace(0, 4, 401)
+    adapt = (T > 2).astype(float)
+    X0 = loop.initial_state([1.0])
+    resp = nac.simulate(loop.sys, T, adapt, X0, compiled=True,
+                        return_states=True)
+    ref = ct.input_output_response(loop.sys, T, adapt, X0, return_x=True,
+                                   **RK4)
+    assert_same(resp, ref)
+    W = resp.states[-loop.networks.nweights:]
+    assert np.all(W[:, T <= 2] == 0) and np.abs(W[:, -1]).max() > 1e-3
+
+
+def blowup_plant(t, x, u, p):
+    """x' = u + 3 x^2: blows up in finite time without control."""
+    return np.array([u[0] + 3 * x[0] ** 2])
+
+
+def integrator_model(t, x, u, p):
+    return np.array([u[0]])
+
+
+@needs_numba
+@pytest.mark.parametrize('gamma, cause', [(1.0, 'the loop is diverging'),
+                                          (1e6, 'raise nac_maxiter')])
+def test_a_failed_solve_raises_the_python_paths_error(gamma, cause):
+    plant = nac.compilable_system(blowup_plant, states=['x[0]'],
+                                  inputs=['u[0]'], outputs=['x[0]'],
+                                  name='plant')
+    nominal = nac.compilable_system(integrator_model, states=['xn[0]'],
+                                    inputs=['un[0]'], outputs=['xn[0]'],
+                                    name='nominal_model')
+    loop = nac.create_adaptive_loop(
+        plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'},
+                                                u={0: 'trig'})]),
+        gamma=gamma)
+    T = np.arange(0, 10, 0.01)
+    X0 = loop.initial_state([1.0])
+    with pytest.raises(nac.ControlSolveError, match=cause) as python:
+        nac.simulate(loop.sys, T, 0, X0, compiled=False)
+    with pytest.raises(nac.ControlSolveError) as fast:
+        nac.simulate(loop.sys, T, 0, X0, compiled=True)
+    assert str(fast.value) == str(python.value)
+
+
+@needs_numba
+def test_an_adapt_input_out_of_range_is_the_python_paths_error():
+    loop = scalar_loop(adaptation_input=True)
+    T = np.linspace(0, 1, 101)
+    with pytest.raises(ct.ControlArgument, match=r"input 'adapt' must be in "
+                       r"\[0, 1\]"):
+        nac.simulate(loop.sys, T, 1.5, loop.initial_state([1.0]),
+                     compiled=True)
+
+
+def python_plant_loop():
+    plant = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['x[0]'],
+                     inputs=['u[0]'], outputs=['x[0]'], name='plant')
+    nominal = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['xn[0]'],
+                       inputs=['un[0]'], outputs=['xn[0]'],
+                       name='nominal_model')
+    lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    return nac.create_adaptive_loop(plant, nominal, lqr, nets)
+
+
+def test_a_block_without_a_compiled_form_is_named():
+    loop = python_plant_loop()
+    T = np.linspace(0, 1, 11)
+    expected = (r"block '\w+': its .* is a Python function \(make it "
+                r"numba-compilable with nac.compilable" if _kernels.available() else
+                r"numba is not installed")
+    with pytest.warns(compiled.CompiledPathWarning,
+                      match=r"simulate: adaptive_loop_fused runs on the "
+                      r"Python path: " + expected):
+        resp = nac.simulate(loop.sys, T, 0, loop.initial_state([1.0]))
+    assert resp.success
+    with pytest.raises(ct.ControlArgument, match=r"compiled: "
+                       r"adaptive_loop_fused has no compiled path: "
+                       + expected):
+        nac.simulate(loop.sys, T, 0, loop.initial_state([1.0]),
+                     compiled=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')      # asked for Python: no notice
+        nac.simulate(loop.sys, T, 0, loop.initial_state([1.0]),
+                     compiled=False)
+
+
+@needs_numba
+def test_a_function_numba_cannot_compile_falls_back_with_a_notice():
+    table = {'gain': -1.0}
+
+    def uncompilable(t, x, u, p):           # reads a dict: not numba's
+        return np.array([table['gain'] * x[0] + u[0]])
+    plant = nac.compilable_system(uncompilable, states=['x[0]'],
+                                  inputs=['u[0]'], outputs=['x[0]'],
+                                  name='plant')
+    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
+                                    inputs=['un[0]'], outputs=['xn[0]'],
+                                    name='nominal_model')
+    loop = nac.create_adaptive_loop(
+        plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    T = np.linspace(0, 2, 201)
+    X0 = loop.initial_state([1.0])
+    with pytest.warns(compiled.CompiledPathWarning,
+                      match=r"runs on the Python path: numba cannot compile "
+                      r"it"):
+        resp = nac.simulate(loop.sys, T, 0, X0, return_states=True)
+    assert_same(resp, block_diagram(loop.sys, T, X0))
+
+
+def test_the_generated_module_runs_as_plain_python_too():
+    # the module's functions uncompiled (numba or not): the same results
+    loop = scalar_loop()
+    fused = nac.fuse(loop.sys)
+    T = np.linspace(0, 2, 201)
+    X0 = loop.initial_state([1.0])
+    module = compiled._Module()
+    glue, forms = compiled._glue(fused._plan, module)
+    text = module.text(glue).replace(
+        "from neuroadapt_ctrl.compiled import jit_cached as jit, "
+        "inline_cached as inline", "jit = inline = lambda fun: fun").replace(
+        "from neuroadapt_ctrl.compilable import jit as user_jit",
+        "user_jit = lambda fun: fun")
+    assert "user_jit = lambda" in text and "jit = inline = lambda" in text
+    loaded = dict(module.namespace, __name__='plain_loop')
+    exec(compile(text, "<plain loop>", 'exec'), loaded)
+    fused._update_params({})
+    data = tuple(found.pack(block._current_params) for found, block in forms)
+    states, outputs, count, code, _, _ = loaded['run_rk4'](
+        T, np.zeros((0, T.size)), X0, T, 0.01, data, np.zeros(1))
+    ref = block_diagram(loop.sys, T, X0)
+    assert code == 0 and count == T.size
+    np.testing.assert_allclose(states, ref.states, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(outputs, ref.outputs, rtol=0, atol=1e-9)
+
+
+@needs_numba
+def test_a_module_level_loop_is_cached_on_disk(tmp_path, monkeypatch):
+    monkeypatch.setenv('NEUROADAPT_CACHE_DIR', str(tmp_path))
+    monkeypatch.setattr(compiled, '_MODULES', {})
+    loop = scalar_loop()
+    fast = compiled.compiled_loop(nac.fuse(loop.sys))
+    files = sorted(p.name for p in tmp_path.glob('neuroadapt_ctrl_loop_*.py'))
+    assert len(files) == 1 and fast.source in (tmp_path / files[0]).read_text()
+    # a lambda plant is compiled from memory, nothing written
+    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
+                                    inputs=['un[0]'], outputs=['xn[0]'],
+                                    name='nominal_model')
+    plant = nac.compilable_system(lambda t, x, u, p: -x + u,
+                                  states=['x[0]'], inputs=['u[0]'],
+                                  outputs=['x[0]'], name='plant')
+    other = nac.create_adaptive_loop(
+        plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    compiled.compiled_loop(nac.fuse(other.sys))
+    assert len(list(tmp_path.glob('neuroadapt_ctrl_loop_*.py'))) == 1
+
+
+@needs_numba
+def test_a_used_compiled_loop_pickles():
+    loop = scalar_loop()
+    fused = nac.fuse(loop.sys)
+    T = np.linspace(0, 1, 101)
+    X0 = loop.initial_state([1.0])
+    first = nac.simulate(fused, T, 0, X0, compiled=True)
+    again = pickle.loads(pickle.dumps(fused))
+    assert '_fast_rates' not in vars(again)
+    resp = nac.simulate(again, T, 0, X0, compiled=True)
+    np.testing.assert_allclose(resp.outputs, first.outputs, rtol=0,
+                               atol=1e-12)
+
+
+def test_compilable_names_a_missing_or_bad_parameter():
+    sys = nac.compilable_system(drift_plant, params={'offset': 0.5},
+                                states=1, inputs=1, outputs=1)
+    with pytest.raises(ct.ControlArgument, match=r"params: expected finite "
+                       r"numbers for \['offset'\]"):
+        sys.dynamics(0.0, [1.0], [0.0], params={'offset': 'big'})
+    f = nac.compilable(drift_plant, ['offset'])
+    with pytest.raises(ct.ControlArgument, match=r"params: drift_plant reads "
+                       r"'offset', which the params lack"):
+        f(0.0, np.ones(1), np.zeros(1), {})
+    with pytest.raises(ct.ControlArgument, match=r"params: expected finite "
+                       r"numbers"):
+        nac.compilable_system(drift_plant, params={'offset': np.nan},
+                              states=1, inputs=1, outputs=1)
+    with pytest.raises(ct.ControlArgument, match=r"fun: expected a function"):
+        nac.compilable(3.0)
+    with pytest.raises(ct.ControlArgument, match=r"params: expected "
+                       r"parameter names"):
+        nac.compilable(drift_plant, 'offset')
+
+
+def test_compiled_is_checked():
+    loop = scalar_loop()
+    for bad in ('yes', 1, 0.0):
+        with pytest.raises(ct.ControlArgument, match=r"compiled: expected "
+                           r"None, True or False"):
+            nac.simulate(loop.sys, [0, 1], 0, loop.initial_state([1.0]),
+                         compiled=bad)
+        with pytest.raises(ct.ControlArgument, match=r"compiled: expected "
+                           r"None, True or False"):
+            nac.fuse(loop.sys, compiled=bad)
