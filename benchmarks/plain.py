@@ -22,25 +22,14 @@ cheaper), which is why this script is slower than ``careful.py``.
 
 import numpy as np
 
-from baseline import MAXITER, TOL, nominal_pendulum_control, rk4, trig
+from baseline import nominal_pendulum_control, rk4, trig
+from careful import fixed_point
 from neuroadapt_ctrl.systems import double_pendulum as dp
 from neuroadapt_ctrl.systems import van_der_pol as vdp
 
 
 def sine(z):
     return np.array([1.0, np.sin(z)])
-
-
-def fixed_point(Ginv, G, H, dhat, V0):
-    """Solve ``G V + dhat(V) = H`` by ``V <- G^-1 (H - dhat(V))``."""
-    V = V0
-    scale = TOL * max(1.0, np.abs(H).max())
-    for _ in range(MAXITER + 1):
-        d = dhat(V)
-        if np.abs(G @ V + d - H).max() <= scale:
-            return V, d
-        V = Ginv @ (H - d)
-    raise RuntimeError("fixed point did not converge")
 
 
 def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):

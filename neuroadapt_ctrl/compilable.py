@@ -30,7 +30,15 @@ class ArrayFunction:
         self.vector = once_per_params(_Vector(fun, names, defaults or {}))
 
     def __call__(self, *args):
-        return self.fun(*args[:-1], self.vector(args[-1]))
+        p = self.vector(args[-1])
+        try:
+            return self.fun(*args[:-1], p)
+        except IndexError as error:     # name the likely cause
+            raise IndexError(
+                f"{error} (in {getattr(self.fun, '__name__', 'the function')}"
+                f"; if the index is into p: p holds the {len(self.names)} "
+                f"parameters {list(self.names)}, in that order, so declare "
+                f"every parameter the function reads in params)") from error
 
 
 class _Vector:
@@ -156,6 +164,16 @@ def jitable(fun):
     numba compiles only the functions it is given and those marked so; a
     marked helper stays the plain Python function when Python calls it
     (numba's ``register_jitable``; without numba, `fun` itself).
+
+    Parameters
+    ----------
+    fun : callable
+        A function in the subset of numpy and Python numba compiles.
+
+    Returns
+    -------
+    callable
+        `fun`, callable from Python as before and from compiled code.
 
     Examples
     --------

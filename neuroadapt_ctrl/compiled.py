@@ -29,6 +29,7 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import re
 import sys
 import tempfile
 import textwrap
@@ -48,12 +49,62 @@ __all__ = ['NotCompilable', 'CompiledPathWarning']
 
 
 class NotCompilable(Exception):
-    """A block (or a function of it) has no compiled form; says why."""
+    """A block (or a function of it) has no compiled form; says why.
+
+    Raised while a loop's compiled code is built; `simulate` and `fuse`
+    turn it into a `CompiledPathWarning` (or, with ``compiled=True``, a
+    ``ct.ControlArgument``) that carries its text.
+
+    Parameters
+    ----------
+    reason : str
+        The block and its function that have no compiled form, and why.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> str(nac.NotCompilable("block 'plant': its update function is a "
+    ...                       "Python function"))
+    "block 'plant': its update function is a Python function"
+    """
 
 
 class CompiledPathWarning(UserWarning):
-    """A loop runs on the Python path: the block named has no compiled
-    form (see the guide, "Compiled simulation")."""
+    """A loop runs on the Python path, and why (see the guide, "Compiled
+    simulation").
+
+    Given once per system by `simulate` (and by the first evaluation of a
+    fused loop numba refuses) when ``compiled=None``: the block named has
+    no compiled form, a function of it does not compile, or numba is not
+    installed.
+
+    Parameters
+    ----------
+    message : str
+        The loop, and the cause.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> model = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['xn[0]'],
+    ...                  inputs=['un[0]'], outputs=['xn[0]'],
+    ...                  name='nominal_model')
+    >>> plant = ct.nlsys(lambda t, x, u, p: -x + u + 0.5, None,
+    ...                  states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+    ...                  name='plant')
+    >>> loop = nac.create_adaptive_loop(
+    ...     plant, model, nac.create_lqr_controller(model, Q=1, R=1),
+    ...     nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter('always')
+    ...     resp = nac.simulate(loop.sys, np.linspace(0, 1, 11), 0,
+    ...                         loop.initial_state([1.0]))
+    >>> [type(w.message).__name__ for w in caught]
+    ['CompiledPathWarning']
+    """
 
 
 class Form:
@@ -210,6 +261,16 @@ def control_map_form(split):
 
 # --- the library's blocks ----------------------------------------------------
 
+def _check_kernels(fun):
+    """A block on the compiled kernels (or on the plain ones for want of
+    numba only)."""
+    if fun.objects is not None:
+        raise NotCompilable("a factor of its networks has no code (a Factor "
+                            "of your own, called in Python)")
+    if numba is not None and fun.kernels is not _kernels.compiled:
+        raise NotCompilable("it was built with compiled=False")
+
+
 def _register_blocks():
     from .adaptive_law import _WeightUpdate
     from .approximate import _ApproximateUpdate
@@ -224,9 +285,7 @@ def _register_blocks():
         if fun.keep_residual:
             raise NotCompilable("keep_residual=True evaluates the known "
                                 "model inside the solve")
-        if fun.kernels is not _kernels.compiled:
-            raise NotCompilable("it runs on the uncompiled kernels "
-                                "(compiled=False, or a factor without code)")
+        _check_kernels(fun)
         fstar = form(fun.nominal_rhs, 'nominal model')
         f0 = form(fun.split.f0, 'drift f0')
         if fun.constant_G is not None:
@@ -288,9 +347,7 @@ def _register_blocks():
 
     @_rule(_WeightUpdate)
     def _weight_update(fun, what):
-        if fun.kernels is not _kernels.compiled:
-            raise NotCompilable("it runs on the uncompiled kernels "
-                                "(compiled=False, or a factor without code)")
+        _check_kernels(fun)
         n, ni = fun.ix.stop, fun.iv.stop
         enable = fun.enable is not None
 
@@ -457,6 +514,7 @@ class _Module:
         self.lines, self.names, self.namespace = [], {}, {}
         self.files = {_kernels.__file__, __file__}
         self.cacheable = True
+        self.functions = []         # the user's, for naming a refusal
 
     def emit(self, found):
         """The name of a form's function, emitting it (once) if new."""
@@ -476,6 +534,7 @@ class _Module:
         if name is not None:
             return name
         name = self.names[fun] = f"user{len(self.names)}"
+        self.functions.append(fun)
         module = sys.modules.get(fun.__module__)
         source = getattr(module, '__file__', None)
         if source and fun.__qualname__ == fun.__name__ and \
@@ -504,8 +563,25 @@ def _gather_code(gather, var, name, namespace):
     if isinstance(gather, _Slice):
         return f"{var}[{gather.first}:{gather.last}]"
     if isinstance(gather, _Take):
-        cols = ", ".join(str(int(c)) for c in gather.cols)
-        namespace.append(f"{name} = np.array([{cols}], dtype=np.int64)")
+        cols = [int(c) for c in gather.cols]
+        runs = [[cols[0], cols[0] + 1]] if cols else []
+        for c in cols[1:]:
+            if c == runs[-1][1]:
+                runs[-1][1] += 1
+            else:
+                runs.append([c, c + 1])
+        if len(runs) <= 12:         # slice copies: memcpy, not a gather
+            lines = [f"@inline\ndef {name}({var}):",
+                     f"    out = np.empty({len(cols)})"]
+            at = 0
+            for first, last in runs:
+                lines.append(f"    out[{at}:{at + last - first}] = "
+                             f"{var}[{first}:{last}]")
+                at += last - first
+            namespace.append("\n".join(lines + ["    return out", ""]))
+            return f"{name}({var})"
+        listed = ", ".join(map(str, cols))
+        namespace.append(f"{name} = np.array([{listed}], dtype=np.int64)")
         return f"{var}[{name}]"
     if isinstance(gather, _Zeros):
         return f"np.zeros({gather.zeros.size})"
@@ -695,6 +771,10 @@ def load_module(text, module):
     for path in sorted(module.files):
         digest.update(_file_hash(path).encode())
     digest.update(str(getattr(numba, '__version__', None)).encode())
+    for value in module.namespace.values():
+        # run from memory: these very functions (the module keeps them
+        # alive, so their ids are not reused while it is kept)
+        digest.update(str(id(value)).encode())
     key = digest.hexdigest()[:20]
     loaded = _MODULES.get(key)
     if loaded is not None:
@@ -703,6 +783,7 @@ def load_module(text, module):
     directory = cache_directory() if module.cacheable else None
     if directory is None:
         namespace = dict(module.namespace, __name__=name)
+        namespace['_keep'] = list(module.namespace.values())
         exec(compile(text, f"<loop {key}>", 'exec'), namespace)
         loaded = type(sys)(name)
         vars(loaded).update(namespace)
@@ -745,6 +826,7 @@ class CompiledLoop:
         glue, self.forms = _glue(fused._plan, module)
         self.source = module.text(glue)
         loaded = load_module(self.source, module)
+        self.functions = module.functions
         self.rates = loaded.rates
         self.run_rk4 = loaded.run_rk4
         self.fault = np.zeros(1)
@@ -765,6 +847,32 @@ def compiled_loop(fused):
                                 "neuroadapt_ctrl[fast])")
         loop = fused._compiled = CompiledLoop(fused)
     return loop
+
+
+def _numba_reason(error, functions):
+    """Why numba refused a loop, naming the user's function at fault and
+    the name it could not type (numba's first lines say neither)."""
+    text = str(error)
+    found = []
+    for fun in functions:       # the first named in numba's text: innermost
+        places = [text.find(key) for key in (
+            f"function {fun.__name__} ", f"function {fun.__qualname__} ",
+            f"def {fun.__name__}(")]
+        places = [place for place in places if place >= 0]
+        if places:
+            found.append((min(places), fun.__qualname__))
+    where = f"in {min(found)[1]}: " if found else ""
+    untyped = re.search(r"Untyped global name '([^']+)'", text)
+    if untyped:
+        return (f"numba cannot compile it: {where}{untyped.group(1)!r} has "
+                f"no numba type (a helper function: mark it with "
+                f"nac.jitable; data: pass it as a parameter, in p)")
+    first = text.strip().splitlines()[0] if text.strip() else type(
+        error).__name__
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    detail = next((line for line in lines[1:] if 'nopython' not in line),
+                  '')
+    return f"numba cannot compile it: {where}{first} {detail}"[:400]
 
 
 class CompiledRates:
@@ -799,12 +907,14 @@ class CompiledRates:
         try:
             compiled, _ = self.loop.rates(t, x, u, self.packed(), fault, True)
         except numba.core.errors.NumbaError as error:
-            self.fused._fast_rates = NotCompilable(
-                f"numba cannot compile it: "
-                f"{str(error).strip().splitlines()[0]}")
+            reason = self.fused._fast_rates = NotCompilable(
+                _numba_reason(error, self.loop.functions))
+            if self.fused._compiled_choice:
+                raise ct.ControlArgument(
+                    f"compiled: {self.fused.name} has no compiled path: "
+                    f"{reason}") from None
             warnings.warn(f"{self.fused.name} runs on the Python path: "
-                          f"{self.fused._fast_rates}", CompiledPathWarning,
-                          stacklevel=4)
+                          f"{reason}", CompiledPathWarning, stacklevel=4)
             return False
         flagged = fault[0] != 0.0
         fault[0] = 0.0

@@ -216,10 +216,20 @@ class _Parameters:
     def __init__(self, defaults, n, iterative, nominal_params):
         self.defaults, self.n, self.iterative = defaults, n, iterative
         self.nominal_params = nominal_params
+        self.blocks = None      # inside a loop: its block names
 
     def __call__(self, params):
         defaults, n = self.defaults, self.n
         check_nac_params(params)
+        if self.blocks is not None:
+            stray = [key for key in params if isinstance(key, str)
+                     and '.' in key and key.split('.')[0] not in self.blocks]
+            if stray:
+                raise ct.ControlArgument(
+                    f"params: {stray[0]!r} names no block of the loop: "
+                    f"{stray[0].split('.')[0]!r} is not one of "
+                    f"{sorted(self.blocks)} (a block's parameters are keyed "
+                    f"'<block name>.<parameter>')")
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
             tol=positive_float(params.get('nac_tol', defaults['nac_tol']),

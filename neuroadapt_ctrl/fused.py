@@ -257,7 +257,9 @@ class FusedSystem(ct.InterconnectedSystem):
         return fast
 
     def _rhs(self, t, x, u):
-        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        # contiguous: one compiled specialisation whoever calls
+        x = np.ascontiguousarray(x, dtype=float)
+        u = np.ascontiguousarray(u, dtype=float)
         fast = self._fast(t, x, u)
         if fast is not None:
             self._plan.stale = True     # its buffer is not this evaluation's
@@ -265,7 +267,8 @@ class FusedSystem(ct.InterconnectedSystem):
         return self._plan.update(t, x, u)
 
     def _out(self, t, x, u):
-        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        x = np.ascontiguousarray(x, dtype=float)
+        u = np.ascontiguousarray(u, dtype=float)
         fast = self.__dict__.get('_fast_rates')
         if fast is not None and not isinstance(fast, Exception) and \
                 fast.checked:

@@ -489,6 +489,7 @@ def create_adaptive_loop(
         nominal_view, split, networks, K=K, tol=tol, maxiter=maxiter,
         solver=solver, keep_residual=keep_residual, compiled=compiled,
         allocation=allocation)
+    solve = controller.outfcn.fun       # the _Solve behind its memo
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
     law = create_adaptive_law(
@@ -527,6 +528,8 @@ def create_adaptive_loop(
         + ([sensor] if sensor is not None else []) \
         + ([actuator] if actuator is not None else [])
     names = [sys.name for sys in blocks]
+    # the controller sees every key: it names a dotted one no block owns
+    solve.parse.fun.blocks = frozenset(names)
     if len(set(names)) != len(names):
         raise ct.ControlArgument(
             f"system names must be unique in the loop, got {names}; rename "

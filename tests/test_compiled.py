@@ -48,13 +48,17 @@ def drift_model(t, x, u, p):
     return np.array([-x[0] + np.tanh(u[0])])
 
 
+def scalar_model(fun, name='nominal_model', prefix='xn', **keywords):
+    """A one-state compilable system, states and output ``<prefix>[0]``."""
+    return nac.compilable_system(
+        fun, states=[f'{prefix}[0]'], inputs=['un[0]' if prefix == 'xn'
+                                              else 'u[0]'],
+        outputs=[f'{prefix}[0]'], name=name, **keywords)
+
+
 def scalar_loop(**options):
-    plant = nac.compilable_system(drift_plant, params={'offset': 0.5},
-                                  states=['x[0]'], inputs=['u[0]'],
-                                  outputs=['x[0]'], name='plant')
-    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
-                                    inputs=['un[0]'], outputs=['xn[0]'],
-                                    name='nominal_model')
+    plant = scalar_model(drift_plant, 'plant', 'x', params={'offset': 0.5})
+    nominal = scalar_model(drift_model)
     lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
     nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
     return nac.create_adaptive_loop(plant, nominal, lqr, nets, gamma=20,
@@ -125,12 +129,8 @@ def integrator_model(t, x, u, p):
 @pytest.mark.parametrize('gamma, cause', [(1.0, 'the loop is diverging'),
                                           (1e6, 'raise nac_maxiter')])
 def test_a_failed_solve_raises_the_python_paths_error(gamma, cause):
-    plant = nac.compilable_system(blowup_plant, states=['x[0]'],
-                                  inputs=['u[0]'], outputs=['x[0]'],
-                                  name='plant')
-    nominal = nac.compilable_system(integrator_model, states=['xn[0]'],
-                                    inputs=['un[0]'], outputs=['xn[0]'],
-                                    name='nominal_model')
+    plant = scalar_model(blowup_plant, 'plant', 'x')
+    nominal = scalar_model(integrator_model)
     loop = nac.create_adaptive_loop(
         plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
         nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'},
@@ -194,12 +194,8 @@ def test_a_function_numba_cannot_compile_falls_back_with_a_notice():
 
     def uncompilable(t, x, u, p):           # reads a dict: not numba's
         return np.array([table['gain'] * x[0] + u[0]])
-    plant = nac.compilable_system(uncompilable, states=['x[0]'],
-                                  inputs=['u[0]'], outputs=['x[0]'],
-                                  name='plant')
-    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
-                                    inputs=['un[0]'], outputs=['xn[0]'],
-                                    name='nominal_model')
+    plant = scalar_model(uncompilable, 'plant', 'x')
+    nominal = scalar_model(drift_model)
     loop = nac.create_adaptive_loop(
         plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
         nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
@@ -207,9 +203,51 @@ def test_a_function_numba_cannot_compile_falls_back_with_a_notice():
     X0 = loop.initial_state([1.0])
     with pytest.warns(compiled.CompiledPathWarning,
                       match=r"runs on the Python path: numba cannot compile "
-                      r"it"):
+                      r"it: in .*uncompilable: ") as caught:
         resp = nac.simulate(loop.sys, T, 0, X0, return_states=True)
+    print(caught[0].message)
     assert_same(resp, block_diagram(loop.sys, T, X0))
+    with pytest.raises(ct.ControlArgument, match=r"compiled: .* has no "
+                       r"compiled path: numba cannot compile it: in "
+                       r".*uncompilable"):
+        nac.simulate(loop.sys, T, 0, X0, compiled=True)
+
+
+@needs_numba
+def test_an_unmarked_helper_is_named():
+    def helper(x):
+        return -x
+
+    def plant_rhs(t, x, u, p):
+        return np.array([helper(x[0]) + u[0]])
+    loop = nac.create_adaptive_loop(
+        scalar_model(plant_rhs, 'plant', 'x'), scalar_model(drift_model),
+        nac.create_lqr_controller(scalar_model(drift_model), Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    with pytest.raises(ct.ControlArgument, match=r"numba cannot compile it: "
+                       r"in .*plant_rhs: 'helper' has no numba type \(a "
+                       r"helper function: mark it with nac.jitable"):
+        nac.simulate(loop.sys, np.linspace(0, 1, 11), 0,
+                     loop.initial_state([1.0]), compiled=True)
+
+
+def test_a_dotted_parameter_of_no_block_is_named():
+    loop = scalar_loop()
+    with pytest.raises(ct.ControlArgument, match=r"params: 'plnt.offset' "
+                       r"names no block of the loop: 'plnt' is not one of "
+                       r"\['adaptive_law', .*'plant'\]"):
+        nac.simulate(loop.sys, [0, 0.1], 0, loop.initial_state([1.0]),
+                     params={'plnt.offset': 1.0})
+
+
+def test_an_index_past_p_names_the_declared_parameters():
+    def reads_two(t, x, u, p):
+        return np.array([-p[0] * x[0] + p[1] * u[0]])
+    sys = nac.compilable_system(reads_two, params={'a': 1.0}, states=1,
+                                inputs=1, outputs=1)
+    with pytest.raises(IndexError, match=r"p holds the 1 parameters "
+                       r"\['a'\], in that order"):
+        sys.dynamics(0.0, [1.0], [1.0])
 
 
 def test_the_generated_module_runs_as_plain_python_too():
@@ -247,12 +285,8 @@ def test_a_module_level_loop_is_cached_on_disk(tmp_path, monkeypatch):
     files = sorted(p.name for p in tmp_path.glob('neuroadapt_ctrl_loop_*.py'))
     assert len(files) == 1 and fast.source in (tmp_path / files[0]).read_text()
     # a lambda plant is compiled from memory, nothing written
-    nominal = nac.compilable_system(drift_model, states=['xn[0]'],
-                                    inputs=['un[0]'], outputs=['xn[0]'],
-                                    name='nominal_model')
-    plant = nac.compilable_system(lambda t, x, u, p: -x + u,
-                                  states=['x[0]'], inputs=['u[0]'],
-                                  outputs=['x[0]'], name='plant')
+    nominal = scalar_model(drift_model)
+    plant = scalar_model(lambda t, x, u, p: -x + u, 'plant', 'x')
     other = nac.create_adaptive_loop(
         plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
         nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
@@ -305,3 +339,24 @@ def test_compiled_is_checked():
         with pytest.raises(ct.ControlArgument, match=r"compiled: expected "
                            r"None, True or False"):
             nac.fuse(loop.sys, compiled=bad)
+
+
+@needs_numba
+def test_loops_alike_but_for_their_closures_run_their_own_functions():
+    # the same generated text, different functions: run from memory, each
+    # module must call its own (not the first one compiled)
+    T = np.linspace(0, 2, 201)
+    results = []
+    for offset in (0.5, -0.5):
+        def plant_rhs(t, x, u, p, offset=offset):
+            return np.array([-x[0] + np.tanh(u[0]) + offset])
+        loop = nac.create_adaptive_loop(
+            scalar_model(plant_rhs, 'plant', 'x'), scalar_model(drift_model),
+            nac.create_lqr_controller(scalar_model(drift_model), Q=1, R=1),
+            nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+        X0 = loop.initial_state([1.0])
+        resp = nac.simulate(loop.sys, T, 0, X0, compiled=True,
+                            return_states=True)
+        assert_same(resp, block_diagram(loop.sys, T, X0))
+        results.append(resp.states)
+    assert np.abs(results[0] - results[1]).max() > 0.1
