@@ -33,17 +33,26 @@ class once_per_params(_Memo):
     """Memoise ``fun(params)`` on the identity of the params dict.
 
     python-control hands a block the same dict for a whole simulation, so
-    validating or merging parameters once per dict is once per run.  The
-    wrapper keeps the last dict alive, so its identity cannot be reused.
+    validating or merging parameters once per dict is once per run.  A
+    function several blocks share (the nominal model's, read by its block,
+    the controller and the approximate system, each with its own dict)
+    sees a few dicts in turn: the last `size` are kept, alive, so their
+    identities cannot be reused.
     """
 
-    _empty = (None, None)       # (params, value)
+    _empty = ()                 # ((params, value), ...), newest first
+
+    def __init__(self, fun, size=4):
+        super().__init__(fun)
+        self.size = size
 
     def __call__(self, params):
-        seen, value = self.last
-        if seen is not params:
-            value = self.fun(params)
-            self.last = (params, value)
+        entries = self.last
+        for seen, value in entries:
+            if seen is params:
+                return value
+        value = self.fun(params)
+        self.last = ((params, value),) + entries[:self.size - 1]
         return value
 
 

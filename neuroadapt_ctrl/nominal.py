@@ -289,8 +289,10 @@ class _DynamicInversion:
             B = np.array([velocity_rows(t, x, up, params)
                           for up in self.u_probes])
             B = (B.T - q[:, None]) / probe
-            w, clipped = _kernels.plain.affine_inverse(q, B, desired, limit,
-                                                       MAX_CONDITION)
+            # compiled where numba is: the Gauss-Jordan solve is slow in
+            # Python, and this is called at every evaluation
+            w, clipped = _kernels.compiled.affine_inverse(
+                q, B, desired, limit, MAX_CONDITION)
             u = self.inverse(w)
         else:
             u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,

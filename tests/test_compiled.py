@@ -360,3 +360,23 @@ def test_loops_alike_but_for_their_closures_run_their_own_functions():
         assert_same(resp, block_diagram(loop.sys, T, X0))
         results.append(resp.states)
     assert np.abs(results[0] - results[1]).max() > 0.1
+
+
+@needs_numba
+@pytest.mark.parametrize('method', ['RK4', 'RK45'])
+def test_a_sweep_gives_the_python_paths_table(method):
+    T = np.linspace(0, 3, 301)
+    metrics = {'final': lambda resp, case: abs(nac.signal(resp, 'x[0]')[-1]),
+               'peak_control': nac.peak_control}
+    kwargs = dict(parameters={'a': [0.5, 1.0, 1.5], 'x1': [0.5, -1.0]},
+                  metrics=metrics, timepts=T, keep=['x[1]'])
+    tables = [nac.sweep(van_der_pol.scenario, **kwargs, simulate_kwargs={
+        'solve_ivp_method': method, 'compiled': compiled})
+        for compiled in (False, None)]
+    python, fast = tables
+    assert list(python.table['status']) == ['ok'] * 6
+    for name in metrics:
+        np.testing.assert_allclose(fast.table[name], python.table[name],
+                                   rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.histories['x[1]'],
+                               python.histories['x[1]'], rtol=0, atol=1e-9)

@@ -117,21 +117,23 @@ COEFFICIENT_NAMES = ('a1', 'a2', 'b1', 'b2', 'xi1', 'xi2', 's1', 's2')
 
 
 def coefficient_vector(c):
-    """The coefficients `c` (a dict) as a vector in `COEFFICIENT_NAMES`
-    order."""
-    return np.array([c[key] for key in COEFFICIENT_NAMES], dtype=float)
+    """The coefficients `c` (a dict) as a tuple of floats in
+    `COEFFICIENT_NAMES` order (a tuple: Python reads floats from it, fast,
+    and numba compiles it as constants)."""
+    return tuple(float(c[key]) for key in COEFFICIENT_NAMES)
 
 
 @jitable
 def _field(x, u, c):
     """``f*(X, U)`` with the coefficient vector `c`: the one formula."""
-    x1, x2, x3, x4 = x[0], x[1], x[2], x[3]
+    # floats: numpy's scalars are several times slower in Python
+    x1, x2, x3, x4 = float(x[0]), float(x[1]), float(x[2]), float(x[3])
     return np.array([
         x2,
-        c[0] * math.sin(x1) + c[2] + c[4] * math.tanh(u[0])
+        c[0] * math.sin(x1) + c[2] + c[4] * math.tanh(float(u[0]))
         + c[6] * math.sin(x4),
         x4,
-        c[1] * math.sin(x3) + c[3] + c[5] * math.tanh(u[1])
+        c[1] * math.sin(x3) + c[3] + c[5] * math.tanh(float(u[1]))
         + c[7] * math.sin(x2)])
 
 
@@ -169,9 +171,10 @@ def disturbance(x, delta=0.2, Km=0.1, alpha=0.01, c=COEFFICIENTS):
 @jitable
 def _disturbance(x, delta, Km, alpha, c):
     """``d(X)`` with the coefficient vector `c`: the one formula."""
+    x1, x3 = float(x[0]), float(x[2])
     return np.array([
-        0.0, delta * c[0] * math.sin(x[0]) + Km * math.exp(alpha * x[0]),
-        0.0, delta * c[1] * math.sin(x[2]) + Km * math.exp(alpha * x[2])])
+        0.0, delta * c[0] * math.sin(x1) + Km * math.exp(alpha * x1),
+        0.0, delta * c[1] * math.sin(x3) + Km * math.exp(alpha * x3)])
 
 
 #: The known control map g0 = df*/dU (X, 0) (eq. 75), constant
@@ -189,8 +192,8 @@ def _nominal(t, x, u, p):
 
 def _plant(t, x, u, p):
     """The plant's update, ``p = [delta, Km, alpha]`` (numba compiles it)."""
-    return _field(x, u, _NOMINAL) + _disturbance(x, p[0], p[1], p[2],
-                                                 _NOMINAL)
+    return _field(x, u, _NOMINAL) + _disturbance(
+        x, float(p[0]), float(p[1]), float(p[2]), _NOMINAL)
 
 
 def create_split(nominal_model):
