@@ -603,8 +603,8 @@ def _inputs_code(entry, tag, constants):
 
 
 def _glue(plan, module):
-    """The source of ``evaluate``, ``rates`` and ``evaluated`` for a fused
-    plan, and the (form, block) behind each ``data[k]``."""
+    """The source of ``evaluate`` and ``rates`` for a fused plan, and the
+    (form, block) behind each ``data[k]``."""
     forms, per_block, constants = [], {}, []
 
     def call(entry, kind, inputs):
