@@ -137,6 +137,9 @@ def form(fun, what):
         if rule is not None:
             return rule(fun, what)
     name = getattr(fun, '__qualname__', type(fun).__qualname__)
+    if type(fun).__module__.startswith('neuroadapt_ctrl.'):
+        raise NotCompilable(f"its {what} ({name}) is a block of the library "
+                            f"that has no compiled form yet")
     raise NotCompilable(
         f"its {what} {name} is a Python function (make it numba-compilable "
         f"with nac.compilable / nac.compilable_system)")
@@ -462,9 +465,11 @@ def block_forms(block):
         _register_wrappers()
         _register_blocks()
         _registered.append(True)
-    if isinstance(block, ct.StateSpace):
+    linear = block if isinstance(block, ct.StateSpace) else getattr(
+        block, 'linear', None)          # a StateSpace the loop wrapped
+    if isinstance(linear, ct.StateSpace):
         A, B, C, D = (np.ascontiguousarray(M, dtype=float)
-                      for M in (block.A, block.B, block.C, block.D))
+                      for M in (linear.A, linear.B, linear.C, linear.D))
         return (Form(lambda params: (C, D), template=_LINEAR),
                 Form(lambda params: (A, B), template=_LINEAR)
                 if block.nstates else None)

@@ -272,6 +272,8 @@ def _user_block(sys, check=True):
         params={f"{sys.name}.{key}": value for key, value in sys.params.items()})
     for key, value in vars(sys).items():    # what the user set (lqr_gain)
         vars(wrapped).setdefault(key, value)
+    if isinstance(sys, ct.StateSpace):      # its matrices, for compiling
+        wrapped.linear = sys
     return wrapped
 
 

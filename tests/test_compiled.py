@@ -380,3 +380,32 @@ def test_a_sweep_gives_the_python_paths_table(method):
                                    rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.histories['x[1]'],
                                python.histories['x[1]'], rtol=0, atol=1e-9)
+
+
+@needs_numba
+def test_python_controls_state_feedback_compiles_and_takes_its_inputs():
+    # ct.create_statefbk_iosystem's controller (a StateSpace: the desired
+    # trajectory xd, ud comes in as U) is compiled from its matrices
+    nominal = van_der_pol.create_nominal_model()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    statefbk, _ = ct.create_statefbk_iosystem(nominal, K)
+    loop = nac.create_adaptive_loop(
+        van_der_pol.create_plant(), nominal, statefbk,
+        van_der_pol.create_networks(), slack=van_der_pol.SLACK)
+    T = np.linspace(0, 4, 401)
+    U = [0.5 * np.sin(0.5 * T), 0.25 * np.cos(0.5 * T), 0 * T]
+    X0 = loop.initial_state([0.0, 0.25])
+    resp = nac.simulate(loop.sys, T, U, X0, compiled=True,
+                        return_states=True)
+    ref = ct.input_output_response(loop.sys, T, U, X0, return_x=True, **RK4)
+    assert_same(resp, ref)
+
+
+def test_a_library_block_without_a_compiled_form_says_so():
+    ex = van_der_pol.paper_example(tfinal=0.5, npoints=51,
+                                   input_limits=(-1.2, 1.2))
+    expected = (r"block 'actuator': its output function \(_Actuator\) is "
+                r"a block of the library that has no compiled form yet"
+                if _kernels.available() else r"numba is not installed")
+    with pytest.warns(compiled.CompiledPathWarning, match=expected):
+        nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0)
