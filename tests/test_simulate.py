@@ -120,9 +120,17 @@ def test_adaptive_methods_equal_input_output_response(method, rtol, atol):
         loop.sys, T, U, X0, solve_ivp_method=method,
         solve_ivp_kwargs={'rtol': rtol, 'atol': atol})
     resp = nac.simulate(loop.sys, T, U, X0, method=method, rtol=rtol,
-                        atol=atol)
+                        atol=atol, compiled=False)
     # the same right-hand side, called at the same points: the same steps
     assert_same_response(resp, ref, atol=1e-9)
+    # compiled, the right-hand side differs by rounding, which can move an
+    # adaptive method's steps: the results then differ by the method's own
+    # error, of the order of its tolerance (here 1e-5 for DOP853 at rtol
+    # 1e-6, 3e-7 for LSODA; RK45 keeps its steps, 1e-11)
+    fast = nac.simulate(loop.sys, T, U, X0, method=method, rtol=rtol,
+                        atol=atol)
+    np.testing.assert_allclose(fast.states, ref.states, rtol=0,
+                               atol=max(100 * rtol, 1e-6))
 
 
 def test_adaptive_tolerances_mean_what_solve_ivp_means():
