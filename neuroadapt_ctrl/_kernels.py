@@ -127,48 +127,58 @@ def dot(a, b):
     return float(a @ b)
 
 
-def _vecmat_loops(v, W, start, ncols):
-    out = np.zeros(ncols)
+def _row_dot_loops(M, r, v, length):
+    acc = 0.0
+    for j in range(length):
+        acc += M[r, j] * v[j]
+    return acc
+
+
+@primitive(_row_dot_loops)
+def row_dot(M, r, v, length):
+    """``M[r, :length] . v[:length]`` (compiled: no views, which cost their
+    reference counting)."""
+    return float(M[r, :length] @ v[:length])
+
+
+def _vecmat_into_loops(out, v, W, start, ncols):
+    for j in range(ncols):
+        out[j] = 0.0
     for i in range(v.size):
         vi = v[i]
         base = start + i * ncols
         for j in range(ncols):
             out[j] += vi * W[base + j]
-    return out
 
 
-@primitive(_vecmat_loops)
-def vecmat(v, W, start, ncols):
-    """``v @ M`` with ``M`` the ``(v.size, ncols)`` block of the flat `W`
-    from `start`, row-major."""
-    return v @ W[start:start + v.size * ncols].reshape(v.size, ncols)
+@primitive(_vecmat_into_loops)
+def vecmat_into(out, v, W, start, ncols):
+    """``out[:ncols] = v @ M`` with ``M`` the ``(v.size, ncols)`` block of
+    the flat `W` from `start`, row-major."""
+    out[:ncols] = v @ W[start:start + v.size * ncols].reshape(v.size, ncols)
 
 
-def _outer_loops(a, b):
-    out = np.empty(a.size * b.size)
-    for i in range(a.size):
-        for j in range(b.size):
-            out[i * b.size + j] = a[i] * b[j]
-    return out
+def _outer_into_loops(out, a, na, b, nb):
+    for i in range(na):
+        for j in range(nb):
+            out[i * nb + j] = a[i] * b[j]
 
 
-@primitive(_outer_loops)
-def outer(a, b):
-    """``np.outer(a, b).ravel()``."""
-    return np.outer(a, b).ravel()
+@primitive(_outer_into_loops)
+def outer_into(out, a, na, b, nb):
+    """``out[:na nb] = np.outer(a[:na], b[:nb]).ravel()``."""
+    out[:na * nb] = np.outer(a[:na], b[:nb]).ravel()
 
 
-def _combine_loops(a, x, b, y):
-    out = np.empty(x.size)
+def _combine_into_loops(out, a, x, b, y):
     for i in range(x.size):
         out[i] = a * x[i] + b * y[i]
-    return out
 
 
-@primitive(_combine_loops)
-def combine(a, x, b, y):
-    """``a x + b y``."""
-    return a * x + b * y
+@primitive(_combine_into_loops)
+def combine_into(out, a, x, b, y):
+    """``out = a x + b y`` (`out` may be `x`)."""
+    out[:] = a * x + b * y
 
 
 def _residual_loops(G, V, d, H, unmet):
@@ -185,6 +195,84 @@ def _residual_loops(G, V, d, H, unmet):
 def equation_residual(G, V, d, H, unmet):
     """``G V + d - H - unmet``."""
     return G @ V + d - H - unmet
+
+
+def _residual_size_loops(G, V, d, H, unmet):
+    out = 0.0
+    for i in range(H.size):
+        acc = 0.0
+        for j in range(V.size):
+            acc += G[i, j] * V[j]
+        a = abs(acc + d[i] - H[i] - unmet[i])
+        if not a <= out:        # NaN wins, as in numpy's max
+            out = a
+    return out
+
+
+@primitive(_residual_size_loops)
+def residual_size(G, V, d, H, unmet):
+    """``max |G V + d - H - unmet|`` (`equation_residual`'s size)."""
+    return max_abs(G @ V + d - H - unmet)
+
+
+def _map_step_loops(A, H, d, out):
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * (H[j] - d[j])
+        out[i] = acc
+
+
+@primitive(_map_step_loops)
+def map_step(A, H, d, out):
+    """``out = A (H - d)``: the fixed point's step, in place."""
+    np.matmul(A, H - d, out=out)
+
+
+def _eliminate_column_loops(M, inv, c):
+    n = M.shape[0]
+    p = c
+    for i in range(c + 1, n):
+        if abs(M[i, c]) > abs(M[p, c]):
+            p = i
+    if M[p, c] == 0.0:
+        return False
+    if p != c:
+        for j in range(n):
+            M[c, j], M[p, j] = M[p, j], M[c, j]
+            inv[c, j], inv[p, j] = inv[p, j], inv[c, j]
+    pivot = M[c, c]
+    for j in range(n):
+        M[c, j] = M[c, j] / pivot
+        inv[c, j] = inv[c, j] / pivot
+    for i in range(n):
+        factor = M[i, c]
+        if i != c and factor != 0.0:
+            for j in range(n):
+                M[i, j] = M[i, j] - factor * M[c, j]
+                inv[i, j] = inv[i, j] - factor * inv[c, j]
+    return True
+
+
+@primitive(_eliminate_column_loops)
+def eliminate_column(M, inv, c):
+    """One Gauss-Jordan column of `invert`, in place: partial pivoting
+    (False when the pivot is zero), the pivot row scaled to 1, column `c`
+    cleared from every other row."""
+    p = c + int(np.argmax(np.abs(M[c:, c])))
+    if M[p, c] == 0.0:
+        return False
+    if p != c:
+        M[[c, p]] = M[[p, c]]
+        inv[[c, p]] = inv[[p, c]]
+    pivot = M[c, c]
+    M[c] = M[c] / pivot
+    inv[c] = inv[c] / pivot
+    factors = M[:, c].copy()
+    factors[c] = 0.0
+    M -= np.outer(factors, M[c])
+    inv -= np.outer(factors, inv[c])
+    return True
 
 
 def _max_abs_loops(v):
@@ -231,42 +319,50 @@ def finite(v):
 
 
 @kernel
-def factor_values(code, param, z, slope):
-    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor.
+def factor_into(values, code, param, z, slope):
+    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor,
+    written into `values`; returns its length.
 
     `param` is the family's parameter vector: ``[degree]`` (POLY) or
     ``[width, bias, count, centre_1, ..., centre_count]`` (GAUSS).
     """
-    if code == TRIG:
-        if slope:
-            return np.array([0.0, math.cos(z), -math.sin(z)])
-        return np.array([1.0, math.sin(z), math.cos(z)])
-    if code == SINE:
-        if slope:
-            return np.array([0.0, math.cos(z)])
-        return np.array([1.0, math.sin(z)])
+    if code == TRIG or code == SINE:
+        values[0] = 0.0 if slope else 1.0
+        values[1] = math.cos(z) if slope else math.sin(z)
+        if code == SINE:
+            return 2
+        values[2] = -math.sin(z) if slope else math.cos(z)
+        return 3
     if code == GAUSS:
         width, bias, count = param[0], int(param[1]), int(param[2])
-        out = np.zeros(bias + count)
-        if bias and not slope:
-            out[0] = 1.0
+        if bias:
+            values[0] = 0.0 if slope else 1.0
         for k in range(count):
             offset = (z - param[3 + k]) / width
             bump = math.exp(-0.5 * offset * offset)
-            out[bias + k] = -offset / width * bump if slope else bump
-        return out
+            values[bias + k] = -offset / width * bump if slope else bump
+        return bias + count
     degree = int(param[0])
-    out = np.zeros(degree + 1)
     power = 1.0
     for k in range(degree + 1):
         if slope:
+            values[k] = k * power if k > 0 else 0.0
             if k > 0:
-                out[k] = k * power
                 power *= z
         else:
-            out[k] = power
+            values[k] = power
             power *= z
-    return out
+    return degree + 1
+
+
+@kernel
+def factor_values(code, param, z, slope):
+    """`factor_into` a new array."""
+    length = 3 if code == TRIG else 2 if code == SINE else \
+        int(param[1]) + int(param[2]) if code == GAUSS else int(param[0]) + 1
+    values = np.empty(length)
+    factor_into(values, code, param, z, slope)
+    return values
 
 
 @kernel
@@ -290,21 +386,30 @@ def factor_at(z, part, row, f, tables, objects, slope):
 
 
 @kernel
-def features(z, part, row, tables, objects):
-    """``kron(c_1, kron(c_2, ...))`` of a row's factors (``[1]`` if none).
+def scratch_length(tables):
+    """Length of `features_into`'s buffers: the longest row's features."""
+    size = tables[4]
+    return max(1, size.max()) if size.size else 1
 
-    Expanded in place, from the back, one factor at a time: no temporary
-    per factor (allocations dominate at these sizes when compiled).
+
+@kernel
+def features_into(out, values, z, part, row, tables, objects):
+    """``kron(c_1, kron(c_2, ...))`` of a row's factors (``[1]`` if none),
+    written into the first ``size[part, row]`` entries of `out`; `values`
+    is scratch for one factor (as long as `out`).  Returns the length.
+
+    Expanded in place, from the back, one factor at a time.  Compiled, it
+    allocates nothing: an allocation anywhere in it costs every call its
+    arguments' reference counting, three times the arithmetic here.
     """
     nfactors, code, param, index, size = tables
-    out = np.empty(size[part, row])
     out[0] = 1.0
     n = 1
     for f in range(nfactors[part, row]):
         kind = code[part, row, f]
+        value = z[index[part, row, f]]
         if kind == TRIG or kind == SINE:
-            # [1, sin z(, cos z)] without a temporary: the common case
-            value = z[index[part, row, f]]
+            # [1, sin z(, cos z)] with no pass through `values`
             s, c = math.sin(value), math.cos(value)
             p = 3 if kind == TRIG else 2
             for j in range(n - 1, -1, -1):
@@ -315,13 +420,25 @@ def features(z, part, row, tables, objects):
                     out[j * p + 2] = a * c
             n *= p
             continue
-        values = factor_at(z, part, row, f, tables, objects, False)
-        p = values.size
+        if objects is not None and kind == CUSTOM:   # the plain path only
+            custom = custom_values(objects, part, row, f, value, False)
+            p = custom.size
+            values[:p] = custom
+        else:
+            p = factor_into(values, kind, param[part, row, f], value, False)
         for j in range(n - 1, -1, -1):
             a = out[j]
             for q in range(p):
                 out[j * p + q] = a * values[q]
         n *= p
+    return n
+
+
+@kernel
+def features(z, part, row, tables, objects):
+    """A row's features (`features_into` a new array)."""
+    out = np.empty(tables[4][part, row])
+    features_into(out, np.empty(out.size), z, part, row, tables, objects)
     return out
 
 
@@ -351,24 +468,38 @@ def fold(x, W, layout, tables, objects):
     channel, offset, group = layout
     size = tables[4]
     folded = np.zeros((channel.size, max(1, size[1].max())))
+    phi = np.empty(scratch_length(tables))
+    values = np.empty(phi.size)
     for r in range(channel.size):
-        nv = size[1, r]
-        folded[r, :nv] = vecmat(features(x, 0, r, tables, objects), W,
-                                offset[r], nv)
+        features_into(phi, values, x, 0, r, tables, objects)
+        vecmat_into(folded[r], phi[:size[0, r]], W, offset[r], size[1, r])
     return folded
 
 
 @kernel
-def network_output(V, folded, nstates, layout, tables, objects):
-    """``dhat_i = folded_i . Phi_v,i(V)``, ``Phi_v`` once per group."""
+def network_into(d, phi, values, V, folded, layout, tables, objects):
+    """``dhat_i = folded_i . Phi_v,i(V)`` into `d`, ``Phi_v`` once per group
+    (into the scratch `phi` and `values`, `features_into`'s).
+
+    Returns nothing: compiled, a returned array costs more than the sums.
+    """
     channel, offset, group = layout
     size = tables[4]
-    d = np.zeros(nstates)
-    phi = np.ones(1)
+    d[:] = 0.0
     for r in range(channel.size):
+        nv = size[1, r]
         if r == 0 or group[r] != group[r - 1]:
-            phi = features(V, 1, r, tables, objects)
-        d[channel[r]] = dot(folded[r, :size[1, r]], phi)
+            features_into(phi, values, V, 1, r, tables, objects)
+        d[channel[r]] = row_dot(folded, r, phi, nv)
+
+
+@kernel
+def network_output(V, folded, nstates, layout, tables, objects):
+    """``dhat_i = folded_i . Phi_v,i(V)`` (`network_into` a new array)."""
+    d = np.zeros(nstates)
+    phi = np.empty(scratch_length(tables))
+    network_into(d, phi, np.empty(phi.size), V, folded, layout, tables,
+                 objects)
     return d
 
 
@@ -392,8 +523,9 @@ def dead_zone_error(error, width):
 
 
 @kernel
-def robust_rate(phi, W, e, gamma, sigma, emod, bound, tolerance):
-    """One weight vector's rate: the robust law, the one formula for it.
+def robust_rate_into(out, phi, W, e, gamma, sigma, emod, bound, tolerance):
+    """One weight vector's rate into `out`: the robust law, the one formula
+    for it.
 
     ``y = gamma (e phi - sigma W - emod |e| W)``, then the projection
     operator onto ``||W|| <= bound`` (Lavretsky and Wise, sec. 11.4; off
@@ -403,15 +535,22 @@ def robust_rate(phi, W, e, gamma, sigma, emod, bound, tolerance):
     ``1 - f`` (zero on the bound, so ``||W||`` never crosses it).  `e` is
     already through the dead zone (`dead_zone_error`).
     """
-    y = combine(gamma * e, phi, -gamma * (sigma + emod * abs(e)), W)
+    combine_into(out, gamma * e, phi, -gamma * (sigma + emod * abs(e)), W)
     if not math.isinf(bound):
-        outward = dot(W, y)
+        outward = dot(W, out)
         if outward > 0.0:
             norm2, bound2 = dot(W, W), bound * bound
             f = ((1.0 + tolerance) * norm2 - bound2) / (tolerance * bound2)
             if f > 0.0:
-                y = combine(1.0, y, -(outward / norm2 * f), W)
-    return y
+                combine_into(out, 1.0, out, -(outward / norm2 * f), W)
+
+
+@kernel
+def robust_rate(phi, W, e, gamma, sigma, emod, bound, tolerance):
+    """`robust_rate_into` a new array."""
+    out = np.empty(W.size)
+    robust_rate_into(out, phi, W, e, gamma, sigma, emod, bound, tolerance)
+    return out
 
 
 @kernel
@@ -420,22 +559,27 @@ def weight_rates(x, V, W, error, gamma, sigma, emod, dead_zone, bound,
     """The adaptive law of every channel ``i`` (see `create_adaptive_law`).
 
     Channel ``i`` trains on ``e_ai`` through its dead zone, with the
-    features ``Phi_i(X, V)``, by `robust_rate` (a row is a channel's whole
-    network, so the projection bounds each channel's ``||W_i||``).
+    features ``Phi_i(X, V)``, by `robust_rate_into` (a row is a channel's
+    whole network, so the projection bounds each channel's ``||W_i||``).
     """
     channel, offset, group = layout
+    size = tables[4]
     dW = np.zeros(W.size)
-    phi_v = np.ones(1)
+    length = scratch_length(tables)
+    phi_x, phi_v, values = np.empty(length), np.empty(length), \
+        np.empty(length)
+    phi = np.empty(max(1, W.size))
     for r in range(channel.size):
         i = channel[r]
         if r == 0 or group[r] != group[r - 1]:
-            phi_v = features(V, 1, r, tables, objects)
-        phi = outer(features(x, 0, r, tables, objects), phi_v)
-        a, b = offset[r], offset[r] + phi.size
-        dW[a:b] = robust_rate(phi, W[a:b], dead_zone_error(error[i],
-                                                            dead_zone[i]),
-                              gamma[i], sigma[i], emod[i], bound[i],
-                              tolerance[i])
+            features_into(phi_v, values, V, 1, r, tables, objects)
+        features_into(phi_x, values, x, 0, r, tables, objects)
+        nx, nv = size[0, r], size[1, r]
+        outer_into(phi, phi_x, nx, phi_v, nv)
+        a, b = offset[r], offset[r] + nx * nv
+        robust_rate_into(dW[a:b], phi[:nx * nv], W[a:b],
+                         dead_zone_error(error[i], dead_zone[i]), gamma[i],
+                         sigma[i], emod[i], bound[i], tolerance[i])
     return dW
 
 
@@ -520,20 +664,8 @@ def invert(G, max_condition):
     M = G.copy()
     inv = np.eye(n)
     for c in range(n):
-        p = c + np.argmax(np.abs(M[c:, c]))
-        if M[p, c] == 0.0:
+        if not eliminate_column(M, inv, c):
             return empty
-        if p != c:
-            row, row_inv = M[c].copy(), inv[c].copy()
-            M[c], inv[c] = M[p], inv[p]
-            M[p], inv[p] = row, row_inv
-        pivot = M[c, c]
-        M[c] = M[c] / pivot
-        inv[c] = inv[c] / pivot
-        factors = M[:, c].copy()
-        factors[c] = 0.0
-        M -= np.outer(factors, M[c])
-        inv -= np.outer(factors, inv[c])
     if not condition_number(G, inv) < max_condition:
         return empty
     return inv
@@ -573,15 +705,6 @@ def control_target(fstar, f0, K, x, xa, xd):
 
 
 @kernel
-def total_dhat(V, folded, nstates, layout, tables, objects, known):
-    """Network output at ``V``, and with the known callback added."""
-    d = network_output(V, folded, nstates, layout, tables, objects)
-    if known is not None:
-        return d, d + known.value(V)
-    return d, d
-
-
-@kernel
 def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
             layout, tables, objects, known, allocator):
     """Solve ``G V + dhat(V) = H`` from `V0`: fixed point or Newton.
@@ -601,15 +724,19 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     residual, the status and the ratio of the last two step lengths.
     """
     n = H.size
-    scale = tol * max(1.0, np.max(np.abs(H)))
+    scale = tol * max(1.0, max_abs(H))
     V = V0.copy()
-    network, d = total_dhat(V, folded, n, layout, tables, objects, known)
+    V_new = np.empty(V0.size)      # the linear map's step writes here
+    network = np.zeros(n)
+    phi = np.empty(scratch_length(tables))     # features_into's scratch
+    values = np.empty(phi.size)
+    network_into(network, phi, values, V, folded, layout, tables, objects)
+    d = network if known is None else network + known.value(V)
     last = rate = 0.0
     size = np.inf
     unmet = np.zeros(n)
     for k in range(maxiter + 1):
-        F = equation_residual(G, V, d, H, unmet)
-        size = max_abs(F)
+        size = residual_size(G, V, d, H, unmet)
         if not np.isfinite(size):
             return V, network, k, size, NONFINITE, rate
         if size <= scale and (allocator is None or k > 0):
@@ -623,17 +750,18 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
             Jinv = invert(J, max_condition)
             if Jinv.size == 0:      # the Jacobian went singular
                 return V, network, k, size, NOT_CONVERGED, rate
-            V_new = V - matvec(Jinv, F)
+            V_new = V - matvec(Jinv, equation_residual(G, V, d, H, unmet))
         elif allocator is not None:
             V_new, unmet = allocator.allocate(H - d)
         else:
-            V_new = matvec(Ginv, H - d)
+            map_step(Ginv, H, d, V_new)
         length = max_abs_difference(V_new, V)
         if last > 0 and np.isfinite(length):
             rate = length / last
         last = length
-        V = V_new
-        network, d = total_dhat(V, folded, n, layout, tables, objects, known)
+        V, V_new = V_new, V
+        network_into(network, phi, values, V, folded, layout, tables, objects)
+        d = network if known is None else network + known.value(V)
     return V, network, maxiter, size, NOT_CONVERGED, rate
 
 
