@@ -38,7 +38,7 @@ import warnings
 import numpy as np
 import control as ct
 
-from . import _kernels
+from . import _kernels, drivers
 from ._kernels import numba
 from ._memo import _Memo
 from ._signals import no_states
@@ -159,22 +159,49 @@ def _template(text, **constants):
     return text
 
 
+def _written_in(fun, argument, others=()):
+    """`fun`'s source, undecorated, without its parameter `argument`, which
+    names the function written in; calls to `others` (functions rewritten
+    the same way) no longer pass it."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(fun)))
+    node = tree.body[0]
+    node.decorator_list = []
+    node.args.args = [a for a in node.args.args if a.arg != argument]
+    for call in ast.walk(node):
+        if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) \
+                and call.func.id in others:
+            call.args = [a for a in call.args
+                         if not (isinstance(a, ast.Name) and a.id == argument)]
+    return node, ast.unparse
+
+
 def specialised(kernel, argument):
     """The source of a kernel taking a function `argument`, as a template
     in which that argument is the call ``{<argument>}``: numba cannot cache
     code that is handed a function, so the function is written in."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(
-        _kernels._SOURCES[kernel])))
-    fun = tree.body[0]
-    fun.decorator_list = []
+    fun, unparse = _written_in(_kernels._SOURCES[kernel], argument)
     fun.name = '__name__'
-    fun.args.args = [a for a in fun.args.args if a.arg != argument]
     for node in ast.walk(fun):
         if isinstance(node, ast.Name) and node.id == argument:
             node.id = f'__{argument}__'
-    text = ast.unparse(fun).replace('{', '{{').replace('}', '}}')
+    text = unparse(fun).replace('{', '{{').replace('}', '}}')
     return text.replace('__name__', '{name}').replace(
         f'__{argument}__', '{' + argument + '}') + '\n'
+
+
+def _drivers():
+    """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
+    ``rates`` written in, compiled."""
+    names = ('initial_step', 'run_dopri')
+    texts = []
+    for name in names:
+        node, unparse = _written_in(getattr(drivers, name), 'rates', names)
+        texts.append("@jit\n" + unparse(node))
+    helpers = [name for name in drivers.__dict__
+               if not name.startswith('_') and name not in names
+               and name not in ('np', 'RK45', 'kernel', 'primitive')]
+    return (f"from neuroadapt_ctrl.drivers import {', '.join(helpers)}",
+            "\n\n\n".join(texts) + "\n")
 
 
 # --- wrappers and user functions ---------------------------------------------
@@ -517,7 +544,7 @@ class _Module:
                        "from neuroadapt_ctrl import _kernels as kernels",
                        "from neuroadapt_ctrl.compilable import jit as user_jit"]
         self.lines, self.names, self.namespace = [], {}, {}
-        self.files = {_kernels.__file__, __file__}
+        self.files = {_kernels.__file__, drivers.__file__, __file__}
         self.cacheable = True
         self.functions = []         # the user's, for naming a refusal
 
@@ -555,11 +582,12 @@ class _Module:
 
     def text(self, glue):
         how = 'cached' if self.cacheable else 'uncached'
+        imports, driven = _drivers()
         return "\n".join(
-            self.header + [f"from neuroadapt_ctrl.compiled import "
+            self.header + [imports, f"from neuroadapt_ctrl.compiled import "
                            f"jit_{how} as jit, inline_{how} as inline", "",
                            ""]
-            + ["\n\n".join(self.lines), "", glue, _DRIVER])
+            + ["\n\n".join(self.lines), "", glue, _DRIVER, "", driven])
 
 
 def _gather_code(gather, var, name, namespace):
@@ -661,15 +689,6 @@ def _glue(plan, module):
 
 
 _DRIVER = '''
-@jit
-def interpolate(T, U, t):
-    """U at t, as simulate's _Interpolation (python-control's ufun)."""
-    last = T.size - 1
-    i = min(max(np.searchsorted(T, t), 1), last)
-    s = (t - T[i - 1]) / (T[i] - T[i - 1])
-    return U[:, i - 1] * (1.0 - s) + U[:, i] * s
-
-
 @jit
 def run_rk4(T, U, x0, t_eval, h, data, fault):
     """Fixed-step RK4 as nac.RK4 steps and simulate samples it.
@@ -834,6 +853,7 @@ class CompiledLoop:
         self.functions = module.functions
         self.rates = loaded.rates
         self.run_rk4 = loaded.run_rk4
+        self.run_dopri = loaded.run_dopri
         self.fault = np.zeros(1)
 
     def pack(self):

@@ -224,9 +224,10 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     if isinstance(run, FusedSystem):
         fast = compiled_rates(run, compiled, notice='simulate')
     y = None
-    if options is None and fast is not None and fast.check(
-            T[0], X0, inputs(T[0])):
-        result = _rk4_compiled(fast, run, T, U, X0, t_eval, step, inputs)
+    if (options is None or _dopri_options(options)) and fast is not None \
+            and fast.check(T[0], X0, inputs(T[0])):
+        result = _compiled_run(fast, run, T, U, X0, t_eval, step, options,
+                               inputs)
         if result is not None:
             times, states, y, message = result
     if y is not None:
@@ -441,15 +442,36 @@ def _sample_outputs(rhs, sys, times, states, known=None):
     return y
 
 
-def _rk4_compiled(fast, run, T, U, X0, t_eval, step, inputs):
-    """RK4 on the compiled path: ``(times, states, outputs, message)``, or
-    None when the Python path must run the whole (a point the compiled
-    code flagged at which the Python path raised nothing)."""
+def _dopri_options(options):
+    """Whether solve_ivp's options are RK45's that the compiled driver runs
+    step for step (`neuroadapt_ctrl.drivers.run_dopri`): the method named,
+    tolerances only, an rtol scipy takes as it is."""
+    return isinstance(options['method'], str) and options['method'] == 'RK45' \
+        and set(options) == {'method', 'rtol', 'atol'} \
+        and options['rtol'] >= 100 * np.finfo(float).eps
+
+
+def _compiled_run(fast, run, T, U, X0, t_eval, step, options, inputs):
+    """RK4 (`options` None) or RK45 on the compiled path: ``(times,
+    states, outputs, message)``, or None when the Python path must run the
+    whole (a point the compiled code flagged at which the Python path
+    raised nothing)."""
     fault = fast.loop.fault
     fault[0] = 0.0
-    states, outputs, count, code, t, x = fast.loop.run_rk4(
-        T, np.ascontiguousarray(U, dtype=float), X0, t_eval,
-        DEFAULT_STEP if step is None else float(step), fast.packed(), fault)
+    U = np.ascontiguousarray(U, dtype=float)
+    if options is None:
+        states, outputs, count, code, t, x = fast.loop.run_rk4(
+            T, U, X0, t_eval, DEFAULT_STEP if step is None else float(step),
+            fast.packed(), fault)
+        failure = "non-finite state after t = {:.6g} (diverged)"
+    else:
+        atol = np.broadcast_to(np.asarray(options['atol'], dtype=float),
+                               X0.shape).copy()
+        states, outputs, count, code, t, x = fast.loop.run_dopri(
+            T, U, X0, t_eval, float(options['rtol']), atol, fast.packed(),
+            fault)
+        # scipy's message for the same failure (RK45.TOO_SMALL_STEP)
+        failure = "Required step size is less than spacing between numbers."
     fault[0] = 0.0
     message = None
     if code == 1:
@@ -457,7 +479,7 @@ def _rk4_compiled(fast, run, T, U, X0, t_eval, step, inputs):
         run._plan.update(t, x, inputs(t))
         return None
     if code == 2:
-        message = f"non-finite state after t = {t:.6g} (diverged)"
+        message = failure.format(t)
     return t_eval[:count], states[:, :count], outputs[:, :count], message
 
 

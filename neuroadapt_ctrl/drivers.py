@@ -1,0 +1,204 @@
+"""Integration drivers of the compiled loop, written once as Python.
+
+A driver takes the loop's ``rates(t, x, u, data, fault, updates) -> (dx,
+y)`` (``updates`` False: the outputs are wanted, the rates may be zero)
+and integrates from ``x0`` over the times ``T`` of the inputs ``U``,
+sampling states and outputs at ``t_eval``.  Each returns ``(states,
+outputs, sampled, code, t_fail, x_fail)``: code 0 ran to the end; 1 a
+fault the compiled code flagged, or a non-finite rate, at ``(t_fail,
+x_fail)`` (the Python path decides there: it raises, warns or goes on as
+it would); 2 the method's own failure after ``t_fail`` (RK4: a non-finite
+stage; Dormand-Prince: a step below scipy's minimum).
+
+`neuroadapt_ctrl.compiled` writes each driver into the loop's generated
+module with ``rates`` bound to the loop's own (numba cannot cache code
+that is handed a function); run as they are, with a Python ``rates``, the
+same functions are the reference the tests hold the compiled ones to.
+"""
+
+import numpy as np
+from scipy.integrate._ivp.rk import RK45, SAFETY, MIN_FACTOR, MAX_FACTOR
+
+from ._kernels import kernel, finite, primitive
+
+__all__ = []
+
+#: scipy's RK45 tableau, its own arrays (contiguous, for the compiled loops)
+C = np.ascontiguousarray(RK45.C, dtype=float)
+A = np.ascontiguousarray(RK45.A, dtype=float)
+B = np.ascontiguousarray(RK45.B, dtype=float)
+E = np.ascontiguousarray(RK45.E, dtype=float)
+P = np.ascontiguousarray(RK45.P, dtype=float)
+STAGES = RK45.n_stages
+#: scipy's step-size exponent, -1 / (error estimator order + 1)
+EXPONENT = -1.0 / (RK45.error_estimator_order + 1)
+
+
+@kernel
+def interpolate(T, U, t):
+    """U at t, linear between the times T: python-control's ``ufun``
+    (clipped to the first and last intervals)."""
+    last = T.size - 1
+    i = min(max(np.searchsorted(T, t), 1), last)
+    s = (t - T[i - 1]) / (T[i] - T[i - 1])
+    return U[:, i - 1] * (1.0 - s) + U[:, i] * s
+
+
+def _stages_loops(K, w, count):
+    out = np.zeros(K.shape[1])
+    for i in range(count):
+        for j in range(K.shape[1]):
+            out[j] += K[i, j] * w[i]
+    return out
+
+
+@primitive(_stages_loops)
+def stages(K, w, count):
+    """``K[:count].T @ w[:count]``: stages combined as scipy combines them."""
+    return np.dot(K[:count].T, w[:count])
+
+
+def _rms_loops(v, scale):
+    acc = 0.0
+    for i in range(v.size):
+        q = v[i] / scale[i]
+        acc += q * q
+    return np.sqrt(acc) / v.size ** 0.5
+
+
+@primitive(_rms_loops)
+def rms(v, scale):
+    """scipy's norm of ``v / scale``: ``||v / scale||_2 / sqrt(n)``."""
+    return np.linalg.norm(v / scale) / v.size ** 0.5
+
+
+def _dense_loops(Q, h, y_old, x):
+    out = y_old.copy()
+    for i in range(Q.shape[0]):
+        acc, power = 0.0, 1.0
+        for j in range(Q.shape[1]):
+            power *= x
+            acc += Q[i, j] * power
+        out[i] += h * acc
+    return out
+
+
+@primitive(_dense_loops)
+def dense(Q, h, y_old, x):
+    """scipy's RK45 dense output at ``t_old + x h``: ``y_old + h Q [x,
+    x^2, ...]``, from ``Q = K.T P``."""
+    return h * np.dot(Q, np.cumprod(np.full(Q.shape[1], x))) + y_old
+
+
+@kernel
+def error_scale(y, y_new, rtol, atol):
+    """``atol + max(|y|, |y_new|) rtol``, scipy's error scale (`atol` a
+    vector)."""
+    return atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
+
+
+def initial_step(rates, T, U, t0, y0, f0, data, fault, full, rtol, atol):
+    """scipy's ``select_initial_step`` for RK45 (Hairer, Norsett and Wanner,
+    sec. II.4), no maximum step; a NaN step when the probe's rate is
+    flagged."""
+    interval = T[-1] - t0
+    scale = error_scale(y0, y0, rtol, atol)
+    d0, d1 = rms(y0, scale), rms(f0, scale)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, interval)
+    f1, _ = rates(t0 + h0, y0 + h0 * f0, interpolate(T, U, t0 + h0), data,
+                  fault, full)
+    if fault[0] != 0.0 or not finite(f1):
+        return np.nan
+    d2 = rms(f1 - f0, scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** -EXPONENT
+    return min(100 * h0, h1, interval)
+
+
+def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
+    """Dormand-Prince 5(4), step for step as scipy's RK45 (no maximum
+    step, no first step given) and sampled as `solve_ivp` samples it: by
+    RK45's dense output at the times of `t_eval` within each step.
+    `atol` is a vector (one per state)."""
+    n, nt = x0.size, t_eval.size
+    full, only = nt >= 0, nt < 0     # not literals: one compilation of rates
+    states = np.zeros((n, nt))
+    t_bound = T[-1]
+    t, y = T[0], x0.copy()
+    f, out = rates(t, y, interpolate(T, U, t), data, fault, full)
+    outputs = np.zeros((out.size, nt))
+    if fault[0] != 0.0 or not finite(f):
+        return states, outputs, 0, 1, t, y
+    h_abs = initial_step(rates, T, U, t, y, f, data, fault, full, rtol, atol)
+    if np.isnan(h_abs):
+        return states, outputs, 0, 1, t, y
+    K = np.empty((STAGES + 1, n))
+    first = 0
+    while t < t_bound:
+        min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+        if h_abs < min_step:
+            h_abs = min_step
+        accepted, rejected = False, False
+        while not accepted:
+            if h_abs < min_step:
+                return states, outputs, first, 2, t, y
+            t_new = min(t + h_abs, t_bound)
+            h = t_new - t
+            h_abs = abs(h)
+            K[0] = f
+            for s in range(1, STAGES):
+                stage = y + stages(K, A[s], s) * h
+                k, _ = rates(t + C[s] * h, stage,
+                             interpolate(T, U, t + C[s] * h), data, fault,
+                             full)
+                K[s] = k
+                if fault[0] != 0.0 or not finite(K[s]):
+                    return states, outputs, first, 1, t + C[s] * h, stage
+            y_new = y + h * stages(K, B, STAGES)
+            f_new, _ = rates(t + h, y_new, interpolate(T, U, t + h), data,
+                             fault, full)
+            if fault[0] != 0.0 or not finite(f_new):
+                return states, outputs, first, 1, t + h, y_new
+            K[STAGES] = f_new
+            scale = error_scale(y, y_new, rtol, atol)
+            error = rms(stages(K, E, STAGES + 1) * h, scale)
+            if error < 1:
+                factor = MAX_FACTOR if error == 0 else min(
+                    MAX_FACTOR, SAFETY * error ** EXPONENT)
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                accepted = True
+            else:
+                h_abs *= max(MIN_FACTOR, SAFETY * error ** EXPONENT)
+                rejected = True
+        last = np.searchsorted(t_eval, t_new, side='right')
+        if last > first:
+            Q = stages_matrix(K, P)
+            for i in range(first, last):
+                x_i = dense(Q, h, y, (t_eval[i] - t) / h)
+                states[:, i] = x_i
+                _, outputs[:, i] = rates(t_eval[i], x_i,
+                                         interpolate(T, U, t_eval[i]), data,
+                                         fault, only)
+        first = last
+        t, y, f = t_new, y_new, f_new
+    return states, outputs, first, 0, t, y
+
+
+def _stages_matrix_loops(K, P):
+    Q = np.zeros((K.shape[1], P.shape[1]))
+    for i in range(K.shape[0]):
+        for j in range(K.shape[1]):
+            for k in range(P.shape[1]):
+                Q[j, k] += K[i, j] * P[i, k]
+    return Q
+
+
+@primitive(_stages_matrix_loops)
+def stages_matrix(K, P):
+    """``K.T @ P``: the dense output's ``Q``."""
+    return K.T.dot(P)
