@@ -60,7 +60,8 @@ def _labelled(resp):
                          (resp.state_labels, resp.states),
                          (resp.input_labels, resp.inputs)):
         if labels and data is not None:
-            data = np.atleast_2d(data)
+            # a plain view: python-control's NamedSignal parses every index
+            data = np.atleast_2d(np.asarray(data))
             out += [(label, data[k]) for k, label in enumerate(labels)]
     return out
 

@@ -25,6 +25,7 @@ solve history its messages read is shared, see `SolveHistory`).
 """
 
 import ast
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -189,6 +190,7 @@ def specialised(kernel, argument):
         f'__{argument}__', '{' + argument + '}') + '\n'
 
 
+@functools.cache
 def _drivers():
     """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
     ``rates`` written in, compiled."""

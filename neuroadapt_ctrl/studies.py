@@ -261,12 +261,16 @@ def _metric_value(name, fun, resp, case):
     return float(arr.reshape(()))
 
 
-def _simulation(sys, timepts, X0, simulate_kwargs, quiet):
+def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
     """The run's response: `simulate` (compiled where the loop can be) with
     python-control's default integrator unless one is given, or
-    python-control itself for a sampled (discrete-time) loop."""
+    python-control itself for a sampled (discrete-time) loop; with the
+    case's `params` (None: the system's own)."""
     from .compiled import CompiledPathWarning
     from .simulate import simulate
+    if params is not None:      # the case's, over any in simulate_kwargs
+        simulate_kwargs = dict(simulate_kwargs, params={
+            **(simulate_kwargs.get('params') or {}), **params})
     if not (isinstance(sys, ct.NonlinearIOSystem) and sys.isctime()):
         return ct.input_output_response(sys, timepts, 0, X0,
                                         **simulate_kwargs)
@@ -291,7 +295,13 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
                 f"build: expected a case with sys and X0 (a Case), got "
                 f"{_short(case)}")
         X0 = initial_state(case.X0, 'case.X0', case.sys)
-        resp = _simulation(case.sys, timepts, X0, simulate_kwargs, quiet)
+        case_params = getattr(case, 'params', None)
+        if case_params is not None and not isinstance(case_params, dict):
+            raise ct.ControlArgument(
+                f"build: expected the case's params to be a dict or None, "
+                f"got {_short(case_params)}")
+        resp = _simulation(case.sys, timepts, X0, case_params,
+                           simulate_kwargs, quiet)
         for name, fun in metrics.items():
             record['metrics'][name] = _metric_value(name, fun, resp, case)
         for name in keep:
@@ -310,7 +320,9 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     ----------
     build : callable
         ``build(**params)`` returns an object with ``sys`` (no inputs) and
-        ``X0``, such as a paper example's ``Case``.  For a process pool it
+        ``X0``, such as a paper example's ``Case``, and optionally
+        ``params``, the values to simulate with (so that runs differing
+        only in parameters can share one system).  For a process pool it
         must be picklable (a module-level function); dask also takes
         closures.
     parameters : dict

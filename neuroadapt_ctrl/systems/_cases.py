@@ -44,6 +44,10 @@ class Case:
     X0 : array_like
         Its initial state, one value per state of `sys` (a short one is
         refused: python-control would pad it with zeros).
+    params : dict, optional
+        Parameter values to simulate with (python-control's ``params``),
+        so that cases differing only in parameters can share one `sys`;
+        None: the system's own.
 
     Examples
     --------
@@ -56,12 +60,17 @@ class Case:
 
     sys: ct.InputOutputSystem
     X0: np.ndarray
+    params: Any = None
 
     def __post_init__(self):
         from .._validation import _short, initial_state
         if not isinstance(self.sys, ct.InputOutputSystem):
             raise ct.ControlArgument(
                 f"sys: expected an InputOutputSystem, got {_short(self.sys)}")
+        if self.params is not None and not isinstance(self.params, dict):
+            raise ct.ControlArgument(
+                f"params: expected a dict of parameter values or None, got "
+                f"{_short(self.params)}")
         # python-control pads a short X0 with zeros: refuse it here
         object.__setattr__(self, 'X0', initial_state(self.X0, 'X0', self.sys))
 
@@ -73,12 +82,15 @@ class Case:
         timepts : array_like
             Time grid.
         **kwargs
-            Passed to `ct.input_output_response`.
+            Passed to `ct.input_output_response` (with the case's
+            ``params`` unless given).
 
         Returns
         -------
         TimeResponseData
         """
+        if self.params is not None:
+            kwargs.setdefault('params', self.params)
         return ct.input_output_response(self.sys, timepts, 0, self.X0, **kwargs)
 
 

@@ -15,6 +15,8 @@ controller is dynamic inversion so that x1 and x3 track
 bases of eqs. (79-80).
 """
 
+import copy
+import functools
 import math
 
 import numpy as np
@@ -349,6 +351,27 @@ _TAKEN = ('plant', 'nominal_model', 'nominal_controller', 'networks',
           'reference', 'name')
 
 
+def _adaptive_loop(plant_options, loop_options):
+    """The paper's adaptive loop on `create_plant(**plant_options)`."""
+    nominal_model = create_nominal_model()
+    options = dict(split=create_split(nominal_model), K=5.0, gamma=20.0,
+                   sigma=1e-6)
+    options.update(loop_options)
+    return create_adaptive_loop(
+        create_plant(**plant_options), nominal_model,
+        create_nominal_controller(nominal_model), create_networks(),
+        reference=create_reference(), name='adaptive', **options)
+
+
+@functools.lru_cache(maxsize=None)
+def _shared_loop(fused):
+    """One adaptive loop per process and mode, for `scenario`'s cases with
+    the paper's loop options: they differ in the plant's params only."""
+    from ..fused import fuse
+    loop = _adaptive_loop({}, {})
+    return loop, fuse(loop.sys) if fused else loop.sys
+
+
 def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
                   **loop_options):
     """The paper's double inverted pendulum example, ready to simulate.
@@ -387,15 +410,8 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
                                PLANT_OPTIONS)
     loop_options = loop_keywords(loop_options, 'paper_example()', _TAKEN)
     X0 = np.zeros(4)
-    plant = create_plant(**plant_options)
     nominal_model = create_nominal_model()
-    options = dict(split=create_split(nominal_model), K=5.0, gamma=20.0,
-                   sigma=1e-6)
-    options.update(loop_options)
-    loop = create_adaptive_loop(
-        plant, nominal_model, create_nominal_controller(nominal_model),
-        create_networks(), reference=create_reference(), name='adaptive',
-        **options)
+    loop = _adaptive_loop(plant_options, loop_options)
     adaptive = Case(loop.sys, loop.initial_state(X0))
 
     def nominal_loop(model, name):
@@ -442,11 +458,15 @@ def scenario(delta=0.2, Km=0.1, alpha=0.01, x1=0.0, x3=0.0, fused=True,
     fused : bool
         Return the fused system (same dynamics, faster).
     **loop_options
-        Passed to `create_adaptive_loop` through `paper_example`.
+        Passed to `create_adaptive_loop` (the paper's values by default).
 
     Returns
     -------
     Case
+        With the paper's loop options, every case's `sys` is a copy of one
+        loop per process whose params are this plant's (``plant.delta``,
+        ``plant.Km``, ``plant.alpha``): simulated as it is, it is this
+        plant's loop.
 
     Examples
     --------
@@ -456,10 +476,20 @@ def scenario(delta=0.2, Km=0.1, alpha=0.01, x1=0.0, x3=0.0, fused=True,
     """
     from ..fused import fuse
     x1, x3 = finite_float(x1, 'x1'), finite_float(x3, 'x3')
+    plant_params = {'delta': finite_float(delta, 'delta'),
+                    'Km': finite_float(Km, 'Km'),
+                    'alpha': finite_float(alpha, 'alpha')}
     fused = flag(fused, 'fused')
     loop_options = loop_keywords(loop_options, 'scenario()', _TAKEN)
-    ex = paper_example(plant_options=dict(delta=delta, Km=Km, alpha=alpha),
-                       **loop_options)
-    loop = ex.loop
-    sys = fuse(ex.adaptive.sys) if fused else ex.adaptive.sys
+    if loop_options:
+        loop = _adaptive_loop(plant_params, loop_options)
+        sys = fuse(loop.sys) if fused else loop.sys
+    else:
+        # a copy of one loop with the plant's values as its own params: no
+        # loop to build (or compile) per case, and any way of simulating
+        # the case's sys simulates this plant
+        loop, shared = _shared_loop(fused)
+        sys = copy.copy(shared)
+        sys.params = dict(shared.params, **{
+            f"plant.{key}": value for key, value in plant_params.items()})
     return Case(sys, loop.initial_state([x1, 0.0, x3, 0.0]))
