@@ -112,6 +112,7 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
     for system in (ex.adaptive.sys, fused, fused_python):   # compile first
         simulate(system, X0, T[:3], **RK4)
     direct(ex.adaptive.sys, X0, T[:3])
+    nac.simulate(ex.adaptive.sys, T[:3], 0, X0, method='RK45', compiled=True)
 
     scripts = []
     for label, script in yardsticks:
@@ -128,6 +129,8 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
         ('fused, default integrator, compiled', fused, {}),
         ('nac.simulate, Python path', fused_python, 'python'),
         ('nac.simulate, compiled', ex.adaptive.sys, 'compiled'),
+        ('nac.simulate, RK45, Python path', fused_python, 'python RK45'),
+        ('nac.simulate, RK45, compiled', ex.adaptive.sys, 'compiled RK45'),
     ]
     results = {}
     print(f"\n{name}, {tfinal:g} s (medians of {repeat}; ratios against "
@@ -141,6 +144,12 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
                                        compiled=False)
         elif how == 'compiled':
             run = lambda: direct(system, X0, T)     # noqa: E731
+        elif how == 'python RK45':
+            run = lambda: nac.simulate(system, T, 0, X0, method='RK45',  # noqa: E731
+                                       compiled=False)
+        elif how == 'compiled RK45':
+            run = lambda: nac.simulate(system, T, 0, X0, method='RK45',  # noqa: E731
+                                       compiled=True)
         else:
             run = lambda: simulate(system, X0, T, **how)    # noqa: E731
         seconds, resp = median_time(run, repeat)
@@ -168,6 +177,9 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
                   'block diagram, RK4, uncompiled kernels'):
         checks[f'{label} vs block diagram (RK4)'] = np.abs(
             nac.signals(results[label][1], 'x') - x_rk4).max()
+    checks['RK45: compiled vs Python path'] = np.abs(
+        nac.signals(results['nac.simulate, RK45, compiled'][1], 'x')
+        - nac.signals(results['nac.simulate, RK45, Python path'][1], 'x')).max()
     checks['default integrator vs RK4 (accuracy)'] = np.abs(
         nac.signals(results['block diagram, default integrator'][1], 'x')
         - x_rk4).max()

@@ -66,15 +66,18 @@ def available():
     return numba is not None
 
 
-def kernel(fun=None, *, cache=True):
+def kernel(fun=None, *, cache=True, twin=True):
     """Compile `fun` with numba when it is installed; record its source.
 
     ``cache=False`` for a kernel that takes a function as an argument:
     numba compiles it anew per function and cannot cache that on disk.
+    ``twin=False`` for a function of another module, which is no member of
+    the kernel sets (`plain`, `compiled`) built here.
     """
     if fun is None:
-        return lambda fun: kernel(fun, cache=cache)
-    _SOURCES[fun.__name__] = fun
+        return lambda fun: kernel(fun, cache=cache, twin=twin)
+    if twin:
+        _SOURCES[fun.__name__] = fun
     return numba.njit(cache=cache)(fun) if numba is not None else fun
 
 

@@ -201,7 +201,7 @@ def _drivers():
         texts.append("@jit\n" + unparse(node))
     helpers = [name for name in drivers.__dict__
                if not name.startswith('_') and name not in names
-               and name not in ('np', 'RK45', 'kernel', 'primitive')]
+               and name not in ('np', 'RK45', 'helper', 'primitive')]
     return (f"from neuroadapt_ctrl.drivers import {', '.join(helpers)}",
             "\n\n\n".join(texts) + "\n")
 

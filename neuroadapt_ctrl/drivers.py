@@ -19,9 +19,14 @@ same functions are the reference the tests hold the compiled ones to.
 import numpy as np
 from scipy.integrate._ivp.rk import RK45, SAFETY, MIN_FACTOR, MAX_FACTOR
 
-from ._kernels import kernel, finite, primitive
+from ._kernels import kernel as _kernel, finite, primitive
 
 __all__ = []
+
+
+def helper(fun):
+    """A driver's helper: compiled with numba where it is installed."""
+    return _kernel(fun, twin=False)
 
 #: scipy's RK45 tableau, its own arrays (contiguous, for the compiled loops)
 C = np.ascontiguousarray(RK45.C, dtype=float)
@@ -34,7 +39,7 @@ STAGES = RK45.n_stages
 EXPONENT = -1.0 / (RK45.error_estimator_order + 1)
 
 
-@kernel
+@helper
 def interpolate(T, U, t):
     """U at t, linear between the times T: python-control's ``ufun``
     (clipped to the first and last intervals)."""
@@ -90,7 +95,7 @@ def dense(Q, h, y_old, x):
     return h * np.dot(Q, np.cumprod(np.full(Q.shape[1], x))) + y_old
 
 
-@kernel
+@helper
 def error_scale(y, y_new, rtol, atol):
     """``atol + max(|y|, |y_new|) rtol``, scipy's error scale (`atol` a
     vector)."""
