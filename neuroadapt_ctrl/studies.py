@@ -349,13 +349,15 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
         Show a tqdm progress bar (if tqdm is installed).
     simulate_kwargs : dict, optional
         Keywords of `ct.input_output_response` (``solve_ivp_method``,
-        ``solve_ivp_kwargs``, ``params``, ...), and ``compiled`` and
-        ``step`` of `simulate`, which runs each case (python-control for a
-        sampled loop).  The default integrator is python-control's (RK45);
-        ``solve_ivp_method=nac.RK4`` gives the compiled whole loop.  The
-        first run is done here before the others go to the executor, so a
-        compiled loop compiles once and the workers load it from the disk
-        cache (see `simulate`).
+        ``solve_ivp_kwargs``, ``params``, ...), and ``method``,
+        ``compiled`` and ``step`` of `simulate`, which runs each case
+        (python-control for a sampled loop).  The default integrator is
+        python-control's, RK45, which runs compiled whole where the loop
+        compiles (scipy's steps; ``solve_ivp_method=nac.RK4`` for the
+        paper's fixed step).  A case's ``params`` are merged over these
+        ``params``.  The first run is done here before the others go to
+        the executor, so a compiled loop compiles once and the workers
+        load it from the disk cache (see `simulate`).
 
     Returns
     -------

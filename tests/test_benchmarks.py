@@ -70,8 +70,11 @@ def test_benchmark_runs_and_checks_agreement(capsys):
                   'fused, RK4, Python path',
                   'fused, RK4, compiled right-hand side',
                   'nac.simulate, compiled', 'nac.simulate, Python path',
+                  'nac.simulate, RK45, compiled',
                   'floor: same wiring', 'per right-hand side'):
         assert label in printed
     differences = [float(line.split()[-1]) for line in printed.splitlines()
                    if 'max |x difference|' in line and 'accuracy' not in line]
-    assert len(differences) == 7 and max(differences) < 1e-10
+    # two scripts and five modes against the block diagram, and compiled
+    # RK45 against its Python path
+    assert len(differences) == 8 and max(differences) < 1e-10
