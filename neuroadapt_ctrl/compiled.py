@@ -194,7 +194,7 @@ def specialised(kernel, argument):
 def _drivers():
     """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
     ``rates`` written in, compiled."""
-    names = ('initial_step', 'run_dopri')
+    names = ('run_rk4', 'initial_step', 'run_dopri')
     texts = []
     for name in names:
         node, unparse = _written_in(getattr(drivers, name), 'rates', names)
@@ -589,7 +589,7 @@ class _Module:
             self.header + [imports, f"from neuroadapt_ctrl.compiled import "
                            f"jit_{how} as jit, inline_{how} as inline", "",
                            ""]
-            + ["\n\n".join(self.lines), "", glue, _DRIVER, "", driven])
+            + ["\n\n".join(self.lines), "", glue, "", driven])
 
 
 def _gather_code(gather, var, name, namespace):
@@ -685,75 +685,9 @@ def _glue(plan, module):
                      + call(entry, 'upd', inputs))
     out = _gather_code(plan.output_map, 'y', 'OUT', constants)
     lines.append(f"    return dx, {out}")
-    noutputs = plan.output_map(plan.y).size
-    return "\n".join(constants + [f"NOUTPUTS = {noutputs}", "", ""]
-                     + lines) + "\n", forms
+    return "\n".join(constants + ["", ""] + lines) + "\n", forms
 
 
-_DRIVER = '''
-@jit
-def run_rk4(T, U, x0, t_eval, h, data, fault):
-    """Fixed-step RK4 as nac.RK4 steps and simulate samples it.
-
-    Returns (states, outputs, sampled, code, t_fail, x_fail): code 0 ran
-    to the end; 1 a fault or a non-finite rate at (t_fail, x_fail): the
-    Python path decides; 2 a non-finite stage state in the step from
-    t_fail (RK4's own failure).
-    """
-    n, nt = x0.size, t_eval.size
-    full, only = nt >= 0, nt < 0     # not literals: one compilation of rates
-    states = np.zeros((n, nt))
-    outputs = np.zeros((NOUTPUTS, nt))
-    t0, t_bound = T[0], T[-1]
-    t, y = t0, x0.copy()
-    f, out = rates(t, y, interpolate(T, U, t), data, fault, full)
-    if fault[0] != 0.0 or not kernels.finite(f):
-        return states, outputs, 0, 1, t, y
-    first, count = 0, 0
-    while t < t_bound:
-        count += 1
-        t_new = t0 + count * h
-        if t_new > t_bound:
-            t_new = t_bound
-        step = t_new - t
-        k = np.zeros((3, n))
-        stage = y
-        for j in range(3):
-            tau = t + (step if j == 2 else step / 2)
-            stage = y + (step if j == 2 else step / 2) * (f if j == 0 else k[j - 1])
-            if not kernels.finite(stage):
-                return states, outputs, first, 2, t, y
-            kj, _ = rates(tau, stage, interpolate(T, U, tau), data, fault, full)
-            k[j] = kj
-            if fault[0] != 0.0 or not kernels.finite(kj):
-                return states, outputs, first, 1, tau, stage
-        y_new = y + step / 6 * (f + 2 * k[0] + 2 * k[1] + k[2])
-        if not kernels.finite(y_new):
-            return states, outputs, first, 2, t, y
-        f_new, out = rates(t_new, y_new, interpolate(T, U, t_new), data, fault,
-                           full)
-        if fault[0] != 0.0 or not kernels.finite(f_new):
-            return states, outputs, first, 1, t_new, y_new
-        last = np.searchsorted(t_eval, t_new, side='right')
-        for i in range(first, last):
-            if t_eval[i] == t_new:
-                states[:, i] = y_new
-                outputs[:, i] = out
-                continue
-            s = (t_eval[i] - t) / step
-            h00 = (1 + 2 * s) * (1 - s) ** 2
-            h10 = s * (1 - s) ** 2
-            h01 = s ** 2 * (3 - 2 * s)
-            h11 = s ** 2 * (s - 1)
-            x_i = y * h00 + step * f * h10 + y_new * h01 + step * f_new * h11
-            states[:, i] = x_i
-            _, outputs[:, i] = rates(t_eval[i], x_i,
-                                     interpolate(T, U, t_eval[i]), data,
-                                     fault, only)
-        first = last
-        t, y, f = t_new, y_new, f_new
-    return states, outputs, first, 0, t, y
-'''
 
 
 def cache_directory():

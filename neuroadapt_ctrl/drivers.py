@@ -49,6 +49,91 @@ def interpolate(T, U, t):
     return U[:, i - 1] * (1.0 - s) + U[:, i] * s
 
 
+def _rk4_stage_loops(out, y, a, k):
+    for i in range(y.size):
+        out[i] = y[i] + a * k[i]
+        if not np.isfinite(out[i]):
+            return False
+    return True
+
+
+@primitive(_rk4_stage_loops)
+def rk4_stage(out, y, a, k):
+    """``out = y + a k``, an RK4 stage's state; whether it is finite."""
+    np.add(y, a * k, out=out)
+    return finite(out)
+
+
+@helper
+def rk4_combine(y, h, f, k2, k3, k4):
+    """``y + h / 6 (f + 2 k2 + 2 k3 + k4)``: the classical RK4 step."""
+    return y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+
+
+@helper
+def hermite(y_old, f_old, y_new, f_new, h, s):
+    """Cubic Hermite interpolation on a step of length `h` at ``s`` in [0,
+    1] from its ends' states and rates (`s` and the vectors may broadcast:
+    states as columns, ``s`` a row)."""
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s ** 2 * (3 - 2 * s)
+    h11 = s ** 2 * (s - 1)
+    return y_old * h00 + h * (f_old * h10) + y_new * h01 + h * (f_new * h11)
+
+
+def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
+    """Fixed-step RK4 as `nac.RK4` steps (on ``T[0] + k h``, the last step
+    shortened to end at ``T[-1]``) and as `simulate` samples it: the step's
+    end where a sample time is one, else `hermite`."""
+    n, nt = x0.size, t_eval.size
+    full, only = nt >= 0, nt < 0     # not literals: one compilation of rates
+    states = np.zeros((n, nt))
+    t0, t_bound = T[0], T[-1]
+    t, y = t0, x0.copy()
+    f, out = rates(t, y, interpolate(T, U, t), data, fault, full)
+    outputs = np.zeros((out.size, nt))
+    if fault[0] != 0.0 or not finite(f):
+        return states, outputs, 0, 1, t, y
+    first, count = 0, 0
+    k = np.empty((3, n))
+    stage = np.empty(n)
+    while t < t_bound:
+        count += 1
+        t_new = min(t0 + count * h, t_bound)
+        step = t_new - t
+        for j in range(3):
+            a = step if j == 2 else step / 2
+            if not rk4_stage(stage, y, a, f if j == 0 else k[j - 1]):
+                return states, outputs, first, 2, t, y
+            kj, _ = rates(t + a, stage, interpolate(T, U, t + a), data, fault,
+                          full)
+            k[j] = kj
+            if fault[0] != 0.0 or not finite(kj):
+                return states, outputs, first, 1, t + a, stage.copy()
+        y_new = rk4_combine(y, step, f, k[0], k[1], k[2])
+        if not finite(y_new):
+            return states, outputs, first, 2, t, y
+        f_new, out = rates(t_new, y_new, interpolate(T, U, t_new), data, fault,
+                           full)
+        if fault[0] != 0.0 or not finite(f_new):
+            return states, outputs, first, 1, t_new, y_new
+        last = np.searchsorted(t_eval, t_new, side='right')
+        for i in range(first, last):
+            if t_eval[i] == t_new:
+                states[:, i] = y_new
+                outputs[:, i] = out
+                continue
+            x_i = hermite(y, f, y_new, f_new, step, (t_eval[i] - t) / step)
+            states[:, i] = x_i
+            _, outputs[:, i] = rates(t_eval[i], x_i,
+                                     interpolate(T, U, t_eval[i]), data,
+                                     fault, only)
+        first = last
+        t, y, f = t_new, y_new, f_new
+    return states, outputs, first, 0, t, y
+
+
 def _stages_loops(K, w, count):
     out = np.zeros(K.shape[1])
     for i in range(count):

@@ -10,6 +10,11 @@ import numpy as np
 from scipy.integrate import OdeSolver, DenseOutput
 
 from ._validation import _short, all_finite
+from .drivers import hermite, rk4_combine
+
+#: The formulas as Python (numpy) here: the compiled loop compiles them
+_hermite = getattr(hermite, 'py_func', hermite)
+_rk4_combine = getattr(rk4_combine, 'py_func', rk4_combine)
 
 __all__ = ['RK4']
 
@@ -48,7 +53,7 @@ def rk4_step(fun, t, y, f, h):
     k2 = stage(t + h / 2, y + h / 2 * f)
     k3 = None if k2 is None else stage(t + h / 2, y + h / 2 * k2)
     k4 = None if k3 is None else stage(t + h, y + h * k3)
-    y_new = None if k4 is None else y + h / 6 * (f + 2 * k2 + 2 * k3 + k4)
+    y_new = None if k4 is None else _rk4_combine(y, h, f, k2, k3, k4)
     return y_new if y_new is not None and all_finite(y_new) else None
 
 
@@ -141,11 +146,6 @@ class _Hermite(DenseOutput):
             # the usual request, a grid point at the step's end: exact
             return np.multiply.outer(self.y_new, np.ones(t.shape))
         s = (t - self.t_old) / self.h
-        h00 = (1 + 2 * s) * (1 - s) ** 2
-        h10 = s * (1 - s) ** 2
-        h01 = s ** 2 * (3 - 2 * s)
-        h11 = s ** 2 * (s - 1)
-        return (np.multiply.outer(self.y_old, h00)
-                + self.h * np.multiply.outer(self.f_old, h10)
-                + np.multiply.outer(self.y_new, h01)
-                + self.h * np.multiply.outer(self.f_new, h11))
+        column = (slice(None),) + (None,) * s.ndim   # states along axis 0
+        return _hermite(self.y_old[column], self.f_old[column],
+                        self.y_new[column], self.f_new[column], self.h, s)

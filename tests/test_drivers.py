@@ -84,3 +84,24 @@ def test_interpolate_is_python_controls_input_interpolation():
     for t, expected in ((0.5, 1.0), (2.0, 0.0), (3.0, -2.0), (0.0, 0.0)):
         assert drivers.interpolate(T, U, t)[0] == pytest.approx(expected,
                                                                 abs=1e-15)
+
+
+def test_run_rk4_is_nac_rk4_through_solve_ivp():
+    """The compiled loop's RK4 driver, run in Python, against `nac.RK4`
+    through scipy: the same steps, and the same Hermite samples between
+    them."""
+    import neuroadapt_ctrl as nac
+    T = np.linspace(0.0, 3.0, 31)
+    U = np.cos(T).reshape(1, -1)
+    t_eval = np.linspace(0.0, 3.0, 47)         # mostly between steps
+    x0 = np.array([1.5, -0.5])
+    states, outputs, count, code, _, _ = drivers.run_rk4(
+        ForcedVanDerPol(1.5), T, U, x0, t_eval, 0.02, None, np.zeros(1))
+    rates = ForcedVanDerPol(1.5)
+    sol = scipy.integrate.solve_ivp(
+        lambda t, x: rates(t, x, drivers.interpolate(T, U, t), None, None,
+                           True)[0],
+        (T[0], T[-1]), x0, method=nac.RK4, step=0.02, t_eval=t_eval)
+    assert code == 0 and count == t_eval.size
+    np.testing.assert_allclose(states, sol.y, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(outputs[0], sol.y[0], rtol=0, atol=1e-14)
