@@ -312,8 +312,15 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
     return record
 
 
+def _run_batch(build, cases, timepts, metrics, keep, simulate_kwargs):
+    """`_run_one` of each case, in order: one task of an executor."""
+    return [_run_one(build, params, timepts, metrics, keep, simulate_kwargs)
+            for params in cases]
+
+
 def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
-          executor=None, keep=(), progress=False, simulate_kwargs=None):
+          executor=None, keep=(), progress=False, simulate_kwargs=None,
+          batch=16):
     """Simulate a scenario over a grid or distribution of parameters.
 
     Parameters
@@ -358,6 +365,10 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
         ``params``.  The first run is done here before the others go to
         the executor, so a compiled loop compiles once and the workers
         load it from the disk cache (see `simulate`).
+    batch : int
+        Runs per task sent to the executor (positive): fewer, larger
+        tasks cost less to send and collect.  The table does not depend on
+        it.
 
     Returns
     -------
@@ -407,22 +418,31 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     progress = flag(progress, 'progress')
     kwargs = _check_simulate_kwargs(simulate_kwargs)
     executor = _check_executor(executor)
+    batch = positive_int(batch, 'batch')
     cases = _cases(dict(parameters), runs, seed)
     # the first run here: it compiles the loop once (workers then load it
     # from the disk cache) and gives any notice once
     first = [_run_one(build, cases[0], timepts, metrics, keep, kwargs,
                       quiet=False)] if cases else []
-    futures = [executor.submit(_run_one, build, params, timepts, metrics,
-                               keep, kwargs) for params in cases[1:]]
+    rest = cases[1:]
+    futures = [executor.submit(_run_batch, build, rest[k:k + batch], timepts,
+                               metrics, keep, kwargs)
+               for k in range(0, len(rest), batch)]
+    bar = None
     if progress:
         try:
             from tqdm import tqdm
-            futures_iter = tqdm(futures, desc='sweep', unit='run')
+            bar = tqdm(total=len(rest), desc='sweep', unit='run')
         except ImportError:     # pragma: no cover
-            futures_iter = futures
-    else:
-        futures_iter = futures
-    records = first + [future.result() for future in futures_iter]
+            pass
+    records = list(first)
+    for future in futures:
+        done = future.result()
+        records.extend(done)
+        if bar is not None:
+            bar.update(len(done))
+    if bar is not None:
+        bar.close()
     if all(r['status'] == 'failed' for r in records):
         warnings.warn(
             f"sweep: all {len(records)} runs failed; the first: "
@@ -543,9 +563,10 @@ def max_weight_norm(resp, case):
     True
     """
     _response(resp)
-    weights = [row for label, row in zip(resp.state_labels or (),
-                                         np.atleast_2d(resp.states))
-               if '_W[' in label] if resp.states is not None else []
+    # rows of a plain view: python-control's NamedSignal parses each index
+    weights = [row for label, row in zip(
+        resp.state_labels or (), np.atleast_2d(np.asarray(resp.states)))
+        if '_W[' in label] if resp.states is not None else []
     if not weights:
         raise ct.ControlArgument(
             "resp: no weight signals W (states named '<law>_W[k]') in the "

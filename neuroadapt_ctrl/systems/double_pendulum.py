@@ -367,9 +367,14 @@ def _adaptive_loop(plant_options, loop_options):
 def _shared_loop(fused):
     """One adaptive loop per process and mode, for `scenario`'s cases with
     the paper's loop options: they differ in the plant's params only."""
+    from ..compiled import compiled_rates
     from ..fused import fuse
     loop = _adaptive_loop({}, {})
-    return loop, fuse(loop.sys) if fused else loop.sys
+    if not fused:
+        return loop, loop.sys
+    sys = fuse(loop.sys)
+    compiled_rates(sys)     # built once: the copies share it
+    return loop, sys
 
 
 def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
