@@ -227,3 +227,19 @@ def test_figures_written(results):
     _, outdir = results
     for name in ('fig3_states', 'fig4_controls', 'fig5_networks'):
         assert (outdir / f'double_pendulum_{name}.png').stat().st_size > 10000
+
+
+def test_scenario_cases_share_a_loop_yet_simulate_their_own_plant():
+    T = np.linspace(0.0, 0.5, 51)
+    shared = dp.scenario(delta=-0.3, Km=0.7, x1=0.1)
+    other = dp.scenario(delta=0.3, Km=0.2)
+    # K=5.0 is the paper's value: a loop option, so a loop built afresh
+    fresh = dp.scenario(delta=-0.3, Km=0.7, x1=0.1, K=5.0)
+    assert shared.sys.params['plant.delta'] == -0.3
+    assert other.sys.params['plant.delta'] == 0.3
+    runs = [nac.simulate(case.sys, T, 0, case.X0, compiled=False)
+            for case in (shared, fresh)]
+    np.testing.assert_allclose(runs[0].states, runs[1].states, rtol=0,
+                               atol=1e-13)
+    with pytest.raises(ct.ControlArgument, match="delta"):
+        dp.scenario(delta=float('nan'))

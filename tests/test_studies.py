@@ -63,7 +63,64 @@ def test_process_pool_and_dask_give_identical_tables(serial):
                                       serial.histories['x[0]'])
 
 
+def test_batches_change_nothing(serial):
+    pooled = nac.sweep(
+        van_der_pol.scenario,
+        {'maxiter': [1, 100], 'tol': [1e-12], 'x1': stats.uniform(0.5, 1.0),
+         'x2': lambda rng: rng.normal()},
+        METRICS, TIMEPTS, runs=2, seed=7, keep=['x[0]'], batch=1)
+    assert pooled.table.equals(serial.table)
+
+
+_SHARED = {}
+
+
+def shared_scenario(a, x1):
+    """Runs differing in a param only: one loop, the case's params."""
+    if 'loop' not in _SHARED:
+        _SHARED['loop'] = van_der_pol.paper_example(tfinal=3.0).loop
+    loop = _SHARED['loop']
+    from neuroadapt_ctrl.systems import Case
+    return Case(loop.sys, loop.initial_state([x1, 0.0]),
+                params={'plant.a': a})
+
+
+def fresh_scenario(a, x1):
+    """The paper's loop built anew on a plant of parameter `a` (the
+    nominal model keeps the paper's)."""
+    from neuroadapt_ctrl.systems import Case
+    vdp = van_der_pol
+    model = vdp.create_nominal_model()
+    loop = nac.create_adaptive_loop(
+        vdp.create_plant(a), model, vdp.create_nominal_controller(model),
+        vdp.create_networks(), split=vdp.create_split(model), K=1.0,
+        gamma=10.0, sigma=1e-6, name='adaptive')
+    return Case(loop.sys, loop.initial_state([x1, 0.0]))
+
+
+def test_a_case_params_run_a_shared_loop_as_a_fresh_one():
+    # the Python path: what is tested is where the params go, not speed
+    grid = {'a': [0.6, 1.4], 'x1': [0.5, 1.0]}
+    kwargs = dict(simulate_kwargs={'compiled': False})
+    shared = nac.sweep(shared_scenario, grid, METRICS, TIMEPTS, **kwargs)
+    fresh = nac.sweep(fresh_scenario, grid, METRICS, TIMEPTS, **kwargs)
+    assert list(shared.table['status']) == ['ok'] * 4
+    for name in METRICS:
+        np.testing.assert_allclose(shared.table[name], fresh.table[name],
+                                   rtol=1e-12)
+    # and the param mattered
+    assert len(set(np.round(shared.table['final'], 12))) == 4
+
+
+def test_a_case_takes_a_dict_of_params_only():
+    from neuroadapt_ctrl.systems import Case
+    loop = van_der_pol.paper_example(tfinal=1.0).loop
+    with pytest.raises(ct.ControlArgument, match="params: expected a dict"):
+        Case(loop.sys, loop.initial_state([0.0, 0.0]), params=[1.0])
+
+
 @pytest.mark.parametrize("kwargs, match", [
+    (dict(batch=0), "batch: expected a positive"),
     (dict(parameters={'a': 3.0}), r"parameters\['a'\]: expected a non-empty"),
     (dict(parameters={'x1': stats.norm()}), "runs: expected the number of"),
     (dict(parameters={'x1': stats.norm()}, runs=0), "runs: expected a positive"),
