@@ -194,7 +194,7 @@ def specialised(kernel, argument):
 def _drivers():
     """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
     ``rates`` written in, compiled."""
-    names = ('run_rk4', 'initial_step', 'run_dopri')
+    names = ('sample', 'run_rk4', 'initial_step', 'run_dopri')
     texts = []
     for name in names:
         node, unparse = _written_in(getattr(drivers, name), 'rates', names)

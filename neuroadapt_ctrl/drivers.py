@@ -82,6 +82,12 @@ def hermite(y_old, f_old, y_new, f_new, h, s):
     return y_old * h00 + h * (f_old * h10) + y_new * h01 + h * (f_new * h11)
 
 
+def sample(rates, T, U, states, outputs, i, t, x, data, fault, only):
+    """Sample `i` of a run: the state `x` at `t` and the outputs there."""
+    states[:, i] = x
+    _, outputs[:, i] = rates(t, x, interpolate(T, U, t), data, fault, only)
+
+
 def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
     """Fixed-step RK4 as `nac.RK4` steps (on ``T[0] + k h``, the last step
     shortened to end at ``T[-1]``) and as `simulate` samples it: the step's
@@ -124,11 +130,9 @@ def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
                 states[:, i] = y_new
                 outputs[:, i] = out
                 continue
-            x_i = hermite(y, f, y_new, f_new, step, (t_eval[i] - t) / step)
-            states[:, i] = x_i
-            _, outputs[:, i] = rates(t_eval[i], x_i,
-                                     interpolate(T, U, t_eval[i]), data,
-                                     fault, only)
+            sample(rates, T, U, states, outputs, i, t_eval[i],
+                   hermite(y, f, y_new, f_new, step, (t_eval[i] - t) / step),
+                   data, fault, only)
         first = last
         t, y, f = t_new, y_new, f_new
     return states, outputs, first, 0, t, y
@@ -269,11 +273,9 @@ def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
         if last > first:
             Q = stages_matrix(K, P)
             for i in range(first, last):
-                x_i = dense(Q, h, y, (t_eval[i] - t) / h)
-                states[:, i] = x_i
-                _, outputs[:, i] = rates(t_eval[i], x_i,
-                                         interpolate(T, U, t_eval[i]), data,
-                                         fault, only)
+                sample(rates, T, U, states, outputs, i, t_eval[i],
+                       dense(Q, h, y, (t_eval[i] - t) / h), data, fault,
+                       only)
         first = last
         t, y, f = t_new, y_new, f_new
     return states, outputs, first, 0, t, y
