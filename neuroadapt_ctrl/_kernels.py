@@ -130,20 +130,6 @@ def dot(a, b):
     return float(a @ b)
 
 
-def _row_dot_loops(M, r, v, length):
-    acc = 0.0
-    for j in range(length):
-        acc += M[r, j] * v[j]
-    return acc
-
-
-@primitive(_row_dot_loops)
-def row_dot(M, r, v, length):
-    """``M[r, :length] . v[:length]`` (compiled: no views, which cost their
-    reference counting)."""
-    return float(M[r, :length] @ v[:length])
-
-
 def _vecmat_into_loops(out, v, W, start, ncols):
     for j in range(ncols):
         out[j] = 0.0
@@ -401,9 +387,8 @@ def features_into(out, values, z, part, row, tables, objects):
     written into the first ``size[part, row]`` entries of `out`; `values`
     is scratch for one factor (as long as `out`).  Returns the length.
 
-    Expanded in place, from the back, one factor at a time.  Compiled, it
-    allocates nothing: an allocation anywhere in it costs every call its
-    arguments' reference counting, three times the arithmetic here.
+    Expanded in place, from the back, one factor at a time, allocating
+    nothing (at these sizes a temporary costs more than the arithmetic).
     """
     nfactors, code, param, index, size = tables
     out[0] = 1.0
@@ -484,7 +469,8 @@ def network_into(d, phi, values, V, folded, layout, tables, objects):
     """``dhat_i = folded_i . Phi_v,i(V)`` into `d`, ``Phi_v`` once per group
     (into the scratch `phi` and `values`, `features_into`'s).
 
-    Returns nothing: compiled, a returned array costs more than the sums.
+    Returns nothing: compiled, returning the array cost more than the sums
+    (measured in the solve).
     """
     channel, offset, group = layout
     size = tables[4]
@@ -493,7 +479,7 @@ def network_into(d, phi, values, V, folded, layout, tables, objects):
         nv = size[1, r]
         if r == 0 or group[r] != group[r - 1]:
             features_into(phi, values, V, 1, r, tables, objects)
-        d[channel[r]] = row_dot(folded, r, phi, nv)
+        d[channel[r]] = dot(folded[r, :nv], phi[:nv])
 
 
 @kernel
