@@ -112,7 +112,7 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
     for system in (ex.adaptive.sys, fused, fused_python):   # compile first
         simulate(system, X0, T[:3], **RK4)
     direct(ex.adaptive.sys, X0, T[:3])
-    nac.simulate(ex.adaptive.sys, T[:3], 0, X0, method='RK45', compiled=True)
+    nac.simulate(ex.adaptive.sys, T[:3], 0, X0, method='RK45')
 
     scripts = []
     for label, script in yardsticks:
@@ -147,9 +147,8 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
         elif how == 'python RK45':
             run = lambda: nac.simulate(system, T, 0, X0, method='RK45',  # noqa: E731
                                        compiled=False)
-        elif how == 'compiled RK45':
-            run = lambda: nac.simulate(system, T, 0, X0, method='RK45',  # noqa: E731
-                                       compiled=True)
+        elif how == 'compiled RK45':    # as 'compiled': where it can be
+            run = lambda: nac.simulate(system, T, 0, X0, method='RK45')  # noqa: E731
         else:
             run = lambda: simulate(system, X0, T, **how)    # noqa: E731
         seconds, resp = median_time(run, repeat)
