@@ -10,7 +10,7 @@ import numpy as np
 from scipy.integrate import OdeSolver, DenseOutput
 
 from ._validation import _short, all_finite
-from .drivers import hermite, rk4_combine
+from .drivers import hermite, rk4_combine, rk4_stage
 
 #: The formulas as Python (numpy) here: the compiled loop compiles them
 _hermite = getattr(hermite, 'py_func', hermite)
@@ -47,12 +47,13 @@ def rk4_step(fun, t, y, f, h):
         finite (a right-hand side at a NaN state only hides where the
         divergence happened, so evaluation stops at the first one).
     """
-    def stage(tau, state):
-        return fun(tau, state) if all_finite(state) else None
+    def stage(a, k):
+        state = np.empty(y.shape)
+        return fun(t + a, state) if rk4_stage(state, y, a, k) else None
 
-    k2 = stage(t + h / 2, y + h / 2 * f)
-    k3 = None if k2 is None else stage(t + h / 2, y + h / 2 * k2)
-    k4 = None if k3 is None else stage(t + h, y + h * k3)
+    k2 = stage(h / 2, f)
+    k3 = None if k2 is None else stage(h / 2, k2)
+    k4 = None if k3 is None else stage(h, k3)
     y_new = None if k4 is None else _rk4_combine(y, h, f, k2, k3, k4)
     return y_new if y_new is not None and all_finite(y_new) else None
 

@@ -9,7 +9,6 @@ its right-hand side directly: the fixed-step `RK4` stepped by its own
 `OdeSolver` code, or any `scipy.integrate.solve_ivp` method.
 """
 
-import bisect
 import inspect
 
 import numpy as np
@@ -22,6 +21,7 @@ from control.timeresp import TimeResponseData, TimeResponseList
 from ._validation import _short, as_finite_array, flag, known_keys, positive_float
 from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
+from .drivers import interpolate
 from .integrators import DEFAULT_STEP, RK4
 
 __all__ = ['simulate']
@@ -368,21 +368,22 @@ def _options(method, step, rtol, atol, solve_ivp_kwargs, nstates):
     return dict(method=method, **extra)
 
 
+#: The compiled drivers' interpolation, as Python (one formula)
+_interpolate = getattr(interpolate, 'py_func', interpolate)
+
+
 class _Interpolation:
     """U given at T, linearly interpolated: python-control's ``ufun``
-    (clipped to the first and last intervals), at scalar cost."""
+    (clipped to the first and last intervals), by `drivers.interpolate`."""
 
     def __init__(self, T, U):
-        self.times, self.rows, self.last = T.tolist(), U.T.copy(), T.size - 1
+        self.T, self.U = T, U
         self.empty = None if U.shape[0] else np.zeros(0)
 
     def __call__(self, t):
         if self.empty is not None:
             return self.empty
-        times = self.times
-        i = min(max(bisect.bisect_left(times, t), 1), self.last)
-        dt = (t - times[i - 1]) / (times[i] - times[i - 1])
-        return self.rows[i - 1] * (1. - dt) + self.rows[i] * dt
+        return _interpolate(self.T, self.U, t)
 
 
 class _RightHandSide:
