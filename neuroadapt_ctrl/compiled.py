@@ -112,12 +112,23 @@ class Form:
     """A compiled form: ``pack(params) -> data`` and either `fun` (a user
     function, compiled as it is) or `template`, the source of a function
     with ``{name}`` and one field per entry of `calls` (the forms it
-    calls)."""
+    calls) and of `constants`.
+
+    `constants` are arrays (or tuples of arrays) fixed when the block was
+    built, its structure (the networks' layout), written into the module
+    as globals: numba compiles them in as constants, which are not
+    reference counted.  Every array in `data` is, once per call it passes
+    through; at these sizes that counting cost more than the arithmetic
+    (about half the right-hand side, measured with perf).  Values a user
+    may change between simulations stay in `data`, so that changing them
+    does not compile the module again.
+    """
 
     def __init__(self, pack, fun=None, template=None, calls=None,
-                 faults=False):
+                 faults=False, constants=None):
         self.pack, self.fun, self.template = pack, fun, template
         self.calls, self.faults = calls or {}, faults
+        self.constants = constants or {}
 
 
 _RULES = {}
@@ -330,10 +341,10 @@ def _register_blocks():
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, fun.layout, fun.tables)
+                    fun.winv)
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
-                pf, p0, pG, K, tol, maxiter, Ginv, winv, layout, tables = data
+                pf, p0, pG, K, tol, maxiter, Ginv, winv = data
                 if not kernels.finite(u):
                     return kernels.unsolved(u, {n}, {m}, {nv})
                 x = u[:{n}]
@@ -341,10 +352,11 @@ def _register_blocks():
                 return kernels.solve(
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
                     Ginv, winv, K, tol, maxiter, {newton}, {max_condition},
-                    {m}, layout, tables, None, None, None)
+                    {m}, {layout}, {tables}, None, None, None)
             ''', n=n, m=m, nv=m + ns, n2=2 * n, n3=3 * n, n3m=3 * n + m,
             newton=bool(fun.newton), max_condition=MAX_CONDITION),
-            calls={'model': fstar, 'drift': f0, 'control_map': G})
+            calls={'model': fstar, 'drift': f0, 'control_map': G},
+            constants={'layout': fun.layout, 'tables': fun.tables})
 
     @_rule(_ApproximateUpdate)
     def _approximate(fun, what):
@@ -385,10 +397,10 @@ def _register_blocks():
 
         def pack(params):
             gamma, sigma = fun.gains(params)
-            return (gamma, sigma, tuple(fun.options), fun.layout, fun.tables)
+            return gamma, sigma, tuple(fun.options)
         return Form(pack, template=_template('''
             def {name}(t, W, inputs, data, fault):
-                gamma, sigma, options, layout, tables = data
+                gamma, sigma, options = data
                 emod, dead_zone, bound, tolerance = options
                 adapt = inputs[{ni}] if {enable} else 1.0
                 if not 0.0 <= adapt <= 1.0:
@@ -398,10 +410,11 @@ def _register_blocks():
                 x = inputs[:{n}]
                 dW = kernels.weight_rates(
                     x, inputs[{n2}:{ni}], W, x - inputs[{n}:{n2}], gamma,
-                    sigma, emod, dead_zone, bound, tolerance, layout, tables,
-                    None)
+                    sigma, emod, dead_zone, bound, tolerance, {layout},
+                    {tables}, None)
                 return dW * adapt if adapt != 1.0 else dW
-            ''', n=n, n2=2 * n, ni=ni, enable=enable), faults=True)
+            ''', n=n, n2=2 * n, ni=ni, enable=enable), faults=True,
+            constants={'layout': fun.layout, 'tables': fun.tables})
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):
@@ -549,12 +562,15 @@ class _Module:
         self.files = {_kernels.__file__, drivers.__file__, __file__}
         self.cacheable = True
         self.functions = []         # the user's, for naming a refusal
+        self.constants = {}         # source of a constant -> its name
 
     def emit(self, found):
         """The name of a form's function, emitting it (once) if new."""
         if found.fun is not None:
             return self.function(found.fun)
         calls = {key: self.emit(sub) for key, sub in found.calls.items()}
+        calls.update({key: self.constant(value)
+                      for key, value in found.constants.items()})
         body = found.template.format(name='{name}', **calls)
         name = self.names.get(body)
         if name is None:
@@ -582,6 +598,16 @@ class _Module:
         self.lines.append(f"{name} = user_jit(_{name})")
         return name
 
+    def constant(self, value):
+        """The name of a module global holding `value` (an array or a
+        tuple of them), emitting it (once) if new."""
+        code = _array_code(value)
+        name = self.constants.get(code)
+        if name is None:
+            name = self.constants[code] = f"C{len(self.constants)}"
+            self.lines.append(f"{name} = {code}")
+        return name
+
     def text(self, glue):
         how = 'cached' if self.cacheable else 'uncached'
         imports, driven = _drivers()
@@ -590,6 +616,19 @@ class _Module:
                            f"jit_{how} as jit, inline_{how} as inline", "",
                            ""]
             + ["\n\n".join(self.lines), "", glue, "", driven])
+
+
+def _array_code(value):
+    """Source that rebuilds `value`, an array or a (nested) tuple of them,
+    exactly (``repr`` of a float round-trips)."""
+    if isinstance(value, tuple):
+        return "(" + "".join(_array_code(v) + ", " for v in value) + ")"
+    value = np.asarray(value)
+    kind = {'i': 'np.int64', 'f': 'np.float64', 'b': 'np.bool_'}[
+        value.dtype.kind]
+    cast = float if value.dtype.kind == 'f' else int
+    flat = ", ".join(repr(cast(v)) for v in value.ravel())
+    return f"np.array([{flat}], dtype={kind}).reshape({value.shape!r})"
 
 
 def _gather_code(gather, var, name, namespace):
