@@ -17,16 +17,19 @@ __all__ = []
 def _short(value, limit=120):
     """A one-line rendering of `value` for error messages; never raises.
 
-    Arrays, lists and tuples are summarised by numpy; anything numpy cannot
-    render (ragged nesting, objects without a usable repr) falls back to a
-    truncated ``repr`` or, failing that, to its type.
+    Arrays, lists and tuples of numbers are summarised by numpy; anything
+    else (strings, whose numpy rendering drops the commas; ragged nesting;
+    objects without a usable repr) falls back to a truncated ``repr`` or,
+    failing that, to its type.
     """
     try:
         if isinstance(value, (np.ndarray, list, tuple)):
             try:
-                text = np.array2string(np.asarray(value), threshold=8,
-                                       precision=4)
-            except Exception:       # ragged, or an object numpy cannot show
+                array = np.asarray(value)
+                if array.dtype.kind not in 'biufc':
+                    raise TypeError
+                text = np.array2string(array, threshold=8, precision=4)
+            except Exception:       # not numbers, or ragged
                 text = repr(value)
         else:
             text = repr(value)
@@ -134,6 +137,35 @@ def check_nac_params(params, prefix='nac_', known=NAC_PARAMS,
         raise ct.ControlArgument(
             f"params: unknown {what} parameter {unknown[0]!r}; expected "
             f"some of {list(known)}")
+
+
+def block_params(block):
+    """The parameters a block of a loop keys ``'<its name>.<param>'`` (a
+    user block, see ``loop._UserFunction``), without the prefix."""
+    prefix = f"{block.name}."
+    return sorted(key[len(prefix):] for key in block.params
+                  if isinstance(key, str) and key.startswith(prefix))
+
+
+def check_block_params(params, blocks):
+    """A ``'<block>.<param>'`` key of `params` must name one of `blocks`
+    (a loop's) and, for a block that keys its parameters so, one of them:
+    anything else is a typo that would change nothing."""
+    named = {block.name: block for block in blocks}
+    for key in params:
+        if not (isinstance(key, str) and '.' in key):
+            continue
+        name, param = key.split('.', 1)
+        if name not in named:
+            raise ct.ControlArgument(
+                f"params: {key!r} names no block of the loop: {name!r} is "
+                f"not one of {sorted(named)} (a block's parameters are keyed "
+                f"'<block name>.<parameter>')")
+        own = block_params(named[name])
+        if own and param not in own:
+            raise ct.ControlArgument(
+                f"params: {key!r} is no parameter of {name}; it declares "
+                f"{own}")
 
 
 def known_keys(options, name, known, what='option'):

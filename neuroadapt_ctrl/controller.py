@@ -9,12 +9,14 @@ means ``G V = H - dhat(X, V)`` (eq. 83).  The iteration lives in the output
 function: python-control's `interconnect` cannot solve algebraic loops.
 """
 
+import warnings
+
 import numpy as np
 import control as ct
 
 from ._signals import labels, static_system
-from ._validation import (all_finite, check_nac_params, choice, flag,
-                          gain_matrix, instance_of, positive_float,
+from ._validation import (all_finite, check_block_params, check_nac_params,
+                          choice, flag, gain_matrix, instance_of, positive_float,
                           positive_int, system_name)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
@@ -216,20 +218,21 @@ class _Parameters:
     def __init__(self, defaults, n, iterative, nominal_params):
         self.defaults, self.n, self.iterative = defaults, n, iterative
         self.nominal_params = nominal_params
-        self.blocks = None      # inside a loop: its block names
+        self.blocks = None      # inside a loop: its blocks
+        self.dotted = {}        # inside a loop: '<param>' -> its block keys
 
     def __call__(self, params):
         defaults, n = self.defaults, self.n
         check_nac_params(params)
         if self.blocks is not None:
-            stray = [key for key in params if isinstance(key, str)
-                     and '.' in key and key.split('.')[0] not in self.blocks]
-            if stray:
-                raise ct.ControlArgument(
-                    f"params: {stray[0]!r} names no block of the loop: "
-                    f"{stray[0].split('.')[0]!r} is not one of "
-                    f"{sorted(self.blocks)} (a block's parameters are keyed "
-                    f"'<block name>.<parameter>')")
+            check_block_params(params, self.blocks)
+            for key in params:
+                if key in self.dotted:      # once per simulation, here
+                    keyed = ' and '.join(repr(k) for k in self.dotted[key])
+                    warnings.warn(
+                        f"params: {key!r} reaches no block as given: inside "
+                        f"the loop it is keyed {keyed} ('<block "
+                        f"name>.<parameter>')", UserWarning, stacklevel=2)
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
             tol=positive_float(params.get('nac_tol', defaults['nac_tol']),

@@ -14,7 +14,7 @@ import control as ct
 from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._validation import (_short, all_finite, as_finite_array,
-                          check_state_output, flag, instance_of,
+                          block_params, check_state_output, flag, instance_of,
                           positive_int, system_name)
 from .actuator import create_actuator, hedged_model
 from .adaptive_law import create_adaptive_law
@@ -209,20 +209,11 @@ class _UserFunction:
         self.local = once_per_params(self._local) if defaults else None
 
     def _local(self, params):
+        # keys checked by the controller (`check_block_params`)
         n = len(self.prefix)
         own = {key[n:]: value for key, value in params.items()
-               if isinstance(key, str) and key.startswith(self.prefix)}
-        unknown = [key for key in own if key not in self.defaults]
-        if unknown:
-            raise ct.ControlArgument(
-                f"params: {self.prefix + unknown[0]!r} is no parameter of "
-                f"{self.name}; it declares {sorted(self.defaults)}")
-        flat = [key for key in params if key in self.defaults]
-        if flat:
-            warnings.warn(
-                f"params: {flat[0]!r} reaches no block as given: inside the "
-                f"loop {self.name}'s parameters are keyed "
-                f"{self.prefix + flat[0]!r}", UserWarning, stacklevel=2)
+               if isinstance(key, str) and key.startswith(self.prefix)
+               and key[n:] in self.defaults}
         return {**self.defaults, **own}
 
     def __call__(self, t, x, u, params):
@@ -530,8 +521,14 @@ def create_adaptive_loop(
         + ([sensor] if sensor is not None else []) \
         + ([actuator] if actuator is not None else [])
     names = [sys.name for sys in blocks]
-    # the controller sees every key: it names a dotted one no block owns
-    solve.parse.fun.blocks = frozenset(names)
+    # the controller sees every key, once per simulation: it names a dotted
+    # one no block owns, and a flat one that reaches no block
+    solve.parse.fun.blocks = blocks
+    dotted = {}
+    for sys in blocks:
+        for param in block_params(sys):
+            dotted.setdefault(param, []).append(f"{sys.name}.{param}")
+    solve.parse.fun.dotted = dotted
     if len(set(names)) != len(names):
         raise ct.ControlArgument(
             f"system names must be unique in the loop, got {names}; rename "

@@ -10,11 +10,11 @@ its right-hand side directly: the fixed-step `RK4` stepped by its own
 """
 
 import inspect
+import warnings
 
 import numpy as np
 import scipy.integrate
 from scipy.integrate import OdeSolver
-from scipy.integrate._ivp.common import warn_extraneous
 import control as ct
 from control.timeresp import TimeResponseData, TimeResponseList
 
@@ -341,8 +341,13 @@ def _options(method, step, rtol, atol, solve_ivp_kwargs, nstates):
                 raise TypeError("simulate() got step twice (as step and in "
                                 "solve_ivp_kwargs)")
             step = extra['step']
-        ignored = {'rtol': rtol != 1e-3, 'atol': np.any(np.asarray(atol) != 1e-6)}
-        warn_extraneous({key: True for key, value in ignored.items() if value})
+        for key, given in (('rtol', rtol != 1e-3),
+                           ('atol', np.any(np.asarray(atol) != 1e-6))):
+            if given:
+                warnings.warn(
+                    f"simulate: {key} has no effect with method='RK4' (a "
+                    f"fixed step, step=...; an adaptive method such as "
+                    f"'RK45' reads {key})", UserWarning, stacklevel=3)
         positive_float(DEFAULT_STEP if step is None else step, 'step')
         return None
     if not (isinstance(method, str) and method in ADAPTIVE_METHODS) and not (
@@ -351,7 +356,11 @@ def _options(method, step, rtol, atol, solve_ivp_kwargs, nstates):
             f"method: expected 'RK4', one of {list(ADAPTIVE_METHODS)} or an "
             f"OdeSolver subclass, got {_short(method)}")
     if step is not None:
-        warn_extraneous({'step': step})
+        warnings.warn(
+            f"simulate: step={step!r} has no effect with method="
+            f"{getattr(method, '__name__', method)!r} (it is RK4's fixed "
+            f"step; an adaptive method chooses its own steps: bound them "
+            f"with max_step=...)", UserWarning, stacklevel=3)
     for key, value in (('rtol', rtol), ('atol', atol)):
         if key in extra and np.any(np.asarray(value) != extra[key]) and \
                 np.any(np.asarray(value) != {'rtol': 1e-3, 'atol': 1e-6}[key]):

@@ -46,6 +46,8 @@ class BadRepr:
     (BadRepr(), "<BadRepr object>"),
     ('x' * 500, "..."),
     (np.arange(1000), "..."),
+    (['plant.m', 1.0], "['plant.m', 1.0]"),     # as written, not numpy's
+    ([1.0, 2.5], "[1. 2.5]"),                  # numbers: numpy
 ])
 def test_short_never_raises(value, text):
     out = v._short(value)

@@ -1,6 +1,8 @@
 """python-control conventions: statefbk plugs in, the desired trajectory is
 a loop input, each block keeps its own parameters."""
 
+import warnings
+
 import numpy as np
 import pytest
 import control as ct
@@ -152,6 +154,19 @@ def test_block_params_misspelt_or_flat_are_not_silent():
                                          r"given: .* keyed "
                                          r"'(plant|nominal_model).m'"):
         loop.sys.dynamics(0.0, X, [], params={'m': 5.0})
+
+
+def test_a_flat_key_is_warned_once_naming_every_block_that_declares_it():
+    loop = mass_loop()
+    X = loop.initial_state([0.7])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        loop.sys.dynamics(0.0, X, [], params={'m': 5.0})
+    texts = [str(w.message) for w in caught if 'reaches no block' in
+             str(w.message)]
+    assert texts == ["params: 'm' reaches no block as given: inside the "
+                     "loop it is keyed 'plant.m' and 'nominal_model.m' "
+                     "('<block name>.<parameter>')"]
 
 
 def test_a_controller_built_on_the_plant_is_refused():

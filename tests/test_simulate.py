@@ -343,6 +343,8 @@ def test_options_rk4_ignores_are_warned_as_scipy_warns():
     sys = mass_spring()
     with pytest.warns(UserWarning, match="no effect.*rtol"):
         nac.simulate(sys, np.linspace(0, 1, 11), 0.0, 1.0, rtol=1e-8)
-    with pytest.warns(UserWarning, match="no effect.*step"):
+    with pytest.warns(UserWarning, match=r"step=0.01 has no effect with "
+                                         r"method='RK45' \(it is RK4's fixed "
+                                         r"step; .* max_step"):
         nac.simulate(sys, np.linspace(0, 1, 11), 0.0, 1.0, method='RK45',
                      step=0.01)

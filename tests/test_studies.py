@@ -119,6 +119,22 @@ def test_a_case_takes_a_dict_of_params_only():
         Case(loop.sys, loop.initial_state([0.0, 0.0]), params=[1.0])
 
 
+@pytest.mark.parametrize("params, match", [
+    ({'plant.aa': 1.0}, r"params: 'plant.aa' is no parameter of plant; it "
+                        r"declares \['a'\]"),
+    ({'plnt.a': 1.0}, r"params: 'plnt.a' names no block of the loop: 'plnt' "
+                      r"is not one of \['adaptive_law'"),
+])
+def test_a_case_refuses_a_params_key_no_run_could_use(params, match):
+    # at construction, not as one failed row per run of a sweep
+    from neuroadapt_ctrl.systems import Case
+    loop = van_der_pol.paper_example(tfinal=1.0).loop
+    with pytest.raises(ct.ControlArgument, match=match):
+        Case(loop.sys, loop.initial_state([0.0, 0.0]), params=params)
+    assert Case(loop.sys, loop.initial_state([0.0, 0.0]),
+                params={'plant.a': 1.0}).params == {'plant.a': 1.0}
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(batch=0), "batch: expected a positive"),
     (dict(parameters={'a': 3.0}), r"parameters\['a'\]: expected a non-empty"),

@@ -63,7 +63,7 @@ class Case:
     params: Any = None
 
     def __post_init__(self):
-        from .._validation import _short, initial_state
+        from .._validation import _short, check_block_params, initial_state
         if not isinstance(self.sys, ct.InputOutputSystem):
             raise ct.ControlArgument(
                 f"sys: expected an InputOutputSystem, got {_short(self.sys)}")
@@ -71,6 +71,9 @@ class Case:
             raise ct.ControlArgument(
                 f"params: expected a dict of parameter values or None, got "
                 f"{_short(self.params)}")
+        if self.params and isinstance(self.sys, ct.InterconnectedSystem):
+            # a misspelt key here would fail every run of a sweep, late
+            check_block_params(self.params, self.sys.syslist)
         # python-control pads a short X0 with zeros: refuse it here
         object.__setattr__(self, 'X0', initial_state(self.X0, 'X0', self.sys))
 
