@@ -632,10 +632,27 @@ def mrac_rates(x, xm, r, phi, gains, PB, gamma, sigma, emod, dead_zone,
     return rates
 
 
+def _norm1_loops(A):
+    out = 0.0
+    for j in range(A.shape[1]):
+        column = 0.0
+        for i in range(A.shape[0]):
+            column += abs(A[i, j])
+        if not column <= out:       # NaN wins, as in numpy's max
+            out = column
+    return out
+
+
+@primitive(_norm1_loops)
+def norm1(A):
+    """The 1-norm of a matrix: its largest column sum of ``|A|``."""
+    return float(np.abs(A).sum(axis=0).max(initial=0.0))
+
+
 @kernel
 def condition_number(G, Ginv):
     """1-norm condition number of `G` from its inverse: cheap for small G."""
-    return np.abs(G).sum(axis=0).max() * np.abs(Ginv).sum(axis=0).max()
+    return norm1(G) * norm1(Ginv)
 
 
 @kernel
@@ -647,16 +664,15 @@ def invert(G, max_condition):
     singular G in the package.
     """
     n = G.shape[0]
-    empty = np.zeros((0, 0))
     if not finite(G):
-        return empty
+        return np.zeros((0, 0))
     M = G.copy()
     inv = np.eye(n)
     for c in range(n):
         if not eliminate_column(M, inv, c):
-            return empty
+            return np.zeros((0, 0))
     if not condition_number(G, inv) < max_condition:
-        return empty
+        return np.zeros((0, 0))
     return inv
 
 
