@@ -151,9 +151,11 @@ def signals(resp, base):
             f"base: expected a base name such as 'x' (for x[0], x[1], ...), "
             f"got {base!r}; use signal(resp, {base!r}) for one signal")
     pattern = re.compile(re.escape(base) + r"\[(\d+)\]$")
+    start = base + '['
     found = {}
     for label, row in _labelled(resp):
-        match = pattern.match(label)
+        # startswith first: a loop has hundreds of weight labels
+        match = label.startswith(start) and pattern.match(label)
         if match and int(match.group(1)) not in found:
             found[int(match.group(1))] = row
     if not found:

@@ -287,6 +287,14 @@ class FusedSystem(ct.InterconnectedSystem):
             state.pop(key, None)
         return state
 
+    def __copy__(self):
+        # a copy (a sweep's case) shares the compiled code, which depends on
+        # the blocks only; what is packed from params is its own
+        copied = object.__new__(type(self))
+        vars(copied).update({key: value for key, value in vars(self).items()
+                             if key not in ('_fast_rates', '_noticed')})
+        return copied
+
 
 class _Fused:
     """The fused system's update and output functions, over one buffer."""

@@ -1,6 +1,7 @@
 """The loop compiled whole (neuroadapt_ctrl.compiled): the same results as
 the block diagram, the Python path's own errors, and a named fallback."""
 
+import copy
 import pickle
 import warnings
 
@@ -292,6 +293,24 @@ def test_a_module_level_loop_is_cached_on_disk(tmp_path, monkeypatch):
         nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
     compiled.compiled_loop(nac.fuse(other.sys))
     assert len(list(tmp_path.glob('neuroadapt_ctrl_loop_*.py'))) == 1
+
+
+@needs_numba
+def test_a_copy_shares_the_compiled_code_and_keeps_its_own_params():
+    loop = scalar_loop()
+    fused = nac.fuse(loop.sys)
+    T = np.linspace(0, 2, 201)
+    X0 = loop.initial_state([1.0])
+    nac.simulate(fused, T, 0, X0, compiled=True)
+    copied = copy.copy(fused)
+    assert copied._compiled is fused._compiled      # no code to rebuild
+    copied.params = dict(fused.params, **{'plant.offset': -0.8})
+    resp = nac.simulate(copied, T, 0, X0, compiled=True)
+    assert_same(resp, block_diagram(loop.sys, T, X0,
+                                    params={'plant.offset': -0.8}))
+    # and the original still simulates its own
+    assert_same(nac.simulate(fused, T, 0, X0, compiled=True),
+                block_diagram(loop.sys, T, X0))
 
 
 @needs_numba
