@@ -438,6 +438,7 @@ def create_adaptive_loop(
                                             sensor))
     # f*, f0 and g0 come from the nominal model's params-only view
     nominal_view = _user_block(nominal_model, check=False)
+    given = plant, nominal_model    # checked as given: no t = 0 in a probe
     plant, nominal_model, nominal_controller, reference, sensor = map(
         _user_block, (plant, nominal_model, nominal_controller, reference,
                       sensor))
@@ -453,8 +454,8 @@ def create_adaptive_loop(
         split = split.reading(once_per_params(
             _Unprefixed(f"{nominal_model.name}.")))
     n, m, ns = split.nstates, split.ninputs, split.nslack
-    check_state_output(plant, 'plant', n, m)
-    check_state_output(nominal_model, 'nominal_model', n, m)
+    check_state_output(given[0], 'plant', n, m)
+    check_state_output(given[1], 'nominal_model', n, m)
     if not isinstance(nominal_controller, ct.InputOutputSystem):
         raise ct.ControlArgument(
             f"nominal_controller: expected an InputOutputSystem, got "

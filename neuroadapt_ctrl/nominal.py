@@ -185,6 +185,7 @@ def create_dynamic_inversion_controller(
         raise ct.ControlArgument(
             f"positions, velocities: expected distinct state indices, got "
             f"{_short(positions)} and {_short(velocities)}")
+    _check_kinematics(nominal_model, pos, vel)
     Kp, Kd = gain_matrix(Kp, 'Kp', m), gain_matrix(Kd, 'Kd', m)
     clip = _margin(clip)
     if isinstance(input_map, str):
@@ -234,6 +235,34 @@ def create_dynamic_inversion_controller(
     return static_system(output, name=name, inputs=inputs,
                          outputs=list(nominal_model.input_labels)
                          + ['di_clipped', 'di_residual'])
+
+
+def _check_kinematics(model, pos, vel):
+    """Each velocity must be its position's derivative in the model
+    (``x[p]' = x[v]``): dynamic inversion solves the velocity rows and
+    reads the position rows as kinematics.  Checked at a few states and
+    inputs; a model that cannot be evaluated there is not judged."""
+    probes = np.random.default_rng(0).uniform(-0.9, 0.9,
+                                              (3, model.nstates + model.ninputs))
+    for probe in probes:
+        x, u = probe[:model.nstates], probe[model.nstates:]
+        try:
+            with np.errstate(all='ignore'):
+                dx = np.asarray(model.updfcn(0.0, x, u, model.params),
+                                dtype=float).reshape(-1)
+        except Exception:       # noqa: BLE001 - the model's own business
+            return
+        if dx.shape != (model.nstates,) or not np.all(np.isfinite(dx)):
+            return
+        for p, v in zip(pos, vel):
+            if abs(dx[p] - x[v]) > 1e-8 * (1.0 + abs(x[v])):
+                labels = model.state_labels
+                raise ct.ControlArgument(
+                    f"positions, velocities: in the nominal model "
+                    f"{labels[p]}' is not {labels[v]} (at x = {_short(x)}, "
+                    f"u = {_short(u)}: {labels[p]}' = {dx[p]:.6g}, "
+                    f"{labels[v]} = {x[v]:.6g}); pair each position with "
+                    f"its velocity, v_k = p_k'")
 
 
 class _StateFeedback:

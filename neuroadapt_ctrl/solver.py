@@ -355,13 +355,16 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"{rate:.3g}, near 1; residual {residual:.3g}), which "
                     f"is where the weights grow towards the limit "
                     f"||G^-1|| ||W|| ~ 1. Raising nac_maxiter only helps "
-                    f"while the rate stays below 1: bound the weights "
+                    f"while the rate stays below 1: solver='newton' "
+                    f"(quadratic, whatever the rate), bound the weights "
                     f"(emod=, bound=), lower gamma, or enlarge C")
         else:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations, though the map contracts (rate estimate "
                     f"{rate:.3g} < 1, residual {residual:.3g}): raise "
-                    f"nac_maxiter or loosen nac_tol")
+                    f"nac_maxiter or loosen nac_tol, or use solver='newton' "
+                    f"when the rate is near 1 (few iterations whatever the "
+                    f"rate)")
     elif status == SolverStatus.SINGULAR:
         text = ("G became ill-conditioned along the trajectory: " + (
             singular if singular is not None else

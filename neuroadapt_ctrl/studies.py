@@ -19,8 +19,9 @@ import numpy as np
 import control as ct
 
 from .analysis import _response, _signals_of, signal, signals
-from ._validation import _short, as_finite_array, callable_of, flag, \
-    initial_state, instance_of, known_keys, positive_float, positive_int
+from ._validation import _short, as_finite_array, callable_of, \
+    check_block_params, flag, initial_state, instance_of, known_keys, \
+    positive_float, positive_int
 
 __all__ = ['sweep', 'SweepResult', 'final_error', 'peak_control',
            'max_weight_norm', 'tracking_error', 'plot_envelope',
@@ -261,6 +262,29 @@ def _metric_value(name, fun, resp, case):
     return float(arr.reshape(()))
 
 
+class _SweepArgumentError(ct.ControlArgument):
+    """A mistake in the sweep's own arguments (``keep``,
+    ``simulate_kwargs``) that every run would repeat: raised from the first
+    run, not recorded as a failure of each."""
+
+
+def _check_picklable(executor, build, what):
+    """A process pool sends `build` to its workers by pickle: a lambda or a
+    closure fails there with pickle's words; say it here, with ours."""
+    from concurrent.futures import ProcessPoolExecutor
+    if not isinstance(executor, ProcessPoolExecutor):
+        return
+    import pickle
+    try:
+        pickle.dumps(build)
+    except Exception as exc:        # noqa: BLE001 - pickle raises several
+        raise ct.ControlArgument(
+            f"{what}: a process pool sends it to its workers by pickle, "
+            f"which fails for {_short(build)} ({type(exc).__name__}: {exc}); "
+            f"define it at module level (or run serially, or on dask, "
+            f"which takes closures)") from None
+
+
 def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
     """The run's response: `simulate` (compiled where the loop can be) with
     python-control's default integrator unless one is given, or
@@ -268,9 +292,18 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
     case's `params` (None: the system's own)."""
     from .compiled import CompiledPathWarning
     from .simulate import simulate
+    given = simulate_kwargs.get('params')
+    if given and isinstance(given, dict) and isinstance(
+            sys, ct.InterconnectedSystem):
+        try:
+            check_block_params(given, sys.syslist)
+        except ct.ControlArgument as exc:
+            detail = str(exc).removeprefix('params: ')
+            raise _SweepArgumentError(
+                f"simulate_kwargs['params']: {detail}") from None
     if params is not None:      # the case's, over any in simulate_kwargs
         simulate_kwargs = dict(simulate_kwargs, params={
-            **(simulate_kwargs.get('params') or {}), **params})
+            **(given or {}), **params})
     if not (isinstance(sys, ct.NonlinearIOSystem) and sys.isctime()):
         return ct.input_output_response(sys, timepts, 0, X0,
                                         **simulate_kwargs)
@@ -285,7 +318,9 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
 
 def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
              quiet=True):
-    """One run: never raises; a failure becomes a row with its reason."""
+    """One run: never raises; a failure becomes a row with its reason
+    (but for a mistake in the sweep's own arguments, which the first run,
+    not `quiet`, raises)."""
     record = {'params': params, 'metrics': {}, 'histories': {},
               'status': 'ok', 'reason': ''}
     try:
@@ -305,8 +340,17 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
         for name, fun in metrics.items():
             record['metrics'][name] = _metric_value(name, fun, resp, case)
         for name in keep:
-            record['histories'][name] = signal(resp, name)
+            try:
+                record['histories'][name] = signal(resp, name)
+            except ct.ControlArgument:
+                raise _SweepArgumentError(
+                    f"keep: no signal {name!r} in a run's response; its "
+                    f"outputs are {_short(list(resp.output_labels))}") \
+                    from None
     except Exception as exc:      # recorded, not dropped: the sweep goes on
+        if isinstance(exc, _SweepArgumentError) and not quiet:
+            # the first run: every run would fail the same way
+            raise ct.ControlArgument(str(exc)) from None
         record['status'] = 'failed'
         record['reason'] = f"{type(exc).__name__}: {exc}"[:300]
     return record
@@ -418,6 +462,9 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     progress = flag(progress, 'progress')
     kwargs = _check_simulate_kwargs(simulate_kwargs)
     executor = _check_executor(executor)
+    _check_picklable(executor, build, 'build')
+    for name, metric in metrics.items():
+        _check_picklable(executor, metric, f"metrics[{name!r}]")
     batch = positive_int(batch, 'batch')
     cases = _cases(dict(parameters), runs, seed)
     # the first run here: it compiles the loop once (workers then load it

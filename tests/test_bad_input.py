@@ -384,6 +384,9 @@ def tanh_model():
     (dict(positions=[[0], [1, 2]]), ct.ControlArgument,
      r"positions: expected state indices in 0..1"),
     (dict(positions=[0.0]), ct.ControlArgument, "positions: expected state indices"),
+    (dict(positions=[1], velocities=[0]), ct.ControlArgument,
+     r"positions, velocities: in the nominal model x\[1\]' is not x\[0\] "
+     r"\(at x = .*\); pair each position with its velocity"),
 ])
 def test_dynamic_inversion_rejects(tanh_model, changes, error, match):
     args = dict(positions=[0], velocities=[1], input_map='tanh')

@@ -233,8 +233,14 @@ def test_a_barely_contracting_map_advises_bounding_the_weights():
                        tol=1e-14)
     with pytest.raises(nac.ControlSolveError,
                        match=r"the map barely contracts \(rate estimate "
-                       r"0\.9\d+, near 1.*bound the weights \(emod=, bound=\)"):
+                       r"0\.9\d+, near 1.*solver='newton'.*bound the weights "
+                       r"\(emod=, bound=\)"):
         simulate(loop, False, [0.01], 1.0, W0=[0.0, 0.99, 0.0])
+    # and the first advice works: Newton solves it with the same budget
+    newton = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), maxiter=5,
+                         tol=1e-14, solver='newton')
+    resp = simulate(newton, False, [0.01], 1.0, W0=[0.0, 0.99, 0.0])
+    assert np.all(np.isfinite(resp.states))
 
 
 @pytest.mark.parametrize("fused", [False, True])

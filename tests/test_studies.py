@@ -151,6 +151,31 @@ def test_sweep_bad_arguments(kwargs, match):
         nac.sweep(**args)
 
 
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(keep=['x0']), r"keep: no signal 'x0' in a run's response; its "
+                        r"outputs are \['x\[0\]'"),
+    (dict(simulate_kwargs={'params': {'plant.aa': 1.0}}),
+     r"simulate_kwargs\['params'\]: 'plant.aa' is no parameter of plant"),
+])
+def test_a_mistake_every_run_would_repeat_raises_from_the_first(kwargs,
+                                                                match):
+    # not one failed row per run
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.sweep(van_der_pol.scenario, {'a': [0.5, 1.0]}, METRICS, TIMEPTS,
+                  **kwargs)
+
+
+def test_a_process_pool_refuses_a_lambda_build_in_our_words():
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        with pytest.raises(ct.ControlArgument,
+                           match=r"build: a process pool sends it to its "
+                                 r"workers by pickle, which fails for "
+                                 r"<function .*<lambda>.*define it at module "
+                                 r"level"):
+            nac.sweep(lambda a: van_der_pol.scenario(a=a), {'a': [1.0]},
+                      METRICS, TIMEPTS, executor=pool)
+
+
 def test_plots(serial):
     ax = nac.plot_envelope(serial, 'x[0]')
     assert ax.get_xlabel() == 'time (s)'
