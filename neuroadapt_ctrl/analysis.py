@@ -53,16 +53,27 @@ def _params(resp, params):
 
 
 def _labelled(resp):
-    """(label, row) pairs of outputs, then states, then inputs."""
+    """(label, row) pairs of outputs, then states, then inputs.
+
+    Kept on the response for the arrays it was made from: a sweep's
+    metrics ask for a loop's hundreds of labels several times per run.
+    """
     _response(resp)
+    parts = ((resp.output_labels, resp.outputs),
+             (resp.state_labels, resp.states), (resp.input_labels, resp.inputs))
+    # the arrays themselves (kept alive by the key): python-control's
+    # outputs/states/inputs are properties over these
+    key = tuple(getattr(resp, name, None) for name in ('y', 'x', 'u'))
+    kept = vars(resp).get('_nac_labelled')
+    if kept is not None and all(a is b for a, b in zip(kept[0], key)):
+        return kept[1]
     out = []
-    for labels, data in ((resp.output_labels, resp.outputs),
-                         (resp.state_labels, resp.states),
-                         (resp.input_labels, resp.inputs)):
+    for labels, data in parts:
         if labels and data is not None:
             # a plain view: python-control's NamedSignal parses every index
             data = np.atleast_2d(np.asarray(data))
             out += [(label, data[k]) for k, label in enumerate(labels)]
+    vars(resp)['_nac_labelled'] = (key, out)
     return out
 
 
