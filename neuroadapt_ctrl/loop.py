@@ -78,6 +78,69 @@ adaptive_law : NonlinearIOSystem
     _blocks: tuple = field(default=(), repr=False)
     actuator: Optional[ct.NonlinearIOSystem] = None
     dt: Optional[float] = None
+    _nominal_wiring: tuple = field(default=(), repr=False)
+
+    def nominal_case(self, x0, name='nominal', **others):
+        """The nominal controller alone on the plant: the baseline the
+        adaptive loop is measured against.
+
+        The same plant, nominal controller, reference and sensor blocks as
+        the loop (with their params), the controller reading the plant
+        where it read the nominal model and driving the plant directly
+        (no actuator limits, no augmentation); the outputs ``x[i]``,
+        ``u[j]``, the reference's and the controller's other outputs, and
+        the loop's own inputs (a desired trajectory) as inputs.
+
+        Parameters
+        ----------
+        x0 : array_like
+            Plant state.
+        name : str
+            Name of the system.
+        **others : array_like
+            States of the nominal controller or reference block, by system
+            name; default zero.
+
+        Returns
+        -------
+        Case
+            ``sys`` and ``X0``, for ``case.simulate(T)``,
+            ``nac.simulate(case.sys, T, U, case.X0)`` or a sweep.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from neuroadapt_ctrl.systems import van_der_pol
+        >>> ex = van_der_pol.paper_example(tfinal=1.0)
+        >>> case = ex.loop.nominal_case([1.0, 1.0])
+        >>> resp = case.simulate(ex.timepts)
+        >>> ideal = ex.nominal.simulate(ex.timepts)    # the example's own
+        >>> bool(np.allclose(resp.states, ideal.states, atol=1e-6))
+        True
+        """
+        from .systems._cases import Case
+        system_name(name)
+        blocks, connections, inplist, inputs, outlist, outputs = \
+            self._nominal_wiring
+        sys = interconnect(list(blocks),
+                           connections=[list(c) for c in connections],
+                           inplist=list(inplist), inputs=list(inputs),
+                           outlist=list(outlist), outputs=list(outputs),
+                           name=name)
+        n = self.split.nstates
+        given = {self.plant.name: as_finite_array(x0, 'x0', (n,))}
+        names = [block.name for block in blocks]
+        for key in others:
+            if key not in names or key in given:
+                raise TypeError(
+                    f"nominal_case() got an unexpected keyword {key!r}; "
+                    f"expected one of {[k for k in names if k not in given]}")
+        parts = []
+        for block in blocks:
+            value = given.get(block.name, others.get(block.name))
+            parts.append(np.zeros(block.nstates) if value is None else
+                         as_finite_array(value, block.name, (block.nstates,)))
+        return Case(sys, np.concatenate(parts))
 
     def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
         """Initial state of the closed loop, block by block.
@@ -637,7 +700,33 @@ def create_adaptive_loop(
     closed = interconnect(
         blocks, connections=connections, inplist=inplist,
         inputs=loop_inputs, outlist=outlist, outputs=outputs, name=name)
+    # the baseline (AdaptiveLoop.nominal_case): the nominal controller reads
+    # the plant (measured) where it read the nominal model, and drives it
+    read = dict(zip(nx, measured))
+    if reference is not None:
+        read.update({label: f"{R}.{label}"
+                     for label in reference.output_labels})
+    nominal_blocks = [plant, nominal_controller] + [
+        sys for sys in (reference, sensor) if sys is not None]
+    nominal_connections = [[f"{NC}.{label}", read[label]]
+                           for label in nominal_controller.input_labels
+                           if label in read]
+    nominal_connections += [[f"{P}.{pu[j]}", f"{NC}.{control_outputs[j]}"]
+                            for j in range(m)]
+    if sensor is not None:
+        nominal_connections += [[f"{sensor.name}.{label}", f"{P}.{px[i]}"]
+                                for i, label in enumerate(sensor.input_labels)]
+    nominal_out = [f"{P}.{label}" for label in px] \
+        + [f"{NC}.{label}" for label in control_outputs + extra_outputs] \
+        + ([f"{R}.{label}" for label in reference.output_labels]
+           if reference is not None else [])
+    nominal_names = labels('x', n) + labels('u', m) + extra_outputs \
+        + (list(reference.output_labels) if reference is not None else [])
+    nominal_inputs = [label for label in loop_inputs if label != 'adapt']
+    wiring = (tuple(nominal_blocks), tuple(map(tuple, nominal_connections)),
+              tuple(f"{NC}.{label}" for label in nominal_inputs),
+              tuple(nominal_inputs), tuple(nominal_out), tuple(nominal_names))
     return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,
                         controller, approximate, law, split, networks,
                         reference, bool(keep_residual), tuple(blocks),
-                        actuator, dt)
+                        actuator, dt, wiring)

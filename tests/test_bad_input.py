@@ -168,11 +168,24 @@ def test_sweep_keep_one_name_as_a_str():
     assert result.histories['x[0]'].shape == (2, TIMEPTS.size)
 
 
+def refuse(resp, case):
+    """A metric every run fails on (a failure of the run, not a mistake in
+    the sweep's arguments, which the first run raises)."""
+    raise ct.ControlArgument("nothing to measure here")
+
+
 def test_sweep_where_every_run_failed_warns_with_the_first_reason():
     with pytest.warns(RuntimeWarning, match=r"sweep: all 2 runs failed; the "
-                      r"first: ControlArgument: name: no signal 'y\[0\]'"):
-        result = sweep(keep=['y[0]'])
+                      r"first: ControlArgument: nothing to measure here"):
+        result = sweep(metrics={'m': refuse})
     assert list(result.table['status']) == ['failed', 'failed']
+
+
+def test_sweep_keep_naming_no_signal_raises_from_the_first_run():
+    with pytest.raises(ct.ControlArgument, match=r"keep: no signal 'y\[0\]' "
+                       r"in a run's response; its outputs are \['x\[0\]', "
+                       r"'u\[0\]'\]"):
+        sweep(keep=['y[0]'])
 
 
 def test_sweep_factory_with_defaults_is_caught_on_its_result():

@@ -274,3 +274,48 @@ def test_slack_turning_singular_during_the_run(policy):
         np.testing.assert_allclose(nac.signal(resp, 'u[0]')[late],
                                    nac.signal(resp, 'un[0]')[late])
         assert np.all(x1[late] < 0.5)
+
+
+@pytest.mark.parametrize("example", ['van_der_pol', 'double_pendulum'])
+def test_the_nominal_case_is_the_examples_own_baseline(example):
+    import importlib
+    mod = importlib.import_module(f"neuroadapt_ctrl.systems.{example}")
+    ex = mod.paper_example(tfinal=2.0)
+    n = ex.loop.split.nstates
+    case = ex.loop.nominal_case(ex.adaptive.X0[:n])
+    resp = case.simulate(ex.timepts)
+    ref = ex.nominal.simulate(ex.timepts)      # wired by hand in the example
+    assert resp.output_labels[:len(ref.output_labels) - 2] == \
+        ref.output_labels[:-2]
+    np.testing.assert_allclose(resp.outputs[:n + 2], ref.outputs[:n + 2],
+                               atol=1e-12, rtol=0)
+
+
+def test_the_nominal_case_takes_the_loops_inputs_and_keeps_its_params():
+    nominal = vdp.create_nominal_model()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    loop = nac.create_adaptive_loop(vdp.create_plant(), nominal, ctrl,
+                                    vdp.create_networks(), slack=vdp.SLACK)
+    case = loop.nominal_case([0.0, 0.25])
+    assert case.sys.input_labels == ['xd[0]', 'xd[1]', 'ud[0]']
+    T = np.arange(0, 5 + 1e-9, 0.01)
+    U = np.vstack([0.5 * np.sin(0.5 * T), 0.25 * np.cos(0.5 * T),
+                   np.zeros_like(T)])
+    alone = ct.interconnect(       # the same, wired by hand
+        [vdp.create_plant(), ctrl], inplist=['xd[0]', 'xd[1]', 'ud[0]'],
+        connections=[['plant.u[0]', f'{ctrl.name}.un[0]'],
+                     [f'{ctrl.name}.xn[0]', 'plant.x[0]'],
+                     [f'{ctrl.name}.xn[1]', 'plant.x[1]']],
+        outlist=['plant.x[0]', 'plant.x[1]'])
+    for params in ({}, {'plant.a': 1.5}):
+        resp = ct.input_output_response(case.sys, T, U, case.X0,
+                                        params=params)
+        base = ct.input_output_response(
+            alone, T, U, [0.0, 0.25],
+            params={'a': params['plant.a']} if params else {})
+        np.testing.assert_allclose(nac.signals(resp, 'x'), base.outputs,
+                                   atol=1e-9, rtol=0)
+    with pytest.raises(TypeError, match="nominal_case\\(\\) got an "
+                                        "unexpected keyword 'plant'"):
+        loop.nominal_case([0.0, 0.25], plant=[1.0, 0.0])
