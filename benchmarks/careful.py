@@ -131,7 +131,7 @@ def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):
         else:
             raise RuntimeError("fixed point did not converge")
 
-        out[:6] = (x2, f02 + g * u - math.cos(x2),       # plant
+        out[:6] = (x2, f02 + g * u - math.cos(x2),       # plant, d = -cos x2
                    xd2, fstar2,                          # nominal model
                    x2 + c1 * us + d1 + e1,               # xa
                    f02 + g * u + c2 * us + d2 + e2)
@@ -233,12 +233,15 @@ def double_pendulum(tfinal=dp.TFINAL):
             raise RuntimeError("fixed point did not converge")
 
         out[:12] = (
-            x2, a1 * sin1 + b1 + xi1 * math.tanh(u1) + s1 * sin4       # plant
+            # the plant, vector_field(x, u) + disturbance(x)
+            x2, a1 * sin1 + b1 + xi1 * math.tanh(u1) + s1 * sin4
             + (da1 * sin1 + Km * math.exp(alpha * x1)),
             x4, a2 * sin3 + b2 + xi2 * math.tanh(u2) + s2 * sin2
             + (da2 * sin3 + Km * math.exp(alpha * x3)),
-            xd2, fstar2, xd4, fstar4,                          # nominal model
-            x2 + GV1 + d1 + e1, f02 + GV2 + d2 + e2,                   # xa
+            # the nominal model, vector_field(xd, ud)
+            xd2, fstar2, xd4, fstar4,
+            # xa: f0 + G V + d + (x - xa)
+            x2 + GV1 + d1 + e1, f02 + GV2 + d2 + e2,
             x4 + GV3 + d3 + e3, f04 + GV4 + d4 + e4)
         # dW = gamma e_i phi_i(x) phi(V)^T - gamma sigma W, one broadcast
         ge = np.array((gamma * e1, gamma * e2, gamma * e3, gamma * e4))
