@@ -40,12 +40,26 @@ EXPONENT = -1.0 / (RK45.error_estimator_order + 1)
 
 
 @helper
+def interval(T, t):
+    """``(i, s)``: t lies in ``[T[i-1], T[i]]`` at the fraction `s` (the
+    first and last intervals extended beyond the ends)."""
+    i = min(max(np.searchsorted(T, t), 1), T.size - 1)
+    return i, (t - T[i - 1]) / (T[i] - T[i - 1])
+
+
+def _interpolate_loops(T, U, t):
+    i, s = interval(T, t)
+    out = np.empty(U.shape[0])
+    for k in range(U.shape[0]):
+        out[k] = U[k, i - 1] * (1.0 - s) + U[k, i] * s
+    return out
+
+
+@primitive(_interpolate_loops)
 def interpolate(T, U, t):
     """U at t, linear between the times T: python-control's ``ufun``
     (clipped to the first and last intervals)."""
-    last = T.size - 1
-    i = min(max(np.searchsorted(T, t), 1), last)
-    s = (t - T[i - 1]) / (T[i] - T[i - 1])
+    i, s = interval(T, t)
     return U[:, i - 1] * (1.0 - s) + U[:, i] * s
 
 

@@ -4,7 +4,6 @@ Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
 signals and returns them with the closed loop built by `ct.interconnect`.
 """
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
