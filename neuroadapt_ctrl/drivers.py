@@ -19,7 +19,7 @@ same functions are the reference the tests hold the compiled ones to.
 import numpy as np
 from scipy.integrate._ivp.rk import RK45, SAFETY, MIN_FACTOR, MAX_FACTOR
 
-from ._kernels import kernel as _kernel, finite, primitive
+from ._kernels import kernel as _kernel, finite, matvec, primitive
 
 __all__ = []
 
@@ -180,22 +180,15 @@ def rms(v, scale):
     return np.linalg.norm(v / scale) / v.size ** 0.5
 
 
-def _dense_loops(Q, h, y_old, x):
-    out = y_old.copy()
-    for i in range(Q.shape[0]):
-        acc, power = 0.0, 1.0
-        for j in range(Q.shape[1]):
-            power *= x
-            acc += Q[i, j] * power
-        out[i] += h * acc
-    return out
-
-
-@primitive(_dense_loops)
-def dense(Q, h, y_old, x):
-    """scipy's RK45 dense output at ``t_old + x h``: ``y_old + h Q [x,
-    x^2, ...]``, from ``Q = K.T P``."""
-    return h * np.dot(Q, np.cumprod(np.full(Q.shape[1], x))) + y_old
+@helper
+def dense(K, P, h, y_old, x):
+    """scipy's RK45 dense output at ``t_old + x h``: ``y_old + h K^T P [x,
+    x^2, ...]``.  scipy forms ``Q = K^T P`` (n by 4) once per step; here
+    the stages are weighted by ``P [x, ...]`` (7 numbers) at each sample,
+    a quarter of the work for a sample or two per step; the same sum, in
+    another order (rounding)."""
+    powers = np.cumprod(np.full(P.shape[1], x))
+    return y_old + h * stages(K, matvec(P, powers), K.shape[0])
 
 
 @helper
@@ -284,27 +277,9 @@ def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
                 h_abs *= max(MIN_FACTOR, SAFETY * error ** EXPONENT)
                 rejected = True
         last = np.searchsorted(t_eval, t_new, side='right')
-        if last > first:
-            Q = stages_matrix(K, P)
-            for i in range(first, last):
-                sample(rates, T, U, states, outputs, i, t_eval[i],
-                       dense(Q, h, y, (t_eval[i] - t) / h), data, fault,
-                       only)
+        for i in range(first, last):
+            sample(rates, T, U, states, outputs, i, t_eval[i],
+                   dense(K, P, h, y, (t_eval[i] - t) / h), data, fault, only)
         first = last
         t, y, f = t_new, y_new, f_new
     return states, outputs, first, 0, t, y
-
-
-def _stages_matrix_loops(K, P):
-    Q = np.zeros((K.shape[1], P.shape[1]))
-    for i in range(K.shape[0]):
-        for j in range(K.shape[1]):
-            for k in range(P.shape[1]):
-                Q[j, k] += K[i, j] * P[i, k]
-    return Q
-
-
-@primitive(_stages_matrix_loops)
-def stages_matrix(K, P):
-    """``K.T @ P``: the dense output's ``Q``."""
-    return K.T.dot(P)
