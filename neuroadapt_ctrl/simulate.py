@@ -245,7 +245,8 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         if not ignore_errors:
             raise RuntimeError(message)
     states = states.reshape(sys.nstates, times.size)
-    u = np.array([inputs(t) for t in times]).T.reshape(U.shape[0], times.size)
+    u = np.array([inputs(t) for t in times]).T.reshape(
+        U.shape[0], times.size) if U.shape[0] else np.zeros((0, times.size))
     if y is None:
         y = _sample_outputs(rhs, sys, times, states, known)
     return TimeResponseData(
