@@ -126,20 +126,10 @@ adaptive_law : NonlinearIOSystem
                            inplist=list(inplist), inputs=list(inputs),
                            outlist=list(outlist), outputs=list(outputs),
                            name=name)
-        n = self.split.nstates
-        given = {self.plant.name: as_finite_array(x0, 'x0', (n,))}
-        names = [block.name for block in blocks]
-        for key in others:
-            if key not in names or key in given:
-                raise TypeError(
-                    f"nominal_case() got an unexpected keyword {key!r}; "
-                    f"expected one of {[k for k in names if k not in given]}")
-        parts = []
-        for block in blocks:
-            value = given.get(block.name, others.get(block.name))
-            parts.append(np.zeros(block.nstates) if value is None else
-                         as_finite_array(value, block.name, (block.nstates,)))
-        return Case(sys, np.concatenate(parts))
+        given = {self.plant.name: as_finite_array(
+            x0, 'x0', (self.split.nstates,))}
+        return Case(sys, _stacked_states(blocks, given, others,
+                                         'nominal_case'))
 
     def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
         """Initial state of the closed loop, block by block.
@@ -180,18 +170,7 @@ adaptive_law : NonlinearIOSystem
             if W0 is None else as_finite_array(
                 W0, 'W0', (self.networks.nweights,)),
         }
-        names = [sys.name for sys in self._blocks]
-        for key in others:
-            if key not in names or key in given:
-                raise TypeError(
-                    f"initial_state() got an unexpected keyword {key!r}; "
-                    f"expected one of {[k for k in names if k not in given]}")
-        parts = []
-        for sys in self._blocks:
-            value = given.get(sys.name, others.get(sys.name))
-            parts.append(np.zeros(sys.nstates) if value is None else
-                         as_finite_array(value, sys.name, (sys.nstates,)))
-        return np.concatenate(parts)
+        return _stacked_states(self._blocks, given, others, 'initial_state')
 
     def with_weights(self, state, W=None):
         """A copy of a loop state with the weights replaced (reset).
@@ -231,6 +210,23 @@ adaptive_law : NonlinearIOSystem
         state[start:start + nw] = np.zeros(nw) if W is None else \
             as_finite_array(W, 'W', (nw,))
         return state
+
+
+def _stacked_states(blocks, given, others, caller):
+    """The blocks' states in order: `given` by block name, `others` (the
+    caller's keywords, by system name) for the rest, zero by default."""
+    names = [block.name for block in blocks]
+    for key in others:
+        if key not in names or key in given:
+            raise TypeError(
+                f"{caller}() got an unexpected keyword {key!r}; "
+                f"expected one of {[k for k in names if k not in given]}")
+    parts = []
+    for block in blocks:
+        value = given.get(block.name, others.get(block.name))
+        parts.append(np.zeros(block.nstates) if value is None else
+                     as_finite_array(value, block.name, (block.nstates,)))
+    return np.concatenate(parts)
 
 
 class _Unprefixed:
