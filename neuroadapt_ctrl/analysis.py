@@ -1,6 +1,7 @@
 """Reading results: signals by name, weight histories, error measures, figures."""
 
 import re
+import weakref
 
 import numpy as np
 import control as ct
@@ -55,16 +56,20 @@ def _params(resp, params):
 def _labelled(resp):
     """(label, row) pairs of outputs, then states, then inputs.
 
-    Kept on the response for the arrays it was made from: a sweep's
-    metrics ask for a loop's hundreds of labels several times per run.
+    Kept for the response (while it lives) and the arrays it was made
+    from: a sweep's metrics ask for a loop's hundreds of labels several
+    times per run.
     """
     _response(resp)
     parts = ((resp.output_labels, resp.outputs),
              (resp.state_labels, resp.states), (resp.input_labels, resp.inputs))
-    # the arrays themselves (kept alive by the key): python-control's
-    # outputs/states/inputs are properties over these
+    # the arrays themselves: python-control's outputs/states/inputs are
+    # properties over these
     key = tuple(getattr(resp, name, None) for name in ('y', 'x', 'u'))
-    kept = vars(resp).get('_nac_labelled')
+    try:
+        kept = _LABELLED.get(resp)
+    except TypeError:           # a response type that cannot be weakly keyed
+        kept = None
     if kept is not None and all(a is b for a, b in zip(kept[0], key)):
         return kept[1]
     out = []
@@ -73,8 +78,15 @@ def _labelled(resp):
             # a plain view: python-control's NamedSignal parses every index
             data = np.atleast_2d(np.asarray(data))
             out += [(label, data[k]) for k, label in enumerate(labels)]
-    vars(resp)['_nac_labelled'] = (key, out)
+    try:
+        _LABELLED[resp] = (key, out)
+    except TypeError:
+        pass
     return out
+
+
+#: `_labelled`'s pairs per response, not stored on it (so not pickled)
+_LABELLED = weakref.WeakKeyDictionary()
 
 
 def signal(resp, name):
