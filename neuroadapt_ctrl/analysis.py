@@ -61,8 +61,6 @@ def _labelled(resp):
     times per run.
     """
     _response(resp)
-    parts = ((resp.output_labels, resp.outputs),
-             (resp.state_labels, resp.states), (resp.input_labels, resp.inputs))
     # the arrays themselves: python-control's outputs/states/inputs are
     # properties over these
     key = tuple(getattr(resp, name, None) for name in ('y', 'x', 'u'))
@@ -73,7 +71,9 @@ def _labelled(resp):
     if kept is not None and all(a is b for a, b in zip(kept[0], key)):
         return kept[1]
     out = []
-    for labels, data in parts:
+    for labels, data in ((resp.output_labels, resp.outputs),
+                         (resp.state_labels, resp.states),
+                         (resp.input_labels, resp.inputs)):
         if labels and data is not None:
             # a plain view: python-control's NamedSignal parses every index
             data = np.atleast_2d(np.asarray(data))
