@@ -66,6 +66,19 @@ def available():
     return numba is not None
 
 
+def read_only(arrays):
+    """A tuple of arrays made read-only, as the networks' layout and tables
+    are kept.
+
+    A compiled loop holds them as module constants, which numba types as
+    read-only arrays; passed read-only from Python too, every kernel that
+    takes them is compiled once for both callers, not twice.
+    """
+    for array in arrays:
+        array.flags.writeable = False
+    return arrays
+
+
 def kernel(fun=None, *, cache=True, twin=True):
     """Compile `fun` with numba when it is installed; record its source.
 
@@ -725,6 +738,8 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     rule stops at the fixed point ``V = allocate(H - dhat(V))``, and with
     one that can, where ``G V + dhat(V) = H``.  An allocator's first
     iterate is always allocated (``V0`` is not tested).
+    `newton` is None for the fixed point (numba prunes the Newton branch
+    then: a fixed-point loop compiles without it), True for Newton.
     Returns ``V``, the network part of ``dhat``, the iteration count, the
     residual, the status and the ratio of the last two step lengths.
     """
@@ -748,7 +763,7 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
             return V, network, k, size, CONVERGED, rate
         if k == maxiter:
             break
-        if newton:
+        if newton is not None:
             J = G + network_jacobian(V, folded, n, layout, tables, objects)
             if known is not None:
                 J = J + known.jacobian(V)

@@ -18,7 +18,7 @@ import control as ct
 
 from ._validation import as_finite_array, flag, positive_float, positive_int
 from . import _kernels
-from ._kernels import CUSTOM, GAUSS, POLY, SINE, TRIG
+from ._kernels import CUSTOM, GAUSS, POLY, SINE, TRIG, read_only
 
 __all__ = ['Factor', 'TrigFactor', 'SineFactor', 'PolynomialFactor',
            'GaussianFactor', 'KroneckerBasis']
@@ -308,7 +308,7 @@ def factor_tables(rows):
                  for factor, _ in items)
     objects = [[[factor for factor, _ in row[part]] for row in rows]
                for part in (0, 1)] if custom else None
-    return (nfactors, code, param, index, size), objects
+    return read_only((nfactors, code, param, index, size)), objects
 
 
 class KroneckerBasis:

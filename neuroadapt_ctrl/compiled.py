@@ -209,7 +209,8 @@ def _drivers():
     texts = []
     for name in names:
         node, unparse = _written_in(getattr(drivers, name), 'rates', names)
-        texts.append("@jit\n" + unparse(node))
+        texts.append(("@jit\n" if name.startswith('run_') else "@inline\n")
+                     + unparse(node))
     helpers = [name for name in drivers.__dict__
                if not name.startswith('_') and name not in names
                and name not in ('np', 'RK45', 'helper', 'primitive')]
@@ -337,24 +338,30 @@ def _register_blocks():
             G = control_map_form(fun.split)
         n, m, ns = fun.n, fun.m, fun.ns
 
+        # sizes and the solver travel in data: written in, numba would
+        # compile solve (and iterate) for them as literals, a second time
+        # beside the Python path's
+        shape = (int(n), int(m), int(m + ns), fun.newton)
+
         def pack(params):
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv)
+                    fun.winv, shape)
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
-                pf, p0, pG, K, tol, maxiter, Ginv, winv = data
+                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape = data
+                n, m, nv, newton = shape
                 if not kernels.finite(u):
-                    return kernels.unsolved(u, {n}, {m}, {nv})
+                    return kernels.unsolved(u, n, m, nv)
                 x = u[:{n}]
                 fstar = {model}(t, u[{n2}:{n3}], u[{n3}:{n3m}], pf)
                 return kernels.solve(
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
-                    Ginv, winv, K, tol, maxiter, {newton}, {max_condition},
-                    {m}, {layout}, {tables}, None, None, None)
-            ''', n=n, m=m, nv=m + ns, n2=2 * n, n3=3 * n, n3m=3 * n + m,
-            newton=bool(fun.newton), max_condition=MAX_CONDITION),
+                    Ginv, winv, K, tol, maxiter, newton, {max_condition},
+                    m, {layout}, {tables}, None, None, None)
+            ''', n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
+            max_condition=MAX_CONDITION),
             calls={'model': fstar, 'drift': f0, 'control_map': G},
             constants={'layout': fun.layout, 'tables': fun.tables})
 

@@ -9,6 +9,7 @@ import numpy as np
 import control as ct
 
 from . import _kernels
+from ._kernels import read_only
 from ._validation import positive_int
 from .basis import KroneckerBasis, factor_tables
 
@@ -93,11 +94,11 @@ class ChannelNetworks:
         data = self._kernel_data.get(ninputs)
         if data is None:
             channel = np.array([i for _, i in self._rows], dtype=np.int64)
-            layout = (
+            layout = read_only((
                 channel,
                 np.array([self.slices[i].start for i in channel],
                          dtype=np.int64),
-                np.array([g for g, _ in self._rows], dtype=np.int64))
+                np.array([g for g, _ in self._rows], dtype=np.int64)))
             tables, objects = factor_tables(
                 [self.bases[i].rows(ninputs) for i in channel])
             data = self._kernel_data[ninputs] = (layout, tables, objects)

@@ -153,8 +153,8 @@ def _solve(G, Ginv, H, V0, tol, maxiter, newton, known):
     H, V0 = np.asarray(H, dtype=float), np.asarray(V0, dtype=float)
     folded, layout, tables, objects = _NO_NETWORK
     V, d, k, residual, status, rate = _kernels.plain.iterate(
-        G, Ginv, H, V0, folded, float(tol), int(maxiter), newton,
-        MAX_CONDITION, layout, tables, objects, known, None)
+        G, Ginv, H, V0, folded, float(tol), int(maxiter),
+        True if newton else None, MAX_CONDITION, layout, tables, objects, known, None)
     return SolveResult(V, known.value(V), int(k), float(residual),
                        SolverStatus(status), float(rate))
 
