@@ -441,15 +441,22 @@ def _register_blocks():
             raise NotCompilable(
                 "only input_map='tanh' has a compiled form (its Newton "
                 "solve and user maps call Python)")
-        rows = form(fun.velocity_rows.rhs, 'nominal model')
+        model = form(fun.velocity_rows.rhs, 'nominal model')
         n, m = fun.n, fun.m
         u_zero = np.asarray(fun.u_zero, dtype=float)
         probes = np.array(fun.u_probes, dtype=float)
         pos, vel = np.asarray(fun.pos), np.asarray(fun.vel)
+        rows = Form(None, template=_template('''
+            def {name}(t, x, u, data):
+                return {model}(t, x, u, data[0])[data[1]]
+            '''), calls={'model': model})
+        affine = Form(None, template=specialised('affine_rows', 'rows'),
+                      calls={'rows': rows})
 
         def pack(params):
-            return (rows.pack(fun.merged(params)), fun.Kp, fun.Kd, pos, vel,
-                    u_zero, probes, float(fun.probe), float(fun.limit))
+            return ((model.pack(fun.merged(params)), vel), fun.Kp, fun.Kd,
+                    pos, vel, u_zero, probes, float(fun.probe),
+                    float(fun.limit))
         return Form(pack, template=_template('''
             def {name}(t, _, inputs, data):
                 p, Kp, Kd, pos, vel, u_zero, probes, probe, limit = data
@@ -457,21 +464,18 @@ def _register_blocks():
                 desired = kernels.tracking_demand(
                     x, inputs[{n}:{nm}], inputs[{nm}:{n2m}],
                     inputs[{n2m}:{n3m}], pos, vel, Kp, Kd)
-                q = {model}(t, x, u_zero, p)[vel]
-                B = np.empty(({m}, {m}))
-                for k in range({m}):
-                    B[:, k] = ({model}(t, x, probes[k], p)[vel] - q) / probe
+                q, B = {affine}(t, x, u_zero, probes, probe, p)
                 w, clipped = kernels.affine_inverse(q, B, desired, limit,
                                                     {max_condition})
                 u = np.arctanh(w)
                 out = np.empty({m} + 2)
                 out[:{m}] = u
                 out[{m}] = clipped
-                out[{m} + 1] = np.max(np.abs({model}(t, x, u, p)[vel]
-                                              - desired))
+                out[{m} + 1] = np.max(np.abs({rows}(t, x, u, p) - desired))
                 return out
             ''', n=n, m=m, nm=n + m, n2m=n + 2 * m, n3m=n + 3 * m,
-            max_condition=MAX_CONDITION), calls={'model': rows})
+            max_condition=MAX_CONDITION),
+            calls={'rows': rows, 'affine': affine})
 
     @_rule(_Reference)
     def _reference(fun, what):

@@ -314,10 +314,8 @@ class _DynamicInversion:
         clipped = 0
         if self.input_map is not None:
             # The rows are affine in w = forward(u): q + B w
-            q = velocity_rows(t, x, self.u_zero, params)
-            B = np.array([velocity_rows(t, x, up, params)
-                          for up in self.u_probes])
-            B = (B.T - q[:, None]) / probe
+            q, B = _kernels.plain.affine_rows(
+                velocity_rows, t, x, self.u_zero, self.u_probes, probe, params)
             # compiled where numba is: the Gauss-Jordan solve is slow in
             # Python, and this is called at every evaluation
             w, clipped = _kernels.compiled.affine_inverse(
