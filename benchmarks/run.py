@@ -1,10 +1,10 @@
 """Benchmark: the paper's loops in every mode, against numpy yardsticks.
 
 Times, in one run and on one machine, (a) the block diagram through
-``ct.interconnect`` and ``ct.input_output_response`` (fixed-step RK4,
-dt = 0.01, and the default integrator), (b) the fused loop on the Python
-path and with its right-hand side compiled, (c) `nac.simulate` compiled
-whole and on the Python path, (d) three numpy scripts of the method
+``ct.interconnect`` and ``ct.input_output_response`` (``loop.diagram``;
+fixed-step RK4, dt = 0.01, and the default integrator), (b) the fused loop
+(``loop.sys``) on the Python path and with its right-hand side compiled,
+(c) `nac.simulate` compiled whole and on the Python path, (d) three numpy scripts of the method
 (``careful.py``, hand-specialised, the fastest here and the one the ratios
 are against; ``plain.py``, the lean script with ``np.kron``;
 ``baseline.py``, naive), and python-control's own cost with trivial blocks
@@ -109,7 +109,8 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
     fused = nac.fuse(ex.adaptive.sys)
     fused_python = nac.fuse(ex.adaptive.sys, compiled=False)
     fused_slow = nac.fuse(slow.adaptive.sys, compiled=False)
-    for system in (ex.adaptive.sys, fused, fused_python):   # compile first
+    diagram, slow_diagram = ex.loop.diagram, slow.loop.diagram
+    for system in (diagram, fused, fused_python):   # compile first
         simulate(system, X0, T[:3], **RK4)
     direct(ex.adaptive.sys, X0, T[:3])
     nac.simulate(ex.adaptive.sys, T[:3], 0, X0, method='RK45')
@@ -120,10 +121,11 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
         scripts.append((label, seconds, x))
     base = scripts[0][1]
     modes = [
-        ('block diagram, RK4', ex.adaptive.sys, RK4),
-        ('block diagram, RK4, uncompiled kernels', slow.adaptive.sys, RK4),
-        ('block diagram, default integrator', ex.adaptive.sys, {}),
-        ('fused, RK4, Python path', fused_python, RK4),
+        ('block diagram, RK4', diagram, RK4),
+        ('block diagram, RK4, uncompiled kernels', slow_diagram, RK4),
+        ('block diagram, default integrator', diagram, {}),
+        ('loop.sys (fused), RK4, Python path', ex.adaptive.sys, RK4),
+        ('loop.sys (fused), default integrator', ex.adaptive.sys, {}),
         ('fused, RK4, compiled right-hand side', fused, RK4),
         ('fused, RK4, uncompiled kernels', fused_slow, RK4),
         ('fused, default integrator, compiled', fused, {}),
@@ -156,7 +158,7 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
         print(f"  {label:40s} {seconds:9.3f} {base / seconds:8.1f}x")
     # What python-control and scipy cost alone: the ceilings of the ratios
     floors = [
-        ('floor: same wiring, trivial blocks, RK4', trivial_copy(ex.adaptive.sys)),
+        ('floor: same wiring, trivial blocks, RK4', trivial_copy(diagram)),
         ('floor: one trivial system, RK4', ct.nlsys(
             lambda t, x, u, p, z=np.zeros(X0.size): z, None,
             states=X0.size, inputs=0, outputs=X0.size)),
@@ -170,7 +172,7 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
     x_rk4 = nac.signals(results['block diagram, RK4'][1], 'x')
     checks = {f'{label} vs block diagram (RK4)': np.abs(x - x_rk4).max()
               for label, _, x in scripts}
-    for label in ('fused, RK4, Python path',
+    for label in ('loop.sys (fused), RK4, Python path',
                   'fused, RK4, compiled right-hand side',
                   'nac.simulate, Python path', 'nac.simulate, compiled',
                   'block diagram, RK4, uncompiled kernels'):
@@ -218,7 +220,7 @@ def solve_cost(repeat):
     ex = double_pendulum.paper_example()
     resp = simulate(nac.fuse(ex.adaptive.sys), ex.adaptive.X0,
                     np.linspace(0, 20, 3))
-    sys = ex.adaptive.sys
+    sys = ex.loop.diagram
     sys._update_params({})
     inputs, _ = sys._compute_static_io(20.0, resp.states[:, -1], np.zeros(0))
     names = [block.name for block in sys.syslist]

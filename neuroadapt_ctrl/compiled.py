@@ -909,9 +909,10 @@ class CompiledRates:
             self.data = self.loop.pack()
         return self.data
 
-    def check(self, t, x, u):
+    def check(self, t, x, u, choice=None):
         """The Python plan against the compiled code at one point: False
-        (and a warning) if they disagree."""
+        (and a warning) if they disagree.  `choice` is the caller's
+        ``compiled=``: True raises where numba refuses the loop."""
         python = np.asarray(self.fused._plan.update(t, x, u), dtype=float)
         fault = self.loop.fault
         fault[0] = 0.0
@@ -920,7 +921,7 @@ class CompiledRates:
         except numba.core.errors.NumbaError as error:
             reason = self.fused._fast_rates = NotCompilable(
                 _numba_reason(error, self.loop.functions))
-            if self.fused._compiled_choice:
+            if choice:
                 raise ct.ControlArgument(
                     f"compiled: {self.fused.name} has no compiled path: "
                     f"{reason}") from None

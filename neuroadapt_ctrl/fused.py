@@ -100,9 +100,10 @@ def fuse(sys, name=None, compiled=None):
     Parameters
     ----------
     sys : InterconnectedSystem
-        A continuous-time interconnection (for example ``loop.sys`` of
-        `create_adaptive_loop`) whose static and feedthrough blocks form no
-        algebraic loop.
+        A continuous-time interconnection (for example ``loop.diagram`` of
+        `create_adaptive_loop`, whose ``loop.sys`` is it fused; or a fused
+        system, fused again with another `compiled`) whose static and
+        feedthrough blocks form no algebraic loop.
     name : str, optional
         Name of the fused system; default ``sys.name + '_fused'``.
     compiled : bool, optional
@@ -138,12 +139,14 @@ def fuse(sys, name=None, compiled=None):
     >>> import control as ct
     >>> import neuroadapt_ctrl as nac
     >>> from neuroadapt_ctrl.systems import van_der_pol
-    >>> ex = van_der_pol.paper_example()
-    >>> fused = nac.fuse(ex.adaptive.sys)
-    >>> x = ex.adaptive.X0 + 0.1
+    >>> loop = van_der_pol.paper_example().loop
+    >>> fused = nac.fuse(loop.diagram, compiled=False)
+    >>> x = loop.initial_state([1.1, 0.9])
     >>> bool(np.allclose(fused.dynamics(0.0, x, []),
-    ...                  ex.adaptive.sys.dynamics(0.0, x, []), atol=1e-12))
+    ...                  loop.diagram.dynamics(0.0, x, []), atol=1e-12))
     True
+    >>> type(loop.sys).__name__             # the loop's own system is fused
+    'FusedSystem'
     """
     if not isinstance(sys, ct.InterconnectedSystem) or not sys.isctime():
         hint = " (pass loop.sys, the loop's system)" if hasattr(
@@ -238,7 +241,7 @@ class FusedSystem(ct.InterconnectedSystem):
     >>> import control as ct
     >>> import neuroadapt_ctrl as nac
     >>> from neuroadapt_ctrl.systems import van_der_pol
-    >>> sys = van_der_pol.paper_example().adaptive.sys
+    >>> sys = van_der_pol.paper_example().loop.diagram
     >>> fused = nac.fuse(sys)
     >>> isinstance(fused, ct.InterconnectedSystem), fused.syslist == sys.syslist
     (True, True)
@@ -246,13 +249,16 @@ class FusedSystem(ct.InterconnectedSystem):
 
     def _fast(self, t, x, u):
         """The compiled path (`compiled.CompiledRates`) or None."""
+        if self._compiled_choice is False:     # even if simulate built it
+            return None
         fast = self.__dict__.get('_fast_rates')
         if fast is None and self._compiled_choice is not False:
             from .compiled import compiled_rates
             fast = compiled_rates(self, self._compiled_choice)
         if fast is None or isinstance(fast, Exception):
             return None
-        if not fast.checked and not fast.check(t, x, u):
+        if not fast.checked and not fast.check(t, x, u,
+                                               self._compiled_choice):
             return None
         return fast
 
@@ -270,8 +276,8 @@ class FusedSystem(ct.InterconnectedSystem):
         x = np.ascontiguousarray(x, dtype=float)
         u = np.ascontiguousarray(u, dtype=float)
         fast = self.__dict__.get('_fast_rates')
-        if fast is not None and not isinstance(fast, Exception) and \
-                fast.checked:
+        if self._compiled_choice is not False and fast is not None and \
+                not isinstance(fast, Exception) and fast.checked:
             return fast.outputs(t, x, u)
         return self._plan.output(t, x, u)
 

@@ -20,6 +20,7 @@ from .adaptive_law import create_adaptive_law
 from .allocation import parse_allocation
 from .approximate import create_approximate_system
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
+from .fused import fuse
 from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
 from .sampled import (check_period, exact_hold, sampled_block,
@@ -36,7 +37,11 @@ class AdaptiveLoop:
     Parameters
     ----------
     sys : InterconnectedSystem
-        The closed loop.
+        The closed loop: `diagram` fused (`fuse`), the same blocks,
+        connections, signals, states and params evaluated in one pass, each
+        block's output once per right-hand side (2 to 3 times faster
+        through ``ct.input_output_response``); a sampled loop's is
+        `diagram` itself.
     plant, nominal_model, nominal_controller, controller, approximate, \
 adaptive_law : NonlinearIOSystem
         The blocks, as wired.
@@ -52,6 +57,10 @@ adaptive_law : NonlinearIOSystem
         Whether the known non-affine remainder stays in the model.
     _blocks : tuple
         The blocks in the order of ``sys``'s states (internal).
+    diagram : InterconnectedSystem
+        The closed loop as ``ct.interconnect`` wired it, evaluated by
+        python-control (settling passes and all): the reference `sys` is
+        tested against.
 
     Examples
     --------
@@ -78,6 +87,8 @@ adaptive_law : NonlinearIOSystem
     actuator: Optional[ct.NonlinearIOSystem] = None
     dt: Optional[float] = None
     _nominal_wiring: tuple = field(default=(), repr=False)
+    diagram: Optional[ct.InterconnectedSystem] = field(default=None,
+                                                       repr=False)
 
     def nominal_case(self, x0, name='nominal', **others):
         """The nominal controller alone on the plant: the baseline the
@@ -449,7 +460,9 @@ def create_adaptive_loop(
         inputs (none for a controller fed by the model and a reference),
         outputs ``x[i]``,
         ``u[j]``, ``us[k]``, ``xn[i]``, ``un[j]``, ``xa[i]``, ``dhat[i]``,
-        the solver diagnostics and the reference outputs; the blocks are
+        the solver diagnostics and the reference outputs, fused (`fuse`:
+        each block evaluated once per right-hand side); ``.diagram`` is the
+        same interconnection as python-control evaluates it; the blocks are
         attributes.  ``.initial_state(x0)`` builds the state vector.
 
     Examples
@@ -721,7 +734,12 @@ def create_adaptive_loop(
     wiring = (tuple(nominal_blocks), tuple(map(tuple, nominal_connections)),
               tuple(f"{NC}.{label}" for label in nominal_inputs),
               tuple(nominal_inputs), tuple(nominal_out), tuple(nominal_names))
-    return AdaptiveLoop(closed, plant, nominal_model, nominal_controller,
+    # python-control evaluates every output several times per right-hand
+    # side; fused, each once (the Python path: compiling is nac.simulate's
+    # or nac.fuse's, not a side effect of ct.input_output_response)
+    sys = closed if dt is not None else fuse(closed, name=name,
+                                             compiled=False)
+    return AdaptiveLoop(sys, plant, nominal_model, nominal_controller,
                         controller, approximate, law, split, networks,
                         reference, bool(keep_residual), tuple(blocks),
-                        actuator, dt, wiring)
+                        actuator, dt, wiring, closed)

@@ -225,7 +225,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         fast = compiled_rates(run, compiled, notice='simulate')
     y = None
     if (options is None or _dopri_options(options)) and fast is not None \
-            and fast.check(T[0], X0, inputs(T[0])):
+            and fast.check(T[0], X0, inputs(T[0]), compiled):
         result = _compiled_run(fast, run, T, U, X0, t_eval, step, options,
                                inputs)
         if result is not None:

@@ -83,7 +83,7 @@ def test_saturation_report_counts_the_clipped_samples(limited):
 def test_fused_and_diagram_agree_with_limits(limited):
     ex, fused = limited
     T = ex.timepts[:301]
-    diagram = ct.input_output_response(ex.adaptive.sys, T, 0, ex.adaptive.X0,
+    diagram = ct.input_output_response(ex.loop.diagram, T, 0, ex.adaptive.X0,
                                        solve_ivp_method=nac.RK4,
                                        solve_ivp_kwargs={'step': 0.01})
     again = ct.input_output_response(nac.fuse(ex.adaptive.sys), T, 0,

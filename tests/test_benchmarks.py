@@ -44,7 +44,7 @@ def test_yardstick_matches_block_diagram(module, name, tfinal, yardstick):
 
 
 def test_trivial_copy_keeps_the_wiring():
-    sys_ = van_der_pol.paper_example().adaptive.sys
+    sys_ = van_der_pol.paper_example().loop.diagram
     floor = run.trivial_copy(sys_)
     assert floor is not sys_ and floor.syslist is not sys_.syslist
     assert [b.name for b in floor.syslist] == [b.name for b in sys_.syslist]
@@ -67,7 +67,7 @@ def test_benchmark_runs_and_checks_agreement(capsys):
         ('careful numpy', careful.van_der_pol)], 0.2, 1)
     printed = capsys.readouterr().out
     for label in ('plain numpy script', 'careful numpy',
-                  'fused, RK4, Python path',
+                  'loop.sys (fused), RK4, Python path',
                   'fused, RK4, compiled right-hand side',
                   'nac.simulate, compiled', 'nac.simulate, Python path',
                   'nac.simulate, RK45, compiled',

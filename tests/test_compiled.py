@@ -73,7 +73,7 @@ def test_compiled_simulation_equals_the_block_diagram(example, tfinal):
     ex = example.paper_example(tfinal=tfinal, npoints=int(100 * tfinal) + 1)
     resp = nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0,
                         return_states=True, compiled=True)
-    assert_same(resp, block_diagram(ex.adaptive.sys, ex.timepts,
+    assert_same(resp, block_diagram(ex.loop.diagram, ex.timepts,
                                     ex.adaptive.X0))
 
 
@@ -85,7 +85,7 @@ def test_the_fused_loop_through_python_control_runs_compiled():
                                     return_x=True, **RK4)
     assert isinstance(fused._fast_rates, compiled.CompiledRates)
     assert fused._fast_rates.checked
-    assert_same(resp, block_diagram(ex.adaptive.sys, ex.timepts,
+    assert_same(resp, block_diagram(ex.loop.diagram, ex.timepts,
                                     ex.adaptive.X0))
 
 
@@ -97,7 +97,7 @@ def test_params_reach_the_compiled_blocks():
     params = {'plant.offset': -0.8, 'nac_gamma': 5.0, 'nac_K': 2.0}
     resp = nac.simulate(loop.sys, T, 0, X0, params=params, compiled=True,
                         return_states=True)
-    assert_same(resp, block_diagram(loop.sys, T, X0, params=params))
+    assert_same(resp, block_diagram(loop.diagram, T, X0, params=params))
     default = nac.simulate(loop.sys, T, 0, X0, compiled=True)
     assert np.abs(default.outputs - resp.outputs).max() > 1e-3
 
@@ -174,12 +174,12 @@ def test_a_block_without_a_compiled_form_is_named():
                 r"numba-compilable with nac.compilable" if _kernels.available() else
                 r"numba is not installed")
     with pytest.warns(compiled.CompiledPathWarning,
-                      match=r"simulate: adaptive_loop_fused runs on the "
+                      match=r"simulate: adaptive_loop runs on the "
                       r"Python path: " + expected):
         resp = nac.simulate(loop.sys, T, 0, loop.initial_state([1.0]))
     assert resp.success
     with pytest.raises(ct.ControlArgument, match=r"compiled: "
-                       r"adaptive_loop_fused has no compiled path: "
+                       r"adaptive_loop has no compiled path: "
                        + expected):
         nac.simulate(loop.sys, T, 0, loop.initial_state([1.0]),
                      compiled=True)
@@ -207,7 +207,7 @@ def test_a_function_numba_cannot_compile_falls_back_with_a_notice():
                       r"it: in .*uncompilable: ") as caught:
         resp = nac.simulate(loop.sys, T, 0, X0, return_states=True)
     print(caught[0].message)
-    assert_same(resp, block_diagram(loop.sys, T, X0))
+    assert_same(resp, block_diagram(loop.diagram, T, X0))
     with pytest.raises(ct.ControlArgument, match=r"compiled: .* has no "
                        r"compiled path: numba cannot compile it: in "
                        r".*uncompilable"):
@@ -271,7 +271,7 @@ def test_the_generated_module_runs_as_plain_python_too():
     data = tuple(found.pack(block._current_params) for found, block in forms)
     states, outputs, count, code, _, _ = loaded['run_rk4'](
         T, np.zeros((0, T.size)), X0, T, 0.01, data, np.zeros(1))
-    ref = block_diagram(loop.sys, T, X0)
+    ref = block_diagram(loop.diagram, T, X0)
     assert code == 0 and count == T.size
     np.testing.assert_allclose(states, ref.states, rtol=0, atol=1e-9)
     np.testing.assert_allclose(outputs, ref.outputs, rtol=0, atol=1e-9)
@@ -306,11 +306,11 @@ def test_a_copy_shares_the_compiled_code_and_keeps_its_own_params():
     assert copied._compiled is fused._compiled      # no code to rebuild
     copied.params = dict(fused.params, **{'plant.offset': -0.8})
     resp = nac.simulate(copied, T, 0, X0, compiled=True)
-    assert_same(resp, block_diagram(loop.sys, T, X0,
+    assert_same(resp, block_diagram(loop.diagram, T, X0,
                                     params={'plant.offset': -0.8}))
     # and the original still simulates its own
     assert_same(nac.simulate(fused, T, 0, X0, compiled=True),
-                block_diagram(loop.sys, T, X0))
+                block_diagram(loop.diagram, T, X0))
 
 
 @needs_numba
@@ -376,7 +376,7 @@ def test_loops_alike_but_for_their_closures_run_their_own_functions():
         X0 = loop.initial_state([1.0])
         resp = nac.simulate(loop.sys, T, 0, X0, compiled=True,
                             return_states=True)
-        assert_same(resp, block_diagram(loop.sys, T, X0))
+        assert_same(resp, block_diagram(loop.diagram, T, X0))
         results.append(resp.states)
     assert np.abs(results[0] - results[1]).max() > 0.1
 

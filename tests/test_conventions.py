@@ -89,7 +89,8 @@ def test_plant_and_model_keep_their_own_params():
     fused = nac.fuse(loop.sys)
     np.testing.assert_allclose(
         fused.dynamics(0.0, X, [], params={'plant.m': 6.0}),
-        loop.sys.dynamics(0.0, X, [], params={'plant.m': 6.0}), atol=1e-14)
+        loop.diagram.dynamics(0.0, X, [], params={'plant.m': 6.0}),
+        atol=1e-14)
 
 
 def test_a_given_split_reads_the_nominal_models_own_params():
@@ -233,7 +234,7 @@ def test_a_nan_from_a_block_is_announced_with_its_name(block, fused):
     loop = nac.create_adaptive_loop(
         blocks['plant'], blocks['nominal_model'], blocks['nominal_controller'],
         vdp.create_networks(), slack=vdp.SLACK)
-    sys = nac.fuse(loop.sys) if fused else loop.sys
+    sys = nac.fuse(loop.sys) if fused else loop.diagram
     what = 'output' if block == 'nominal_controller' else 'update'
     with pytest.raises(nac.ControlSolveError,
                        match=rf"at t = 0\.5\d*: {block}'s {what} function "

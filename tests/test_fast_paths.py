@@ -19,20 +19,22 @@ needs_numba = pytest.mark.skipif(not _kernels.available(),
 def test_fused_loop_gives_the_block_diagram_trajectories(module, horizon):
     ex = module.paper_example()
     T = np.arange(0, horizon + 1e-9, 0.01)
-    diagram = ct.input_output_response(ex.adaptive.sys, T, 0, ex.adaptive.X0,
+    diagram = ct.input_output_response(ex.loop.diagram, T, 0, ex.adaptive.X0,
                                        **RK4)
-    fused = ct.input_output_response(nac.fuse(ex.adaptive.sys), T, 0,
-                                     ex.adaptive.X0, **RK4)
-    assert fused.output_labels == diagram.output_labels
-    # a fused loop is the same interconnection, evaluated in one pass
-    sys = nac.fuse(ex.adaptive.sys)
-    assert isinstance(sys, ct.InterconnectedSystem)
-    assert sys.syslist == ex.adaptive.sys.syslist
-    np.testing.assert_array_equal(sys.connect_map, ex.adaptive.sys.connect_map)
-    np.testing.assert_allclose(fused.states, diagram.states, atol=1e-8,
-                               rtol=0)
-    np.testing.assert_allclose(fused.outputs, diagram.outputs, atol=1e-8,
-                               rtol=0)
+    # loop.sys is the diagram fused, and so is nac.fuse of the diagram
+    for sys in (ex.loop.sys, nac.fuse(ex.loop.diagram, compiled=False)):
+        fused = ct.input_output_response(sys, T, 0, ex.adaptive.X0, **RK4)
+        assert fused.output_labels == diagram.output_labels
+        # a fused loop is the same interconnection, evaluated in one pass
+        assert isinstance(sys, nac.FusedSystem)
+        assert isinstance(sys, ct.InterconnectedSystem)
+        assert sys.syslist == ex.loop.diagram.syslist
+        np.testing.assert_array_equal(sys.connect_map,
+                                      ex.loop.diagram.connect_map)
+        np.testing.assert_allclose(fused.states, diagram.states, atol=1e-8,
+                                   rtol=0)
+        np.testing.assert_allclose(fused.outputs, diagram.outputs, atol=1e-8,
+                                   rtol=0)
 
 
 def test_fused_passes_params_to_every_block():
@@ -42,7 +44,7 @@ def test_fused_passes_params_to_every_block():
     for params in ({'nac_K': 3.0}, {'nac_gamma': 1.0, 'nac_sigma': 0.5}):
         np.testing.assert_allclose(
             fused.dynamics(0.3, X, [], params=params),
-            ex.adaptive.sys.dynamics(0.3, X, [], params=params), atol=1e-13)
+            ex.loop.diagram.dynamics(0.3, X, [], params=params), atol=1e-13)
 
 
 def test_fuse_settles_loops_of_feedthrough_blocks_as_interconnect_does():
@@ -75,8 +77,8 @@ def test_plant_with_an_output_function_fuses():
         vdp.create_networks(), slack=vdp.SLACK)
     T = np.arange(0, 1.0 + 1e-9, 0.01)
     X0 = loop.initial_state([1.0, 1.0])
-    diagram = ct.input_output_response(loop.sys, T, 0, X0, **RK4)
-    fused = ct.input_output_response(nac.fuse(loop.sys), T, 0, X0, **RK4)
+    diagram = ct.input_output_response(loop.diagram, T, 0, X0, **RK4)
+    fused = ct.input_output_response(loop.sys, T, 0, X0, **RK4)
     np.testing.assert_allclose(fused.states, diagram.states, atol=1e-12,
                                rtol=0)
 

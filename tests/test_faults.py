@@ -180,7 +180,7 @@ def scalar_loop(basis, extra=None, **options):
 
 
 def simulate(loop, fused, x0, tfinal, **initial):
-    sys = nac.fuse(loop.sys) if fused else loop.sys
+    sys = nac.fuse(loop.sys) if fused else loop.diagram
     return ct.input_output_response(
         sys, np.arange(0, tfinal, 0.01), 0, loop.initial_state(x0, **initial),
         **RK4)

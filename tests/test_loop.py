@@ -197,7 +197,7 @@ def diverging_loop(on_failure):
 ])
 def test_divergence_is_announced_under_every_policy(policy, match, fused):
     loop = diverging_loop(policy)
-    sys = nac.fuse(loop.sys) if fused else loop.sys
+    sys = nac.fuse(loop.sys) if fused else loop.diagram
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)
         with pytest.raises(nac.ControlSolveError,

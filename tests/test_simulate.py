@@ -67,7 +67,7 @@ def mass_spring():
 def test_rk4_equals_input_output_response_on_the_paper_loops(module, horizon,
                                                              fused):
     ex = module.paper_example()
-    sys = nac.fuse(ex.adaptive.sys) if fused else ex.adaptive.sys
+    sys = nac.fuse(ex.adaptive.sys) if fused else ex.loop.diagram
     T = np.arange(0, horizon + 1e-9, 0.01)
     ref = ct.input_output_response(sys, T, 0, ex.adaptive.X0, **RK4)
     resp = nac.simulate(sys, T, 0, ex.adaptive.X0, step=0.01)
@@ -247,7 +247,7 @@ def failing_loops():
 def test_errors_from_the_blocks_surface_as_through_python_control(case,
                                                                   fused):
     loop, match = failing_loops()[case]
-    sys = nac.fuse(loop.sys) if fused else loop.sys
+    sys = nac.fuse(loop.sys) if fused else loop.diagram
     run = (np.arange(0, 2, 0.01), 0, loop.initial_state([1.0, 1.0]))
     errors = []
     for simulate in (lambda: ct.input_output_response(sys, *run, **RK4),
