@@ -166,6 +166,13 @@ def check_block_params(params, blocks):
             raise ct.ControlArgument(
                 f"params: {key!r} is no parameter of {name}; it declares "
                 f"{own}")
+        if not own:
+            reads = f"unprefixed: {param!r}" if param.startswith('nac_') \
+                else "as python-control gives it: a key reaches it unprefixed"
+            raise ct.ControlArgument(
+                f"params: {key!r}: {name} declares no parameters of its "
+                f"own, so no key '{name}.<parameter>' reaches it; it reads "
+                f"the params dict {reads}")
 
 
 def known_keys(options, name, known, what='option'):

@@ -122,7 +122,7 @@ class _ApproximateUpdate:
         singular = self.split.singular_reason(t, x, params) \
             if status == SINGULAR else None
         return failure_message(status, t, x, rate, residual, self.history,
-                               singular)
+                               singular, self.ns)
 
     def __call__(self, t, xa, inputs, params):
         split, on_failure = self.split, self.on_failure

@@ -198,6 +198,7 @@ class FollowingReport:
     x[0]     1.09       1.1...e-05 ...
     x[1]     1.39       0.0001...
     max |us| 0.112; slack poles at the final state [-1.]
+    every state follows the nominal model
     """
 
     scale: np.ndarray
@@ -230,6 +231,10 @@ class FollowingReport:
             lines.append(f"max |us| {self.slack_max:.3g}; slack poles at the "
                          f"final state {_poles(self.slack_poles)}")
         lines += [f"- {text}" for text in self.problems + self.notes]
+        lost = int(np.sum(~np.asarray(self.followed)))
+        lines.append("every state follows the nominal model" if not lost
+                     else f"{lost} of {self.scale.size} states do not follow "
+                     f"the nominal model")
         return "\n".join(lines)
 
 

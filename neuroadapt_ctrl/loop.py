@@ -4,6 +4,7 @@ Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
 signals and returns them with the closed loop built by `ct.interconnect`.
 """
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -25,6 +26,7 @@ from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
 from .sampled import (check_period, exact_hold, sampled_block,
                       sampled_euler, zoh_step)
+from .slack import score_slack
 from .solver import ControlSolveError
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
@@ -309,6 +311,28 @@ class _UserFunction:
             f"{_short(x)} and input {_short(u)}; the cause is in {self.name}")
 
 
+def _check_slack_poles(split):
+    """Warn when the slack matrix puts a slack pole off the left half-plane
+    at ``X = 0``: the loop builds, and fails later in the solve, which is
+    no place to find the cause."""
+    try:
+        with np.errstate(all='ignore'):
+            poles = score_slack(split).slack_poles[0]
+    except Exception:   # noqa: BLE001 - the model's or C's, raised elsewhere
+        return
+    if np.all(np.isfinite(poles)) and poles.real.max() >= 0:
+        worst = poles[np.argmax(poles.real)]
+        warnings.warn(
+            f"slack: C puts a slack pole at {worst:.3g} at X = 0, U = 0 (a "
+            f"non-negative real part): the following error X - Xn "
+            f"{'grows' if worst.real > 0 else 'does not decay'} along the "
+            f"direction(s) no control acts on, and the control solve may "
+            f"fail later; change C's direction (a sign, say) or let "
+            f"nac.design_slack(nominal_model) place the poles "
+            f"(nac.score_slack scores a C over a region)", UserWarning,
+            stacklevel=3)
+
+
 #: A state or input beyond this has blown up: no physical signal gets here
 _DIVERGED = 1e100
 
@@ -525,6 +549,8 @@ def create_adaptive_loop(
         split = split.reading(once_per_params(
             _Unprefixed(f"{nominal_model.name}.")))
     n, m, ns = split.nstates, split.ninputs, split.nslack
+    if ns:
+        _check_slack_poles(split)
     check_state_output(given[0], 'plant', n, m)
     check_state_output(given[1], 'nominal_model', n, m)
     if not isinstance(nominal_controller, ct.InputOutputSystem):

@@ -79,6 +79,8 @@ SOLVERS = ('fixed-point', 'newton')
 #: A fixed-point rate this close to 1 barely contracts: more iterations
 #: rarely help, since the weights that slow it keep growing
 SLOW_RATE = 0.9
+#: From this rate on an iteration limit is a slow contraction: Newton's cure
+SLOW_CONTRACTION = 0.5
 
 #: Condition number (1-norm) above which G counts as singular
 MAX_CONDITION = 1e12
@@ -316,14 +318,16 @@ def growth(history, t, x, residual):
 
 
 def failure_message(status, t, x, rate=0.0, residual=float('nan'),
-                    history=None, singular=None):
+                    history=None, singular=None, nslack=0):
     """Text of a failed solve: the time, the state, the cause and the remedy.
 
     An iteration limit (status 1) is told apart by its cause: the loop is
     diverging (`growth` over the `history`), the map does not contract at
-    this state (`rate` at or above 1), or it contracts too slowly for
-    ``nac_maxiter``.  A singular ``G`` (status 2) gives `singular`, the
-    split's reason (`ModelSplit.singular_reason`), when known.
+    this state (`rate` at or above 1), it barely contracts, contracts
+    slowly, or contracts but too slowly for ``nac_maxiter``; with slack
+    controls (`nslack`) the slack poles are named as a cause too.  A
+    singular ``G`` (status 2) gives `singular`, the split's reason
+    (`ModelSplit.singular_reason`), when known.
     """
     status = SolverStatus(status)
     where = (f"at t = {t:.6g}, X = "
@@ -358,6 +362,15 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"while the rate stays below 1: solver='newton' "
                     f"(quadratic, whatever the rate), bound the weights "
                     f"(emod=, bound=), lower gamma, or enlarge C")
+        elif rate >= SLOW_CONTRACTION:
+            text = (f"the control solve did not converge within nac_maxiter "
+                    f"iterations: the map contracts slowly (rate estimate "
+                    f"{rate:.3g}, residual {residual:.3g}), each iteration "
+                    f"gaining a factor {rate:.2g} only, and the rate rises "
+                    f"as the weights grow, so more iterations only move the "
+                    f"failure later: solver='newton' (a few iterations "
+                    f"whatever the rate), or bound the weights (emod=, "
+                    f"bound=)")
         else:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations, though the map contracts (rate estimate "
@@ -365,6 +378,12 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"nac_maxiter or loosen nac_tol, or use solver='newton' "
                     f"when the rate is near 1 (few iterations whatever the "
                     f"rate)")
+        if nslack and not diverging:
+            text += (f"; or the slack matrix: where a slack pole of C is not "
+                     f"stable the following error grows along the "
+                     f"{nslack} direction(s) no control acts on, and no "
+                     f"solver can keep up (nac.score_slack(nominal_model, C) "
+                     f"reports them, nac.design_slack places them)")
     elif status == SolverStatus.SINGULAR:
         text = ("G became ill-conditioned along the trajectory: " + (
             singular if singular is not None else

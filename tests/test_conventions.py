@@ -157,6 +157,22 @@ def test_block_params_misspelt_or_flat_are_not_silent():
         loop.sys.dynamics(0.0, X, [], params={'m': 5.0})
 
 
+def test_a_dotted_key_for_a_block_without_params_is_refused():
+    # the key names a block of the loop, but one that reads the flat dict:
+    # it would change nothing, silently
+    loop = mass_loop()
+    X = loop.initial_state([0.7])
+    with pytest.raises(ct.ControlArgument,
+                       match=r"params: 'adaptive_law.nac_gamma': adaptive_law "
+                             r"declares no parameters of its own.*"
+                             r"unprefixed: 'nac_gamma'"):
+        loop.sys.dynamics(0.0, X, [], params={'adaptive_law.nac_gamma': 1.0})
+    with pytest.raises(ct.ControlArgument,
+                       match=r"params: 'controller.k': controller declares no "
+                             r"parameters .* as python-control gives it"):
+        loop.sys.dynamics(0.0, X, [], params={'controller.k': 1.0})
+
+
 def test_a_flat_key_is_warned_once_naming_every_block_that_declares_it():
     loop = mass_loop()
     X = loop.initial_state([0.7])

@@ -226,6 +226,22 @@ def test_a_slow_contraction_advises_maxiter():
         simulate(loop, False, [1.0], 1.0, W0=[0.0, 0.3, 0.0])
 
 
+def test_a_slowly_contracting_map_advises_newton():
+    # dhat = 0.7 sin(u): rate about 0.7, each iteration gains little, and
+    # growing weights would raise it; Newton is the cure, not maxiter
+    loop = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), maxiter=5,
+                       tol=1e-14)
+    with pytest.raises(nac.ControlSolveError,
+                       match=r"the map contracts slowly \(rate estimate "
+                       r"0\.[5-8]\d*, .*solver='newton'") as info:
+        simulate(loop, False, [0.01], 1.0, W0=[0.0, 0.7, 0.0])
+    assert 'slack' not in str(info.value)       # a square system has none
+    newton = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), maxiter=5,
+                         tol=1e-14, solver='newton')
+    resp = simulate(newton, False, [0.01], 1.0, W0=[0.0, 0.7, 0.0])
+    assert np.all(np.isfinite(resp.states))
+
+
 def test_a_barely_contracting_map_advises_bounding_the_weights():
     # dhat = 0.99 sin(u): the map's rate is 0.99 cos(u) near u = 0, so
     # more iterations barely help; the advice names the weight laws

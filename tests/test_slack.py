@@ -112,6 +112,23 @@ def test_score_flags_the_all_positive_reading():
     assert 'problems' in str(report)
 
 
+def test_an_unstable_slack_pole_warns_and_its_failure_names_the_slack():
+    nominal = vdp.create_nominal_model()
+    build = [vdp.create_plant(), nominal,
+             vdp.create_nominal_controller(nominal), vdp.create_networks()]
+    with pytest.warns(UserWarning, match=r"slack: C puts a slack pole at 1 "
+                      r"at X = 0, U = 0 .* grows .*nac.design_slack"):
+        loop = nac.create_adaptive_loop(*build, slack=[[10.0], [10.0]])
+    with pytest.raises(nac.ControlSolveError,
+                       match=r"or the slack matrix: where a slack pole of C "
+                       r"is not stable .*nac.score_slack"):
+        nac.simulate(loop.sys, np.linspace(0, 15, 1501), 0,
+                     loop.initial_state([1.0, 1.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')          # the paper's C: no notice
+        nac.create_adaptive_loop(*build, slack=vdp.SLACK)
+
+
 def test_score_flags_a_slow_and_a_marginal_slack():
     model = vdp.create_nominal_model()
     slow = nac.score_slack(model, [[-10.0], [0.5]])
@@ -225,6 +242,7 @@ def test_following_report_passes_the_designed_slack():
         warnings.simplefilter('error', nac.FollowingWarning)
         report = nac.following_report(resp, loop)
     assert report.ok and not report.problems
+    assert str(report).endswith("every state follows the nominal model")
     np.testing.assert_allclose(report.slack_poles, [-1.0], atol=1e-3)
 
 
@@ -235,6 +253,8 @@ def test_following_report_flags_a_slow_slack_and_names_the_cause():
     assert list(report.followed) == [False, True]
     assert 'outside range(g0)' in report.problems[0]
     assert 'time constant 20 s' in report.problems[0]
+    assert str(report).endswith("1 of 2 states do not follow the nominal "
+                                "model")
 
 
 def test_diagnostic_signals_add_up():
