@@ -1,7 +1,7 @@
 """Reading results: signals by name, weight histories, error measures, figures."""
 
+import functools
 import re
-import weakref
 
 import numpy as np
 import control as ct
@@ -53,40 +53,38 @@ def _params(resp, params):
     return params
 
 
-def _labelled(resp):
-    """(label, row) pairs of outputs, then states, then inputs.
-
-    Kept for the response (while it lives) and the arrays it was made
-    from: a sweep's metrics ask for a loop's hundreds of labels several
-    times per run.
-    """
-    _response(resp)
-    # the arrays themselves: python-control's outputs/states/inputs are
-    # properties over these
-    key = tuple(getattr(resp, name, None) for name in ('y', 'x', 'u'))
-    try:
-        kept = _LABELLED.get(resp)
-    except TypeError:           # a response type that cannot be weakly keyed
-        kept = None
-    if kept is not None and all(a is b for a, b in zip(kept[0], key)):
-        return kept[1]
-    out = []
-    for labels, data in ((resp.output_labels, resp.outputs),
-                         (resp.state_labels, resp.states),
-                         (resp.input_labels, resp.inputs)):
-        if labels and data is not None:
-            # a plain view: python-control's NamedSignal parses every index
-            data = np.atleast_2d(np.asarray(data))
-            out += [(label, data[k]) for k, label in enumerate(labels)]
-    try:
-        _LABELLED[resp] = (key, out)
-    except TypeError:
-        pass
-    return out
+def _rows(resp):
+    """``(labels, arrays)``: the response's outputs, states and inputs as
+    plain 2-D arrays (None where absent; python-control's NamedSignal
+    parses every index) and their labels (empty where absent)."""
+    labels, arrays = [], []
+    for names, data in ((resp.output_labels, resp.outputs),
+                        (resp.state_labels, resp.states),
+                        (resp.input_labels, resp.inputs)):
+        present = bool(names) and data is not None
+        labels.append(tuple(names) if present else ())
+        arrays.append(np.atleast_2d(np.asarray(data)) if present else None)
+    return labels, arrays
 
 
-#: `_labelled`'s pairs per response, not stored on it (so not pickled)
-_LABELLED = weakref.WeakKeyDictionary()
+@functools.lru_cache(maxsize=32)
+def _positions(outputs, states, inputs):
+    """``({label: (part, row)}, {base: {i: (part, row)}})``: where each
+    label is, and each ``base[i]``, the first of each in the order outputs,
+    states, inputs.  Parsed once per set of labels (a sweep's runs share
+    theirs), not scanned per call: a loop has hundreds of weight labels."""
+    by_label, by_base = {}, {}
+    for part, labels in enumerate((outputs, states, inputs)):
+        for k, label in enumerate(labels):
+            by_label.setdefault(label, (part, k))
+            match = _NUMBERED.match(label)
+            if match:
+                by_base.setdefault(match.group(1), {}).setdefault(
+                    int(match.group(2)), (part, k))
+    return by_label, by_base
+
+
+_NUMBERED = re.compile(r"(.*)\[(\d+)\]$")
 
 
 def signal(resp, name):
@@ -119,9 +117,10 @@ def signal(resp, name):
     """
     _response(resp)
     _label(name, 'name')
-    for label, row in _labelled(resp):
-        if label == name:
-            return row
+    labels, arrays = _rows(resp)
+    found = _positions(*labels)[0].get(name)
+    if found is not None:
+        return arrays[found[0]][found[1]]
     raise ct.ControlArgument(
         f"name: no signal {name!r} in the response; outputs are "
         f"{list(resp.output_labels)}")
@@ -173,14 +172,9 @@ def signals(resp, base):
         raise ct.ControlArgument(
             f"base: expected a base name such as 'x' (for x[0], x[1], ...), "
             f"got {base!r}; use signal(resp, {base!r}) for one signal")
-    pattern = re.compile(re.escape(base) + r"\[(\d+)\]$")
-    start = base + '['
-    found = {}
-    for label, row in _labelled(resp):
-        # startswith first: a loop has hundreds of weight labels
-        match = label.startswith(start) and pattern.match(label)
-        if match and int(match.group(1)) not in found:
-            found[int(match.group(1))] = row
+    labels, arrays = _rows(resp)
+    found = {i: arrays[part][k] for i, (part, k)
+             in _positions(*labels)[1].get(base, {}).items()}
     if not found:
         raise ct.ControlArgument(
             f"base: no signals {base!r}[i] in the response; outputs are "
