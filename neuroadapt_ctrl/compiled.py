@@ -708,7 +708,7 @@ def _glue(plan, module):
                 f"{inputs}, data[{k}]{fault})")
 
     lines = ["@inline", "def evaluate(t, x, u, data, fault):",
-             f"    y = np.zeros({plan.y.size})"]
+             f"    y = np.zeros({plan.size})"]
     for ys, xs in plan.state_outputs:
         lines.append(f"    y[{ys.start}:{ys.stop}] = x[{xs.start}:{xs.stop}]")
     for entry in plan.sources:

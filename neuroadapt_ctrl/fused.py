@@ -205,14 +205,13 @@ def fuse(sys, name=None, compiled=None):
                for group in groups]
     stateful = [p for p in plan if p[0].nstates]
     output_map = _gather(sys.output_map)
-    y = np.zeros(nout[-1])
 
     # the same interconnection (blocks, maps, signals, params), evaluated by
     # the plan: a shallow copy whose class says how it is evaluated
     fused = copy.copy(sys)
     fused.__class__ = FusedSystem
     fused._plan = _Fused(state_outputs, sources, ordered, stateful,
-                         output_map, y, nst[-1])
+                         output_map, int(nout[-1]), int(nst[-1]))
     fused.name = name or f"{sys.name}_fused"
     fused._compiled_choice = compiled
     fused.params = dict(sys.params)
@@ -263,14 +262,18 @@ class FusedSystem(ct.InterconnectedSystem):
         return fast
 
     def _rhs(self, t, x, u):
+        return self._rates(t, x, u)[0]
+
+    def _rates(self, t, x, u):
+        """``(dx, y)``: `y` the blocks' outputs of this evaluation when the
+        Python plan ran (`simulate` reads the outputs there), else None."""
         # contiguous: one compiled specialisation whoever calls
         x = np.ascontiguousarray(x, dtype=float)
         u = np.ascontiguousarray(u, dtype=float)
         fast = self._fast(t, x, u)
         if fast is not None:
-            self._plan.stale = True     # its buffer is not this evaluation's
-            return fast.rates(t, x, u)
-        return self._plan.update(t, x, u)
+            return fast.rates(t, x, u), None
+        return self._plan.rates(t, x, u)
 
     def _out(self, t, x, u):
         x = np.ascontiguousarray(x, dtype=float)
@@ -303,40 +306,43 @@ class FusedSystem(ct.InterconnectedSystem):
 
 
 class _Fused:
-    """The fused system's update and output functions, over one buffer."""
+    """The fused system's update and output functions.
+
+    Each evaluation fills a buffer of its own with the blocks' outputs, so
+    that threads (a sweep's, or a user's) sharing a loop never read each
+    other's signals.
+    """
 
     def __init__(self, state_outputs, sources, ordered, stateful,
-                 output_map, y, nstates):
+                 output_map, size, nstates):
         self.state_outputs, self.sources = state_outputs, sources
         self.ordered, self.stateful = ordered, stateful
-        self.output_map, self.y, self.nstates = output_map, y, nstates
-        self.stale = True       # y holds no update's outputs yet
+        self.output_map, self.size, self.nstates = output_map, size, nstates
 
-    def inputs_of(self, entry, u):
+    @staticmethod
+    def inputs_of(entry, u, y):
         _, _, _, from_outputs, from_inputs = entry
-        values = from_outputs(self.y)
+        values = from_outputs(y)
         return values if from_inputs is None else values + from_inputs(u)
 
     def evaluate(self, t, x, u):
-        y = self.y
+        """The blocks' outputs at (t, x, u), in a new buffer."""
+        y = np.zeros(self.size)
         for ys, xs in self.state_outputs:
             y[ys] = x[xs]
         for block, xs, ys, _, _ in self.sources:
             y[ys] = block._out(t, x[xs], np.zeros(block.ninputs))
         for group, loops in self.ordered:
             if loops:
-                self.settle(group, t, x, u)
+                self.settle(group, t, x, u, y)
                 continue
             block, xs, ys, from_outputs, from_inputs = group[0]   # inlined
             values = from_outputs(y)
             y[ys] = block._out(t, x[xs], values if from_inputs is None
                                else values + from_inputs(u))
+        return y
 
-    def evaluate_block(self, entry, t, x, u):
-        block, xs, ys = entry[:3]
-        self.y[ys] = block._out(t, x[xs], self.inputs_of(entry, u))
-
-    def settle(self, group, t, x, u):
+    def settle(self, group, t, x, u, y):
         """Evaluate a group of blocks that read each other until their
         outputs settle, as `interconnect` does (at most one pass a block,
         and one more)."""
@@ -344,8 +350,9 @@ class _Fused:
         previous = None
         for _ in range(len(group) + 1):
             for entry in group:
-                self.evaluate_block(entry, t, x, u)
-            current = np.concatenate([self.y[ys] for ys in outputs])
+                block, xs, ys = entry[:3]
+                y[ys] = block._out(t, x[xs], self.inputs_of(entry, u, y))
+            current = np.concatenate([y[ys] for ys in outputs])
             if previous is not None and np.array_equal(current, previous,
                                                        equal_nan=True):
                 return
@@ -354,15 +361,17 @@ class _Fused:
             f"blocks {[entry[0].name for entry in group]}: algebraic loop, "
             f"their outputs did not settle at t = {t:.6g}")
 
-    def update(self, t, x, u):
-        self.stale = False
-        self.evaluate(t, x, u)
+    def rates(self, t, x, u):
+        """``(dx, y)``: the state derivative and the blocks' outputs."""
+        y = self.evaluate(t, x, u)
         dx = np.empty(self.nstates)
         for entry in self.stateful:
             block, xs = entry[:2]
-            dx[xs] = block._rhs(t, x[xs], self.inputs_of(entry, u))
-        return dx
+            dx[xs] = block._rhs(t, x[xs], self.inputs_of(entry, u, y))
+        return dx, y
+
+    def update(self, t, x, u):
+        return self.rates(t, x, u)[0]
 
     def output(self, t, x, u):
-        self.evaluate(t, x, u)
-        return self.output_map(self.y).copy()
+        return self.output_map(self.evaluate(t, x, u)).copy()

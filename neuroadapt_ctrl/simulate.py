@@ -410,24 +410,27 @@ class _RightHandSide:
 
     def __call__(self, t, x):
         self.last = None
+        y = None
         if self.python:
-            dx = self.plan.update(t, np.asarray(x, dtype=float),
-                                  self.inputs(t))
+            dx, y = self.plan.rates(t, np.asarray(x, dtype=float),
+                                    self.inputs(t))
+        elif self.plan is not None:
+            dx, y = self.sys._rates(t, x, self.inputs(t))
         else:
             dx = self.sys._rhs(t, x, self.inputs(t))
-        self.last = (t, x)
+        self.last = (t, x, y)
         return dx
 
     def last_outputs(self, t, x):
-        """The outputs at (t, x) if the last evaluation was there and left
-        them in the fused plan (its outputs are those of `sys._out` at the
-        same arguments), else None."""
-        if self.plan is None or self.last is None or self.plan.stale:
+        """The outputs at (t, x) if the last evaluation was there and ran
+        the fused plan (its outputs are those of `sys._out` at the same
+        arguments), else None."""
+        if self.last is None or self.last[2] is None:
             return None
-        seen_t, seen_x = self.last
+        seen_t, seen_x, y = self.last
         if seen_t != t or not (seen_x is x or np.array_equal(seen_x, x)):
             return None
-        return self.plan.output_map(self.plan.y).copy()
+        return self.plan.output_map(y).copy()
 
     def outputs(self, t, x):
         if self.python:

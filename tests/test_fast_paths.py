@@ -1,5 +1,7 @@
 """The fast paths compute what the block diagram computes."""
 
+import copy
+
 import numpy as np
 import pytest
 import control as ct
@@ -35,6 +37,23 @@ def test_fused_loop_gives_the_block_diagram_trajectories(module, horizon):
                                    rtol=0)
         np.testing.assert_allclose(fused.outputs, diagram.outputs, atol=1e-8,
                                    rtol=0)
+
+
+def test_threads_sharing_the_fused_loop_get_their_own_signals():
+    # every evaluation fills its own buffer: runs in threads on one loop.sys
+    # (and on copies of it, as a sweep's cases are) give the serial result
+    from concurrent.futures import ThreadPoolExecutor
+    ex = vdp.paper_example()
+    T = np.arange(0, 1.0 + 1e-9, 0.01)
+    systems = [ex.loop.sys, ex.loop.sys, copy.copy(ex.loop.sys)]
+    serial = ct.input_output_response(ex.loop.sys, T, 0, ex.adaptive.X0,
+                                      **RK4)
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        runs = list(pool.map(lambda sys: ct.input_output_response(
+            sys, T, 0, ex.adaptive.X0, **RK4), systems * 2))
+    for resp in runs:
+        np.testing.assert_array_equal(resp.states, serial.states)
+        np.testing.assert_array_equal(resp.outputs, serial.outputs)
 
 
 def test_fused_passes_params_to_every_block():
