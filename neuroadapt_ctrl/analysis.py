@@ -55,12 +55,17 @@ def _params(resp, params):
 
 def _rows(resp):
     """``(labels, arrays)``: the response's outputs, states and inputs as
-    plain 2-D arrays (None where absent; python-control's NamedSignal
-    parses every index) and their labels (empty where absent)."""
+    plain arrays, a row per signal (None where absent), and their labels
+    (empty where absent).
+
+    The arrays python-control keeps (``y``, ``x``, ``u``), not its
+    ``outputs`` properties: those are time-major with ``transpose=True``
+    and squeezed for one signal, and a NamedSignal parses every index.
+    """
     labels, arrays = [], []
-    for names, data in ((resp.output_labels, resp.outputs),
-                        (resp.state_labels, resp.states),
-                        (resp.input_labels, resp.inputs)):
+    for names, data in ((resp.output_labels, resp.y),
+                        (resp.state_labels, resp.x),
+                        (resp.input_labels, resp.u)):
         present = bool(names) and data is not None
         labels.append(tuple(names) if present else ())
         arrays.append(np.atleast_2d(np.asarray(data)) if present else None)

@@ -18,7 +18,7 @@ from concurrent.futures import Future
 import numpy as np
 import control as ct
 
-from .analysis import _response, _signals_of, signal, signals
+from .analysis import _response, _rows, _signals_of, signal, signals
 from ._validation import _short, as_finite_array, callable_of, \
     check_block_params, flag, initial_state, instance_of, known_keys, \
     positive_float, positive_int
@@ -610,10 +610,9 @@ def max_weight_norm(resp, case):
     True
     """
     _response(resp)
-    # rows of a plain view: python-control's NamedSignal parses each index
-    weights = [row for label, row in zip(
-        resp.state_labels or (), np.atleast_2d(np.asarray(resp.states)))
-        if '_W[' in label] if resp.states is not None else []
+    (_, states, _), (_, rows, _) = _rows(resp)
+    weights = [row for label, row in zip(states, rows) if '_W[' in label] \
+        if rows is not None else []
     if not weights:
         raise ct.ControlArgument(
             "resp: no weight signals W (states named '<law>_W[k]') in the "

@@ -195,3 +195,26 @@ def test_pendulum_sweep_example_runs(tmp_path, capsys):
     assert '3 pendulum runs on serial' in capsys.readouterr().out
     for name in ('sweep_envelope', 'sweep_metrics'):
         assert (tmp_path / f'{name}.png').stat().st_size > 10000
+
+
+def test_a_time_major_response_reads_as_the_signal_major_one():
+    # transpose=True makes python-control's outputs (time, signal): the
+    # helpers read the arrays it keeps, so every result is the same
+    ex = van_der_pol.paper_example(tfinal=0.2, npoints=21)
+    X0 = ex.adaptive.X0
+    plain = ct.input_output_response(ex.loop.sys, ex.timepts, 0, X0)
+    for resp in (ct.input_output_response(ex.loop.sys, ex.timepts, 0, X0,
+                                          transpose=True),
+                 nac.simulate(ex.loop.sys, ex.timepts, 0, X0,
+                              transpose=True, method='RK45', compiled=False)):
+        np.testing.assert_allclose(nac.signal(resp, 'x[0]'),
+                                   nac.signal(plain, 'x[0]'), atol=1e-12)
+        np.testing.assert_allclose(nac.signals(resp, 'xa'),
+                                   nac.signals(plain, 'xa'), atol=1e-12)
+        for metric in (nac.final_error, nac.peak_control,
+                       nac.max_weight_norm):
+            assert metric(resp, None) == pytest.approx(metric(plain, None),
+                                                       abs=1e-12)
+        for mine, theirs in zip(nac.weight_history(resp, ex.loop),
+                                nac.weight_history(plain, ex.loop)):
+            np.testing.assert_allclose(mine, theirs, atol=1e-12)
