@@ -242,12 +242,43 @@ _NAMED_FACTORS = {'trig': TrigFactor, 'sin': SineFactor}
 
 def _as_factor(spec, where):
     if isinstance(spec, Factor):
+        if spec.code == CUSTOM:
+            _check_custom(spec, where)
         return spec
     if isinstance(spec, str) and spec in _NAMED_FACTORS:
         return _NAMED_FACTORS[spec]()
     raise ct.ControlArgument(
         f"{where}: expected a Factor or one of {sorted(_NAMED_FACTORS)}, "
         f"got {spec!r}")
+
+
+def _check_custom(factor, where):
+    """A `Factor` of your own: a positive integer `size`, and values (and
+    a derivative, where it has one) of that many entries per input, as
+    the kernels index them; checked once, at z = 0 and on two inputs."""
+    name = type(factor).__name__
+    size = factor.size
+    if isinstance(size, (bool, np.bool_)) or not isinstance(
+            size, (int, np.integer)) or size < 1:
+        raise ct.ControlArgument(
+            f"{where}: {name}.size: expected a positive integer (the length "
+            f"of its factor vector), got {size!r}")
+    for method in ('__call__', 'derivative'):
+        for z, shape in ((0.0, (size,)), (np.zeros(2), (2, size))):
+            try:
+                values = getattr(factor, method)(z)
+            except NotImplementedError:
+                if method == 'derivative':
+                    break       # only Newton and the Jacobians need it
+                raise
+            got = np.shape(values)
+            if got != shape:
+                call = f"{name}(z)" if method == '__call__' else \
+                    f"{name}.derivative(z)"
+                raise ct.ControlDimension(
+                    f"{where}: {call} of an input z of shape {np.shape(z)} "
+                    f"returned shape {got}; expected {shape} (size = {size} "
+                    f"values per input)")
 
 
 def _as_factor_list(spec, signal):
@@ -264,10 +295,10 @@ def _as_factor_list(spec, signal):
     out = []
     for index, factor in items:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) \
-                or index < 0:
+                or not 0 <= index < 2 ** 31:
             raise ct.ControlArgument(
-                f"{signal}: expected non-negative integer indices, got "
-                f"{index!r}")
+                f"{signal}: expected non-negative integer indices (below "
+                f"2**31), got {index!r}")
         out.append((int(index), _as_factor(factor, f"{signal}[{index}]")))
     indices = [i for i, _ in out]
     if len(set(indices)) != len(indices):

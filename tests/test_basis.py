@@ -109,6 +109,43 @@ def test_basis_bad_arguments(kwargs, match):
         nac.KroneckerBasis(**kwargs)
 
 
+class _Ramp(nac.Factor):
+    """[1, z] of a vectorised input, declaring `declared` entries."""
+
+    def __init__(self, declared=2, slope_entries=2):
+        self.size, self.slope_entries = declared, slope_entries
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.ones_like(z), z], axis=-1)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.zeros_like(z)] * self.slope_entries, axis=-1)
+
+
+@pytest.mark.parametrize("factor, error, match", [
+    (_Ramp(3), ct.ControlDimension, r"x\[0\]: _Ramp\(z\) of an input z of "
+     r"shape \(\) returned shape \(2,\); expected \(3,\)"),
+    (_Ramp(0), ct.ControlArgument, r"_Ramp.size: expected a positive integer"),
+    (_Ramp(2.5), ct.ControlArgument, r"_Ramp.size: expected a positive "
+     r"integer .* got 2.5"),
+    (_Ramp(2, slope_entries=1), ct.ControlDimension,
+     r"_Ramp.derivative\(z\) .* returned shape \(1,\); expected \(2,\)"),
+])
+def test_a_factor_of_your_own_is_checked_against_its_size(factor, error,
+                                                          match):
+    # the kernels index `size` entries: fewer would read memory not written
+    with pytest.raises(error, match=match):
+        nac.KroneckerBasis(x={0: factor})
+    assert nac.KroneckerBasis(x={0: _Ramp()}).size == 2
+
+
+def test_an_index_too_large_for_the_kernels_is_refused():
+    with pytest.raises(ct.ControlArgument, match=r"below 2\*\*31"):
+        nac.KroneckerBasis(x={10 ** 20: 'trig'})
+
+
 def test_basis_index_out_of_range():
     basis = nac.KroneckerBasis(x={0: 'trig'}, us={1: 'trig'})
     with pytest.raises(ct.ControlDimension,
