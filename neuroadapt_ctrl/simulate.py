@@ -18,7 +18,8 @@ from scipy.integrate import OdeSolver
 import control as ct
 from control.timeresp import TimeResponseData, TimeResponseList
 
-from ._validation import _short, as_finite_array, flag, known_keys, positive_float
+from ._validation import (_short, all_finite, as_finite_array, flag,
+                          known_keys, positive_float)
 from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .drivers import interpolate
@@ -130,8 +131,10 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         A bad argument, named.
     RuntimeError
         The integration failed (RK4: a non-finite state, the loop diverged),
-        as `ct.input_output_response` raises it.  Errors from the blocks
-        (`ControlSolveError`, ...) propagate unchanged.
+        as `ct.input_output_response` raises it; with an adaptive method a
+        non-finite derivative raises, even with `ignore_errors` (scipy's
+        step control would scale the step by NaN for ever).  Errors from
+        the blocks (`ControlSolveError`, ...) propagate unchanged.
 
     Notes
     -----
@@ -210,7 +213,10 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
 
     inputs = _Interpolation(T, U)
     run._update_params(params)
-    rhs = _RightHandSide(run, inputs, python=compiled is False)
+    if not isinstance(run, FusedSystem) and sys.nstates:
+        _check_update(run, T[0], X0, inputs(T[0]))
+    rhs = _RightHandSide(run, inputs, python=compiled is False,
+                         finite=options is not None)
     if sys.nstates == 0:
         u = np.array([inputs(t) for t in t_eval]).T.reshape(U.shape[0], -1)
         y = _sample_outputs(rhs, sys, t_eval, np.zeros((0, t_eval.size)))
@@ -396,12 +402,25 @@ class _Interpolation:
         return _interpolate(self.T, self.U, t)
 
 
+def _check_update(sys, t, x, u):
+    """A system that is not a fused loop (whose blocks the loop checked):
+    its update function gives one number per state at the start, where
+    python-control would broadcast one value over every state."""
+    dx = np.asarray(sys._rhs(t, x, u))
+    if dx.dtype.kind not in 'fiu' or dx.shape != (sys.nstates,):
+        raise ct.ControlDimension(
+            f"sys: its update function returns {_short(dx)} (shape "
+            f"{dx.shape}) at t = {t:.6g}, X0 = {_short(x)}; expected "
+            f"{sys.nstates} numbers, one per state")
+
+
 class _RightHandSide:
     """``(t, x) -> sys._rhs(t, x, U(t))``; for a fused system, the outputs
-    of its last evaluation can be read back (`last_outputs`)."""
+    of its last evaluation can be read back (`last_outputs`).  With
+    `finite` (an adaptive method) a non-finite derivative raises."""
 
-    def __init__(self, sys, inputs, python=False):
-        self.sys, self.inputs = sys, inputs
+    def __init__(self, sys, inputs, python=False, finite=False):
+        self.sys, self.inputs, self.finite = sys, inputs, finite
         self.plan = sys._plan if isinstance(sys, FusedSystem) else None
         # compiled=False: the fused plan itself, whatever the system's own
         # choice
@@ -418,6 +437,13 @@ class _RightHandSide:
             dx, y = self.sys._rates(t, x, self.inputs(t))
         else:
             dx = self.sys._rhs(t, x, self.inputs(t))
+        if self.finite and not all_finite(np.asarray(dx, dtype=float)):
+            # scipy's step control would scale the step by NaN for ever
+            raise RuntimeError(
+                f"solve_ivp failed: the derivative of {self.sys.name} is "
+                f"not finite at t = {t:.6g}, X = {_short(np.asarray(x))}: "
+                f"{_short(np.asarray(dx))} (its update function, or a "
+                f"state that has diverged)")
         self.last = (t, x, y)
         return dx
 

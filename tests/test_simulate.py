@@ -348,3 +348,28 @@ def test_options_rk4_ignores_are_warned_as_scipy_warns():
                                          r"step; .* max_step"):
         nac.simulate(sys, np.linspace(0, 1, 11), 0.0, 1.0, method='RK45',
                      step=0.01)
+
+
+def test_a_nan_derivative_under_an_adaptive_method_raises_not_hangs():
+    # scipy's RK45 and RK23 scale the step by NaN for ever on a NaN rate
+    sys = ct.nlsys(lambda t, x, u, p: np.array([np.nan, x[0]]), None,
+                   states=2, inputs=1, outputs=2, name='bad')
+    for method in ('RK45', 'RK23'):
+        with pytest.raises(RuntimeError, match=r"the derivative of bad is "
+                           r"not finite at t = 0, X = \[1\. 0\.\]"):
+            nac.simulate(sys, [0, 0.1], 0, [1, 0], method=method,
+                         compiled=False)
+
+
+@pytest.mark.parametrize("update, shape", [
+    (lambda t, x, u, p: np.array([-x[0]]), r"\(1,\)"),     # one for two
+    (lambda t, x, u, p: None, r"\(1,\)"),
+])
+def test_an_update_function_of_the_wrong_size_is_named(update, shape):
+    # python-control would broadcast one value over both states
+    sys = ct.nlsys(update, None, states=2, inputs=1, outputs=2)
+    with pytest.raises(ct.ControlDimension,
+                       match=r"sys: its update function returns .* \(shape "
+                       + shape + r"\) at t = 0, X0 = \[1\. 2\.\]; expected 2 "
+                       r"numbers, one per state"):
+        nac.simulate(sys, [0, 0.5, 1], 0, [1, 2], compiled=False)
