@@ -39,6 +39,25 @@ class FollowingWarning(UserWarning):
     """
 
 
+def _of_loop(resp, split, base):
+    """The response's signals ``base[i]``, checked against the loop: as
+    many as the loop has (a response of another loop is named, not a
+    matrix product's mismatch) and finite (a diverged run kept with
+    ``ignore_errors`` cannot be analysed)."""
+    rows = signals(resp, base)
+    size = {'u': split.ninputs, 'us': split.nslack}.get(base, split.nstates)
+    if rows.shape[0] != size:
+        raise ct.ControlDimension(
+            f"resp: {rows.shape[0]} signals {base}[i] where the loop has "
+            f"{size}; expected a simulation of this loop")
+    bad = ~np.isfinite(rows).all(axis=0)
+    if bad.any():
+        raise ct.ControlArgument(
+            f"resp: {base} is not finite from t = "
+            f"{resp.time[np.argmax(bad)]:.6g} (a run that diverged, kept "
+            f"with ignore_errors?); expected a finite run")
+    return rows
+
 def following_error(resp):
     """The following error ``X - Xn`` per channel over time.
 
@@ -98,7 +117,7 @@ def slack_effort(resp, loop, params=None):
     params = _params(resp, params)
     if not split.nslack:
         return np.zeros((split.nstates, resp.time.size))
-    x, us = signals(resp, 'x'), signals(resp, 'us')
+    x, us = _of_loop(resp, split, 'x'), _of_loop(resp, split, 'us')
     return np.column_stack([
         np.asarray(split.slack(t, x[:, k], params), dtype=float) @ us[:, k]
         for k, t in enumerate(resp.time)])
@@ -144,8 +163,9 @@ def uncertainty_split(resp, loop, params=None):
     """
     split = _loop(loop).split
     params = _params(resp, params)
-    estimate = signals(resp, 'dhat') + slack_effort(resp, loop, params)
-    x = signals(resp, 'x')
+    estimate = _of_loop(resp, split, 'dhat') + slack_effort(resp, loop,
+                                                           params)
+    x = _of_loop(resp, split, 'x')
     matched = np.empty_like(estimate)
     for k, t in enumerate(resp.time):
         g0 = np.asarray(split.g0(t, x[:, k], params), dtype=float)
@@ -291,7 +311,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         raise ct.ControlArgument(
             f"window: expected a fraction of the run in (0, 1], got "
             f"{_short(window)}")
-    x, xn = signals(resp, 'x'), signals(resp, 'xn')
+    x, xn = _of_loop(resp, split, 'x'), _of_loop(resp, split, 'xn')
     error = x - xn
     start = min(int(np.floor((1 - window) * resp.time.size)),
                 resp.time.size - 1)
@@ -301,7 +321,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     followed = final <= rtol * scale
     effort = slack_effort(resp, loop, params)
     unmatched = uncertainty_split(resp, loop, params)[1]
-    dhat = signals(resp, 'dhat')
+    dhat = _of_loop(resp, split, 'dhat')
     poles, slack_max = None, 0.0
     if split.nslack:
         slack_max = float(np.abs(signals(resp, 'us')).max())

@@ -305,3 +305,18 @@ def test_designed_slack_follows_on_the_first_try(case):
         report = nac.following_report(resp, ex.loop)
     assert report.ok
     assert np.all(report.final_error <= 0.01 * report.scale)
+
+
+def test_following_report_of_another_loop_or_a_diverged_run_is_named():
+    resp, loop = _vdp_response(vdp.SLACK)
+    pendulum = dp.paper_example(tfinal=0.2)
+    other = ct.input_output_response(pendulum.loop.sys,
+                                     np.linspace(0, 0.2, 21), 0,
+                                     pendulum.adaptive.X0)
+    with pytest.raises(ct.ControlDimension, match=r"resp: 4 signals x\[i\] "
+                       r"where the loop has 2"):
+        nac.following_report(other, loop)
+    resp.y[0, resp.time.size // 2] = np.nan     # as a diverged run keeps it
+    with pytest.raises(ct.ControlArgument, match=r"resp: x is not finite "
+                       r"from t = .*ignore_errors"):
+        nac.following_report(resp, loop)
