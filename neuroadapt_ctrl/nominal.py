@@ -5,6 +5,8 @@ connected by name to the nominal model's outputs (and to a reference
 block's), its outputs in order to the nominal model's inputs.
 """
 
+import warnings
+
 import numpy as np
 import control as ct
 
@@ -88,7 +90,24 @@ def create_lqr_controller(nominal_model, Q, R, xeq=0.0, ueq=0.0, params=None,
         raise ct.ControlArgument(
             f"xeq, ueq: the nominal model's linearisation at xeq = "
             f"{_short(xeq)}, ueq = {_short(ueq)} is not finite")
-    gain, _, _ = ct.lqr(linear, Q, R)
+    rate = np.asarray(nominal_model.dynamics(0.0, xeq, ueq, params=params),
+                      dtype=float)
+    if np.all(np.isfinite(rate)) and np.abs(rate).max(initial=0.0) > \
+            1e-6 * (1.0 + np.abs(xeq).max(initial=0.0)):
+        warnings.warn(
+            f"xeq, ueq: ({_short(xeq)}, {_short(ueq)}) is no equilibrium of "
+            f"the nominal model (its rate there is {_short(rate)}); the LQR "
+            f"gain is designed for the linearisation at a point the model "
+            f"does not stay at", UserWarning, stacklevel=2)
+    try:
+        gain, _, _ = ct.lqr(linear, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise ct.ControlArgument(
+            f"Q, R: LQR has no stabilising solution for the nominal model "
+            f"linearised at xeq = {_short(xeq)}, ueq = {_short(ueq)} (A = "
+            f"{_short(linear.A)}, B = {_short(linear.B)}): the pair (A, B) "
+            f"is not stabilisable there, or Q and R are too far apart in "
+            f"scale (scipy: {error})") from None
     gain = np.asarray(gain, dtype=float)
 
     output = once_per_input(_StateFeedback(ueq, gain, xeq))

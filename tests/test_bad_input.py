@@ -678,6 +678,25 @@ def test_lqr_weights_checked_before_the_riccati_solve(changes, error, match):
         nac.create_lqr_controller(two_state_nominal(), **args)
 
 
+def test_lqr_without_a_stabilising_solution_is_named():
+    # x1' = x1 is unstable and no input reaches it: scipy's Riccati solver
+    # fails, and the message says why in the model's terms
+    unreachable = ct.nlsys(lambda t, x, u, p: np.array([x[0], u[0]]), None,
+                           states=['xn[0]', 'xn[1]'], inputs=['un[0]'],
+                           outputs=['xn[0]', 'xn[1]'], name='nominal_model')
+    with pytest.raises(ct.ControlArgument,
+                       match=r"Q, R: LQR has no stabilising solution .* not "
+                             r"stabilisable there"):
+        nac.create_lqr_controller(unreachable, Q=np.eye(2), R=1.0)
+
+
+def test_lqr_at_a_point_that_is_no_equilibrium_warns():
+    model = two_state_nominal()
+    with pytest.warns(UserWarning, match=r"xeq, ueq: .* is no equilibrium "
+                                         r"of the nominal model"):
+        nac.create_lqr_controller(model, Q=np.eye(2), R=1.0, xeq=[1.0, 1.0])
+
+
 def test_lqr_scalar_and_diagonal_weights_mean_diagonal_matrices():
     model = two_state_nominal()
     full = nac.create_lqr_controller(model, Q=2 * np.eye(2), R=3.0).lqr_gain
