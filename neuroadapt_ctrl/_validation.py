@@ -285,11 +285,14 @@ def nonnegative_int(value, name):
 
 
 def system_name(value, name='name'):
-    """A system name: None (python-control numbers it) or a non-empty str."""
-    if value is not None and (not isinstance(value, str) or not value):
+    """A system name: None (python-control numbers it) or a non-empty str
+    without a dot (python-control refuses one, and the loop's params are
+    keyed ``'<block name>.<param>'``)."""
+    if value is not None and (not isinstance(value, str) or not value
+                              or '.' in value):
         raise ct.ControlArgument(
-            f"{name}: expected a system name (a non-empty str) or None, got "
-            f"{_short(value)}")
+            f"{name}: expected a system name (a non-empty str without '.') "
+            f"or None, got {_short(value)}")
     return value
 
 
@@ -352,6 +355,25 @@ def positive_float(value, name, what='a positive number'):
     if not np.isfinite(val) or val <= 0:
         raise ct.ControlArgument(
             f"{name}: expected {what}, got {_short(value)}")
+    return val
+
+
+#: The tightest relative residual a solve can be asked for: a few
+#: roundings of H, below which no iteration gets
+MIN_TOLERANCE = 1e-15
+
+
+def relative_tolerance(value, name):
+    """A solve's tolerance, relative to ``max(1, ||H||)``: in
+    [`MIN_TOLERANCE`, 1), where rounding can reach it and it still asks
+    for something."""
+    what = (f"a relative tolerance in [{MIN_TOLERANCE:g}, 1) (the residual "
+            f"is relative to max(1, |H|): rounding cannot reach less, and 1 "
+            f"or more accepts any iterate)")
+    val = positive_float(value, name, what)
+    if not MIN_TOLERANCE <= val < 1:
+        raise ct.ControlArgument(f"{name}: expected {what}, got "
+                                 f"{_short(value)}")
     return val
 
 

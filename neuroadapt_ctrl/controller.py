@@ -16,8 +16,8 @@ import control as ct
 
 from ._signals import labels, static_system
 from ._validation import (all_finite, check_block_params, check_nac_params,
-                          choice, flag, gain_matrix, instance_of, positive_float,
-                          positive_int, system_name)
+                          choice, flag, gain_matrix, instance_of, positive_int,
+                          relative_tolerance, system_name)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
@@ -179,7 +179,7 @@ def create_model_following_controller(
     iterative = networks.depends_on_control or keep_residual
     defaults = {
         'nac_K': gain_matrix(K, 'K', n),
-        'nac_tol': positive_float(tol, 'tol'),
+        'nac_tol': relative_tolerance(tol, 'tol'),
         'nac_maxiter': positive_int(maxiter, 'maxiter'),
     }
     nominal_rhs, nominal_params = nominal_model.updfcn, nominal_model.params
@@ -235,8 +235,8 @@ class _Parameters:
                         f"name>.<parameter>')", UserWarning, stacklevel=2)
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
-            tol=positive_float(params.get('nac_tol', defaults['nac_tol']),
-                               'nac_tol'),
+            tol=relative_tolerance(params.get('nac_tol', defaults['nac_tol']),
+                                   'nac_tol'),
             maxiter=positive_int(
                 params.get('nac_maxiter', defaults['nac_maxiter']),
                 'nac_maxiter') if self.iterative else 1,

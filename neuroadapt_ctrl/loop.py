@@ -583,6 +583,7 @@ def create_adaptive_loop(
     solve = controller.outfcn.fun       # the _Solve behind its memo
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure)
+    adaptation_input = flag(adaptation_input, 'adaptation_input')
     law = create_adaptive_law(
         networks, m, ns, gamma=gamma, sigma=sigma, emod=emod,
         dead_zone=dead_zone, bound=bound,

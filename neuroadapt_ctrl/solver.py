@@ -13,7 +13,7 @@ import control as ct
 
 from . import _kernels
 from ._validation import (_short, as_finite_array, callable_of, instance_of,
-                          positive_float, positive_int)
+                          positive_int, relative_tolerance)
 from .basis import factor_tables
 
 __all__ = ['SolverStatus', 'SolveResult', 'ControlSolveError',
@@ -137,7 +137,7 @@ def _check_problem(G, Ginv, H, V0, tol, maxiter, newton):
         as_finite_array(Ginv, 'Ginv', (n, n))
     as_finite_array(H, 'H', (n,))
     as_finite_array(V0, 'V0', (n,))
-    positive_float(tol, 'tol')
+    relative_tolerance(tol, 'tol')
     positive_int(maxiter, 'maxiter')
     return n
 

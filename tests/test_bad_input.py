@@ -606,7 +606,8 @@ G2 = np.array([[2.0, 0.0], [0.0, 4.0]])
     (dict(Ginv=np.eye(3)), ct.ControlDimension, r"Ginv: expected shape \(2, 2\)"),
     (dict(H=[1.0]), ct.ControlDimension, r"H: expected shape \(2,\)"),
     (dict(V0=[0.0, np.nan]), ct.ControlArgument, "V0: expected finite"),
-    (dict(tol=0.0), ct.ControlArgument, "tol: expected a positive number"),
+    (dict(tol=0.0), ct.ControlArgument, r"tol: expected a relative tolerance "
+     r"in \[1e-15, 1\)"),
     (dict(maxiter=2.5), ct.ControlArgument, "maxiter: expected a positive"),
     (dict(dhat=lambda v: np.zeros(3)), ct.ControlDimension,
      r"dhat\(V\): expected 2 values, got shape \(3,\)"),
@@ -814,3 +815,27 @@ def test_sweep_build_that_returns_no_case_fails_its_row():
 def test_scenario_names_itself_for_an_unknown_keyword(call, match):
     with pytest.raises(ct.ControlArgument, match=match):
         call()
+
+
+def test_a_system_name_with_a_dot_is_refused_by_every_factory():
+    # python-control refuses it, and '<block>.<param>' keys read the dot
+    ex = vdp.paper_example(tfinal=0.1)
+    for call in (lambda: nac.fuse(ex.loop.diagram, name='a.b'),
+                 lambda: nac.create_sinusoid_reference(1.0, name='a.b'),
+                 lambda: nac.create_lqr_controller(two_state_nominal(),
+                                                   np.eye(2), 1.0,
+                                                   name='a.b')):
+        with pytest.raises(ct.ControlArgument,
+                           match=r"name: expected a system name \(a "
+                                 r"non-empty str without '\.'\)"):
+            call()
+
+
+def test_adaptation_input_is_named_as_given():
+    ex = vdp.paper_example(tfinal=0.1)
+    loop = ex.loop
+    with pytest.raises(ct.ControlArgument,
+                       match=r"adaptation_input: expected True or False"):
+        nac.create_adaptive_loop(loop.plant, loop.nominal_model,
+                                 loop.nominal_controller, loop.networks,
+                                 slack=vdp.SLACK, adaptation_input='yes')

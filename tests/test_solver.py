@@ -215,7 +215,11 @@ def test_params_override_gain():
     ({'K': [1.0, 2.0, 3.0]}, ct.ControlDimension,
      "K: expected a scalar or a vector of length 2"),
     ({'K': np.nan}, ct.ControlArgument, "K: expected finite values"),
-    ({'tol': 0.0}, ct.ControlArgument, "tol: expected a positive number"),
+    ({'tol': 0.0}, ct.ControlArgument, r"tol: expected a relative tolerance"),
+    ({'tol': 1e-300}, ct.ControlArgument, r"tol: expected a relative "
+     r"tolerance in \[1e-15, 1\) .* got 1e-300"),
+    ({'tol': 2.0}, ct.ControlArgument, r"tol: .* 1 or more accepts any "
+     r"iterate"),
     ({'maxiter': 0}, ct.ControlArgument, "maxiter: expected a positive integer"),
     ({'keep_residual': True}, ct.ControlArgument,
      "keep_residual: needs the full known model"),
