@@ -10,7 +10,7 @@ bound_i``.  The paper's law is ``mu = 0``, no dead zone, no bound.
 import numpy as np
 import control as ct
 
-from ._validation import (check_nac_params, flag, instance_of,
+from ._validation import (_short, check_nac_params, flag, instance_of,
                           nonnegative_int, per_channel, positive_int,
                           system_name)
 from ._memo import once_per_params
@@ -19,6 +19,21 @@ from ._signals import labels
 from .networks import ChannelNetworks
 
 __all__ = ['create_adaptive_law']
+
+#: The smallest projection bound: its square stays a normal float
+MIN_BOUND = 1e-150
+
+
+def projection_bound(bound, size):
+    """A projection bound per channel: None or inf for none, else at least
+    `MIN_BOUND` (the projection divides by ``bound**2``)."""
+    values = per_channel(np.inf if bound is None else bound, 'bound', size,
+                         positive=True, infinite=True)
+    if np.any(values < MIN_BOUND):
+        raise ct.ControlArgument(
+            f"bound: expected values of at least {MIN_BOUND:g} (the "
+            f"projection divides by bound**2), got {_short(bound)}")
+    return values
 
 
 def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
@@ -52,7 +67,10 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         Projection bound on each channel's ``||W_i||`` (positive; None or
         inf: none).  With ``||W_i(0)|| <= bound_i`` the weights never
         leave the ball, whatever the error does (Lavretsky and Wise,
-        sec. 11.4).
+        sec. 11.4).  That holds for the exact flow: the integrator's step
+        must resolve the boundary, so a bound far below what one step of
+        learning moves the weights (about ``dt gamma |e| |Phi|``) makes the
+        projection stiff, and the run fails.
     projection_tolerance : float or array_like
         Width of the projection's boundary layer, ``eps`` in (0, 1]: the
         update starts to bend at ``||W_i|| = bound_i / sqrt(1 + eps)``.
@@ -95,8 +113,7 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
     options = (per_channel(emod, 'emod', n, nonnegative=True),
                per_channel(dead_zone, 'dead_zone', n, nonnegative=True),
-               per_channel(np.inf if bound is None else bound, 'bound', n,
-                           positive=True, infinite=True),
+               projection_bound(bound, n),
                per_channel(projection_tolerance, 'projection_tolerance', n,
                            positive=True))
     if np.any(options[3] > 1):

@@ -27,6 +27,7 @@ from ._signals import interconnect, labels, static_system
 from ._validation import (_short, as_finite_array, check_nac_params,
                           check_state_output, gain_matrix, per_channel,
                           positive_int)
+from .adaptive_law import projection_bound
 from .basis import KroneckerBasis
 from .networks import ChannelNetworks
 
@@ -404,8 +405,7 @@ def create_mrac_law(Am, B, nref=None, features=None, Q=None, gamma=1.0,
                                           nonnegative=True)}
     width = per_channel(dead_zone, 'dead_zone', 1, nonnegative=True)[0]
     options = (per_channel(emod, 'emod', 3, nonnegative=True), width,
-               per_channel(np.inf if bound is None else bound, 'bound', 3,
-                           positive=True, infinite=True),
+               projection_bound(bound, 3),
                per_channel(projection_tolerance, 'projection_tolerance', 3,
                            positive=True))
     if np.any(options[3] > 1):

@@ -185,3 +185,20 @@ def test_bound_per_channel_with_none_as_inf():
     rates = law.dynamics(0.0, W, [0.0, 0.0, -1.0, -1.0, 0.0])
     assert rates[:3] @ W[:3] <= 1e-12           # channel 0 projected
     assert rates[3:] @ W[3:] > 1.0              # channel 1 free
+
+
+@pytest.mark.parametrize("factory", ["adaptive", "mrac"])
+def test_a_bound_whose_square_underflows_is_refused(factory):
+    # the projection divides by bound**2: 1e-300 was a ZeroDivisionError
+    # deep in the first evaluation
+    with pytest.raises(ct.ControlArgument,
+                       match=r"bound: expected values of at least 1e-150"):
+        if factory == "adaptive":
+            nac.create_adaptive_law(
+                nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]),
+                1, 0, bound=1e-300)
+        else:
+            plant = ct.nlsys(lambda t, x, u, p: -x + u, None,
+                             states=['x[0]'], inputs=['u[0]'],
+                             outputs=['x[0]'], name='plant')
+            nac.create_mrac_loop(plant, Am=-2.0, Bm=2.0, B=1.0, bound=1e-300)
