@@ -58,7 +58,7 @@ class _Vector:
         values = [params[name] for name in self.names]
         try:
             p = np.array(values, dtype=float).reshape(len(self.names))
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             p = None
         if p is None or not np.all(np.isfinite(p)):
             raise ct.ControlArgument(
@@ -102,10 +102,10 @@ def compilable(fun, params=()):
     array([1., 2.])
     """
     fun = getattr(fun, 'py_func', fun)      # a numba dispatcher's function
-    if not callable(fun):
+    if not callable(fun) or not _arities(fun):
         raise ct.ControlArgument(
             f"fun: expected a function fun(t, x, u, p) or fun(t, x, p), got "
-            f"{_short(fun)}")
+            f"{_described(fun)}")
     if isinstance(params, str) or not all(
             isinstance(name, str) for name in params):
         raise ct.ControlArgument(
@@ -146,6 +146,12 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
     >>> sys.dynamics(0.0, [1.0, 0.0], [1.0], params={'k': 2.0})
     array([ 0., -1.])
     """
+    for what, fun in (('updfcn', updfcn), ('outfcn', outfcn)):
+        fun = getattr(fun, 'py_func', fun)
+        if fun is not None and callable(fun) and 4 not in _arities(fun):
+            raise ct.ControlArgument(
+                f"{what}: expected a function {what}(t, x, u, p) (p: the "
+                f"params vector), got {_described(fun)}")
     params = {} if params is None else params
     if not isinstance(params, dict):
         raise ct.ControlArgument(
@@ -156,6 +162,32 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
     sys = ct.nlsys(update, output, params=params, **keywords)
     update.vector(sys.params)       # the defaults are numbers
     return sys
+
+
+def _arities(fun):
+    """Which of the callbacks' argument counts, 4 ``(t, x, u, p)`` and 3
+    ``(t, x, p)``, `fun` accepts (both, for a signature unknown)."""
+    try:
+        signature = inspect.signature(fun)
+    except (TypeError, ValueError):
+        return (4, 3)
+    accepted = []
+    for count in (4, 3):
+        try:
+            signature.bind(*range(count))
+        except TypeError:
+            continue
+        accepted.append(count)
+    return tuple(accepted)
+
+
+def _described(fun):
+    """`fun` and its signature, for a message."""
+    try:
+        return (f"{getattr(fun, '__name__', type(fun).__name__)}"
+                f"{inspect.signature(fun)}")
+    except (TypeError, ValueError):
+        return _short(fun)
 
 
 def jitable(fun):

@@ -839,3 +839,24 @@ def test_adaptation_input_is_named_as_given():
         nac.create_adaptive_loop(loop.plant, loop.nominal_model,
                                  loop.nominal_controller, loop.networks,
                                  slack=vdp.SLACK, adaptation_input='yes')
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: nac.compilable_system(lambda t, x, u: -x, states=1, inputs=1,
+                                   outputs=1),
+     r"updfcn: expected a function updfcn\(t, x, u, p\) .* got "
+     r"<lambda>\(t, x, u\)"),
+    (lambda: nac.compilable(lambda t, x: x),
+     r"fun: expected a function fun\(t, x, u, p\) or fun\(t, x, p\), got "
+     r"<lambda>\(t, x\)"),
+    (lambda: nac.compilable(lambda t, x, u, p, q: x),
+     r"got <lambda>\(t, x, u, p, q\)"),
+    (lambda: nac.compilable_system(lambda t, x, u, p: -x,
+                                   params={'k': 10 ** 400}, states=1,
+                                   inputs=1, outputs=1),
+     r"params: expected finite numbers for \['k'\]"),
+])
+def test_compilable_callbacks_are_checked_when_given(call, match):
+    # a wrong argument count was a TypeError at the first evaluation
+    with pytest.raises(ct.ControlArgument, match=match):
+        call()
