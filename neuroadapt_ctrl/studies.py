@@ -210,6 +210,11 @@ def _check_simulate_kwargs(simulate_kwargs):
             raise ct.ControlArgument(
                 f"simulate_kwargs: {key!r} is set by the sweep (timepts, "
                 f"no inputs, case.X0); expected other keywords")
+    given = simulate_kwargs.get('params')
+    if given is not None and not isinstance(given, dict):
+        raise ct.ControlArgument(
+            f"simulate_kwargs['params']: expected a dict of parameter "
+            f"values, got {_short(given)}")
     try:
         known = _simulate_keywords()
     except Exception:                   # pragma: no cover - other versions
@@ -313,7 +318,17 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
     with warnings.catch_warnings():
         if quiet:       # the first run, in the caller's process, said it
             warnings.simplefilter('ignore', CompiledPathWarning)
-        return simulate(sys, timepts, 0, X0, **options)
+        try:
+            return simulate(sys, timepts, 0, X0, **options)
+        except ct.ControlArgument as exc:
+            # a keyword of the sweep's own that simulate refuses: every run
+            # would (a run's params, merged in, are the run's own)
+            key = str(exc).split(':', 1)[0]
+            if key in simulate_kwargs and key != 'params':
+                raise _SweepArgumentError(
+                    f"simulate_kwargs[{key!r}]: "
+                    f"{str(exc).split(':', 1)[1].strip()}") from None
+            raise
 
 
 def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,

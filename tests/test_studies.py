@@ -156,6 +156,12 @@ def test_sweep_bad_arguments(kwargs, match):
                         r"outputs are \['x\[0\]'"),
     (dict(simulate_kwargs={'params': {'plant.aa': 1.0}}),
      r"simulate_kwargs\['params'\]: 'plant.aa' is no parameter of plant"),
+    (dict(simulate_kwargs={'params': 'a'}),
+     r"simulate_kwargs\['params'\]: expected a dict of parameter values"),
+    (dict(simulate_kwargs={'method': 'bogus'}),
+     r"simulate_kwargs\['method'\]: expected 'RK4', one of"),
+    (dict(simulate_kwargs={'compiled': 'yes'}),
+     r"simulate_kwargs\['compiled'\]: expected None, True or False"),
 ])
 def test_a_mistake_every_run_would_repeat_raises_from_the_first(kwargs,
                                                                 match):
