@@ -16,7 +16,8 @@ import math
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, flag, positive_float, positive_int
+from ._validation import (_short, as_finite_array, flag, positive_float,
+                          positive_int)
 from . import _kernels
 from ._kernels import CUSTOM, GAUSS, POLY, SINE, TRIG, read_only
 
@@ -223,10 +224,17 @@ class GaussianFactor(_CodedFactor):
         """`count` centres evenly over ``[low, high]``; the width defaults
         to their spacing (neighbouring bumps cross at ``exp(-1/8)``)."""
         count = positive_int(count, 'count')
+        bounds = (low, high)
+        numbers = all(np.ndim(v) == 0 and not isinstance(
+            v, (str, bytes, bool, np.bool_)) for v in bounds)
+        try:
+            low, high = (float(v) for v in bounds) if numbers else (0.0, 0.0)
+        except (TypeError, ValueError):
+            low = high = 0.0
         if not (np.isfinite(low) and np.isfinite(high) and high > low):
             raise ct.ControlArgument(
-                f"low, high: expected finite bounds with low < high, got "
-                f"{low!r}, {high!r}")
+                f"low, high: expected finite numbers with low < high, got "
+                f"{_short(bounds[0])}, {_short(bounds[1])}")
         centres = np.linspace(low, high, count)
         if width is None:
             width = (high - low) / max(count - 1, 1)

@@ -60,6 +60,8 @@ class _Vector:
             p = np.array(values, dtype=float).reshape(len(self.names))
         except (TypeError, ValueError, OverflowError):
             p = None
+        if any(isinstance(v, (bool, np.bool_, str, bytes)) for v in values):
+            p = None        # a flag or text is no parameter value
         if p is None or not np.all(np.isfinite(p)):
             raise ct.ControlArgument(
                 f"params: expected finite numbers for "

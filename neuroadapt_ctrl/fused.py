@@ -150,7 +150,9 @@ def fuse(sys, name=None, compiled=None):
     """
     if not isinstance(sys, ct.InterconnectedSystem) or not sys.isctime():
         hint = " (pass loop.sys, the loop's system)" if hasattr(
-            sys, 'sys') else ""
+            sys, 'sys') else f" (a sampled system, dt = {sys.dt}: python-" \
+            f"control evaluates it step by step, with nothing to fuse)" \
+            if isinstance(sys, ct.InterconnectedSystem) else ""
         raise ct.ControlArgument(
             f"sys: expected a continuous-time InterconnectedSystem{hint}, "
             f"got {type(sys).__name__} {getattr(sys, 'name', '')!r}")

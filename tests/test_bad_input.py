@@ -860,3 +860,13 @@ def test_compilable_callbacks_are_checked_when_given(call, match):
     # a wrong argument count was a TypeError at the first evaluation
     with pytest.raises(ct.ControlArgument, match=match):
         call()
+
+
+def test_a_flag_is_no_parameter_value():
+    # True read as 1.0 would run a plant with a wrong parameter, silently
+    sys = nac.compilable_system(lambda t, x, u, p: -p[0] * x + u,
+                                params={'k': 1.0}, states=1, inputs=1,
+                                outputs=1)
+    with pytest.raises(ct.ControlArgument,
+                       match=r"params: expected finite numbers for \['k'\]"):
+        sys.dynamics(0.0, [1.0], [0.0], params={'k': True})

@@ -217,6 +217,10 @@ def test_gaussian_factor_equality_hash_and_grid():
         nac.GaussianFactor([0.0], width=0.0)
     with pytest.raises(ct.ControlArgument, match="centres: expected at least"):
         nac.GaussianFactor([], width=1.0)
+    for low, high in (('0', 1.0), ([0.0, 1.0], [1.0, 2.0]), (True, 2.0)):
+        with pytest.raises(ct.ControlArgument,
+                           match="low, high: expected finite numbers"):
+            nac.GaussianFactor.grid(low, high, 3)
     with pytest.raises(ct.ControlArgument, match="low, high: expected finite"):
         nac.GaussianFactor.grid(1.0, -1.0, 3)
 
