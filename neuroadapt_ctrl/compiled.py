@@ -840,7 +840,6 @@ class CompiledLoop:
         self.rates = loaded.rates
         self.run_rk4 = loaded.run_rk4
         self.run_dopri = loaded.run_dopri
-        self.fault = np.zeros(1)
 
     def pack(self):
         """Every form's data, from its block's current parameters."""
@@ -914,8 +913,7 @@ class CompiledRates:
         (and a warning) if they disagree.  `choice` is the caller's
         ``compiled=``: True raises where numba refuses the loop."""
         python = np.asarray(self.fused._plan.update(t, x, u), dtype=float)
-        fault = self.loop.fault
-        fault[0] = 0.0
+        fault = np.zeros(1)     # per call: threads may share the loop
         try:
             compiled, _ = self.loop.rates(t, x, u, self.packed(), fault, True)
         except numba.core.errors.NumbaError as error:
@@ -929,7 +927,6 @@ class CompiledRates:
                           f"{reason}", CompiledPathWarning, stacklevel=4)
             return False
         flagged = fault[0] != 0.0
-        fault[0] = 0.0
         scale = 1e-9 * (1.0 + np.abs(python))
         if flagged or np.any(np.abs(compiled - python) > scale):
             worst = int(np.argmax(np.abs(compiled - python) - scale))
@@ -947,18 +944,16 @@ class CompiledRates:
         return True
 
     def rates(self, t, x, u):
-        fault = self.loop.fault
+        fault = np.zeros(1)
         dx, _ = self.loop.rates(t, x, u, self.packed(), fault, True)
         if fault[0] != 0.0 or not np.all(np.isfinite(dx)):
-            fault[0] = 0.0
             return self.fused._plan.update(t, x, u)
         return dx
 
     def outputs(self, t, x, u):
-        fault = self.loop.fault
+        fault = np.zeros(1)
         _, y = self.loop.rates(t, x, u, self.packed(), fault, False)
         if fault[0] != 0.0 or not np.all(np.isfinite(y)):
-            fault[0] = 0.0
             return self.fused._plan.output(t, x, u)
         return y
 

@@ -253,7 +253,7 @@ class FusedSystem(ct.InterconnectedSystem):
         if self._compiled_choice is False:     # even if simulate built it
             return None
         fast = self.__dict__.get('_fast_rates')
-        if fast is None and self._compiled_choice is not False:
+        if fast is None:
             from .compiled import compiled_rates
             fast = compiled_rates(self, self._compiled_choice)
         if fast is None or isinstance(fast, Exception):

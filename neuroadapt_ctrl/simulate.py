@@ -496,8 +496,7 @@ def _compiled_run(fast, run, T, U, X0, t_eval, step, options, inputs):
     states, outputs, message)``, or None when the Python path must run the
     whole (a point the compiled code flagged at which the Python path
     raised nothing)."""
-    fault = fast.loop.fault
-    fault[0] = 0.0
+    fault = np.zeros(1)         # per run: threads may share the loop
     U = np.ascontiguousarray(U, dtype=float)
     if options is None:
         states, outputs, count, code, t, x = fast.loop.run_rk4(
@@ -512,7 +511,6 @@ def _compiled_run(fast, run, T, U, X0, t_eval, step, options, inputs):
             fault)
         # scipy's message for the same failure (RK45.TOO_SMALL_STEP)
         failure = "Required step size is less than spacing between numbers."
-    fault[0] = 0.0
     message = None
     if code == 1:
         # the Python path at the point decides: it raises its own error

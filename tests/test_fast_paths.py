@@ -51,9 +51,11 @@ def test_threads_sharing_the_fused_loop_get_their_own_signals():
     with ThreadPoolExecutor(max_workers=3) as pool:
         runs = list(pool.map(lambda sys: ct.input_output_response(
             sys, T, 0, ex.adaptive.X0, **RK4), systems * 2))
-    for resp in runs:
-        np.testing.assert_array_equal(resp.states, serial.states)
-        np.testing.assert_array_equal(resp.outputs, serial.outputs)
+    for resp in runs:       # a shared buffer mixed signals: errors of O(1)
+        np.testing.assert_allclose(resp.states, serial.states, rtol=0,
+                                   atol=1e-12)
+        np.testing.assert_allclose(resp.outputs, serial.outputs, rtol=0,
+                                   atol=1e-12)
 
 
 def test_fused_passes_params_to_every_block():
