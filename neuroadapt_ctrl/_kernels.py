@@ -79,6 +79,12 @@ def read_only(arrays):
     return arrays
 
 
+def newton_flag(newton):
+    """`iterate`'s `newton` from a bool: True, or None for the fixed point
+    (numba then prunes the Newton branch from a fixed-point loop)."""
+    return True if newton else None
+
+
 def kernel(fun=None, *, cache=True, twin=True):
     """Compile `fun` with numba when it is installed; record its source.
 

@@ -185,7 +185,7 @@ def create_model_following_controller(
     nominal_rhs, nominal_params = nominal_model.updfcn, nominal_model.params
     nw = networks.nweights
     ni = 3 * n + m + nw
-    newton = True if solver == 'newton' else None   # see kernels.iterate
+    newton = _kernels.newton_flag(solver == 'newton')
     constant_G = split.G(0.0, np.zeros(n), {}) if split.G_is_constant else None
     Ginv = NO_INVERSE
     if constant_G is not None and lp is None:

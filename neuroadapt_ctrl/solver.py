@@ -156,7 +156,8 @@ def _solve(G, Ginv, H, V0, tol, maxiter, newton, known):
     folded, layout, tables, objects = _NO_NETWORK
     V, d, k, residual, status, rate = _kernels.plain.iterate(
         G, Ginv, H, V0, folded, float(tol), int(maxiter),
-        True if newton else None, MAX_CONDITION, layout, tables, objects, known, None)
+        _kernels.newton_flag(newton), MAX_CONDITION, layout, tables, objects,
+        known, None)
     return SolveResult(V, known.value(V), int(k), float(residual),
                        SolverStatus(status), float(rate))
 
