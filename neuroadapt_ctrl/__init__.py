@@ -10,7 +10,8 @@ re-exported here, flat, so that ``nac.<name>`` sits beside ``ct.<name>``.
 from . import (basis, networks, model, solver, controller, approximate,
                adaptive_law, nominal, reference, loop, analysis, integrators,
                fused, studies, plots, slack, following, actuator, mrac,
-               allocation, snac, compiled)
+               allocation, snac, compiled, fallback, region,
+               augmentation)
 from . import simulate as _simulate     # the module; nac.simulate is the function
 from . import compilable as _compilable     # the module; likewise
 from .basis import *            # noqa: F401,F403
@@ -37,6 +38,9 @@ from .allocation import *       # noqa: F401,F403
 from .snac import *             # noqa: F401,F403
 from .compilable import *       # noqa: F401,F403
 from .compiled import *         # noqa: F401,F403
+from .fallback import *         # noqa: F401,F403
+from .region import *           # noqa: F401,F403
+from .augmentation import *     # noqa: F401,F403
 
 __version__ = '0.1.0'
 
@@ -44,5 +48,6 @@ __all__ = [name for module in (basis, networks, model, solver, controller,
                                approximate, adaptive_law, nominal, reference,
                                loop, analysis, integrators, fused, _simulate,
                                studies, plots, slack, following, actuator,
-                               mrac, allocation, snac, _compilable, compiled)
+                               mrac, allocation, snac, _compilable, compiled,
+                               fallback, region, augmentation)
            for name in module.__all__]

@@ -55,6 +55,9 @@ TRIG, SINE, POLY, GAUSS, CUSTOM = 0, 1, 2, 3, -1
 #: Solver outcomes (the values of `SolverStatus`)
 CONVERGED, NOT_CONVERGED, SINGULAR, NONFINITE = 0, 1, 2, 3
 
+#: Halvings of a Newton step that does not lower the residual (damping)
+NEWTON_HALVINGS = 8
+
 #: What a non-finite output value is reported as (see `pack_outputs`)
 HUGE = np.finfo(float).max
 
@@ -328,33 +331,38 @@ def finite(v):
 
 @kernel
 def factor_into(values, code, param, z, slope):
-    """Factor vector ``c(z)`` (or ``c'(z)`` when `slope`) of a coded factor,
-    written into `values`; returns its length.
+    """Factor vector ``c((z - offset) / scale)`` (or its derivative in `z`
+    when `slope`) of a coded factor, written into `values`; returns its
+    length.
 
-    `param` is the family's parameter vector: ``[degree]`` (POLY) or
-    ``[width, bias, count, centre_1, ..., centre_count]`` (GAUSS).
+    `param` is ``[offset, scale]`` followed by the family's parameters:
+    ``[degree]`` (POLY) or ``[width, bias, count, centre_1, ...,
+    centre_count]`` (GAUSS).
     """
+    gain = 1.0 / param[1]
+    z = (z - param[0]) * gain
     if code == TRIG or code == SINE:
         values[0] = 0.0 if slope else 1.0
-        values[1] = math.cos(z) if slope else math.sin(z)
+        values[1] = gain * math.cos(z) if slope else math.sin(z)
         if code == SINE:
             return 2
-        values[2] = -math.sin(z) if slope else math.cos(z)
+        values[2] = -gain * math.sin(z) if slope else math.cos(z)
         return 3
     if code == GAUSS:
-        width, bias, count = param[0], int(param[1]), int(param[2])
+        width, bias, count = param[2], int(param[3]), int(param[4])
         if bias:
             values[0] = 0.0 if slope else 1.0
         for k in range(count):
-            offset = (z - param[3 + k]) / width
+            offset = (z - param[5 + k]) / width
             bump = math.exp(-0.5 * offset * offset)
-            values[bias + k] = -offset / width * bump if slope else bump
+            values[bias + k] = -gain * offset / width * bump if slope \
+                else bump
         return bias + count
-    degree = int(param[0])
+    degree = int(param[2])
     power = 1.0
     for k in range(degree + 1):
         if slope:
-            values[k] = k * power if k > 0 else 0.0
+            values[k] = gain * k * power if k > 0 else 0.0
             if k > 0:
                 power *= z
         else:
@@ -367,7 +375,7 @@ def factor_into(values, code, param, z, slope):
 def factor_values(code, param, z, slope):
     """`factor_into` a new array."""
     length = 3 if code == TRIG else 2 if code == SINE else \
-        int(param[1]) + int(param[2]) if code == GAUSS else int(param[0]) + 1
+        int(param[3]) + int(param[4]) if code == GAUSS else int(param[2]) + 1
     values = np.empty(length)
     factor_into(values, code, param, z, slope)
     return values
@@ -375,11 +383,14 @@ def factor_values(code, param, z, slope):
 
 @kernel
 def custom_values(objects, part, row, f, z, slope):
-    """A user factor's values, on the uncompiled path only."""
+    """A user factor's values at ``(z - offset) / scale`` (its derivative
+    in `z` when `slope`), on the uncompiled path only."""
     if objects is None:
         return np.zeros(0)
     factor = objects[part][row][f]
-    values = factor.derivative(z) if slope else factor(z)
+    scaled = (z - factor.offset) / factor.scale
+    values = np.asarray(factor.derivative(scaled), dtype=np.float64) \
+        / factor.scale if slope else factor(scaled)
     return np.asarray(values, dtype=np.float64).reshape(-1)
 
 
@@ -417,7 +428,8 @@ def features_into(out, values, z, part, row, tables, objects):
         value = z[index[part, row, f]]
         if kind == TRIG or kind == SINE:
             # [1, sin z(, cos z)] with no pass through `values`
-            s, c = math.sin(value), math.cos(value)
+            scaled = (value - param[part, row, f, 0]) / param[part, row, f, 1]
+            s, c = math.sin(scaled), math.cos(scaled)
             p = 3 if kind == TRIG else 2
             for j in range(n - 1, -1, -1):
                 a = out[j]
@@ -776,7 +788,19 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
             Jinv = invert(J, max_condition)
             if Jinv.size == 0:      # the Jacobian went singular
                 return V, network, k, size, NOT_CONVERGED, rate
-            V_new = V - matvec(Jinv, equation_residual(G, V, d, H, unmet))
+            step = matvec(Jinv, equation_residual(G, V, d, H, unmet))
+            # damped: where dhat bends, the full step can overshoot to a
+            # larger residual (and plain Newton cycle or diverge); halve it
+            # until the residual falls
+            damping = 1.0
+            for _ in range(NEWTON_HALVINGS):
+                combine_into(V_new, 1.0, V, -damping, step)
+                network_into(network, phi, values, V_new, folded, layout,
+                             tables, objects)
+                d = network if known is None else network + known.value(V_new)
+                if residual_size(G, V_new, d, H, unmet) < size:
+                    break
+                damping *= 0.5
         elif allocator is not None:
             V_new, unmet = allocator.allocate(H - d)
         else:
@@ -789,6 +813,28 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
         network_into(network, phi, values, V, folded, layout, tables, objects)
         d = network if known is None else network + known.value(V)
     return V, network, maxiter, size, NOT_CONVERGED, rate
+
+
+@kernel
+def safe_control(G, Ginv, H, V0, folded, layout, tables, objects, known,
+                 allocator):
+    """The control a failed solve falls back to, and the networks at it.
+
+    ``G V = H`` with the networks off (``dhat = 0``; with a known
+    remainder, that remainder at ``V0``): one linear step, so it exists
+    wherever ``G`` is invertible, and it is the control the loop applies
+    before it has learnt anything (``W = 0``).  It keeps the feedback on
+    the plant's state that ``H`` carries, which the nominal control ``Ud``
+    alone (feedforward from the nominal model) has not.  Where ``G`` is
+    singular (an empty `Ginv` and no allocator): ``V0 = [Ud; 0]``.
+    """
+    V = V0.copy()
+    if allocator is not None:
+        V, _ = allocator.allocate(H if known is None else H - known.value(V0))
+    elif Ginv.size:
+        d = np.zeros(H.size) if known is None else known.value(V0)
+        map_step(Ginv, H, d, V)
+    return V, network_output(V, folded, H.size, layout, tables, objects)
 
 
 @kernel
@@ -823,7 +869,8 @@ def pack_outputs(V, dhat, iterations, residual, status, rate):
 
 @kernel
 def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
-          max_condition, ninputs, layout, tables, objects, known, allocator):
+          fallback, max_condition, ninputs, layout, tables, objects, known,
+          allocator):
     """The model-following controller's outputs from its inputs.
 
     `inputs` is ``[x, xa, xn, un, W]``; ``H`` from `fstar`, `f0` and `K`,
@@ -831,7 +878,8 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
     entries: ``[U; Us]``, or ``U`` alone when over-actuated); an empty
     `Ginv` means: compute `allocation_map` of `G` with the inverse weights
     `winv` here (not needed with an `allocator`).  Never raises: a failure
-    is a status.
+    is a status, with `V` the last iterate, or with `fallback` the
+    `safe_control` (the status still says the solve failed).
     """
     n = fstar.size
     x, xa, xn = inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n]
@@ -841,14 +889,19 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
     H = control_target(fstar, f0, K, x, xa, xn)
     if not (finite(G) and finite(H)):
         return pack_outputs(V0, np.zeros(n), 0, np.inf, NONFINITE, 0.0)
+    folded = fold(x, W, layout, tables, objects)
     if Ginv.size == 0 and allocator is None:
         Ginv = allocation_map(G, winv, max_condition)
         if Ginv.size == 0:
-            return pack_outputs(V0, np.zeros(n), 0, np.inf, SINGULAR, 0.0)
-    folded = fold(x, W, layout, tables, objects)
+            d = network_output(V0, folded, n, layout, tables, objects) \
+                if fallback else np.zeros(n)
+            return pack_outputs(V0, d, 0, np.inf, SINGULAR, 0.0)
     V, d, iterations, residual, status, rate = iterate(
         G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition, layout,
         tables, objects, known, allocator)
+    if fallback and status == NOT_CONVERGED:
+        V, d = safe_control(G, Ginv, H, V0, folded, layout, tables, objects,
+                            known, allocator)
     return pack_outputs(V, d, iterations, residual, status, rate)
 
 
@@ -892,13 +945,13 @@ def record_solve(meta, times, states, residuals, first_state, t, x, residual):
 
 
 @kernel(cache=False)
-def central_difference(f, t, x, steps, eps, params):
-    """``g0 = df/dU (X, 0)`` by central differences, column ``j`` with the
+def central_difference(f, t, x, u0, steps, eps, params):
+    """``g0 = df/dU (X, U0)`` by central differences, column ``j`` with the
     step ``steps[j]`` (``eps e_j``); `f` is ``f(t, x, u, params)``."""
     g0 = np.empty((x.size, steps.shape[0]))
     for j in range(steps.shape[0]):
-        g0[:, j] = (f(t, x, steps[j], params) - f(t, x, -steps[j], params)) \
-            / (2 * eps)
+        g0[:, j] = (f(t, x, u0 + steps[j], params)
+                    - f(t, x, u0 - steps[j], params)) / (2 * eps)
     return g0
 
 

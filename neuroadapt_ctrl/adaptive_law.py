@@ -39,7 +39,8 @@ def projection_bound(bound, size):
 def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
                         emod=0.0, dead_zone=0.0, bound=None,
                         projection_tolerance=0.1, enable_input=False,
-                        compiled=None, name='adaptive_law'):
+                        freeze_input=False, compiled=None,
+                        name='adaptive_law'):
     """Create the adaptive law block, whose states are the weights.
 
     Parameters
@@ -78,6 +79,10 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         Add an input ``adapt`` in [0, 1] that scales every rate: 0 freezes
         the weights, 1 learns (the "enable adaptation" port of MATLAB's
         MRAC block).
+    freeze_input : bool
+        Add an input ``solver_status`` (the controller's): the weights hold
+        while it is non-zero, so that a failed solve, and the safe control
+        applied meanwhile, teach the networks nothing.
     compiled : bool, optional
         Compute the update on the compiled kernels (numba, factors of the
         built-in families).  None (default): when it can; True: raise if
@@ -90,7 +95,8 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
     NonlinearIOSystem
         States and outputs ``W[k]`` (the flat weights, channel after
         channel, see `ChannelNetworks.split`); inputs ``x[i], xa[i], u[j],
-        us[k]`` (and ``adapt`` with `enable_input`).
+        us[k]`` (and ``adapt`` with `enable_input`, ``solver_status`` with
+        `freeze_input`).
 
     Examples
     --------
@@ -121,18 +127,20 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
             f"projection_tolerance: expected values in (0, 1], got "
             f"{projection_tolerance!r}")
     enable_input = flag(enable_input, 'enable_input')
+    freeze_input = flag(freeze_input, 'freeze_input')
     layout, tables, objects = networks.kernel_data(m)
     kernels = _kernels.select(compiled, objects is not None, 'update')
     nw = networks.nweights
     ni = 2 * n + m + ns
     gains = once_per_params(_Gains(defaults, n))
-    update = _WeightUpdate(name, n, nw, ni, enable_input, gains, options,
-                           kernels, layout, tables, objects)
+    update = _WeightUpdate(name, n, nw, ni, enable_input, freeze_input,
+                           gains, options, kernels, layout, tables, objects)
 
     return ct.nlsys(
         update, None, name=name, params=defaults,
         inputs=labels('x', n) + labels('xa', n) + labels('u', m)
-        + labels('us', ns) + (['adapt'] if enable_input else []),
+        + labels('us', ns) + (['adapt'] if enable_input else [])
+        + (['solver_status'] if freeze_input else []),
         states=labels('W', nw), outputs=labels('W', nw))
 
 
@@ -155,13 +163,15 @@ class _Gains:
 class _WeightUpdate:
     """The adaptive law's update function, the weight rates."""
 
-    def __init__(self, name, n, nw, ni, enable_input, gains, options, kernels,
-                 layout, tables, objects):
-        # ni counts x, xa, u, us; input 'adapt' comes after them
-        self.name, self.nw, self.ni = name, nw, ni + enable_input
+    def __init__(self, name, n, nw, ni, enable_input, freeze_input, gains,
+                 options, kernels, layout, tables, objects):
+        # ni counts x, xa, u, us; inputs 'adapt', 'solver_status' follow
+        self.name, self.nw = name, nw
+        self.ni = ni + enable_input + freeze_input
         self.gains, self.options, self.kernels = gains, options, kernels
         self.layout, self.tables, self.objects = layout, tables, objects
         self.enable = ni if enable_input else None
+        self.freeze = self.ni - 1 if freeze_input else None
         self.ix, self.ixa, self.iv = slice(0, n), slice(n, 2 * n), \
             slice(2 * n, ni)
 
@@ -170,8 +180,11 @@ class _WeightUpdate:
         if inputs.shape != (ni,) or W.shape != (nw,):
             raise ct.ControlDimension(
                 f"{self.name}: expected {nw} states and {ni} inputs (x, xa, "
-                f"u, us{'' if self.enable is None else ', adapt'}), got {W.size} and "
-                f"{inputs.size}")
+                f"u, us{'' if self.enable is None else ', adapt'}"
+                f"{'' if self.freeze is None else ', solver_status'}), got "
+                f"{W.size} and {inputs.size}")
+        if self.freeze is not None and inputs[self.freeze] != 0.0:
+            return np.zeros(nw)     # a failed solve teaches nothing
         if self.enable is not None:
             adapt = inputs[self.enable]
             if not 0.0 <= adapt <= 1.0:

@@ -21,13 +21,14 @@ from .solver import (ControlSolveError, SolveHistory, SolverStatus,
 __all__ = ['create_approximate_system', 'FAILURE_POLICIES']
 
 #: What a failed control solve does during a simulation
-FAILURE_POLICIES = ('raise', 'warn', 'ignore')
+FAILURE_POLICIES = ('fallback', 'raise', 'warn', 'ignore')
 # plain ints: enum member lookups are slow in a right-hand side
 CONVERGED, NONFINITE = int(SolverStatus.CONVERGED), int(SolverStatus.NONFINITE)
 SINGULAR = int(SolverStatus.SINGULAR)
 
 
-def create_approximate_system(split, keep_residual=False, on_failure='raise',
+def create_approximate_system(split, keep_residual=False,
+                              on_failure='fallback', virtual_slack=False,
                               name='approximate'):
     """Create the approximate system block.
 
@@ -39,11 +40,17 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
         Add the known non-affine remainder ``f(X,U) - f0 - g0 U``, so the
         approximate system uses ``f(X, U)`` itself and the networks learn
         only the unknown part.
-    on_failure : {'raise', 'warn', 'ignore'}
+    on_failure : {'fallback', 'raise', 'warn', 'ignore'}
         What a failed control solve (the ``solver_status`` input non-zero)
-        does: raise `ControlSolveError` with the time, the state and the
-        cause, warn, or go on with the controller's last iterate.  A
-        non-finite input (the loop has diverged) raises under every policy.
+        does here: nothing under ``'fallback'`` and ``'ignore'`` (the
+        controller's output, the safe control or the last iterate, goes
+        on), raise `ControlSolveError` with the time, the state and the
+        cause, or warn with them.  A non-finite input (the loop has
+        diverged) raises under every policy.
+    virtual_slack : bool
+        Leave the slack term ``C Us`` out: ``Xa' = f0 + g0 U + dhat + (X -
+        Xa)``, the plant's own structure, so the networks learn ``d`` and
+        nothing else (see Notes).  The paper's form (False) keeps it.
     name : str
         System name.
 
@@ -60,6 +67,16 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
     function, because `interconnect` also evaluates outputs with
     provisional inputs while it propagates signals; update functions see
     only the settled ones.
+
+    The slack term: the plant never receives ``C Us``, so in the paper's
+    form the training error is ``e_a' = d - dhat - C Us - e_a``, and a
+    network cannot tell ``d`` from ``-C Us``: where ``C`` has a part in
+    ``range(g0)``, as a designed slack matrix has, a mismatch of a network
+    is absorbed into ``Us`` with ``e_a = 0`` in that channel, and the
+    channels without a network keep an offset ``-C Us``.  With
+    `virtual_slack` the slack controls only shape the control, through the
+    solve, and the training error is the plant's own, ``e_a' = d - dhat -
+    e_a``.
 
     The cause of a failed solve is told apart here: the block keeps a small
     history of the recent solves (time, state, residual),
@@ -90,7 +107,8 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     n, m, ns = split.nstates, split.ninputs, split.nslack
-    update = _ApproximateUpdate(split, keep_residual, on_failure)
+    update = _ApproximateUpdate(split, keep_residual, on_failure,
+                                flag(virtual_slack, 'virtual_slack'))
 
     return ct.nlsys(
         update, None, name=name,
@@ -103,11 +121,13 @@ def create_approximate_system(split, keep_residual=False, on_failure='raise',
 class _ApproximateUpdate:
     """The approximate system's update function, with the failure policy."""
 
-    def __init__(self, split, keep_residual, on_failure):
+    def __init__(self, split, keep_residual, on_failure, virtual_slack=False):
         self.split, self.keep_residual = split, keep_residual
-        self.on_failure = on_failure
+        self.on_failure, self.virtual_slack = on_failure, virtual_slack
         n, m, ns = split.nstates, split.ninputs, split.nslack
         self.ns = ns
+        # the columns of G and entries of V the approximate system applies
+        self.applied = m if virtual_slack else m + ns
         self.ix, self.iu = slice(0, n), slice(n, n + m)
         self.ius = slice(n + m, n + m + ns)
         self.idhat = slice(n + m + ns, 2 * n + m + ns)
@@ -140,11 +160,12 @@ class _ApproximateUpdate:
         elif t != self.history.last_t:
             self.history.record(t, x, inputs[self.istatus + 1])
         if not self.keep_residual:
+            applied = self.applied
             return _kernels.plain.approximate_rate(
                 np.asarray(split.f0(t, x, params), dtype=float),
-                split.G(t, x, params), inputs[self.iu.start:self.ius.stop],
-                dhat, x, xa)
+                np.asarray(split.G(t, x, params))[:, :applied],
+                inputs[self.iu.start:self.iu.start + applied], dhat, x, xa)
         known = split.f(t, x, u, params)
-        if self.ns:
+        if self.ns and not self.virtual_slack:
             known = known + split.slack(t, x, params) @ us
         return known + dhat + (x - xa)

@@ -68,7 +68,49 @@ class Factor:
     #: The kernels' code of the family (`CUSTOM`: evaluated in Python)
     code = CUSTOM
     #: The family's parameter vector in the kernels (see `_kernels`)
-    param = np.zeros(1)
+    param = np.zeros(0)
+    #: Where a basis evaluates the factor it sees ``(z - offset) / scale``
+    offset = 0.0
+    scale = 1.0
+
+    def scaled(self, offset, scale):
+        """This factor of the normalised input ``(z - offset) / scale``.
+
+        A basis evaluates the copy at ``(z - offset) / scale``, so that a
+        signal of 350 K about 340 K with a range of 10 K reaches ``sin``
+        as about 1 (see `OperatingRegion`).
+
+        Parameters
+        ----------
+        offset : float
+            The signal's centre, in its units.
+        scale : float
+            Its half-range (positive), in its units.
+
+        Returns
+        -------
+        Factor
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import neuroadapt_ctrl as nac
+        >>> basis = nac.KroneckerBasis(x={0: nac.TrigFactor().scaled(340, 10)})
+        >>> basis([350.0]).round(4)         # [1, sin 1, cos 1]
+        array([1.    , 0.8415, 0.5403])
+        """
+        scale = positive_float(scale, 'scale')
+        offset = float(as_finite_array(offset, 'offset', ()))
+        copy = object.__new__(type(self))
+        vars(copy).update(vars(self))
+        copy.offset, copy.scale = offset, scale
+        copy.lipschitz = self.lipschitz / scale * self.scale
+        return copy
+
+    def kernel_param(self):
+        """``[offset, scale]`` and the family's `param`: the kernels' row."""
+        return np.concatenate([[self.offset, self.scale],
+                               np.ravel(self.param)])
 
     def __call__(self, z):
         raise NotImplementedError
@@ -77,8 +119,12 @@ class Factor:
         """Derivative ``dc/dz``, same shape as ``self(z)``."""
         raise NotImplementedError
 
+    def _scaling(self):
+        return "" if (self.offset, self.scale) == (0.0, 1.0) else \
+            f".scaled({self.offset:g}, {self.scale:g})"
+
     def __repr__(self):
-        return f"{type(self).__name__}()"
+        return f"{type(self).__name__}(){self._scaling()}"
 
     def __eq__(self, other):
         if type(self) is not type(other) or vars(self).keys() != \
@@ -99,9 +145,11 @@ class _CodedFactor(Factor):
     def _evaluate(self, z, slope):
         z = np.asarray(z, dtype=float)
         if z.ndim == 0:
-            return _kernels.factor_values(self.code, self.param, float(z),
+            return _kernels.factor_values(self.code, self.kernel_param(),
+                                          float(z),
                                           slope)
-        values = [_kernels.factor_values(self.code, self.param, value, slope)
+        param = self.kernel_param()
+        values = [_kernels.factor_values(self.code, param, value, slope)
                   for value in z.ravel().tolist()]
         return np.array(values).reshape(z.shape + (self.size,))
 
@@ -171,7 +219,7 @@ class PolynomialFactor(_CodedFactor):
         self.param = np.array([float(self.degree)])
 
     def __repr__(self):
-        return f"PolynomialFactor({self.degree})"
+        return f"PolynomialFactor({self.degree}){self._scaling()}"
 
 
 class GaussianFactor(_CodedFactor):
@@ -242,7 +290,7 @@ class GaussianFactor(_CodedFactor):
 
     def __repr__(self):
         return (f"GaussianFactor({np.array2string(self.centres, precision=4)},"
-                f" width={self.width:g}, bias={self.bias})")
+                f" width={self.width:g}, bias={self.bias}){self._scaling()}")
 
 
 _NAMED_FACTORS = {'trig': TrigFactor, 'sin': SineFactor}
@@ -327,8 +375,8 @@ def factor_tables(rows):
     """
     width = max([len(items) for row in rows for items in row], default=0)
     shape = (2, len(rows), max(width, 1))
-    nparam = max([np.size(factor.param) for row in rows for items in row
-                  for factor, _ in items], default=1)
+    nparam = max([np.size(factor.param) + 2 for row in rows for items in row
+                  for factor, _ in items], default=2)
     nfactors = np.zeros(shape[:2], dtype=np.int64)
     code = np.zeros(shape, dtype=np.int64)
     param = np.zeros(shape + (nparam,))
@@ -340,7 +388,7 @@ def factor_tables(rows):
             size[part, r] = np.prod([f.size for f, _ in items], dtype=int)
             for f, (factor, i) in enumerate(items):
                 code[part, r, f] = factor.code
-                values = np.ravel(factor.param)
+                values = factor.kernel_param()
                 param[part, r, f, :values.size] = values
                 index[part, r, f] = i
     custom = any(factor.code == CUSTOM for row in rows for items in row

@@ -257,10 +257,20 @@ def _register_wrappers():
     @_rule(_Drift)
     def _drift(fun, what):
         f = form(fun.f, what)
-        return Form(f.pack, template=_template('''
+        u0 = np.ascontiguousarray(fun.zero, dtype=float)
+        if fun.g0 is None:
+            return Form(lambda params: (f.pack(params), u0),
+                        template=_template('''
+                def {name}(t, x, data):
+                    return {model}(t, x, data[1], data[0])
+                '''), calls={'model': f})
+        g0 = form(fun.g0, 'g0')
+        return Form(lambda params: (f.pack(params), u0, g0.pack(params)),
+                    template=_template('''
             def {name}(t, x, data):
-                return {model}(t, x, np.zeros({m}), data)
-            ''', m=int(fun.zero.size)), calls={'model': f})
+                return {model}(t, x, data[1], data[0]) \\
+                    - {g0}(t, x, data[2]) @ data[1]
+            '''), calls={'model': f, 'g0': g0})
 
     @_rule(_Constant)
     def _constant(fun, what):
@@ -273,10 +283,11 @@ def _register_wrappers():
         steps, eps = np.asarray(fun.steps, dtype=float), float(fun.eps)
         difference = Form(None, template=specialised('central_difference',
                                                      'f'), calls={'f': f})
-        return Form(lambda params: (f.pack(params), steps, eps),
+        u0 = np.ascontiguousarray(fun.u0, dtype=float)
+        return Form(lambda params: (f.pack(params), u0, steps, eps),
                     template=_template('''
             def {name}(t, x, data):
-                return {difference}(t, x, data[1], data[2], data[0])
+                return {difference}(t, x, data[1], data[2], data[3], data[0])
             '''), calls={'difference': difference})
 
 
@@ -347,10 +358,11 @@ def _register_blocks():
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, shape)
+                    fun.winv, shape, fun.fallback)
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
-                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape = data
+                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback = \
+                    data
                 n, m, nv, newton = shape
                 if not kernels.finite(u):
                     return kernels.unsolved(u, n, m, nv)
@@ -358,7 +370,8 @@ def _register_blocks():
                 fstar = {model}(t, u[{n2}:{n3}], u[{n3}:{n3m}], pf)
                 return kernels.solve(
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
-                    Ginv, winv, K, tol, maxiter, newton, {max_condition},
+                    Ginv, winv, K, tol, maxiter, newton, fallback,
+                    {max_condition},
                     m, {layout}, {tables}, None, None, None)
             ''', n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
             max_condition=MAX_CONDITION),
@@ -389,11 +402,13 @@ def _register_blocks():
                     kernels.record_solve(meta, times, states, residuals,
                                          first, t, x, inputs[{status} + 1])
                 return kernels.approximate_rate(
-                    {drift}(t, x, p0), {control_map}(t, x, pG),
-                    inputs[{n}:{dhat}], inputs[{dhat}:{status}], x, xa)
+                    {drift}(t, x, p0), {control_map}(t, x, pG)[:, :{applied}],
+                    inputs[{n}:{n} + {applied}], inputs[{dhat}:{status}], x,
+                    xa)
             ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
+                applied=fun.applied,
                 converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
-                stops=fun.on_failure != 'ignore'),
+                stops=fun.on_failure in ('raise', 'warn')),
             calls={'drift': f0, 'control_map': G}, faults=True)
 
     @_rule(_WeightUpdate)
@@ -401,6 +416,7 @@ def _register_blocks():
         _check_kernels(fun)
         n, ni = fun.ix.stop, fun.iv.stop
         enable = fun.enable is not None
+        freeze = fun.freeze if fun.freeze is not None else -1
 
         def pack(params):
             gamma, sigma = fun.gains(params)
@@ -412,7 +428,7 @@ def _register_blocks():
                 adapt = inputs[{ni}] if {enable} else 1.0
                 if not 0.0 <= adapt <= 1.0:
                     fault[0] = 1.0          # the Python path raises
-                if adapt == 0.0:
+                if adapt == 0.0 or ({freeze} >= 0 and inputs[{freeze}] != 0.0):
                     return np.zeros(W.size)
                 x = inputs[:{n}]
                 dW = kernels.weight_rates(
@@ -420,7 +436,8 @@ def _register_blocks():
                     sigma, emod, dead_zone, bound, tolerance, {layout},
                     {tables}, None)
                 return dW * adapt if adapt != 1.0 else dW
-            ''', n=n, n2=2 * n, ni=ni, enable=enable), faults=True,
+            ''', n=n, n2=2 * n, ni=ni, enable=enable, freeze=freeze),
+            faults=True,
             constants={'layout': fun.layout, 'tables': fun.tables})
 
     @_rule(_StateFeedback)

@@ -62,7 +62,7 @@ def check_nominal_model(nominal_model, split):
 def create_model_following_controller(
         nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
         solver='fixed-point', keep_residual=False, compiled=None,
-        allocation=None, name='controller'):
+        allocation=None, fallback=True, name='controller'):
     """Create the model-following controller block.
 
     Parameters
@@ -106,6 +106,13 @@ def create_model_following_controller(
         (``(lower, upper)`` or ``bounds(t, x, params)``; default none).
         Must be None (the default) for square and slack designs, and given
         when over-actuated.  See the module `neuroadapt_ctrl.allocation`.
+    fallback : bool
+        On a failed solve (iteration limit, singular ``G``), output the
+        safe control instead of the last iterate: ``G V = H`` with the
+        networks off, the control the loop applies before it has learnt
+        anything, which keeps the feedback on ``X`` that ``H`` carries
+        (``[Ud; 0]`` where ``G`` is singular).  ``solver_status`` still
+        reports the failure; the adaptive law freezes the weights on it.
     name : str
         System name.
 
@@ -121,8 +128,9 @@ def create_model_following_controller(
     Notes
     -----
     The solve starts from ``V0 = [Ud; 0]``.  It never raises: a failed
-    solve returns its last iterate (``[Ud; 0]`` when ``G`` is singular or
-    an input is not finite) with a non-zero ``solver_status``, and the
+    solve returns the safe control (see `fallback`; without it the last
+    iterate, ``[Ud; 0]`` when ``G`` is singular) and ``[Ud; 0]`` when an
+    input is not finite, with a non-zero ``solver_status``, and the
     approximate system, which sees only consistent inputs, applies the
     failure policy.  Outputs are always finite: a non-finite value is
     reported as the largest float (``solver_residual`` of a solve that
@@ -202,7 +210,8 @@ def create_model_following_controller(
     parse = once_per_params(_Parameters(defaults, n, iterative, nominal_params))
     output = once_per_input(_Solve(   # interconnect asks several times per step
         name, n, m, ns, ni, nominal_rhs, split, constant_G, Ginv, winv, lp,
-        newton, keep_residual, kernels, layout, tables, objects, parse))
+        newton, flag(fallback, 'fallback'), keep_residual, kernels, layout,
+        tables, objects, parse))
 
     return static_system(
         output, name=name, params=defaults,
@@ -247,9 +256,10 @@ class _Solve:
     """The controller's output function: the solve of ``G V = H - dhat``."""
 
     def __init__(self, name, n, m, ns, ni, nominal_rhs, split, constant_G,
-                 Ginv, winv, lp, newton, keep_residual, kernels, layout,
-                 tables, objects, parse):
+                 Ginv, winv, lp, newton, fallback, keep_residual, kernels,
+                 layout, tables, objects, parse):
         self.name, self.n, self.m, self.ns, self.ni = name, n, m, ns, ni
+        self.fallback = fallback
         self.nominal_rhs, self.split = nominal_rhs, split
         self.constant_G, self.Ginv, self.newton = constant_G, Ginv, newton
         self.winv, self.lp = winv, lp
@@ -283,7 +293,7 @@ class _Solve:
             self.lp.at(t, x, np.asarray(G, dtype=float), params)
         return self.kernels.solve(u, fstar, f0, G, self.Ginv, self.winv,
                                   p['K'], p['tol'], p['maxiter'], self.newton,
-                                  MAX_CONDITION, m, self.layout, self.tables,
+                                  self.fallback, MAX_CONDITION, m, self.layout, self.tables,
                                   self.objects, known, allocator)
 
 

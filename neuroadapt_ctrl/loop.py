@@ -14,12 +14,12 @@ import control as ct
 from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._validation import (_short, all_finite, as_finite_array,
-                          block_params, check_state_output, flag, instance_of,
-                          positive_int, system_name)
+                          block_params, check_state_output, choice, flag,
+                          instance_of, positive_int, system_name)
 from .actuator import create_actuator, hedged_model
 from .adaptive_law import create_adaptive_law
 from .allocation import parse_allocation
-from .approximate import create_approximate_system
+from .approximate import FAILURE_POLICIES, create_approximate_system
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
 from .model import ModelSplit, split_model
@@ -63,6 +63,9 @@ adaptive_law : NonlinearIOSystem
         The closed loop as ``ct.interconnect`` wired it, evaluated by
         python-control (settling passes and all): the reference `sys` is
         tested against.
+    design : Design or None
+        The choices `augment` made and why (None for a loop built by
+        `create_adaptive_loop` directly).
 
     Examples
     --------
@@ -91,6 +94,7 @@ adaptive_law : NonlinearIOSystem
     _nominal_wiring: tuple = field(default=(), repr=False)
     diagram: Optional[ct.InterconnectedSystem] = field(default=None,
                                                        repr=False)
+    design: Optional[object] = field(default=None, repr=False)
 
     def nominal_case(self, x0, name='nominal', **others):
         """The nominal controller alone on the plant: the baseline the
@@ -372,8 +376,8 @@ def create_adaptive_loop(
         emod=0.0, dead_zone=0.0, bound=None, projection_tolerance=0.1,
         adaptation_input=False, input_limits=None, hedging=True, tol=1e-10,
         maxiter=100, solver='fixed-point', keep_residual=False,
-        on_failure='raise', compiled=None, sensor=None, allocation=None,
-        dt=None, substeps=4, name='adaptive_loop'):
+        on_failure='fallback', compiled=None, sensor=None, allocation=None,
+        dt=None, substeps=4, virtual_slack=False, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -422,8 +426,14 @@ def create_adaptive_loop(
         0 freezes the weights, 1 learns (``U`` of
         `ct.input_output_response`, after the nominal controller's unfed
         inputs).
-    on_failure : {'raise', 'warn', 'ignore'}
-        See `create_approximate_system`.
+    on_failure : {'fallback', 'raise', 'warn', 'ignore'}
+        What a failed control solve does (see Notes, "A failed solve"):
+        ``'fallback'`` (default) applies the safe control and holds the
+        weights until the solve recovers, the run goes on, and
+        `fallback_report` summarises the events; ``'warn'`` does the same
+        and warns at each; ``'raise'`` stops the run with
+        `ControlSolveError` (the time, the state, the cause); ``'ignore'``
+        applies the last iterate and keeps learning.
     compiled : bool, optional
         Use the compiled kernels (numba) in the controller and the adaptive
         law, by the rule of `create_model_following_controller`: None, where
@@ -448,6 +458,11 @@ def create_adaptive_loop(
     substeps : int
         With `dt`: RK4 steps per sample that integrate the plant, the
         nominal model and other continuous blocks with states.
+    virtual_slack : bool
+        Keep the slack term ``C Us`` out of the approximate system, so the
+        networks learn the plant's uncertainty alone (see
+        `create_approximate_system`); the paper's form (False) keeps it,
+        and then needs a network on every channel the slack acts on.
     name : str
         Name of the closed loop.
 
@@ -466,6 +481,19 @@ def create_adaptive_loop(
     zero-order hold makes the loop first order in `dt`: the sampled
     Van der Pol example's state error against the continuous loop falls by
     2.8 to 2.2 per halving of `dt` from 0.04 to 0.0025 s, towards 2.
+
+    A failed solve: a real controller cannot stop, so by default the
+    controller falls back to the safe control, ``G V = H`` with the
+    networks off, the control the loop applies at ``W = 0`` (``[Ud; 0]``
+    where ``G`` is singular).  It is chosen over the nominal control ``Ud``
+    because ``Ud`` is computed from the nominal model's state: applied
+    alone, it drives the plant open loop, where ``H`` keeps the feedback
+    ``- K (Xa - Xd) - (X - Xa)`` on the plant.  It is chosen over the last
+    good control because that would need a memory the loop's blocks do
+    not have, and a control held while the state moves is no control.  The
+    weights hold meanwhile (the adaptive law reads ``solver_status``), so
+    whatever broke the solve does not grow.  ``solver_status`` is non-zero
+    at every such sample.
 
     Parameters per block: `ct.interconnect` hands every block the union of
     all blocks' params, so a plant and a nominal model that both declare
@@ -576,19 +604,23 @@ def create_adaptive_loop(
             f"reference: expected an InputOutputSystem with no inputs, got "
             f"{reference!r}")
     allocation = parse_allocation(allocation, n, m, input_limits)
+    choice(on_failure, 'on_failure', FAILURE_POLICIES)
+    fallback = on_failure in ('fallback', 'warn')
     controller = create_model_following_controller(
         nominal_view, split, networks, K=K, tol=tol, maxiter=maxiter,
         solver=solver, keep_residual=keep_residual, compiled=compiled,
-        allocation=allocation)
+        allocation=allocation, fallback=fallback)
     solve = controller.outfcn.fun       # the _Solve behind its memo
     approximate = create_approximate_system(
-        split, keep_residual=keep_residual, on_failure=on_failure)
+        split, keep_residual=keep_residual, on_failure=on_failure,
+        virtual_slack=virtual_slack)
     adaptation_input = flag(adaptation_input, 'adaptation_input')
     law = create_adaptive_law(
         networks, m, ns, gamma=gamma, sigma=sigma, emod=emod,
         dead_zone=dead_zone, bound=bound,
         projection_tolerance=projection_tolerance,
-        enable_input=adaptation_input, compiled=compiled)
+        enable_input=adaptation_input, freeze_input=fallback,
+        compiled=compiled)
 
     actuator = None
     if input_limits is not None:
@@ -679,6 +711,8 @@ def create_adaptive_loop(
         connections.append([f"{C}.W", f"{L}.W"])
     connections += [[f"{A}.{label}", f"{C}.{label}"] for label in
                     ('solver_status', 'solver_residual', 'solver_rate')]
+    if fallback:
+        connections.append([f"{L}.solver_status", f"{C}.solver_status"])
     sources = {label: N for label in nx}
     if reference is not None:
         sources.update({label: R for label in reference.output_labels})

@@ -218,11 +218,14 @@ class ModelSplit:
                             'f(t, x, u, params)', (self.nstates,))
 
 
-def split_model(sys, slack=None, g0=None, eps=1e-6):
-    """Split a known model, given as a python-control system, at ``U = 0``.
+def split_model(sys, slack=None, g0=None, eps=1e-6, u0=None):
+    """Split a known model, given as a python-control system, at ``U = 0``
+    or at an operating input ``U0``.
 
     ``f0(X) = f(X, 0)`` and ``g0(X) = df/dU(X, 0)`` (paper eq. 24); the
     derivative is the user's `g0` if given, otherwise central differences.
+    At ``U0``, the affine expansion there: ``g0(X) = df/dU(X, U0)`` and
+    ``f0(X) = f(X, U0) - g0(X) U0``.
 
     Parameters
     ----------
@@ -234,7 +237,12 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     g0 : array_like or callable, optional
         Analytic ``g0(t, x, params)``, or a constant matrix.
     eps : float
-        Central-difference step for ``g0``.
+        Central-difference step for ``g0`` (relative to ``max(1, |U0|)``).
+    u0 : array_like, optional
+        The operating input (default zero): where the model is split.  Give
+        it where ``f`` has no derivative at ``U = 0`` (a plant that clips
+        its inputs at 0), or where the plant works far from ``U = 0`` (a
+        hover thrust), so the affine part is the slope where it operates.
 
     Returns
     -------
@@ -262,24 +270,35 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     array([[0.],
            [1.]])
     """
-    f, g0 = known_model(sys, g0, eps)
-    f0 = _Drift(f, np.zeros(sys.ninputs))
+    u0 = operating_input(u0, sys)
+    f, g0 = known_model(sys, g0, eps, u0)
+    f0 = _Drift(f, u0, g0 if np.any(u0) else None)
     return ModelSplit(f0, g0, sys.nstates, sys.ninputs, slack=slack, f=f)
 
 
-def known_model(sys, g0=None, eps=1e-6):
-    """``f(t, x, u, params)`` of a python-control system, and its ``g0``.
-
-    ``g0`` is the user's, or central differences of ``f`` at ``U = 0``
-    with step `eps`; see `split_model`.
-    """
+def operating_input(u0, sys):
+    """`u0` as the finite input vector of `sys` (zero when None)."""
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
         raise ct.ControlArgument(
             f"sys: expected a continuous-time NonlinearIOSystem, got {sys!r}")
-    eps = positive_float(eps, 'eps')
+    if u0 is None:
+        return np.zeros(sys.ninputs)
+    return as_finite_array(u0, 'u0', (sys.ninputs,)).astype(float)
+
+
+def known_model(sys, g0=None, eps=1e-6, u0=None):
+    """``f(t, x, u, params)`` of a python-control system, and its ``g0``.
+
+    ``g0`` is the user's, or central differences of ``f`` at ``U0`` (zero
+    by default) with step `eps` relative to ``max(1, |U0|)``; see
+    `split_model`.
+    """
+    u0 = operating_input(u0, sys)
+    eps = positive_float(eps, 'eps') * max(1.0, float(np.max(np.abs(u0),
+                                                             initial=0.0)))
     f = _KnownModel(sys.updfcn, once_per_params(_Merged(sys.params)))
     if g0 is None:
-        g0 = _ControlMap(f, eps * np.eye(sys.ninputs), eps)
+        g0 = _ControlMap(f, eps * np.eye(sys.ninputs), eps, u0)
     return f, g0
 
 
@@ -315,13 +334,18 @@ class _KnownModel:
 
 
 class _Drift:
-    """``f0(t, x, params) = f(t, x, 0, params)``."""
+    """``f0(t, x, params) = f(t, x, U0, params) - g0(t, x, params) U0``: the
+    drift of the affine expansion at the operating input `u0` (`g0` None
+    when ``U0 = 0``)."""
 
-    def __init__(self, f, zero):
-        self.f, self.zero = f, zero
+    def __init__(self, f, u0, g0=None):
+        self.f, self.zero, self.g0 = f, u0, g0
 
     def __call__(self, t, x, params):
-        return self.f(t, x, self.zero, params)
+        value = self.f(t, x, self.zero, params)
+        if self.g0 is None:
+            return value
+        return value - np.asarray(self.g0(t, x, params)) @ self.zero
 
 
 #: A column of g0 at most this (relative to max(1, |G|)) counts as zero
@@ -329,15 +353,15 @@ _ZERO_COLUMN = 1e-8
 
 
 class _ControlMap:
-    """``g0(t, x, params)``: central differences of ``f`` at ``U = 0``."""
+    """``g0(t, x, params)``: central differences of ``f`` at ``U = U0``."""
 
-    def __init__(self, f, steps, eps):
-        self.f, self.steps, self.eps = f, steps, eps
+    def __init__(self, f, steps, eps, u0):
+        self.f, self.steps, self.eps, self.u0 = f, steps, eps, u0
 
     def __call__(self, t, x, params):
         return _kernels.plain.central_difference(
-            self.f, t, np.asarray(x, dtype=float), self.steps, self.eps,
-            params)
+            self.f, t, np.asarray(x, dtype=float), self.u0, self.steps,
+            self.eps, params)
 
     def check_one_sided(self, t, x, params):
         """Raise when the forward and backward differences at ``U = 0``
@@ -350,24 +374,28 @@ class _ControlMap:
         the step, lies between the two for curvatures below about
         ``1 / sqrt(eps)`` (1000 at the default step).
         """
-        f, eps = self.f, self.eps
-        base = f(t, x, np.zeros(len(self.steps)), params)
+        f, eps, u0 = self.f, self.eps, self.u0
+        base = f(t, x, u0, params)
         noise = 100 * np.finfo(float).eps * (1 + np.max(np.abs(base))) / eps
         for j, h in enumerate(self.steps):
-            forward = (f(t, x, h, params) - base) / eps
-            backward = (base - f(t, x, -h, params)) / eps
+            forward = (f(t, x, u0 + h, params) - base) / eps
+            backward = (base - f(t, x, u0 - h, params)) / eps
             jump = np.max(np.abs(forward - backward))
             slope = max(np.max(np.abs(forward)), np.max(np.abs(backward)))
             if jump > np.sqrt(eps) * (1 + slope) + noise:
+                at = "U = 0" if not np.any(u0) else \
+                    f"U = {np.array2string(u0, precision=4)}"
                 raise ct.ControlArgument(
-                    f"g0: split_model's central difference at U = 0 is no "
+                    f"g0: split_model's central difference at {at} is no "
                     f"derivative of the model at X = "
                     f"{np.array2string(np.asarray(x), precision=4)}: for "
                     f"input u[{j}] the forward difference is "
                     f"{np.array2string(forward, precision=4)} and the "
                     f"backward {np.array2string(backward, precision=4)}, so "
-                    f"f is not differentiable at U = 0 (does the model clip "
-                    f"its inputs, or have a deadzone or |u| there?); pass "
+                    f"f is not differentiable at {at} (does the model clip "
+                    f"its inputs, or have a deadzone or |u| there?); split "
+                    f"it where the plant operates, split_model(sys, u0=...) "
+                    f"(the input that holds its operating point), or pass "
                     f"the derivative you mean: split_model(sys, g0=...)")
 
 

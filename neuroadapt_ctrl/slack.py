@@ -135,7 +135,7 @@ def _poles(values):
 class _Known:
     """The known model ``f``, ``g0`` and sizes, from a system or a split."""
 
-    def __init__(self, model, g0, eps, params):
+    def __init__(self, model, g0, eps, params, u0=None):
         self.eps = positive_float(eps, 'eps')
         if params is not None and not isinstance(params, dict):
             raise ct.ControlArgument(
@@ -152,7 +152,10 @@ class _Known:
                 lambda t, x, u, p: model.f0(t, x, p) + model.g0(t, x, p) @ u)
             self.slack = model.slack
         elif isinstance(model, ct.NonlinearIOSystem):
-            self.f, g0 = known_model(model, g0, eps)
+            # g0 where the model operates: a model that clips its inputs
+            # at U = 0 has no derivative there
+            self.f, g0 = known_model(model, g0, eps, None if u0 is None else
+                                     _vector(u0, 'u0', model.ninputs))
             self.n, self.m = model.nstates, model.ninputs
             self.g0, _ = _constant_or_callable(g0, 'g0', (self.n, self.m))
             self.slack = None
@@ -212,6 +215,7 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
         split of it (its own slack is ignored).
     x0, u0 : array_like
         Operating point (state and control); scalars broadcast.  Default 0.
+        ``g0`` of a system is taken at `u0` (`split_model`'s ``u0``).
     poles : array_like, optional
         The ``n - m`` slack poles, negative real parts (complex ones in
         conjugate pairs).  Default `default_poles`: ``-r``, ``-1.25 r``,
@@ -257,7 +261,7 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
     >>> design.slack_poles[0].round(6), design.ok
     (array([-1.]), True)
     """
-    known = _Known(model, g0, eps, params)
+    known = _Known(model, g0, eps, params, u0)
     n, m, ns = known.n, known.m, known.n - known.m
     x0 = _vector(x0, 'x0', n)
     u0 = _vector(u0, 'u0', m)

@@ -242,3 +242,50 @@ def test_gaussian_factors_in_a_controller(compiled):
         xtol=1e-15)
     assert y[-2] == 0
     np.testing.assert_allclose(y[0], u, atol=1e-9)
+
+
+class _Bumps(nac.Factor):
+    """A factor of one's own: [1, exp(-z^2)]."""
+    size, lipschitz, bound = 2, 1.0, np.sqrt(2)
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.ones_like(z), np.exp(-z ** 2)], axis=-1)
+
+    def derivative(self, z):
+        z = np.asarray(z, dtype=float)
+        return np.stack([np.zeros_like(z), -2 * z * np.exp(-z ** 2)], axis=-1)
+
+
+@pytest.mark.parametrize("factor", [
+    nac.TrigFactor(), nac.SineFactor(), nac.PolynomialFactor(2),
+    nac.GaussianFactor([-1.0, 0.5], 0.7), _Bumps()])
+def test_a_scaled_factor_sees_the_normalised_input(factor):
+    # 350 K about 340 K with a half-range of 20 K is 0.5 to the factor
+    scaled = factor.scaled(340.0, 20.0)
+    z = np.array([350.0, 330.0])
+    basis = nac.KroneckerBasis(x={0: scaled, 1: factor})
+    x = np.array([[350.0, 0.5], [330.0, -0.5]])
+    expected = [np.kron(factor((z[k] - 340) / 20), factor(x[k, 1]))
+                for k in range(2)]
+    np.testing.assert_allclose(basis(x), expected, atol=1e-14)
+    # the control part of a basis: its jacobian is by the chain rule
+    control = nac.KroneckerBasis(u={0: scaled})
+    h = 1e-4
+    numeric = (control.control_features(u=[350.0 + h])
+               - control.control_features(u=[350.0 - h])) / (2 * h)
+    np.testing.assert_allclose(control.control_jacobian(u=[350.0])[:, 0],
+                               numeric, atol=1e-9)
+    if factor.code != nac.Factor.code:      # the coded families: also direct
+        np.testing.assert_allclose(scaled(350.0), factor(0.5), atol=1e-15)
+        np.testing.assert_allclose(scaled.derivative(350.0),
+                                   factor.derivative(0.5) / 20, atol=1e-15)
+    assert scaled.lipschitz == factor.lipschitz / 20
+    assert (factor.offset, factor.scale) == (0.0, 1.0)      # a copy
+
+
+def test_a_scale_must_be_positive():
+    with pytest.raises(ct.ControlArgument, match="scale"):
+        nac.TrigFactor().scaled(0.0, 0.0)
+    with pytest.raises(ct.ControlArgument, match="offset"):
+        nac.TrigFactor().scaled(np.nan, 1.0)

@@ -226,17 +226,18 @@ def test_approximate_system_keeps_residual():
 ])
 def test_approximate_system_failure_policy(status, match):
     inputs = [1.0, 2.0, 0.3, 0.1, 0.0, 0.0, int(status), 1e-3, 0.5]
-    strict = nac.create_approximate_system(vdp_split())
+    strict = nac.create_approximate_system(vdp_split(), on_failure='raise')
     with pytest.raises(nac.ControlSolveError, match=match):
         strict.dynamics(1.5, [0.0, 0.0], inputs)
     warn = nac.create_approximate_system(vdp_split(), on_failure='warn')
     with pytest.warns(RuntimeWarning, match=match):
         warn.dynamics(1.5, [0.0, 0.0], inputs)
-    quiet = nac.create_approximate_system(vdp_split(), on_failure='ignore')
-    assert np.all(np.isfinite(quiet.dynamics(1.5, [0.0, 0.0], inputs)))
+    for policy in ('ignore', 'fallback'):     # the default: no word here
+        quiet = nac.create_approximate_system(vdp_split(), on_failure=policy)
+        assert np.all(np.isfinite(quiet.dynamics(1.5, [0.0, 0.0], inputs)))
 
 
-@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore'])
+@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore', 'fallback'])
 def test_non_finite_input_raises_under_every_policy(policy):
     inputs = [1.0, 2.0, 0.3, 0.1, 0.0, 0.0, int(nac.SolverStatus.NONFINITE),
               0, 0]

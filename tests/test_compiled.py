@@ -136,7 +136,7 @@ def test_a_failed_solve_raises_the_python_paths_error(gamma, cause):
         plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
         nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'},
                                                 u={0: 'trig'})]),
-        gamma=gamma)
+        gamma=gamma, on_failure='raise')
     T = np.arange(0, 10, 0.01)
     X0 = loop.initial_state([1.0])
     with pytest.raises(nac.ControlSolveError, match=cause) as python:

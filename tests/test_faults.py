@@ -32,6 +32,7 @@ def double_integrator(name, prefix, output=None, extra=None):
 def loop_on(plant, nominal=None, **options):
     nominal = nominal or double_integrator('nominal_model', 'xn')
     options.setdefault('slack', [[1.0], [0.0]])
+    options.setdefault('on_failure', 'raise')     # these test its messages
     return nac.create_adaptive_loop(
         plant, nominal, nac.create_lqr_controller(nominal, Q=np.eye(2), R=1),
         nac.ChannelNetworks(nac.KroneckerBasis(x={0: 'trig'}), nstates=2),
@@ -172,6 +173,7 @@ def scalar(name, prefix, extra=None):
 
 def scalar_loop(basis, extra=None, **options):
     """A scalar loop: model ``x' = u``, nominal control ``un = -xn``."""
+    options.setdefault('on_failure', 'raise')     # these test its messages
     return nac.create_adaptive_loop(
         scalar('plant', 'x', extra), scalar('nominal_model', 'xn'),
         ct.nlsys(None, lambda t, x, u, p: -u, inputs=['xn[0]'],
@@ -286,7 +288,7 @@ def test_g0_losing_a_column_during_the_run_names_g0():
         double_integrator('plant', 'x'), nominal,
         nac.create_lqr_controller(nominal, Q=np.eye(2), R=1),
         nac.ChannelNetworks(nac.KroneckerBasis(x={0: 'trig'}), nstates=2),
-        split=split)
+        split=split, on_failure='raise')
     with pytest.raises(nac.ControlSolveError,
                        match=r"G became ill-conditioned along the trajectory: "
                        r"g0: column 0 of g0\(X\) \(input u\[0\]\) is zero"):

@@ -98,7 +98,7 @@ def test_nominal_controllers_swap_without_touching_adaptive_blocks():
 
 
 def test_failed_solve_raises_with_time_and_state():
-    loop = vdp_loop(maxiter=1, tol=1e-14)
+    loop = vdp_loop(maxiter=1, tol=1e-14, on_failure='raise')
     with pytest.raises(nac.ControlSolveError,
                        match=r"at t = .*, X = .*: the control solve did not"):
         ct.input_output_response(loop.sys, np.linspace(0, 5, 11), 0,
@@ -194,6 +194,7 @@ def diverging_loop(on_failure):
     ('raise', "the control solve did not converge: the loop is diverging"),
     ('warn', "the loop has diverged"),
     ('ignore', "the loop has diverged"),
+    ('fallback', "the loop has diverged"),
 ])
 def test_divergence_is_announced_under_every_policy(policy, match, fused):
     loop = diverging_loop(policy)
@@ -238,7 +239,7 @@ def test_sensor_block_feeds_the_adaptive_blocks():
                             name='sensor'))
 
 
-@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore'])
+@pytest.mark.parametrize("policy", ['raise', 'warn', 'ignore', 'fallback'])
 def test_slack_turning_singular_during_the_run(policy):
     # C(X) = [-10 max(x1 - 0.5, 0), 10]: G = [[0, c1], [g, 10]] is singular
     # once x1 < 0.5, which the Van der Pol loop reaches within 3 s.  The

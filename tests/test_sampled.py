@@ -66,10 +66,14 @@ def test_adaptive_law_takes_an_euler_step():
     loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, sigma=0.0,
                                     dt=h)
     W = np.array([0.1, 0.2, 0.3])
-    # x = 0, xa = -1 (e = 1), u = 0: W' = 2 * [1, sin 0, cos 0]
-    np.testing.assert_allclose(loop.adaptive_law.dynamics(0.0, W, [0, -1, 0]),
+    # x = 0, xa = -1 (e = 1), u = 0, the solve converged (status 0):
+    # W' = 2 * [1, sin 0, cos 0]
+    law = loop.adaptive_law
+    np.testing.assert_allclose(law.dynamics(0.0, W, [0, -1, 0, 0]),
                                W + h * 2.0 * np.array([1.0, 0.0, 1.0]),
                                rtol=1e-14)
+    # a failed solve (status 1) holds the weights
+    np.testing.assert_array_equal(law.dynamics(0.0, W, [0, -1, 0, 1]), W)
 
 
 def test_every_block_and_the_loop_are_discrete_at_dt():

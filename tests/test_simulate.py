@@ -236,7 +236,8 @@ def failing_loops():
         (diverging_loop('raise'), "the control solve did not converge"),
         (diverging_loop('ignore'), "the loop has diverged"),
         (nac.create_adaptive_loop(vdp.create_plant(), maxiter=1, tol=1e-14,
-                                  **blocks), "the control solve did not"),
+                                  on_failure='raise', **blocks),
+         "the control solve did not"),
         (nac.create_adaptive_loop(nan_plant(), **blocks),
          "plant's update function returned non-finite values"),
     ]

@@ -118,7 +118,8 @@ def test_an_unstable_slack_pole_warns_and_its_failure_names_the_slack():
              vdp.create_nominal_controller(nominal), vdp.create_networks()]
     with pytest.warns(UserWarning, match=r"slack: C puts a slack pole at 1 "
                       r"at X = 0, U = 0 .* grows .*nac.design_slack"):
-        loop = nac.create_adaptive_loop(*build, slack=[[10.0], [10.0]])
+        loop = nac.create_adaptive_loop(*build, slack=[[10.0], [10.0]],
+                                        on_failure='raise')
     with pytest.raises(nac.ControlSolveError,
                        match=r"or the slack matrix: where a slack pole of C "
                        r"is not stable .*nac.score_slack"):

@@ -20,7 +20,8 @@ def small_sweep(executor=None):
     # random initial states per grid point
     return nac.sweep(
         van_der_pol.scenario,
-        {'maxiter': [1, 100], 'tol': [1e-12], 'x1': stats.uniform(0.5, 1.0),
+        {'maxiter': [1, 100], 'tol': [1e-12], 'on_failure': ['raise'],
+         'x1': stats.uniform(0.5, 1.0),
          'x2': lambda rng: rng.normal()},
         METRICS, TIMEPTS, runs=2, seed=7, executor=executor, keep=['x[0]'])
 

@@ -1,0 +1,284 @@
+"""One call: the adaptive loop for a plant, every choice made by a stated rule.
+
+`augment` takes what a user has (the plant, the nominal model, the nominal
+controller, where the loop will run) and makes the choices the factories
+leave open, each by a rule it reports:
+
+- the operating region: a run of the nominal loop (or the user's);
+- the split of the model at the operating input, not at ``U = 0``;
+- a network only on the channels the control reaches (rows of ``g0``): on
+  a kinematic row (``x_i' = x_j``) or a channel no control acts on, what a
+  network learns cannot be cancelled, and its weights only grow;
+- factors of the states normalised by the region, of the controls only
+  where the model is not affine in them;
+- the gains from the nominal loop's own rates, in the region's units.
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import control as ct
+
+from ._validation import as_finite_array, instance_of
+from .basis import KroneckerBasis, SineFactor, TrigFactor
+from .loop import create_adaptive_loop
+from .model import known_model, split_model
+from .networks import ChannelNetworks
+from .region import OperatingRegion, nominal_loop, nominal_region
+from .slack import design_slack
+
+__all__ = ['augment', 'Design']
+
+#: A row of g0 (in the region's units) below this share of the largest is
+#: no control path
+REACH = 1e-6
+#: A channel whose remainder f - f0 - g0 U is beyond this share of g0 U over
+#: the region is not affine in the control
+AFFINE = 1e-3
+#: Kronecker products of [1, sin, cos] on up to this many states (3**n
+#: terms per channel), of [1, sin] beyond
+TRIG_STATES = 4
+
+
+@dataclass(frozen=True)
+class Design:
+    """The choices `augment` made, and why.  Printing it gives the report.
+
+    Parameters
+    ----------
+    region : OperatingRegion
+    networks_on : tuple of int
+        The channels with a network.
+    affine : tuple of bool
+        Per channel with a network: whether the model is affine in the
+        control there (then the network takes no control factors).
+    follow : tuple of int
+        The states the loop must make follow.
+    K, gamma : float
+        The gains.
+    slack_poles : ndarray or None
+        The slack poles placed (fewer controls than states).
+    lines : tuple of str
+        The report, a line per choice.
+    """
+
+    region: OperatingRegion
+    networks_on: tuple
+    affine: tuple
+    follow: tuple
+    K: float
+    gamma: float
+    slack_poles: object
+    lines: tuple
+
+    def __str__(self):
+        return "\n".join(self.lines)
+
+
+def _rates(nominal_model, nominal_controller, region, params):
+    """|Re| of the nominal closed loop's poles at the region's centre."""
+    loop = nominal_loop(nominal_model, nominal_controller)
+    n = nominal_model.nstates
+    x = np.concatenate([region.x_centre, np.zeros(loop.nstates - n)])
+    try:
+        A = loop.linearize(x, np.zeros(loop.ninputs), params=params or {}).A
+        rates = np.abs(np.linalg.eigvals(A).real)
+    except Exception:   # noqa: BLE001 - no linearisation: no rate rule
+        return None
+    rates = rates[np.isfinite(rates) & (rates > 0)]
+    return rates if rates.size else None
+
+
+def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
+            region=None, follow=None, K=None, gamma=None, params=None,
+            **options):
+    """The adaptive loop of a plant, each choice made by a stated rule.
+
+    Parameters
+    ----------
+    plant, nominal_model, nominal_controller : InputOutputSystem
+        As for `create_adaptive_loop`.
+    x0 : array_like
+        The initial state the loop will start from.
+    timepts : array_like
+        The time points it will run over.
+    U : array_like
+        The loop's inputs over `timepts` (a desired trajectory, held
+        commands), as for ``ct.input_output_response``.
+    region : OperatingRegion or (x_bounds, u_bounds), optional
+        Where the loop works; default: what the nominal loop covers from
+        `x0` over `timepts` with `U` (`nominal_region`).
+    follow : array_like of int, optional
+        The states that must follow the nominal model (default: all).  A
+        state whose difference the plant physically needs (an actuator
+        deflection, a concentration that physics sets) need not.
+    K, gamma : float, optional
+        The following gain and the learning rate; default by the rules in
+        Notes.
+    params : dict, optional
+        Parameters for the nominal run and the linearisation.
+    **options
+        Passed to `create_adaptive_loop` (``sigma``, ``on_failure``,
+        ``input_limits``, ...).
+
+    Returns
+    -------
+    AdaptiveLoop
+        With ``.design``, the `Design` (print it for the report).
+
+    Notes
+    -----
+    The rules:
+
+    - Region: the box of the nominal run's ``xn`` and ``un``, each signal
+      scaled by its half-range (at least a tenth of its size).
+    - Split: at the operating input, the centre of the region's controls
+      (`split_model` with ``u0``): where the plant works, and where a model
+      that clips at ``U = 0`` is differentiable.
+    - Networks: channel ``i`` gets one when row ``i`` of ``g0`` reaches it
+      somewhere in the region (above `REACH` of the largest row, in the
+      region's units).  Its factors are ``[1, sin, cos]`` (``[1, sin]``
+      beyond `TRIG_STATES` states) of every state normalised by the region;
+      control factors only when the model is not affine in the control in
+      that channel (its remainder beyond `AFFINE` of ``g0 U``).
+    - ``K``: the median rate of the nominal closed loop's poles (1 when it
+      has none): the plant is pulled onto the model at the model's pace.
+    - ``gamma``: the weights' error dynamics in the normalised units have
+      the natural rate ``sqrt(gamma |Phi|^2)``; ``gamma = (4 K)^2 /
+      |Phi|^2`` at the region's centre sets it four times faster than
+      ``K``, so the networks learn faster than the loop moves.
+    - Slack (fewer controls than states): `design_slack` at the centre,
+      its poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
+      model's fastest instability.
+
+    Examples
+    --------
+    The Van der Pol plant, augmenting an LQR designed on its model:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> nominal = vdp.create_nominal_model()
+    >>> lqr = vdp.create_nominal_controller(nominal)
+    >>> T = np.linspace(0, 15, 1501)
+    >>> loop = nac.augment(vdp.create_plant(), nominal, lqr, [1.0, 1.0], T)
+    >>> print(loop.design)                          # doctest: +ELLIPSIS
+    region: ...
+    >>> resp = nac.simulate(loop.sys, T, 0, loop.initial_state([1.0, 1.0]))
+    >>> alone = loop.nominal_case([1.0, 1.0]).simulate(T)
+    >>> err = abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))[:, -500:]
+    >>> bool(err.max() < abs(nac.signals(alone, 'x')[:, -500:]).max())
+    True
+    """
+    for sys, name in ((plant, 'plant'), (nominal_model, 'nominal_model'),
+                      (nominal_controller, 'nominal_controller')):
+        instance_of(sys, ct.InputOutputSystem, name)
+    n, m = nominal_model.nstates, nominal_model.ninputs
+    x0 = as_finite_array(x0, 'x0', (n,))
+    lines = []
+    if region is None:
+        region = nominal_region(nominal_model, nominal_controller, x0,
+                                timepts, U, params)
+        lines.append("region: the nominal loop's run from x0 (centre, "
+                     "half-range per signal)")
+    elif not isinstance(region, OperatingRegion):
+        region = OperatingRegion.from_bounds(*region)
+        lines.append("region: as given")
+    else:
+        lines.append("region: as given")
+    lines += [f"  x[{i}]: {c:.4g} +- {s:.3g}" for i, (c, s) in
+              enumerate(zip(region.x_centre, region.x_scale))]
+    lines += [f"  u[{j}]: {c:.4g} +- {s:.3g}" for j, (c, s) in
+              enumerate(zip(region.u_centre, region.u_scale))]
+    lines += [f"  note: {note}" for note in region.notes]
+
+    # the known model's affine expansion at the operating input
+    u0 = region.u_centre
+    p = dict(params or {})
+    f, g0 = known_model(nominal_model, None, 1e-6, u0)
+    g0.check_one_sided(0.0, region.x_centre, p)
+    lines.append(f"split: f0 + g0 U at the operating input U0 = "
+                 f"{np.array2string(u0, precision=4)} (the region's centre)")
+
+    # which channels the control reaches, and where it is affine in it
+    points = region.samples()
+    reach, remainder, linear = np.zeros(n), np.zeros(n), np.zeros(n)
+    for x, u in zip(points[:, :n], points[:, n:]):
+        B = np.asarray(g0(0.0, x, p), dtype=float)
+        # each row's pull in the region's units: per unit of u's range,
+        # in units of x's range per unit time
+        reach = np.maximum(reach, np.abs(
+            B * region.u_scale / region.x_scale[:, None]).max(axis=1))
+        rest = f(0.0, x, u, p) - f(0.0, x, u0, p) - B @ (u - u0)
+        remainder = np.maximum(remainder, np.abs(rest) / region.x_scale)
+        linear = np.maximum(linear, np.abs(B @ (u - u0)) / region.x_scale)
+    on = tuple(int(i) for i in np.flatnonzero(reach > REACH * reach.max()))
+    affine = tuple(bool(remainder[i] <= AFFINE * max(linear[i], 1e-300))
+                   for i in on)
+    for i in range(n):
+        if i in on:
+            kind = "affine in U" if affine[on.index(i)] else \
+                "not affine in U: control factors too"
+            lines.append(f"x[{i}]: a network (the control reaches it; "
+                         f"{kind})")
+        else:
+            lines.append(f"x[{i}]: no network (no control reaches it: row "
+                         f"{i} of g0 is zero over the region, so what a "
+                         f"network learnt there could not be cancelled)")
+    if not on:
+        raise ct.ControlArgument(
+            "nominal_model: g0 is zero over the region; no control reaches "
+            "any state")
+
+    family = TrigFactor if n <= TRIG_STATES else SineFactor
+    state_factors = {j: family().scaled(region.x_centre[j], region.x_scale[j])
+                     for j in range(n)}
+    bases = [None] * n
+    for i, is_affine in zip(on, affine):
+        controls = None if is_affine else {
+            j: family().scaled(region.u_centre[j], region.u_scale[j])
+            for j in range(m)}
+        bases[i] = KroneckerBasis(x=state_factors, u=controls)
+    networks = ChannelNetworks(bases)
+
+    # gains from the nominal loop's rates
+    rates = _rates(nominal_model, nominal_controller, region, params)
+    if K is None:
+        K = float(np.median(rates)) if rates is not None else 1.0
+        lines.append(f"K = {K:.3g}: the median rate of the nominal loop's "
+                     f"poles" if rates is not None else
+                     "K = 1: the nominal loop has no linearisation")
+    if gamma is None:
+        phi = networks.bases[on[0]](region.x_centre,
+                                    u=region.u_centre if m else None)
+        gamma = float((4 * K) ** 2 / max(float(phi @ phi), 1.0))
+        lines.append(f"gamma = {gamma:.3g}: learning four times faster than "
+                     f"K (|Phi|^2 = {float(phi @ phi):.3g} at the centre)")
+    slack_poles = None
+    if n > m:
+        A = np.asarray(nominal_model.linearize(
+            region.x_centre, u0, params=p).A)
+        rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
+        poles = -rate * (1 + 0.25 * np.arange(n - m))
+        design = design_slack(nominal_model, x0=region.x_centre, u0=u0,
+                              poles=poles, params=p)
+        slack_poles, C = design.slack_poles[0], design.C
+        lines.append(f"slack: {n - m} slack pole(s) at "
+                     f"{np.array2string(slack_poles.real, precision=3)}")
+    follow = tuple(range(n)) if follow is None else tuple(
+        int(i) for i in np.atleast_1d(follow))
+    if any(not 0 <= i < n for i in follow):
+        raise ct.ControlArgument(
+            f"follow: expected state indices in [0, {n}), got {follow}")
+    lines.append(f"follow: x{list(follow)}")
+    if m > n:
+        options.setdefault('allocation', 'min-norm')
+    split = split_model(nominal_model, slack=C if n > m else None, u0=u0)
+    if n > m:
+        options.setdefault('virtual_slack', True)
+    loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
+                                networks, split=split, K=K, gamma=gamma,
+                                **options)
+    return replace(loop, design=Design(region, on, affine, follow, K, gamma,
+                                       slack_poles, tuple(lines)))

@@ -1,0 +1,194 @@
+"""The operating region: where the loop works, signal by signal.
+
+A centre and a half-range per state and per control, in the signals' own
+units.  The networks' factors see each signal normalised by it,
+``(z - centre) / scale``, so that a basis and a learning rate mean the same
+for a plant in kelvins as for one in metres.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import control as ct
+
+from ._signals import labels
+from ._validation import as_finite_array
+
+__all__ = ['OperatingRegion', 'nominal_region']
+
+#: A signal that barely moves is scaled by this share of its size at least
+SIZE_SHARE = 0.1
+
+
+@dataclass(frozen=True)
+class OperatingRegion:
+    """Centres and half-ranges of the states and the controls.
+
+    Parameters
+    ----------
+    x_centre, x_scale : ndarray
+        Per state: the centre and the half-range (positive), its units.
+    u_centre, u_scale : ndarray
+        Per control, likewise.
+    notes : tuple of str
+        How the scales were found where a rule had to choose.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> region = nac.OperatingRegion.from_bounds(
+    ...     x=([340.0, 0.0], [360.0, 2.0]), u=([0.0], [10.0]))
+    >>> region.x_centre, region.x_scale
+    (array([350.,   1.]), array([10.,  1.]))
+    """
+
+    x_centre: np.ndarray
+    x_scale: np.ndarray
+    u_centre: np.ndarray
+    u_scale: np.ndarray
+    notes: tuple = ()
+
+    @classmethod
+    def from_bounds(cls, x, u):
+        """The region of boxes ``x = (lower, upper)``, ``u = (lower,
+        upper)``, each a pair of arrays (one entry per signal)."""
+        parts = []
+        for value, name in ((x, 'x'), (u, 'u')):
+            try:
+                lower, upper = value
+            except (TypeError, ValueError):
+                raise ct.ControlArgument(
+                    f"{name}: expected a pair (lower, upper) of arrays, got "
+                    f"{value!r}") from None
+            lower = as_finite_array(lower, f"{name} lower").reshape(-1)
+            upper = as_finite_array(upper, f"{name} upper").reshape(-1)
+            if lower.shape != upper.shape or np.any(upper < lower):
+                raise ct.ControlArgument(
+                    f"{name}: expected lower <= upper, of one size (a pair "
+                    f"(lower, upper), not one row per signal), got "
+                    f"{lower} and {upper}")
+            parts.append(_centre_and_scale(lower, upper, name))
+        (xc, xs, xn), (uc, us, un) = parts
+        return cls(xc, xs, uc, us, xn + un)
+
+    @classmethod
+    def from_trajectory(cls, x, u):
+        """The region a trajectory covers: ``x`` (n, N) and ``u`` (m, N)."""
+        x, u = np.atleast_2d(x), np.atleast_2d(u)
+        return cls.from_bounds((x.min(axis=1), x.max(axis=1)),
+                               (u.min(axis=1), u.max(axis=1)))
+
+    def normalise(self, x=None, u=None):
+        """``(x - centre) / scale`` (and of `u`): what the factors see."""
+        out = []
+        if x is not None:
+            out.append((np.asarray(x, dtype=float).T - self.x_centre).T
+                       / self.x_scale[(...,) + (None,) * (np.ndim(x) - 1)])
+        if u is not None:
+            out.append((np.asarray(u, dtype=float).T - self.u_centre).T
+                       / self.u_scale[(...,) + (None,) * (np.ndim(u) - 1)])
+        return out[0] if len(out) == 1 else tuple(out)
+
+    def samples(self, count=64):
+        """The centre and `count` points drawn uniformly over the box
+        (seeded, so the same every call): rows ``[x, u]``."""
+        rng = np.random.default_rng(0)
+        centre = np.concatenate([self.x_centre, self.u_centre])
+        scale = np.concatenate([self.x_scale, self.u_scale])
+        return np.vstack([centre, centre + scale * rng.uniform(
+            -1, 1, (count, centre.size))])
+
+
+def _centre_and_scale(lower, upper, name):
+    centre, half = (upper + lower) / 2, (upper - lower) / 2
+    floor = SIZE_SHARE * np.abs(centre)
+    scale = np.maximum(half, floor)
+    notes = tuple(
+        f"{name}[{i}] does not move in the region and is 0 there: its "
+        f"scale is taken as 1 (give the region to set it)"
+        for i in np.flatnonzero(scale == 0))
+    return centre, np.where(scale > 0, scale, 1.0), notes
+
+
+def nominal_loop(nominal_model, nominal_controller):
+    """The nominal controller on the nominal model, wired by name as in
+    `create_adaptive_loop`: outputs ``xn[i]`` and ``un[j]``, the controller's
+    other inputs as inputs."""
+    nx, nu = nominal_model.output_labels, nominal_model.input_labels
+    cu = nominal_controller.output_labels
+    if not set(nu) <= set(cu):
+        if len(cu) != len(nu):
+            raise ct.ControlDimension(
+                f"nominal_controller: expected outputs named {list(nu)} (the "
+                f"nominal model's inputs) or exactly {len(nu)} outputs, got "
+                f"{cu}")
+        cu = list(cu)
+    else:
+        cu = list(nu)
+    M, NC = nominal_model.name, nominal_controller.name
+    connections = [[f"{M}.{nu[j]}", f"{NC}.{cu[j]}"] for j in range(len(nu))]
+    inputs = []
+    for label in nominal_controller.input_labels:
+        if label in nx:
+            connections.append([f"{NC}.{label}", f"{M}.{label}"])
+        else:
+            inputs.append(label)
+    return ct.interconnect(
+        [nominal_model, nominal_controller], connections=connections,
+        inplist=[f"{NC}.{label}" for label in inputs], inputs=inputs,
+        outlist=[f"{M}.{label}" for label in nx]
+        + [f"{NC}.{label}" for label in cu],
+        outputs=labels('xn', len(nx)) + labels('un', len(nu)),
+        name='nominal_loop')
+
+
+def nominal_region(nominal_model, nominal_controller, x0, timepts, U=0.0,
+                   params=None):
+    """The region the nominal loop covers: the nominal controller on the
+    nominal model, from `x0` over `timepts` with loop inputs `U`.
+
+    Parameters
+    ----------
+    nominal_model, nominal_controller : InputOutputSystem
+        As for `create_adaptive_loop`.
+    x0 : array_like
+        The nominal model's initial state.
+    timepts : array_like
+        Time points of the run.
+    U : array_like
+        The loop's inputs (a desired trajectory), as for
+        `ct.input_output_response`.
+    params : dict, optional
+        Parameters of the run.
+
+    Returns
+    -------
+    OperatingRegion
+        The box of the run's ``xn`` and ``un``; a signal that moves less
+        than a tenth of its size is scaled by that tenth (`SIZE_SHARE`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> nominal = vdp.create_nominal_model()
+    >>> lqr = vdp.create_nominal_controller(nominal)
+    >>> region = nac.nominal_region(nominal, lqr, [1.0, 1.0],
+    ...                             np.linspace(0, 15, 301))
+    >>> bool(np.all(region.x_scale > 0.4)), region.x_centre.shape
+    (True, (2,))
+    """
+    loop = nominal_loop(nominal_model, nominal_controller)
+    n = nominal_model.nstates
+    x0 = as_finite_array(x0, 'x0', (n,))
+    X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
+    resp = ct.input_output_response(loop, timepts, U, X0,
+                                    params=params or {})
+    y = np.atleast_2d(resp.outputs)
+    if not np.all(np.isfinite(y)):
+        raise ct.ControlArgument(
+            "nominal_controller: the nominal loop (the controller on the "
+            "nominal model) does not stay finite from x0; it must stabilise "
+            "the nominal model before it can be augmented")
+    return OperatingRegion.from_trajectory(y[:n], y[n:])

@@ -1,0 +1,145 @@
+"""A failed control solve never ends the run: the safe control, held
+weights, and the events reported."""
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+from neuroadapt_ctrl import _kernels
+from neuroadapt_ctrl.solver import solve_newton
+from neuroadapt_ctrl.systems import van_der_pol as vdp
+
+RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
+# one iteration and no tolerance: the solve fails wherever the networks'
+# output depends on the control, that is once the weights are not zero
+FORCED = {'nac_maxiter': 1, 'nac_tol': 1e-15}
+
+
+def vdp_loop(**options):
+    nominal = vdp.create_nominal_model()
+    return nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), slack=vdp.SLACK, **options)
+
+
+def weights(resp, loop):
+    rows = [i for i, label in enumerate(loop.sys.state_labels)
+            if label.startswith(loop.adaptive_law.name)]
+    return resp.states[rows]
+
+
+def run(loop, tfinal=4.0, params=None, **options):
+    T = np.linspace(0, tfinal, int(round(100 * tfinal)) + 1)
+    return ct.input_output_response(loop.sys, T, 0,
+                                    loop.initial_state([1.0, 1.0]),
+                                    params=params or {}, **{**RK4, **options})
+
+
+@pytest.fixture(scope='module')
+def forced():
+    loop = vdp_loop()
+    return loop, run(loop, params=FORCED)
+
+
+def test_a_forced_failure_runs_to_the_end_and_is_reported(forced):
+    loop, resp = forced
+    status = nac.signal(resp, 'solver_status')
+    assert resp.time[-1] == 4.0 and np.all(np.isfinite(resp.states))
+    report = nac.fallback_report(resp)
+    # the report is the status signal's runs of failures, no more, no less
+    assert report.count >= 1
+    assert np.isclose(report.fraction,
+                      np.mean(status[:-1] != 0), atol=2 / status.size)
+    assert all(c == nac.SolverStatus.NOT_CONVERGED for c in report.causes)
+    assert str(report).startswith(f"{report.count} fallback event(s)")
+    with pytest.raises(nac.ControlSolveError, match="did not converge"):
+        run(vdp_loop(on_failure='raise'), params=FORCED)
+
+
+def test_the_weights_hold_while_the_solve_fails(forced):
+    loop, resp = forced
+    status = nac.signal(resp, 'solver_status')
+    W = weights(resp, loop)
+    # between two failed samples the weights do not move at all
+    held = (status[:-1] != 0) & (status[1:] != 0)
+    assert held.sum() > 100
+    step = np.abs(np.diff(W, axis=1))[:, held]
+    assert step.max() <= 1e-12 * max(1.0, np.abs(W).max())
+    # once the solve converges again (the iteration limit restored), the
+    # loop learns again from the held weights
+    T = resp.time[-1] + np.linspace(0, 0.3, 31)
+    after = ct.input_output_response(loop.sys, T, 0, resp.states[:, -1],
+                                     **RK4)
+    assert np.all(nac.signal(after, 'solver_status') == 0)
+    assert np.abs(np.diff(weights(after, loop), axis=1)).max() > 1e-8
+
+
+def test_the_safe_control_is_the_networks_off_solution(forced):
+    loop, resp = forced
+    failed = np.flatnonzero(nac.signal(resp, 'solver_status') != 0)
+    k = failed[len(failed) // 2]
+    x, xa, xn = (nac.signals(resp, base)[:, k] for base in ('x', 'xa', 'xn'))
+    un = nac.signals(resp, 'un')[:, k]
+    # H of the paper's eq. 83 at this sample, and G = [g0 C] there
+    fstar = vdp.vector_field(xn, un)
+    f0 = loop.split.f0(0.0, x, {})
+    G = loop.split.G(0.0, x, {})
+    H = fstar - 1.0 * (xa - xn) - (x - xa) - f0
+    V = np.concatenate([nac.signals(resp, 'u')[:, k],
+                        nac.signals(resp, 'us')[:, k]])
+    np.testing.assert_allclose(G @ V, H, atol=1e-9 * max(1, abs(H).max()))
+
+
+@pytest.mark.parametrize("compiled", [None, False])
+def test_the_fallback_is_the_same_on_the_compiled_path(forced, compiled):
+    if compiled is None and not _kernels.available():
+        pytest.skip("needs numba")
+    loop, resp = forced
+    fast = nac.simulate(loop.sys, resp.time, 0, loop.initial_state([1.0, 1.0]),
+                        step=0.01, params=FORCED, compiled=compiled)
+    np.testing.assert_allclose(fast.states, resp.states, atol=1e-9)
+    np.testing.assert_array_equal(nac.signal(fast, 'solver_status'),
+                                  nac.signal(resp, 'solver_status'))
+
+
+def test_warn_falls_back_and_warns():
+    with pytest.warns(RuntimeWarning, match="did not converge"):
+        resp = run(vdp_loop(on_failure='warn'), tfinal=1.0, params=FORCED)
+    assert resp.time[-1] == 1.0
+
+
+def test_ignore_keeps_the_last_iterate_and_keeps_learning(forced):
+    loop, resp = forced
+    quiet = vdp_loop(on_failure='ignore')
+    ignored = run(quiet, params=FORCED)
+    status = nac.signal(ignored, 'solver_status')
+    assert np.any(status != 0)
+    # not frozen: the weights move between failed samples
+    held = (status[:-1] != 0) & (status[1:] != 0)
+    assert np.abs(np.diff(weights(ignored, quiet), axis=1))[:, held].max() \
+        > 1e-6
+
+
+def test_a_report_of_a_clean_run():
+    resp = run(vdp_loop(), tfinal=1.0)
+    report = nac.fallback_report(resp)
+    assert report.count == 0 and report.fraction == 0.0
+    assert str(report) == "the control solve converged at every sample"
+    with pytest.raises(ct.ControlArgument, match="no solver_status output"):
+        nac.fallback_report(ct.input_output_response(
+            ct.rss(2, 1, 1), np.linspace(0, 1, 11), 0))
+
+
+def test_damped_newton_converges_where_the_full_step_overshoots():
+    # 10 atan(v) = 0 from v = 3: the full Newton step goes to -9.5, then
+    # further out every step; halving it while the residual rises converges
+    G, H = np.eye(1), np.zeros(1)
+    res = solve_newton(G, H, lambda v: 10 * np.arctan(v) - v,
+                       lambda v: np.diag(10 / (1 + v ** 2) - 1),
+                       np.array([3.0]), 1e-12, 50)
+    assert res.status == nac.SolverStatus.CONVERGED
+    assert abs(res.V[0]) < 1e-11 and res.iterations < 20
+    # the plain step overshoots to a larger residual (what damping avoids)
+    v1 = 3.0 - 10 * np.arctan(3.0) / (10 / 10.0)
+    assert abs(10 * np.arctan(v1)) > abs(10 * np.arctan(3.0))
