@@ -735,9 +735,10 @@ def allocation_map(G, winv, max_condition):
 
 
 @kernel
-def control_target(fstar, f0, K, x, xa, xd):
-    """``H = f*(Xd, Ud) - K (Xa - Xd) - (X - Xa) - f0(X)`` (paper eq. 83)."""
-    return fstar - matvec(K, xa - xd) - (x - xa) - f0
+def control_target(fstar, f0, K, Ka, x, xa, xd):
+    """``H = f*(Xd, Ud) - K (Xa - Xd) - Ka (X - Xa) - f0(X)`` (paper eq. 83,
+    where ``Ka = 1``)."""
+    return fstar - matvec(K, xa - xd) - Ka * (x - xa) - f0
 
 
 @kernel
@@ -816,24 +817,27 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
 
 
 @kernel
-def safe_control(G, Ginv, H, V0, folded, layout, tables, objects, known,
-                 allocator):
+def safe_control(G, Ginv, H, ninputs, V0, folded, layout, tables, objects,
+                 known, allocator):
     """The control a failed solve falls back to, and the networks at it.
 
     ``G V = H`` with the networks off (``dhat = 0``; with a known
-    remainder, that remainder at ``V0``): one linear step, so it exists
-    wherever ``G`` is invertible, and it is the control the loop applies
-    before it has learnt anything (``W = 0``).  It keeps the feedback on
-    the plant's state that ``H`` carries, which the nominal control ``Ud``
-    alone (feedforward from the nominal model) has not.  Where ``G`` is
-    singular (an empty `Ginv` and no allocator): ``V0 = [Ud; 0]``.
+    remainder, that remainder at ``V0``), for ``H`` the caller's: the
+    plant's state in place of the approximate system's (`solve`), so the
+    control is a feedback of the plant alone, whatever the networks and
+    the approximate system have become.  One linear step: where ``G`` is
+    singular (an empty `Ginv`, no allocator) the least-squares control of
+    ``g0 U = H``, ``U = g0^+ H``, slack controls zero.
     """
     V = V0.copy()
+    r = H if known is None else H - known.value(V0)
     if allocator is not None:
-        V, _ = allocator.allocate(H if known is None else H - known.value(V0))
+        V, _ = allocator.allocate(r)
     elif Ginv.size:
-        d = np.zeros(H.size) if known is None else known.value(V0)
-        map_step(Ginv, H, d, V)
+        map_step(Ginv, r, np.zeros(H.size), V)
+    else:
+        V[:] = 0.0
+        V[:ninputs] = np.linalg.pinv(np.ascontiguousarray(G[:, :ninputs])) @ r
     return V, network_output(V, folded, H.size, layout, tables, objects)
 
 
@@ -868,12 +872,13 @@ def pack_outputs(V, dhat, iterations, residual, status, rate):
 
 
 @kernel
-def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
+def solve(inputs, fstar, f0, G, Ginv, winv, K, Ka, tol, maxiter, newton,
           fallback, max_condition, ninputs, layout, tables, objects, known,
           allocator):
     """The model-following controller's outputs from its inputs.
 
-    `inputs` is ``[x, xa, xn, un, W]``; ``H`` from `fstar`, `f0` and `K`,
+    `inputs` is ``[x, xa, xn, un, W]``; ``H`` from `fstar`, `f0`, `K` and
+    `Ka`,
     then the solve from ``V0 = [un; 0]`` (``V`` has ``max(n, ninputs)``
     entries: ``[U; Us]``, or ``U`` alone when over-actuated); an empty
     `Ginv` means: compute `allocation_map` of `G` with the inverse weights
@@ -886,21 +891,26 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, tol, maxiter, newton,
     W = inputs[3 * n + ninputs:]
     V0 = np.zeros(max(n, ninputs))
     V0[:ninputs] = inputs[3 * n:3 * n + ninputs]
-    H = control_target(fstar, f0, K, x, xa, xn)
+    H = control_target(fstar, f0, K, Ka, x, xa, xn)
     if not (finite(G) and finite(H)):
         return pack_outputs(V0, np.zeros(n), 0, np.inf, NONFINITE, 0.0)
     folded = fold(x, W, layout, tables, objects)
     if Ginv.size == 0 and allocator is None:
         Ginv = allocation_map(G, winv, max_condition)
         if Ginv.size == 0:
-            d = network_output(V0, folded, n, layout, tables, objects) \
-                if fallback else np.zeros(n)
-            return pack_outputs(V0, d, 0, np.inf, SINGULAR, 0.0)
+            if not fallback:
+                return pack_outputs(V0, np.zeros(n), 0, np.inf, SINGULAR, 0.0)
+            V, d = safe_control(G, Ginv, control_target(fstar, f0, K, Ka,
+                                                        x, x, xn), ninputs, V0,
+                                folded, layout, tables, objects, known,
+                                allocator)
+            return pack_outputs(V, d, 0, np.inf, SINGULAR, 0.0)
     V, d, iterations, residual, status, rate = iterate(
         G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition, layout,
         tables, objects, known, allocator)
     if fallback and status == NOT_CONVERGED:
-        V, d = safe_control(G, Ginv, H, V0, folded, layout, tables, objects,
+        V, d = safe_control(G, Ginv, control_target(fstar, f0, K, Ka, x, x, xn),
+                            ninputs, V0, folded, layout, tables, objects,
                             known, allocator)
     return pack_outputs(V, d, iterations, residual, status, rate)
 
@@ -915,10 +925,10 @@ def unsolved(inputs, n, ninputs, nv):
 
 
 @kernel
-def approximate_rate(f0, G, V, dhat, x, xa):
-    """``Xa' = f0(X) + G(X) V + dhat + (X - Xa)`` (paper eq. 76), with
-    ``G V = g0 U + C Us``."""
-    return f0 + matvec(G, V) + dhat + (x - xa)
+def approximate_rate(f0, G, V, dhat, x, xa, Ka):
+    """``Xa' = f0(X) + G(X) V + dhat + Ka (X - Xa)`` (paper eq. 76, where
+    ``Ka = 1``), with ``G V = g0 U + C Us``."""
+    return f0 + matvec(G, V) + dhat + Ka * (x - xa)
 
 
 @kernel

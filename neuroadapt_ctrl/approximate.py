@@ -12,10 +12,12 @@ import numpy as np
 import control as ct
 
 from . import _kernels
-from ._validation import choice, flag, instance_of, system_name
+from ._validation import (choice, flag, instance_of, positive_float,
+                          system_name)
 from ._signals import labels
+from .fallback import FallbackWarning
 from .model import ModelSplit
-from .solver import (ControlSolveError, SolveHistory, SolverStatus,
+from .solver import (SOLVERS, ControlSolveError, SolveHistory, SolverStatus,
                      failure_message)
 
 __all__ = ['create_approximate_system', 'FAILURE_POLICIES']
@@ -29,6 +31,7 @@ SINGULAR = int(SolverStatus.SINGULAR)
 
 def create_approximate_system(split, keep_residual=False,
                               on_failure='fallback', virtual_slack=False,
+                              solver='fixed-point', Ka=1.0,
                               name='approximate'):
     """Create the approximate system block.
 
@@ -51,6 +54,11 @@ def create_approximate_system(split, keep_residual=False,
         Leave the slack term ``C Us`` out: ``Xa' = f0 + g0 U + dhat + (X -
         Xa)``, the plant's own structure, so the networks learn ``d`` and
         nothing else (see Notes).  The paper's form (False) keeps it.
+    solver : {'fixed-point', 'newton'}
+        The controller's solver: a failure is described in its words.
+    Ka : float
+        The gain of ``X - Xa`` (positive; the paper's is 1): the training
+        error decays at this rate where the networks are right.
     name : str
         System name.
 
@@ -80,12 +88,11 @@ def create_approximate_system(split, keep_residual=False,
 
     The cause of a failed solve is told apart here: the block keeps a small
     history of the recent solves (time, state, residual),
-    so an iteration limit reads "the loop is diverging" when the state grew
-    by half or more over the recent window and is at least twice
-    ``max(1, ||X(0)||)``, "does not contract at this state" when the rate
-    estimate (``solver_rate``) is at or above 1, and "raise nac_maxiter"
-    otherwise; a singular ``G`` names ``g0`` or the slack matrix
-    (`ModelSplit.singular_reason`).
+    so an iteration limit reads "the loop is diverging" when the state's
+    size rose through the recent window to four times what it was at its
+    start and at the run's (a ratio: no unit is assumed), and otherwise
+    names the solver's own cause (`failure_message`); a singular ``G``
+    names ``g0`` or the slack matrix (`ModelSplit.singular_reason`).
 
     Examples
     --------
@@ -107,8 +114,10 @@ def create_approximate_system(split, keep_residual=False,
             "keep_residual: needs the full known model; build the split "
             "with split_model or pass f= to ModelSplit")
     n, m, ns = split.nstates, split.ninputs, split.nslack
+    choice(solver, 'solver', SOLVERS)
     update = _ApproximateUpdate(split, keep_residual, on_failure,
-                                flag(virtual_slack, 'virtual_slack'))
+                                flag(virtual_slack, 'virtual_slack'), solver,
+                                positive_float(Ka, 'Ka'))
 
     return ct.nlsys(
         update, None, name=name,
@@ -121,9 +130,11 @@ def create_approximate_system(split, keep_residual=False,
 class _ApproximateUpdate:
     """The approximate system's update function, with the failure policy."""
 
-    def __init__(self, split, keep_residual, on_failure, virtual_slack=False):
+    def __init__(self, split, keep_residual, on_failure, virtual_slack=False,
+                 solver='fixed-point', Ka=1.0):
         self.split, self.keep_residual = split, keep_residual
         self.on_failure, self.virtual_slack = on_failure, virtual_slack
+        self.solver, self.Ka = solver, Ka
         n, m, ns = split.nstates, split.ninputs, split.nslack
         self.ns = ns
         # the columns of G and entries of V the approximate system applies
@@ -133,6 +144,7 @@ class _ApproximateUpdate:
         self.idhat = slice(n + m + ns, 2 * n + m + ns)
         self.istatus = 2 * n + m + ns
         self.history = SolveHistory(n)
+        self.warned = None      # the run whose first failure was announced
 
     def message(self, status, t, x, inputs, params):
         """The failure's text, with its cause (read on a failure only)."""
@@ -142,7 +154,7 @@ class _ApproximateUpdate:
         singular = self.split.singular_reason(t, x, params) \
             if status == SINGULAR else None
         return failure_message(status, t, x, rate, residual, self.history,
-                               singular, self.ns)
+                               singular, self.ns, self.solver)
 
     def __call__(self, t, xa, inputs, params):
         split, on_failure = self.split, self.on_failure
@@ -157,6 +169,17 @@ class _ApproximateUpdate:
             if on_failure == 'warn':
                 warnings.warn(self.message(int(status), t, x, inputs, params),
                               RuntimeWarning, stacklevel=2)
+            elif on_failure == 'fallback':
+                # once per run: the run is the history's (its first time)
+                run = self.history.meta[2] if self.history.count else -np.inf
+                if self.warned != run:
+                    self.warned = run
+                    warnings.warn(FallbackWarning(
+                        self.message(int(status), t, x, inputs, params)
+                        + "; the loop goes on on the safe control, the "
+                        "weights held until the solve recovers "
+                        "(nac.fallback_report(resp) lists the events)"),
+                        stacklevel=2)
         elif t != self.history.last_t:
             self.history.record(t, x, inputs[self.istatus + 1])
         if not self.keep_residual:
@@ -164,8 +187,9 @@ class _ApproximateUpdate:
             return _kernels.plain.approximate_rate(
                 np.asarray(split.f0(t, x, params), dtype=float),
                 np.asarray(split.G(t, x, params))[:, :applied],
-                inputs[self.iu.start:self.iu.start + applied], dhat, x, xa)
+                inputs[self.iu.start:self.iu.start + applied], dhat, x, xa,
+                self.Ka)
         known = split.f(t, x, u, params)
         if self.ns and not self.virtual_slack:
             known = known + split.slack(t, x, params) @ us
-        return known + dhat + (x - xa)
+        return known + dhat + self.Ka * (x - xa)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, instance_of
+from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import create_adaptive_loop
 from .model import known_model, split_model
@@ -54,7 +54,7 @@ class Design:
         control there (then the network takes no control factors).
     follow : tuple of int
         The states the loop must make follow.
-    K, gamma : float
+    K, Ka, gamma : float
         The gains.
     slack_poles : ndarray or None
         The slack poles placed (fewer controls than states).
@@ -67,6 +67,7 @@ class Design:
     affine: tuple
     follow: tuple
     K: float
+    Ka: float
     gamma: float
     slack_poles: object
     lines: tuple
@@ -90,8 +91,8 @@ def _rates(nominal_model, nominal_controller, region, params):
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
-            region=None, follow=None, K=None, gamma=None, params=None,
-            **options):
+            region=None, follow=None, K=None, Ka=None, gamma=None,
+            params=None, **options):
     """The adaptive loop of a plant, each choice made by a stated rule.
 
     Parameters
@@ -112,9 +113,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         The states that must follow the nominal model (default: all).  A
         state whose difference the plant physically needs (an actuator
         deflection, a concentration that physics sets) need not.
-    K, gamma : float, optional
-        The following gain and the learning rate; default by the rules in
-        Notes.
+    K, Ka, gamma : float, optional
+        The following gain, the approximate system's gain and the learning
+        rate; default by the rules in Notes.
     params : dict, optional
         Parameters for the nominal run and the linearisation.
     **options
@@ -142,11 +143,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       control factors only when the model is not affine in the control in
       that channel (its remainder beyond `AFFINE` of ``g0 U``).
     - ``K``: the median rate of the nominal closed loop's poles (1 when it
-      has none): the plant is pulled onto the model at the model's pace.
-    - ``gamma``: the weights' error dynamics in the normalised units have
-      the natural rate ``sqrt(gamma |Phi|^2)``; ``gamma = (4 K)^2 /
-      |Phi|^2`` at the region's centre sets it four times faster than
-      ``K``, so the networks learn faster than the loop moves.
+      has none): the plant is pulled onto the model at the model's pace,
+      whatever the unit of time.
+    - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
+      carrying the states' units, the training error and the weight error
+      obey ``e'' + Ka e' + gamma |Phi|^2 e = 0`` (``|Phi|^2`` at the
+      region's centre), so this is critically damped, at twice the rate of
+      ``K``: the networks learn faster than the loop moves, without
+      ringing.
     - Slack (fewer controls than states): `design_slack` at the centre,
       its poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
       model's fastest instability.
@@ -242,19 +246,26 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         bases[i] = KroneckerBasis(x=state_factors, u=controls)
     networks = ChannelNetworks(bases)
 
-    # gains from the nominal loop's rates
+    # gains from the nominal loop's rates (no unit of time assumed)
     rates = _rates(nominal_model, nominal_controller, region, params)
     if K is None:
         K = float(np.median(rates)) if rates is not None else 1.0
         lines.append(f"K = {K:.3g}: the median rate of the nominal loop's "
                      f"poles" if rates is not None else
                      "K = 1: the nominal loop has no linearisation")
+    K = positive_float(K, 'K')
+    if Ka is None:
+        Ka = 4 * K
+        lines.append(f"Ka = {Ka:.3g} = 4 K: the training error's rate")
+    Ka = positive_float(Ka, 'Ka')
     if gamma is None:
         phi = networks.bases[on[0]](region.x_centre,
                                     u=region.u_centre if m else None)
-        gamma = float((4 * K) ** 2 / max(float(phi @ phi), 1.0))
-        lines.append(f"gamma = {gamma:.3g}: learning four times faster than "
-                     f"K (|Phi|^2 = {float(phi @ phi):.3g} at the centre)")
+        size = max(float(phi @ phi), 1.0)
+        gamma = Ka ** 2 / 4 / size
+        lines.append(f"gamma = {gamma:.3g} = Ka^2 / (4 |Phi|^2): the weights' "
+                     f"error dynamics e'' + Ka e' + gamma |Phi|^2 e = 0 "
+                     f"critically damped (|Phi|^2 = {size:.3g} at the centre)")
     slack_poles = None
     if n > m:
         A = np.asarray(nominal_model.linearize(
@@ -278,7 +289,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     if n > m:
         options.setdefault('virtual_slack', True)
     loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
-                                networks, split=split, K=K, gamma=gamma,
-                                **options)
-    return replace(loop, design=Design(region, on, affine, follow, K, gamma,
-                                       slack_poles, tuple(lines)))
+                                networks, split=split, K=K, Ka=Ka,
+                                gamma=gamma, **options)
+    return replace(loop, design=Design(region, on, affine, follow, K, Ka,
+                                       gamma, slack_poles, tuple(lines)))

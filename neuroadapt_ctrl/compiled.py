@@ -358,11 +358,11 @@ def _register_blocks():
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, shape, fun.fallback)
+                    fun.winv, shape, fun.fallback, fun.Ka)
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
-                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback = \
-                    data
+                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback, \
+                    Ka = data
                 n, m, nv, newton = shape
                 if not kernels.finite(u):
                     return kernels.unsolved(u, n, m, nv)
@@ -370,7 +370,7 @@ def _register_blocks():
                 fstar = {model}(t, u[{n2}:{n3}], u[{n3}:{n3m}], pf)
                 return kernels.solve(
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
-                    Ginv, winv, K, tol, maxiter, newton, fallback,
+                    Ginv, winv, K, Ka, tol, maxiter, newton, fallback,
                     {max_condition},
                     m, {layout}, {tables}, None, None, None)
             ''', n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
@@ -404,9 +404,9 @@ def _register_blocks():
                 return kernels.approximate_rate(
                     {drift}(t, x, p0), {control_map}(t, x, pG)[:, :{applied}],
                     inputs[{n}:{n} + {applied}], inputs[{dhat}:{status}], x,
-                    xa)
+                    xa, {Ka})
             ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
-                applied=fun.applied,
+                applied=fun.applied, Ka=float(fun.Ka),
                 converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
                 stops=fun.on_failure in ('raise', 'warn')),
             calls={'drift': f0, 'control_map': G}, faults=True)

@@ -16,8 +16,9 @@ import control as ct
 
 from ._signals import labels, static_system
 from ._validation import (all_finite, check_block_params, check_nac_params,
-                          choice, flag, gain_matrix, instance_of, positive_int,
-                          relative_tolerance, system_name)
+                          choice, flag, gain_matrix, instance_of,
+                          positive_float, positive_int, relative_tolerance,
+                          system_name)
 from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
@@ -62,7 +63,7 @@ def check_nominal_model(nominal_model, split):
 def create_model_following_controller(
         nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
         solver='fixed-point', keep_residual=False, compiled=None,
-        allocation=None, fallback=True, name='controller'):
+        allocation=None, fallback=True, Ka=1.0, name='controller'):
     """Create the model-following controller block.
 
     Parameters
@@ -108,11 +109,16 @@ def create_model_following_controller(
         when over-actuated.  See the module `neuroadapt_ctrl.allocation`.
     fallback : bool
         On a failed solve (iteration limit, singular ``G``), output the
-        safe control instead of the last iterate: ``G V = H`` with the
-        networks off, the control the loop applies before it has learnt
-        anything, which keeps the feedback on ``X`` that ``H`` carries
-        (``[Ud; 0]`` where ``G`` is singular).  ``solver_status`` still
-        reports the failure; the adaptive law freezes the weights on it.
+        safe control instead of the last iterate: ``G V = f*(Xd, Ud) - K
+        (X - Xd) - f0(X)``, the known model's inversion onto the nominal
+        model, a feedback of the plant's state alone (no network, no
+        approximate state); where ``G`` is singular, ``U = g0^+`` of the
+        same right-hand side.  ``solver_status`` still reports the
+        failure; the adaptive law freezes the weights on it.
+    Ka : float
+        The gain of ``X - Xa`` in the approximate system (positive; the
+        paper's is 1): the rate at which ``Xa`` is pulled onto ``X``, in
+        the model's unit of time.  It must match the approximate system's.
     name : str
         System name.
 
@@ -210,7 +216,8 @@ def create_model_following_controller(
     parse = once_per_params(_Parameters(defaults, n, iterative, nominal_params))
     output = once_per_input(_Solve(   # interconnect asks several times per step
         name, n, m, ns, ni, nominal_rhs, split, constant_G, Ginv, winv, lp,
-        newton, flag(fallback, 'fallback'), keep_residual, kernels, layout,
+        newton, flag(fallback, 'fallback'), positive_float(Ka, 'Ka'),
+        keep_residual, kernels, layout,
         tables, objects, parse))
 
     return static_system(
@@ -256,10 +263,10 @@ class _Solve:
     """The controller's output function: the solve of ``G V = H - dhat``."""
 
     def __init__(self, name, n, m, ns, ni, nominal_rhs, split, constant_G,
-                 Ginv, winv, lp, newton, fallback, keep_residual, kernels,
+                 Ginv, winv, lp, newton, fallback, Ka, keep_residual, kernels,
                  layout, tables, objects, parse):
         self.name, self.n, self.m, self.ns, self.ni = name, n, m, ns, ni
-        self.fallback = fallback
+        self.fallback, self.Ka = fallback, Ka
         self.nominal_rhs, self.split = nominal_rhs, split
         self.constant_G, self.Ginv, self.newton = constant_G, Ginv, newton
         self.winv, self.lp = winv, lp
@@ -292,7 +299,7 @@ class _Solve:
         allocator = None if self.lp is None else \
             self.lp.at(t, x, np.asarray(G, dtype=float), params)
         return self.kernels.solve(u, fstar, f0, G, self.Ginv, self.winv,
-                                  p['K'], p['tol'], p['maxiter'], self.newton,
+                                  p['K'], self.Ka, p['tol'], p['maxiter'], self.newton,
                                   self.fallback, MAX_CONDITION, m, self.layout, self.tables,
                                   self.objects, known, allocator)
 

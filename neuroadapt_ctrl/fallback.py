@@ -8,7 +8,22 @@ import control as ct
 
 from .solver import SolverStatus
 
-__all__ = ['FallbackReport', 'fallback_report']
+__all__ = ['FallbackReport', 'fallback_report', 'FallbackWarning']
+
+
+class FallbackWarning(RuntimeWarning):
+    """A control solve failed and the loop went on on the safe control.
+
+    Issued once per run, at the first failure, with its cause
+    (``on_failure='fallback'``, the default); `fallback_report` lists every
+    event of the run.
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> issubclass(nac.FallbackWarning, RuntimeWarning)
+    True
+    """
 
 
 @dataclass(frozen=True)

@@ -204,7 +204,10 @@ class FollowingReport:
     problems : tuple of str
         One line per channel that does not follow, with the likely cause.
     notes : tuple of str
-        Observations that do not fail the run (large slack controls).
+        Observations that do not fail the run (large slack controls, the
+        states not asked to follow).
+    judged : ndarray of bool or None
+        The states asked to follow (None: all).
 
     Examples
     --------
@@ -231,6 +234,7 @@ class FollowingReport:
     slack_poles: object = None
     problems: tuple = field(default=())
     notes: tuple = field(default=())
+    judged: object = None
 
     @property
     def ok(self):
@@ -252,14 +256,19 @@ class FollowingReport:
                          f"final state {_poles(self.slack_poles)}")
         lines += [f"- {text}" for text in self.problems + self.notes]
         lost = int(np.sum(~np.asarray(self.followed)))
-        lines.append("every state follows the nominal model" if not lost
-                     else f"{lost} of {self.scale.size} states do not follow "
-                     f"the nominal model")
+        asked = self.scale.size if self.judged is None else \
+            int(np.sum(self.judged))
+        lines.append(("every state follows the nominal model"
+                      if asked == self.scale.size else
+                      f"each of the {asked} states asked to follow does")
+                     if not lost else
+                     f"{lost} of the {asked} states asked to follow do not "
+                     f"follow the nominal model")
         return "\n".join(lines)
 
 
 def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
-                     warn=True):
+                     warn=True, follow=None):
     """Check that each channel of the plant follows the nominal model.
 
     A channel follows when ``max |X - Xn|`` over the final `window` of the
@@ -287,6 +296,11 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         The parameters of the simulation; default ``resp.params``.
     warn : bool
         Issue a `FollowingWarning` when a channel does not follow.
+    follow : array_like of int, optional
+        The states that must follow; default the loop's (`augment`'s
+        ``follow``), else all.  The others are reported, not judged: their
+        difference may be what the plant physically needs (an actuator
+        deflection that a weaker plant must exceed).
 
     Returns
     -------
@@ -318,7 +332,17 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     scale = np.maximum(np.ptp(x, axis=1), np.ptp(xn, axis=1))
     scale = np.where(scale > 0, scale, 1.0)     # a state that never moved
     final = np.abs(error[:, start:]).max(axis=1)
-    followed = final <= rtol * scale
+    if follow is None:
+        design = getattr(loop, 'design', None)
+        follow = range(split.nstates) if design is None else design.follow
+    judged = np.zeros(split.nstates, dtype=bool)
+    try:
+        judged[np.asarray(list(follow), dtype=int)] = True
+    except (TypeError, ValueError, IndexError):
+        raise ct.ControlArgument(
+            f"follow: expected state indices in [0, {split.nstates}), got "
+            f"{_short(follow)}") from None
+    followed = (final <= rtol * scale) | ~judged
     effort = slack_effort(resp, loop, params)
     unmatched = uncertainty_split(resp, loop, params)[1]
     dhat = _of_loop(resp, split, 'dhat')
@@ -333,31 +357,46 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     g0 = np.asarray(split.g0(resp.time[-1], x[:, -1], params), dtype=float)
     along = g0 @ np.linalg.lstsq(g0, error[:, -1], rcond=None)[0]
     problems = []
+    networks = _loop(loop).networks
     for i in np.flatnonzero(~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
                 f"range {scale[i]:.3g}")
         if abs(error[i, -1] - along[i]) > abs(along[i]):
             slowest = np.max(poles.real) if poles is not None else np.nan
-            problems.append(
-                f"{head}.  The error lies outside range(g0), where no "
-                f"control acts: only the slack directions steer it out, "
-                f"and the slowest slack pole at the final state is "
-                f"{slowest:.3g}"
-                + (f" (time constant {-1 / slowest:.3g} s)" if slowest < 0
-                   else " (it does not decay)")
-                + "; place the slack poles faster (nac.design_slack, "
-                f"nac.score_slack), or the uncertainty there is unmatched "
-                f"(rms {np.sqrt(np.mean(unmatched[i] ** 2)):.3g}) and can "
-                f"only be reduced, not cancelled")
+            text = (f"{head}.  The error lies outside range(g0), where no "
+                    f"control acts: only the slack directions steer it out, "
+                    f"and the slowest slack pole at the final state is "
+                    f"{slowest:.3g}")
+            if not slowest < 0:
+                text += ("; it does not decay there: a slack matrix whose "
+                         "poles are stable at this state "
+                         "(nac.design_slack(nominal_model, x0=...))")
+            else:
+                text += (f" (time constant {-1 / slowest:.3g}, in the "
+                         f"model's unit of time)")
+                if networks.bases[i] is not None:
+                    text += (f"; the uncertainty learnt outside range(g0) "
+                             f"(rms {np.sqrt(np.mean(unmatched[i] ** 2)):.3g}) "
+                             f"reaches the plant only through the slack "
+                             f"coupling")
+                text += "; no remedy is known to this report"
+            problems.append(text)
         else:
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
                 f"controls reach: the networks have not learned the "
-                f"uncertainty there (yet); run longer, raise gamma or "
-                f"enrich the basis")
-    notes = []
-    if slack_max > SLACK_RANGE:
+                f"uncertainty there (yet)"
+                + ("" if networks.bases[i] is not None else
+                   "; this channel has no network, so nothing is learnt "
+                   "there") + "; no remedy is known to this report")
+    notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
+             f"over the final {window:.0%}, the difference the plant needs"
+             for i in np.flatnonzero(~judged)]
+    periodic_us = any(
+        basis is not None and basis.us_indices.size for basis in
+        networks.bases)
+    if slack_max > SLACK_RANGE and periodic_us:
         factor = int(np.ceil(slack_max / SLACK_RANGE))
         notes.append(
             f"the slack controls reach |us| = {slack_max:.3g}, past pi/2: "
@@ -367,7 +406,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             f"and leaves the slack poles")
     report = FollowingReport(
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
-        slack_max, poles, tuple(problems), tuple(notes))
+        slack_max, poles, tuple(problems), tuple(notes), judged)
     if warn and problems:       # one line: the report holds the causes
         names = [f"x[{i}]" for i in np.flatnonzero(~followed)]
         warnings.warn(

@@ -377,7 +377,8 @@ def create_adaptive_loop(
         adaptation_input=False, input_limits=None, hedging=True, tol=1e-10,
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
-        dt=None, substeps=4, virtual_slack=False, name='adaptive_loop'):
+        dt=None, substeps=4, virtual_slack=False, Ka=1.0,
+        name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -463,6 +464,10 @@ def create_adaptive_loop(
         networks learn the plant's uncertainty alone (see
         `create_approximate_system`); the paper's form (False) keeps it,
         and then needs a network on every channel the slack acts on.
+    Ka : float
+        The gain of ``X - Xa`` in the approximate system and the solve
+        (positive; the paper's is 1, in the model's unit of time): the
+        training error decays at this rate.
     name : str
         Name of the closed loop.
 
@@ -483,17 +488,20 @@ def create_adaptive_loop(
     2.8 to 2.2 per halving of `dt` from 0.04 to 0.0025 s, towards 2.
 
     A failed solve: a real controller cannot stop, so by default the
-    controller falls back to the safe control, ``G V = H`` with the
-    networks off, the control the loop applies at ``W = 0`` (``[Ud; 0]``
-    where ``G`` is singular).  It is chosen over the nominal control ``Ud``
-    because ``Ud`` is computed from the nominal model's state: applied
-    alone, it drives the plant open loop, where ``H`` keeps the feedback
-    ``- K (Xa - Xd) - (X - Xa)`` on the plant.  It is chosen over the last
-    good control because that would need a memory the loop's blocks do
-    not have, and a control held while the state moves is no control.  The
-    weights hold meanwhile (the adaptive law reads ``solver_status``), so
-    whatever broke the solve does not grow.  ``solver_status`` is non-zero
-    at every such sample.
+    controller falls back to the safe control, ``G V = f*(Xd, Ud) - K (X -
+    Xd) - f0(X)``: the known model inverted onto the nominal model, with no
+    network and no approximate state in it (``U = g0^+`` of the same
+    right-hand side where ``G`` is singular).  It is chosen over the
+    nominal control ``Ud`` because ``Ud`` is computed from the nominal
+    model's state: applied alone, it drives the plant open loop.  It is
+    chosen over the last good control because a control held while the
+    state moves is no control, and over the loop's own right-hand side
+    with the networks off because that reads the approximate state, which
+    the networks that broke the solve have driven.  The weights hold
+    meanwhile (the adaptive law reads ``solver_status``), so whatever broke
+    the solve does not grow.  ``solver_status`` is non-zero at every such
+    sample, and the first failure of a run warns (`FallbackWarning`) with
+    its cause.
 
     Parameters per block: `ct.interconnect` hands every block the union of
     all blocks' params, so a plant and a nominal model that both declare
@@ -609,11 +617,11 @@ def create_adaptive_loop(
     controller = create_model_following_controller(
         nominal_view, split, networks, K=K, tol=tol, maxiter=maxiter,
         solver=solver, keep_residual=keep_residual, compiled=compiled,
-        allocation=allocation, fallback=fallback)
+        allocation=allocation, fallback=fallback, Ka=Ka)
     solve = controller.outfcn.fun       # the _Solve behind its memo
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure,
-        virtual_slack=virtual_slack)
+        virtual_slack=virtual_slack, solver=solver, Ka=Ka)
     adaptation_input = flag(adaptation_input, 'adaptation_input')
     law = create_adaptive_law(
         networks, m, ns, gamma=gamma, sigma=sigma, emod=emod,
@@ -645,7 +653,7 @@ def create_adaptive_loop(
                     (nominal_controller, 'nominal_controller'),
                     (reference, 'reference'), (sensor, 'sensor'),
                     (actuator, 'actuator'), (controller, 'controller')))
-        approximate = sampled_euler(approximate, dt, zoh_step(dt))
+        approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
         law = sampled_euler(law, dt, dt)
     blocks = [plant, nominal_model, nominal_controller, controller,
               approximate, law] + ([reference] if reference is not None else []) \

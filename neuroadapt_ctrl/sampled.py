@@ -124,6 +124,7 @@ def sampled_euler(sys, dt, step):
     return _rebuilt(sys, EulerStep(sys.updfcn, step), dt)
 
 
-def zoh_step(dt):
-    """The exact hold step of ``x' = q - x``: ``1 - exp(-dt)``."""
-    return -np.expm1(-dt)
+def zoh_step(dt, rate=1.0):
+    """The exact hold step of ``x' = q - rate x``: ``(1 - exp(-rate dt)) /
+    rate``."""
+    return -np.expm1(-rate * dt) / rate

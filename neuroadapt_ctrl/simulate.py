@@ -236,6 +236,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
                                inputs)
         if result is not None:
             times, states, y, message = result
+            _first_failure(run, sys, times, states, y, inputs)
     if y is not None:
         pass
     elif options is None:
@@ -489,6 +490,18 @@ def _dopri_options(options):
     return isinstance(options['method'], str) and options['method'] == 'RK45' \
         and set(options) == {'method', 'rtol', 'atol'} \
         and options['rtol'] >= 100 * np.finfo(float).eps
+
+
+def _first_failure(run, sys, times, states, outputs, inputs):
+    """The Python path at a compiled run's first failed solve: there the
+    blocks say what they say of it (a fallback's one warning), as they do
+    through python-control."""
+    if 'solver_status' not in sys.output_labels:
+        return
+    failed = np.flatnonzero(outputs[sys.output_labels.index('solver_status')])
+    if failed.size:
+        k = failed[0]
+        run._plan.update(times[k], states[:, k], inputs(times[k]))
 
 
 def _compiled_run(fast, run, T, U, X0, t_eval, step, options, inputs):

@@ -222,9 +222,7 @@ class ControlSolveError(RuntimeError):
 
 
 #: Diverging: over the recent window the state's size grew by this factor
-DIVERGING_GROWTH = 1.5
-#: ... and it is beyond this many times max(1, its size at the start)
-DIVERGING_SIZE = 1.0
+DIVERGING_GROWTH = 4.0
 
 
 class SolveHistory:
@@ -289,14 +287,15 @@ class SolveHistory:
 
 
 def growth(history, t, x, residual):
-    """The state's and residual's growth over the recent window, or None.
+    """The state's and residual's growth over the recent window.
 
-    Returns ``(diverging, text)``: `diverging` when the state's size grew
-    by `DIVERGING_GROWTH` or more over the window, rising at every
-    recorded time of its last half, and is beyond `DIVERGING_SIZE`
-    times ``max(1, ||X(0)||_inf)`` (a state that only moves away from
-    zero, say from rest towards a reference, is no divergence); `text`
-    the numbers.
+    Returns ``(diverging, text)``: `diverging` when the state's size
+    ``||X||_inf`` rose at every recorded time of the window's last half and
+    grew by `DIVERGING_GROWTH` or more over it, against the larger of its
+    size at the window's start and at the run's start: a ratio, so the
+    test means the same whatever the state's units (a state that moves from
+    rest towards a reference leaves the window's start behind only by what
+    it moved); `text` the numbers, with no unit of time assumed.
     """
     window = [entry for entry in history.window() if entry[0] < t]
     size = float(np.max(np.abs(x), initial=0.0))
@@ -310,25 +309,30 @@ def growth(history, t, x, residual):
     recent = sizes[len(sizes) // 2:]
     rising = all(b >= a for a, b in zip(recent, recent[1:]))
     residuals = [entry[2] for entry in window]
-    text = (f"|X| went from {size_old:.3g} to {size:.3g} over the last "
-            f"{t - t_old:.3g} s (|X(0)| = {size0:.3g}), the residual to "
-            f"{residual:.3g} from at most {max(residuals):.3g}")
-    diverging = (size >= DIVERGING_GROWTH * size_old and rising
-                 and size > DIVERGING_SIZE * max(1.0, size0))
+    text = (f"|X| went from {size_old:.3g} at t = {t_old:.6g} to {size:.3g} "
+            f"(|X(0)| = {size0:.3g}), the residual to {residual:.3g} from at "
+            f"most {max(residuals):.3g}")
+    reference = max(size_old, size0)
+    diverging = rising and reference > 0 and \
+        size >= DIVERGING_GROWTH * reference
     return diverging, text
 
 
 def failure_message(status, t, x, rate=0.0, residual=float('nan'),
-                    history=None, singular=None, nslack=0):
+                    history=None, singular=None, nslack=0,
+                    solver='fixed-point'):
     """Text of a failed solve: the time, the state, the cause and the remedy.
 
-    An iteration limit (status 1) is told apart by its cause: the loop is
-    diverging (`growth` over the `history`), the map does not contract at
-    this state (`rate` at or above 1), it barely contracts, contracts
-    slowly, or contracts but too slowly for ``nac_maxiter``; with slack
-    controls (`nslack`) the slack poles are named as a cause too.  A
-    singular ``G`` (status 2) gives `singular`, the split's reason
-    (`ModelSplit.singular_reason`), when known.
+    An iteration limit (status 1) is told apart by its cause, in the words
+    of the `solver` in use: the loop is diverging (`growth` over the
+    `history`); for the fixed point, the map does not contract at this
+    state (`rate` at or above 1), barely contracts, contracts slowly, or
+    contracts but too slowly for ``nac_maxiter``; for Newton, its damped
+    steps stopped lowering the residual.  With slack controls (`nslack`)
+    the slack poles are named as a cause too.  A singular ``G`` (status 2)
+    gives `singular`, the split's reason (`ModelSplit.singular_reason`),
+    when known.  A remedy is named only where the tests show it helps, and
+    never the solver already in use.
     """
     status = SolverStatus(status)
     where = (f"at t = {t:.6g}, X = "
@@ -336,6 +340,9 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
     if status == SolverStatus.NOT_CONVERGED:
         diverging, numbers = (False, None) if history is None else \
             growth(history, t, x, residual)
+        state = f"; the state is not blowing up: {numbers}" \
+            if numbers and 'went' in numbers else \
+            f", {numbers}" if numbers else ""
         if diverging:
             text = (f"the control solve did not converge: the loop is "
                     f"diverging ({numbers}; rate {rate:.3g}); the state "
@@ -343,17 +350,23 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"later. Check that the nominal controller stabilises "
                     f"the nominal model and that the plant can follow it, "
                     f"then lower gamma or K, or start nearer the model")
+        elif solver == 'newton':
+            text = (f"the Newton solve did not converge within nac_maxiter "
+                    f"steps (residual {residual:.3g}{state}): its damped "
+                    f"steps stopped lowering the residual of G V + dhat(V) "
+                    f"= H, so near V0 = [Ud; 0] the networks' output leaves "
+                    f"no solution, or the Jacobian G + dhat'(V) is nearly "
+                    f"singular on the way; no solver setting is known to "
+                    f"cure it: bounding the weights (bound=) keeps dhat "
+                    f"and its slope small")
         elif rate >= 1:
             text = (f"the control solve did not converge: the map V -> G^-1 "
                     f"(H - dhat(V)) does not contract at this state (rate "
                     f"estimate {rate:.3g} >= 1, residual {residual:.3g}"
-                    + (f"; the state is not blowing up: {numbers}"
-                       if numbers and 'went' in numbers else
-                       f", {numbers}" if numbers else "") +
-                    "); raising nac_maxiter cannot help: a larger slack "
-                    "matrix C (a smaller ||G^-1||), a smaller gamma, or "
-                    "solver='newton' (docs: guide, 'The solver's "
-                    "diagnostics')")
+                    f"{state}); raising nac_maxiter cannot help: "
+                    f"solver='newton', a smaller gamma, or a larger slack "
+                    f"matrix C (a smaller ||G^-1||) (docs: guide, 'The "
+                    f"solver's diagnostics')")
         elif rate >= SLOW_RATE:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations: the map barely contracts (rate estimate "
@@ -376,10 +389,8 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations, though the map contracts (rate estimate "
                     f"{rate:.3g} < 1, residual {residual:.3g}): raise "
-                    f"nac_maxiter or loosen nac_tol, or use solver='newton' "
-                    f"when the rate is near 1 (few iterations whatever the "
-                    f"rate)")
-        if nslack and not diverging:
+                    f"nac_maxiter or loosen nac_tol")
+        if nslack and not diverging and solver != 'newton':
             text += (f"; or the slack matrix: where a slack pole of C is not "
                      f"stable the following error grows along the "
                      f"{nslack} direction(s) no control acts on, and no "

@@ -75,17 +75,18 @@ def test_the_weights_hold_while_the_solve_fails(forced):
     assert np.abs(np.diff(weights(after, loop), axis=1)).max() > 1e-8
 
 
-def test_the_safe_control_is_the_networks_off_solution(forced):
+def test_the_safe_control_is_a_feedback_of_the_plant_alone(forced):
     loop, resp = forced
     failed = np.flatnonzero(nac.signal(resp, 'solver_status') != 0)
     k = failed[len(failed) // 2]
     x, xa, xn = (nac.signals(resp, base)[:, k] for base in ('x', 'xa', 'xn'))
     un = nac.signals(resp, 'un')[:, k]
-    # H of the paper's eq. 83 at this sample, and G = [g0 C] there
+    # H of the paper's eq. 83 with the plant's state for Xa's, and G = [g0
+    # C] there: no network, no approximate state
     fstar = vdp.vector_field(xn, un)
     f0 = loop.split.f0(0.0, x, {})
     G = loop.split.G(0.0, x, {})
-    H = fstar - 1.0 * (xa - xn) - (x - xa) - f0
+    H = fstar - 1.0 * (x - xn) - f0
     V = np.concatenate([nac.signals(resp, 'u')[:, k],
                         nac.signals(resp, 'us')[:, k]])
     np.testing.assert_allclose(G @ V, H, atol=1e-9 * max(1, abs(H).max()))

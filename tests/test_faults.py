@@ -198,8 +198,13 @@ def test_a_map_that_does_not_contract_is_named(fused):
                        r"not converge: the map V -> G\^-1 \(H - dhat\(V\)\) "
                        r"does not contract at this state \(rate estimate "
                        r"[1-9][.\d]* >= 1, .*raising nac_maxiter cannot help: "
-                       r"a larger slack matrix C"):
+                       r"solver='newton'"):
         simulate(loop, fused, [1.0], 1.0, W0=[0.0, 3.0, 0.0])
+    # the first remedy works: the (damped) Newton solve converges there
+    newton = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), gamma=1e-9,
+                         solver='newton')
+    resp = simulate(newton, fused, [1.0], 1.0, W0=[0.0, 3.0, 0.0])
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
 
 
 @pytest.mark.parametrize("fused", [False, True])
@@ -211,7 +216,7 @@ def test_a_diverging_loop_is_named(fused):
     with pytest.raises(nac.ControlSolveError,
                        match=r"X = \[\d{2,}\.\d+\]: the control solve did not "
                        r"converge: the loop is diverging \(\|X\| went from "
-                       r"[\d.]+ to \d{2,}[.\d]* over the last 0\.\d+ s "
+                       r"[\d.]+ at t = [\d.]+ to \d{2,}[.\d]* "
                        r"\(\|X\(0\)\| = 1\), the residual to .*raising "
                        r"nac_maxiter only moves the failure later"):
         simulate(loop, fused, [1.0], 2.0)
@@ -226,6 +231,11 @@ def test_a_slow_contraction_advises_maxiter():
                        r"though the map contracts \(rate estimate 0\.\d+ < 1"
                        r".*raise nac_maxiter"):
         simulate(loop, False, [1.0], 1.0, W0=[0.0, 0.3, 0.0])
+    # and raising it cures it
+    enough = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), maxiter=50,
+                         tol=1e-14)
+    resp = simulate(enough, False, [1.0], 1.0, W0=[0.0, 0.3, 0.0])
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
 
 
 def test_a_slowly_contracting_map_advises_newton():
@@ -380,3 +390,31 @@ def test_nominal_controller_helpers_check_the_model_outputs_the_state(helper):
                        match=r"nominal_model: expected the outputs to be the "
                        r"state \(y = x\) .*\(feedthrough\)"):
         helper(model)
+
+
+def test_a_failed_newton_solve_is_told_in_newtons_words():
+    # dhat = 3 sin(u) with one Newton step allowed and no tolerance
+    loop = scalar_loop(nac.KroneckerBasis(u={0: 'trig'}), gamma=1e-9,
+                       solver='newton', maxiter=1, tol=1e-15)
+    with pytest.raises(nac.ControlSolveError,
+                       match=r"the Newton solve did not converge within "
+                       r"nac_maxiter steps") as info:
+        simulate(loop, False, [1.0], 1.0, W0=[0.0, 3.0, 0.0])
+    text = str(info.value)
+    assert "solver='newton'" not in text and 'contract' not in text
+
+
+def test_divergence_is_judged_by_ratios_not_units():
+    # the same blow-up in metres and in micrometres reads the same
+    history = [nac.solver.SolveHistory(1) for _ in range(2)]
+    for scale, h in zip((1.0, 1e-6), history):
+        for k in range(20):
+            h.record(0.01 * k, np.array([0.5 * scale * 1.3 ** k]), 1e-9)
+    texts = [nac.solver.growth(h, 0.2, np.array([0.5 * s * 1.3 ** 20]), 1.0)
+             for s, h in zip((1.0, 1e-6), history)]
+    assert texts[0][0] and texts[1][0]
+    # a state that settles is no divergence, whatever its size
+    calm = nac.solver.SolveHistory(1)
+    for k in range(20):
+        calm.record(0.01 * k, np.array([1e6 * (2 - 0.9 ** k)]), 1e-9)
+    assert not nac.solver.growth(calm, 0.2, np.array([1e6 * 1.9]), 1.0)[0]

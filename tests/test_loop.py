@@ -270,11 +270,20 @@ def test_slack_turning_singular_during_the_run(policy):
         status = nac.signal(resp, 'solver_status')
         assert np.any(status == nac.SolverStatus.SINGULAR)
         x1 = nac.signal(resp, 'x[0]')
-        # where singular, the nominal control goes to the plant
         late = status == nac.SolverStatus.SINGULAR
-        np.testing.assert_allclose(nac.signal(resp, 'u[0]')[late],
-                                   nac.signal(resp, 'un[0]')[late])
         assert np.all(x1[late] < 0.5)
+        u = nac.signal(resp, 'u[0]')[late]
+        if policy == 'ignore':
+            # where singular, the nominal control goes to the plant
+            np.testing.assert_allclose(u, nac.signal(resp, 'un[0]')[late])
+        else:
+            # the least-squares feedback g0^+ (f*(Xd, Ud) - K (X - Xd) - f0)
+            x, xn = nac.signals(resp, 'x')[:, late], nac.signals(resp, 'xn')
+            xn, un = xn[:, late], nac.signal(resp, 'un[0]')[late]
+            expected = [np.linalg.pinv(vdp.control_map(0.0, x[:, k], {})) @ (
+                vdp.vector_field(xn[:, k], un[k:k + 1]) - (x[:, k] - xn[:, k])
+                - vdp.vector_field(x[:, k], [0.0])) for k in range(u.size)]
+            np.testing.assert_allclose(u, np.ravel(expected), atol=1e-9)
 
 
 @pytest.mark.parametrize("example", ['van_der_pol', 'double_pendulum'])

@@ -253,9 +253,15 @@ def test_following_report_flags_a_slow_slack_and_names_the_cause():
         report = nac.following_report(resp, loop)
     assert list(report.followed) == [False, True]
     assert 'outside range(g0)' in report.problems[0]
-    assert 'time constant 20 s' in report.problems[0]
-    assert str(report).endswith("1 of 2 states do not follow the nominal "
-                                "model")
+    assert 'time constant 20, in the model' in report.problems[0]
+    assert str(report).endswith("1 of the 2 states asked to follow do not "
+                                "follow the nominal model")
+    # a state not asked to follow is reported, not judged
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', nac.FollowingWarning)
+        relaxed = nac.following_report(resp, loop, follow=[1])
+    assert relaxed.ok and 'x[0] is not asked to follow' in relaxed.notes[0]
+    assert str(relaxed).endswith("each of the 1 states asked to follow does")
 
 
 def test_diagnostic_signals_add_up():
