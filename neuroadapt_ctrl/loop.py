@@ -585,7 +585,7 @@ def create_adaptive_loop(
         split = split.reading(once_per_params(
             _Unprefixed(f"{nominal_model.name}.")))
     n, m, ns = split.nstates, split.ninputs, split.nslack
-    if ns:
+    if ns and not given_split:      # a split of one's own was designed
         _check_slack_poles(split)
     check_state_output(given[0], 'plant', n, m)
     check_state_output(given[1], 'nominal_model', n, m)

@@ -1,0 +1,156 @@
+"""One call on a new plant: the rules, and that they hold across units."""
+
+import warnings
+
+import numpy as np
+import pytest
+import control as ct
+
+import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.systems import van_der_pol as vdp
+
+STEP = dict(step=0.01)
+
+
+def heater(scale=1.0, time=1.0, clip=False):
+    """A heater in kelvins (``scale`` K per unit, ``time`` s per unit): the
+    plant loses heat faster than its model and radiates; the model is
+    affine, the plant (with `clip`) takes no negative power."""
+    Ta, tau, b = 293.0 / scale, 120.0 / time, 0.05 * time / scale
+
+    def model(t, x, u, p):
+        power = np.maximum(u, 0.0) if clip else u
+        return -(x - Ta) / tau + b * power
+
+    def actual(t, x, u, p):
+        kelvin = x * scale
+        return model(t, x, u, p) - (x - Ta) / (4 * tau) \
+            - 2e-10 * (kelvin ** 4 - 293.0 ** 4) / scale * time
+
+    plant = ct.nlsys(actual, None, states=['x[0]'], inputs=['u[0]'],
+                     outputs=['x[0]'], name='plant')
+    nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+                       outputs=['xn[0]'], name='nominal_model')
+    setpoint = np.array([350.0]) / scale
+    ueq = (setpoint - Ta) / tau / b
+    K, _, _ = ct.lqr(nominal.linearize(setpoint, ueq), [[scale ** 2]],
+                     [[1e-2]])
+    controller, _ = ct.create_statefbk_iosystem(nominal, K)
+    T = np.linspace(0, 600.0 / time, 601)
+    xd = np.where(T < 300.0 / time, 350.0, 370.0) / scale
+    U = np.vstack([xd, (xd - Ta) / tau / b])
+    return plant, nominal, controller, np.array([293.0]) / scale, T, U
+
+
+def run(loop, x0, T, U, step):
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', nac.FallbackWarning)
+        return nac.simulate(loop.sys, T, U, loop.initial_state(x0), step=step)
+
+
+def test_the_rules_on_van_der_pol():
+    nominal = vdp.create_nominal_model()
+    T = np.linspace(0, 15, 1501)
+    loop = nac.augment(vdp.create_plant(), nominal,
+                       vdp.create_nominal_controller(nominal), [1.0, 1.0], T)
+    design = loop.design
+    # x1' = x2 has no control path: no network there
+    assert design.networks_on == (1,) and design.affine == (True,)
+    assert loop.networks.bases[0] is None
+    assert not loop.networks.depends_on_control      # a closed-form solve
+    # the gains' relations: Ka = 4 K, critically damped learning
+    assert design.Ka == pytest.approx(4 * design.K)
+    basis = loop.networks.bases[1]
+    phi = basis(design.region.x_centre)
+    assert design.gamma == pytest.approx(design.Ka ** 2 / 4 / (phi @ phi))
+    text = str(design)
+    assert 'x[0]: no network' in text and 'slack: 1 slack pole' in text
+    resp = run(loop, [1.0, 1.0], T, 0, 0.01)
+    alone = loop.nominal_case([1.0, 1.0]).simulate(T)
+    err = np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))[:, -500:]
+    base = np.abs(nac.signals(alone, 'x'))[:, -500:]     # xn -> 0 there
+    # better than the nominal controller alone in every channel
+    assert np.all(err.max(axis=1) < 0.5 * base.max(axis=1))
+
+
+def test_defaults_hold_across_units():
+    # the same heater in kelvins and in millikelvins (and in minutes): the
+    # design is the same in the region's units, the run the same but for
+    # the units
+    runs = []
+    for scale, time in ((1.0, 1.0), (1e-3, 1.0), (1.0, 60.0)):
+        plant, nominal, ctrl, x0, T, U = heater(scale, time)
+        loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+        resp = run(loop, x0, T, U, 0.5 / time)
+        runs.append((loop.design, scale, time,
+                     nac.signal(resp, 'x[0]') * scale,
+                     nac.signal(resp, 'xn[0]') * scale))
+    (d0, _, _, x0, xn0), others = runs[0], runs[1:]
+    # (the region comes from an adaptive run of the nominal loop, whose
+    # steps are not exactly those of the rescaled run: equal to 1e-4)
+    span = np.ptp(x0)
+    for design, scale, time, x, xn in others:
+        np.testing.assert_allclose(design.K / time, d0.K, rtol=1e-4)
+        np.testing.assert_allclose(design.gamma / time ** 2, d0.gamma,
+                                   rtol=1e-4)
+        np.testing.assert_allclose(design.region.x_scale * scale,
+                                   d0.region.x_scale, rtol=1e-4)
+        np.testing.assert_allclose(x, x0, atol=1e-4 * span)
+        np.testing.assert_allclose(xn, xn0, atol=1e-4 * span)
+
+
+def test_the_heater_follows_better_than_its_controller_alone():
+    plant, nominal, ctrl, x0, T, U = heater()
+    loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    resp = run(loop, x0, T, U, 0.5)
+    late = T > 400
+    err = np.abs(nac.signal(resp, 'x[0]') - nac.signal(resp, 'xn[0]'))[late]
+    alone = ct.input_output_response(loop.nominal_case(x0).sys, T, U, x0)
+    base = np.abs(nac.signal(alone, 'x[0]')
+                  - nac.signal(resp, 'xn[0]'))[late]
+    assert err.max() < 0.1 * base.max()
+
+
+def test_a_plant_that_clips_at_zero_is_split_where_it_works():
+    # max(u, 0) has no derivative at U = 0: the split at U = 0 is refused,
+    # the one call splits at the operating input and runs
+    plant, nominal, ctrl, x0, T, U = heater(clip=True)
+    with pytest.raises(ct.ControlArgument, match=r"u0=\.\.\."):
+        nac.split_model(nominal).check(0.0, x0, {})
+    loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    assert 'operating input U0 = [' in str(loop.design)
+    resp = run(loop, x0, T, U, 0.5)
+    assert np.all(np.isfinite(resp.states))
+
+
+def test_a_model_not_affine_in_the_control_gets_control_factors():
+    def model(t, x, u, p):
+        return [x[1], -x[0] + 2 * np.tanh(u[0])]
+    nominal = ct.nlsys(model, None, states=['xn[0]', 'xn[1]'],
+                       inputs=['un[0]'], outputs=['xn[0]', 'xn[1]'],
+                       name='nominal_model')
+    plant = ct.nlsys(lambda t, x, u, p: np.add(model(t, x, u, p),
+                                               [0, -0.3 * x[1]]), None,
+                     states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                     outputs=['x[0]', 'x[1]'], name='plant')
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    T = np.linspace(0, 10, 1001)
+    loop = nac.augment(plant, nominal, lqr, [1.0, 0.0], T)
+    assert loop.design.networks_on == (1,)
+    assert loop.design.affine == (False,)
+    assert loop.networks.bases[1].u_indices.tolist() == [0]
+    assert 'not affine in U' in str(loop.design)
+
+
+def test_follow_is_checked_and_reaches_the_report():
+    nominal = vdp.create_nominal_model()
+    T = np.linspace(0, 15, 1501)
+    args = (vdp.create_plant(), nominal,
+            vdp.create_nominal_controller(nominal), [1.0, 1.0], T)
+    with pytest.raises(ct.ControlArgument, match=r"follow: expected state "):
+        nac.augment(*args, follow=[2])
+    loop = nac.augment(*args, follow=[1])
+    assert loop.design.follow == (1,)
+    resp = run(loop, [1.0, 1.0], T, 0, 0.01)
+    report = nac.following_report(resp, loop, warn=False)
+    assert 'x[0] is not asked to follow' in report.notes[0]
