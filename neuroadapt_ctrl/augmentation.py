@@ -60,6 +60,18 @@ class Design:
         The slack poles placed (fewer controls than states).
     lines : tuple of str
         The report, a line per choice.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import neuroadapt_ctrl as nac
+    >>> from neuroadapt_ctrl.systems import van_der_pol as vdp
+    >>> nominal = vdp.create_nominal_model()
+    >>> loop = nac.augment(vdp.create_plant(), nominal,
+    ...                    vdp.create_nominal_controller(nominal), [1.0, 1.0],
+    ...                    np.linspace(0, 15, 151))
+    >>> loop.design.networks_on, loop.design.follow
+    ((1,), (0, 1))
     """
 
     region: OperatingRegion

@@ -38,8 +38,8 @@ class OperatingRegion:
     >>> import neuroadapt_ctrl as nac
     >>> region = nac.OperatingRegion.from_bounds(
     ...     x=([340.0, 0.0], [360.0, 2.0]), u=([0.0], [10.0]))
-    >>> region.x_centre, region.x_scale
-    (array([350.,   1.]), array([10.,  1.]))
+    >>> region.x_centre, region.x_scale      # at least a tenth of 350 K
+    (array([350.,   1.]), array([35.,  1.]))
     """
 
     x_centre: np.ndarray
