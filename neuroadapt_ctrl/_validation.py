@@ -175,6 +175,37 @@ def check_block_params(params, blocks):
                 f"the params dict {reads}")
 
 
+def check_flat_params(params, blocks, dotted, readers):
+    """An unprefixed key of `params` (a loop's) that changes nothing: a
+    dict per block (``{'plant': {'m': 2}}``, python-control hands it on
+    as one value), or, where nothing in the loop reads unprefixed keys
+    (`readers` empty: every user block declares its params), a key that is
+    neither ``nac_*`` nor a block's own."""
+    named = {block.name: block for block in blocks}
+    for key, value in params.items():
+        if not isinstance(key, str) or '.' in key or key.startswith('nac_') \
+                or key in dotted:
+            continue
+        if key in named and isinstance(value, dict):
+            own = block_params(named[key])
+            hint = (f"{key} declares {own}, keyed '{key}.<parameter>': "
+                    f"params={{{', '.join(repr(f'{key}.{p}') + ': ...' for p in own[:2])}}}"
+                    if own else f"{key} declares no parameters of its own "
+                    f"and sees the params dict unprefixed: params="
+                    f"{{{', '.join(f'{p!r}: ...' for p in list(value)[:2])}}}")
+            raise ct.ControlArgument(
+                f"params: {key!r} is a dict {_short(value)}, which reaches "
+                f"no block: python-control hands params on flat, so a "
+                f"block's parameters are not nested under its name; {hint}")
+        if readers is not None and not readers:
+            keyed = sorted(k for ks in dotted.values() for k in ks)
+            raise ct.ControlArgument(
+                f"params: {key!r} reaches no block of the loop: every user "
+                f"block declares its parameters, keyed '<block name>."
+                f"<parameter>' ({keyed}), and the adaptive blocks read "
+                f"{list(NAC_PARAMS)}")
+
+
 def known_keys(options, name, known, what='option'):
     """Check an options dict: a dict whose keys are all in `known`.
 
@@ -294,6 +325,20 @@ def system_name(value, name='name'):
             f"{name}: expected a system name (a non-empty str without '.') "
             f"or None, got {_short(value)}")
     return value
+
+
+def model_with_states(sys, name):
+    """A model (``X' = f(X, U)``) has states: a static system there is most
+    likely a controller (an LQR gain), read as a model of no states."""
+    if isinstance(sys, ct.InputOutputSystem) and sys.nstates == 0:
+        kind = 'StateSpace' if isinstance(sys, ct.StateSpace) else 'system'
+        raise ct.ControlArgument(
+            f"{name}: expected a model with states, X' = f(X, U), got "
+            f"{sys.name!r}, a static {kind} with no states (inputs "
+            f"{_short(list(sys.input_labels))}, outputs "
+            f"{_short(list(sys.output_labels))}): a controller where the "
+            f"model belongs?")
+    return sys
 
 
 def instance_of(value, cls, name, what=None):

@@ -17,7 +17,7 @@ import numpy as np
 import control as ct
 
 from ._signals import labels, no_states, static_system
-from ._validation import _short, as_finite_array, flag
+from ._validation import _short, as_finite_array, callable_of, flag
 
 __all__ = ['create_actuator', 'saturation_report', 'SaturationReport']
 
@@ -25,7 +25,7 @@ __all__ = ['create_actuator', 'saturation_report', 'SaturationReport']
 def _limits(value, name, m):
     """(lower, upper) arrays of length m, lower < upper, inf allowed."""
     if callable(value):
-        return value
+        return callable_of(value, name, f"{name}(t, x, params)")
     if not isinstance(value, (tuple, list)) or len(value) != 2:
         raise ct.ControlArgument(
             f"{name}: expected (lower, upper) bounds or a callable "
@@ -59,9 +59,16 @@ class _Actuator:
     def bounds(self, t, x, params):
         if not callable(self.limits):
             return self.limits
-        lower, upper = self.limits(t, x, params)
-        lower = np.broadcast_to(np.asarray(lower, dtype=float), (self.m,))
-        upper = np.broadcast_to(np.asarray(upper, dtype=float), (self.m,))
+        value = self.limits(t, x, params)
+        try:
+            lower, upper = value
+            lower = np.broadcast_to(np.asarray(lower, dtype=float), (self.m,))
+            upper = np.broadcast_to(np.asarray(upper, dtype=float), (self.m,))
+        except (TypeError, ValueError):
+            raise ct.ControlDimension(
+                f"input_limits(t, x, params): expected (lower, upper), each "
+                f"a number or {self.m} numbers, got {_short(value)} at t = "
+                f"{t:g}, x = {_short(x)}") from None
         if np.isnan(lower).any() or np.isnan(upper).any() \
                 or not np.all(lower <= upper):
             raise ct.ControlArgument(

@@ -207,7 +207,14 @@ class GaussianFactor(_CodedFactor):
     code = GAUSS
 
     def __init__(self, centres, width, bias=True):
-        self.centres = as_finite_array(centres, 'centres').reshape(-1)
+        self.centres = as_finite_array(centres, 'centres')
+        if self.centres.ndim > 1:     # flattened, each entry a centre
+            raise ct.ControlDimension(
+                f"centres: expected a 1-D sequence of numbers (a factor is of "
+                f"one variable; a KroneckerBasis gives each variable its "
+                f"factor), got shape {self.centres.shape}: "
+                f"{_short(centres)}")
+        self.centres = self.centres.reshape(-1)
         if not self.centres.size:
             raise ct.ControlArgument("centres: expected at least one centre")
         self.width = positive_float(width, 'width')

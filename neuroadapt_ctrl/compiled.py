@@ -707,13 +707,24 @@ def _glue(plan, module):
         return (f"{module.emit(found)}(t, x[{xs.start}:{xs.stop}], "
                 f"{inputs}, data[{k}]{fault})")
 
+    def assign(target, size, value, indent="    "):
+        # a result of the wrong size (a user block's) is a fault: the
+        # Python path at the point names the block (numba would broadcast
+        # one value, or fail naming none)
+        return [f"{indent}v = {value}",
+                f"{indent}if np.size(v) == {size}:",
+                f"{indent}    {target} = v",
+                f"{indent}else:",
+                f"{indent}    fault[0] = 1.0"]
+
     lines = ["@inline", "def evaluate(t, x, u, data, fault):",
              f"    y = np.zeros({plan.size})"]
     for ys, xs in plan.state_outputs:
         lines.append(f"    y[{ys.start}:{ys.stop}] = x[{xs.start}:{xs.stop}]")
     for entry in plan.sources:
-        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
-                     + call(entry, 'out', f"np.zeros({entry[0].ninputs})"))
+        lines += assign(f"y[{entry[2].start}:{entry[2].stop}]",
+                        entry[2].stop - entry[2].start,
+                        call(entry, 'out', f"np.zeros({entry[0].ninputs})"))
     for group, loops in plan.ordered:
         if loops:
             raise NotCompilable(
@@ -721,8 +732,9 @@ def _glue(plan, module):
                 f"algebraic loop the Python path settles by iteration)")
         entry = group[0]
         inputs = _inputs_code(entry, len(forms), constants)
-        lines.append(f"    y[{entry[2].start}:{entry[2].stop}] = "
-                     + call(entry, 'out', inputs))
+        lines += assign(f"y[{entry[2].start}:{entry[2].stop}]",
+                        entry[2].stop - entry[2].start,
+                        call(entry, 'out', inputs))
     lines.append("    return y")
     lines += ["", "", "@jit", "def rates(t, x, u, data, fault, updates):",
               "    y = evaluate(t, x, u, data, fault)",
@@ -731,8 +743,8 @@ def _glue(plan, module):
     for entry in plan.stateful:
         xs = entry[1]
         inputs = _inputs_code(entry, len(forms), constants)
-        lines.append(f"        dx[{xs.start}:{xs.stop}] = "
-                     + call(entry, 'upd', inputs))
+        lines += assign(f"dx[{xs.start}:{xs.stop}]", xs.stop - xs.start,
+                        call(entry, 'upd', inputs), indent="        ")
     out = _gather_code(plan.output_map, 'y', 'OUT', constants)
     lines.append(f"    return dx, {out}")
     return "\n".join(constants + ["", ""] + lines) + "\n", forms

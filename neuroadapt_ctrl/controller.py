@@ -18,6 +18,7 @@ from ._signals import labels, static_system
 from ._validation import (all_finite, check_block_params, check_nac_params,
                           choice, flag, gain_matrix, instance_of, positive_int,
                           relative_tolerance, system_name)
+from ._validation import check_flat_params
 from ._memo import once_per_input, once_per_params
 from . import _kernels
 from .model import ModelSplit
@@ -220,12 +221,14 @@ class _Parameters:
         self.nominal_params = nominal_params
         self.blocks = None      # inside a loop: its blocks
         self.dotted = {}        # inside a loop: '<param>' -> its block keys
+        self.readers = None     # inside a loop: what may read a flat key
 
     def __call__(self, params):
         defaults, n = self.defaults, self.n
         check_nac_params(params)
         if self.blocks is not None:
             check_block_params(params, self.blocks)
+            check_flat_params(params, self.blocks, self.dotted, self.readers)
             for key in params:
                 if key in self.dotted:      # once per simulation, here
                     keyed = ' and '.join(repr(k) for k in self.dotted[key])

@@ -106,6 +106,12 @@ class RK4(OdeSolver):
         if not np.isfinite(step) or step <= 0:
             raise ValueError(
                 f"step: expected a positive step size, got {_short(given)}")
+        if step > abs(t_bound - t0) > 0:    # one step: a failure would be
+            raise ValueError(                # blamed on the system
+                f"step: RK4's fixed step {step:g} is longer than the time "
+                f"span {abs(t_bound - t0):g} (t0 = {t0:g}, t_bound = "
+                f"{t_bound:g}), so the run would be one step; expected a "
+                f"step well below the span")
         self._h = step
         self.h_abs = step     # what OdeSolver.step_size reports
         self._t0 = t0

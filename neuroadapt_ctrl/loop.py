@@ -15,7 +15,7 @@ from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._validation import (_short, all_finite, as_finite_array,
                           block_params, check_state_output, flag, instance_of,
-                          positive_int, system_name)
+                          model_with_states, positive_int, system_name)
 from .actuator import create_actuator, hedged_model
 from .adaptive_law import create_adaptive_law
 from .allocation import parse_allocation
@@ -270,10 +270,14 @@ class _UserFunction:
     - A NaN or inf from a block at a finite state and input is announced
       here, with the block, the time and the values; downstream it would
       only show as python-control's "algebraic loop detected".
+    - So is a result of the wrong size (`size` values, one per state or
+      output), at any time: one value for two states would be broadcast
+      silently, three would fail in numpy naming no block.
     """
 
-    def __init__(self, fun, name, what, defaults, check=True):
+    def __init__(self, fun, name, what, defaults, check=True, size=None):
         self.fun, self.name, self.what, self.check = fun, name, what, check
+        self.size = size
         self.prefix, self.defaults = f"{name}.", dict(defaults)
         # a block that declares no params sees them all, as python-control
         # gives them: no per-call lookup
@@ -293,6 +297,13 @@ class _UserFunction:
         if not self.check:
             return value
         result = np.asarray(value, dtype=float)
+        if result.size != self.size and self.size is not None:
+            raise ct.ControlDimension(
+                f"{self.name}: its {self.what} function returned "
+                f"{result.size} value{'' if result.size == 1 else 's'} "
+                f"{_short(result)} at t = {t:.6g}, X = {_short(x)}, U = "
+                f"{_short(u)}; expected {self.size}, one per "
+                f"{'state' if self.what == 'update' else 'output'}")
         if all_finite(result):
             return value
         x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
@@ -337,6 +348,56 @@ def _check_slack_poles(split):
 _DIVERGED = 1e100
 
 
+def _reads_flat(fun):
+    """Whether `fun`, a function of a user block (or of its split), may
+    read an unprefixed params key: False only where it cannot (it reads
+    its own ``'<block>.<param>'`` keys, or is a library function that
+    reads none)."""
+    from ._memo import _Memo
+    from .actuator import _Hedged
+    from .compilable import ArrayFunction
+    from .model import _Constant, _ControlMap, _Drift, _KnownModel, _Reading
+    from .nominal import _StateFeedback
+    from .reference import _Reference, _Sinusoid
+    from .sampled import EulerStep, HeldRK4
+    while True:
+        if isinstance(fun, _UserFunction) and fun.local is not None:
+            return False
+        if isinstance(fun, (_UserFunction, HeldRK4, EulerStep, _Memo)):
+            fun = fun.fun
+        elif isinstance(fun, _Hedged):
+            fun = fun.updfcn
+        else:
+            break
+    if fun is None or fun is no_states or isinstance(
+            getattr(fun, '__self__', None), ct.StateSpace):
+        return False
+    if isinstance(fun, ArrayFunction):
+        return bool(fun.names)
+    # split_model's functions read the nominal model's params (counted
+    # with that block); _Reading, a block's own
+    return not isinstance(fun, (_StateFeedback, _Reference, _Sinusoid,
+                                _Reading, _Drift, _KnownModel, _ControlMap,
+                                _Constant))
+
+
+def _flat_readers(user_blocks, split, actuator):
+    """What in a loop may read an unprefixed params key (see
+    `check_flat_params`): the user blocks that declare no params, a split
+    of the user's own functions, a limits function."""
+    readers = [sys.name for sys in user_blocks if sys is not None and (
+        not isinstance(sys, ct.NonlinearIOSystem)
+        or isinstance(sys, ct.InterconnectedSystem)
+        or _reads_flat(sys.updfcn) or _reads_flat(sys.outfcn))]
+    if any(_reads_flat(fun) for fun in (split.f0, split.g0, split.slack,
+                                         split.f)):
+        readers.append('split')
+    limits = getattr(getattr(actuator, 'outfcn', None), 'limits', None)
+    if callable(limits):
+        readers.append('input_limits')
+    return readers
+
+
 def _user_block(sys, check=True):
     """`sys` with its functions wrapped (see `_UserFunction`); with `check`
     False, only its params (the view the controller and the model split
@@ -346,8 +407,9 @@ def _user_block(sys, check=True):
             or not (check or sys.params):
         return sys
     wrap = [None if fun is None else
-            _UserFunction(fun, sys.name, what, sys.params, check)
-            for fun, what in ((sys.updfcn, 'update'), (sys.outfcn, 'output'))]
+            _UserFunction(fun, sys.name, what, sys.params, check, size)
+            for fun, what, size in ((sys.updfcn, 'update', sys.nstates),
+                                    (sys.outfcn, 'output', sys.noutputs))]
     if sys.nstates == 0:
         wrap[0] = no_states
     wrapped = ct.nlsys(
@@ -531,6 +593,7 @@ def create_adaptive_loop(
         nominal_controller, reference, sensor = (
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
                                             sensor))
+    model_with_states(nominal_model, 'nominal_model')
     # f*, f0 and g0 come from the nominal model's params-only view
     nominal_view = _user_block(nominal_model, check=False)
     given = plant, nominal_model    # checked as given: no t = 0 in a probe
@@ -628,6 +691,9 @@ def create_adaptive_loop(
         for param in block_params(sys):
             dotted.setdefault(param, []).append(f"{sys.name}.{param}")
     solve.parse.fun.dotted = dotted
+    solve.parse.fun.readers = _flat_readers(
+        (plant, nominal_model, nominal_controller, reference, sensor), split,
+        actuator)
     if len(set(names)) != len(names):
         raise ct.ControlArgument(
             f"system names must be unique in the loop, got {names}; rename "

@@ -12,7 +12,7 @@ import numpy as np
 import control as ct
 
 from ._validation import (as_finite_array, callable_of, instance_of,
-                          positive_float, positive_int)
+                          model_with_states, positive_float, positive_int)
 from ._memo import once_per_params
 from . import _kernels
 from .solver import MAX_CONDITION, invert_control_map
@@ -267,7 +267,7 @@ def split_model(sys, slack=None, g0=None, eps=1e-6):
     return ModelSplit(f0, g0, sys.nstates, sys.ninputs, slack=slack, f=f)
 
 
-def known_model(sys, g0=None, eps=1e-6):
+def known_model(sys, g0=None, eps=1e-6, name='sys'):
     """``f(t, x, u, params)`` of a python-control system, and its ``g0``.
 
     ``g0`` is the user's, or central differences of ``f`` at ``U = 0``
@@ -276,6 +276,7 @@ def known_model(sys, g0=None, eps=1e-6):
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
         raise ct.ControlArgument(
             f"sys: expected a continuous-time NonlinearIOSystem, got {sys!r}")
+    model_with_states(sys, name)
     eps = positive_float(eps, 'eps')
     f = _KnownModel(sys.updfcn, once_per_params(_Merged(sys.params)))
     if g0 is None:

@@ -12,9 +12,9 @@ import control as ct
 
 from . import _kernels
 from ._signals import labels, static_system
-from ._validation import (_short, as_finite_array, check_state_output,
-                          gain_matrix, positive_float, positive_int,
-                          system_name)
+from ._validation import (_short, as_finite_array, callable_of,
+                          check_state_output, gain_matrix, positive_float,
+                          positive_int, system_name)
 from ._memo import once_per_input, once_per_params
 from .model import _Merged
 from .solver import MAX_CONDITION
@@ -224,6 +224,8 @@ def create_dynamic_inversion_controller(
         if not (callable(forward) and callable(inverse)):
             raise ct.ControlArgument(
                 "input_map: forward and inverse must be callables")
+        callable_of(forward, 'input_map[0]', 'forward(u)')
+        callable_of(inverse, 'input_map[1]', 'inverse(w)')
         limit = np.inf if bound is None else \
             positive_float(bound, 'bound') * (1 - clip)
         probe = 0.5 if bound is None else 0.5 * bound

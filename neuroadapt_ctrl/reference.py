@@ -10,8 +10,8 @@ import control as ct
 from . import _kernels
 from ._signals import labels, static_system
 from ._memo import once_per_input
-from ._validation import (_short, all_finite, per_channel, positive_float,
-                          positive_int, system_name)
+from ._validation import (_short, all_finite, callable_of, per_channel,
+                          positive_float, positive_int, system_name)
 
 __all__ = ['create_reference', 'create_sinusoid_reference']
 
@@ -51,6 +51,8 @@ def create_reference(r, rdot=None, rddot=None, size=1, step=1e-4,
         if fun is not None and not callable(fun):
             raise ct.ControlArgument(
                 f"{what}: expected a callable of time, got {fun!r}")
+        if fun is not None:
+            callable_of(fun, what, f"{what}(t)")
     if r is None:
         raise ct.ControlArgument("r: expected a callable of time, got None")
     size = positive_int(size, 'size')
@@ -127,19 +129,27 @@ class _Reference:
         self.r, self.rdot, self.rddot = r, rdot, rddot
         self.size, self.h = size, h
 
+    def _sized(self, fun, what, t):
+        value = np.asarray(fun(t), dtype=float)
+        if value.size != self.size:     # reshape's error names no function
+            raise ct.ControlDimension(
+                f"{what}: {what}(t) returned {value.size} values "
+                f"{_short(value)} at t = {t!r}; expected {self.size} (size)")
+        return value.reshape(self.size)
+
     def value(self, t):
-        return np.asarray(self.r(t), dtype=float).reshape(self.size)
+        return self._sized(self.r, 'r', t)
 
     def first(self, t):
         if self.rdot is not None:
-            return np.asarray(self.rdot(t), dtype=float).reshape(self.size)
+            return self._sized(self.rdot, 'rdot', t)
         h = self.h
         return (self.value(t + h) - self.value(t - h)) / (2 * h)
 
     def second(self, t):
         h = self.h
         if self.rddot is not None:
-            return np.asarray(self.rddot(t), dtype=float).reshape(self.size)
+            return self._sized(self.rddot, 'rddot', t)
         if self.rdot is not None:
             return (self.first(t + h) - self.first(t - h)) / (2 * h)
         return (self.value(t + h) - 2 * self.value(t)

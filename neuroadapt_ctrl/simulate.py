@@ -24,6 +24,7 @@ from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .drivers import interpolate
 from .integrators import DEFAULT_STEP, RK4
+from .solver import ControlSolveError
 
 __all__ = ['simulate']
 
@@ -134,7 +135,9 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         as `ct.input_output_response` raises it; with an adaptive method a
         non-finite derivative raises, even with `ignore_errors` (scipy's
         step control would scale the step by NaN for ever).  Errors from
-        the blocks (`ControlSolveError`, ...) propagate unchanged.
+        the blocks (`ControlSolveError`, ...) propagate (after a fixed
+        step longer than the default, a `ControlSolveError` also names the
+        step as a likely cause).
 
     Notes
     -----
@@ -210,6 +213,8 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     ignore_errors = flag(ignore_errors, 'ignore_errors')
     transpose = flag(transpose, 'transpose')
     options = _options(method, step, rtol, atol, solve_ivp_kwargs, sys.nstates)
+    if options is None:
+        step = _step(step, solve_ivp_kwargs, T)
 
     inputs = _Interpolation(T, U)
     run._update_params(params)
@@ -230,17 +235,29 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     if isinstance(run, FusedSystem):
         fast = compiled_rates(run, compiled, notice='simulate')
     y = None
-    if (options is None or _dopri_options(options)) and fast is not None \
-            and fast.check(T[0], X0, inputs(T[0]), compiled):
-        result = _compiled_run(fast, run, T, U, X0, t_eval, step, options,
-                               inputs)
-        if result is not None:
-            times, states, y, message = result
-    if y is not None:
+    try:
+        if (options is None or _dopri_options(options)) and \
+                fast is not None and fast.check(T[0], X0, inputs(T[0]),
+                                                compiled):
+            result = _compiled_run(fast, run, T, U, X0, t_eval, step,
+                                   options, inputs)
+            if result is not None:
+                times, states, y, message = result
+        if y is None and options is None:
+            times, states, known, message = _rk4(rhs, T[0], X0, T[-1], step,
+                                                 t_eval)
+    except ControlSolveError as exc:
+        if options is None and step is not None and step > DEFAULT_STEP:
+            # the fixed step may be the cause, not what the solve names
+            raise ControlSolveError(
+                f"{exc} (simulate: RK4 ran with a fixed step={step:g}, "
+                f"{step / DEFAULT_STEP:.3g} times the default "
+                f"{DEFAULT_STEP:g}: a step too long for the loop's dynamics "
+                f"makes the integration itself diverge; try a smaller "
+                f"step)") from exc
+        raise
+    if y is not None or options is None:
         pass
-    elif options is None:
-        times, states, known, message = _rk4(rhs, T[0], X0, T[-1], step,
-                                             t_eval)
     else:
         soln = scipy.integrate.solve_ivp(
             rhs, (T[0], T[-1]), X0, t_eval=t_eval, **options)
@@ -335,6 +352,24 @@ def _initial_state(X0, nstates):
             f"X0: expected {nstates} initial states (or a scalar), got "
             f"{X0.size} ({_short(X0)})")
     return X0
+
+
+def _step(step, solve_ivp_kwargs, T):
+    """RK4's fixed step (None: the default), refused when longer than the
+    span of `T`: the run would be one step, and its failure blamed on the
+    loop."""
+    if step is None and solve_ivp_kwargs:
+        step = solve_ivp_kwargs.get('step')
+    if step is None:
+        return None
+    span = T[-1] - T[0]
+    if step > span:
+        raise ct.ControlArgument(
+            f"step: RK4's fixed step {float(step):g} is longer than the time span "
+            f"{span:g} (T from {T[0]:g} to {T[-1]:g}), so the run would be "
+            f"one step; expected a step well below the span and the loop's "
+            f"time constants (default {DEFAULT_STEP:g})")
+    return step
 
 
 def _options(method, step, rtol, atol, solve_ivp_kwargs, nstates):

@@ -152,7 +152,7 @@ class _Known:
                 lambda t, x, u, p: model.f0(t, x, p) + model.g0(t, x, p) @ u)
             self.slack = model.slack
         elif isinstance(model, ct.NonlinearIOSystem):
-            self.f, g0 = known_model(model, g0, eps)
+            self.f, g0 = known_model(model, g0, eps, 'model')
             self.n, self.m = model.nstates, model.ninputs
             self.g0, _ = _constant_or_callable(g0, 'g0', (self.n, self.m))
             self.slack = None
@@ -365,7 +365,7 @@ def score_slack(model, C=None, x0=0.0, u0=0.0, region=None, g0=None,
 
 def _score(known, slack, x0, u0, region):
     """Score `slack` (a matrix or a callable) at `x0` and over `region`."""
-    points = np.vstack([x0[None, :], _region_points(region, known.n)])
+    points = np.vstack([x0[None, :], _region_points(region, known.n, x0)])
     m = known.m
     if not callable(slack):
         slack = _constant_or_callable(slack, 'C', (known.n, known.n - m))[0]
@@ -495,20 +495,44 @@ def _place(A11, A12, poles, x0):
     return F
 
 
-def _region_points(region, n):
+def _rows_hint(region, n, x0=None):
+    """If `region` reads as `n` rows ``(low, high)``, one per state (the
+    layout of `create_snac_controller`), the (lower, upper) it meant."""
+    try:
+        rows = np.asarray(region, dtype=float)
+    except (TypeError, ValueError):
+        return ""
+    if rows.shape != (n, 2) or not np.all(rows[:, 0] < rows[:, 1]) or (
+            x0 is not None and not np.all((rows[:, 0] <= x0)
+                                          & (x0 <= rows[:, 1]))):
+        return ""
+    return (f"; it reads as {n} rows (low, high), one per state: give "
+            f"region=({_short(rows[:, 0])}, {_short(rows[:, 1])}) (lower, "
+            f"upper)")
+
+
+def _region_points(region, n, x0=None):
     """Scoring states of a box region: a grid, or a Halton set if large."""
     if region is None:
         return np.zeros((0, n))
     if not isinstance(region, (tuple, list)) or len(region) != 2:
         raise ct.ControlArgument(
             f"region: expected (lower, upper) state bounds, got "
-            f"{_short(region)}")
+            f"{_short(region)}{_rows_hint(region, n)}")
     lower, upper = (_vector(bound, f'region[{k}]', n)
                     for k, bound in enumerate(region))
     if np.any(upper < lower):
         raise ct.ControlArgument(
             f"region: expected lower <= upper, got {_short(lower)} and "
-            f"{_short(upper)}")
+            f"{_short(upper)}{_rows_hint(region, n)}")
+    hint = _rows_hint(region, n, x0)
+    if hint and (np.any(upper == lower) or (x0 is not None and not np.all(
+            (lower <= x0) & (x0 <= upper)))):
+        # (lower, upper) gives a flat box, or one without the operating
+        # point, where the rows reading is a box around it: ambiguous
+        raise ct.ControlArgument(
+            f"region: as (lower, upper) the box {_short(lower)} to "
+            f"{_short(upper)} is flat or excludes x0 = {_short(x0)}{hint}")
     if GRID_POINTS ** n <= MAX_GRID:
         axes = np.linspace(0.0, 1.0, GRID_POINTS)
         unit = np.stack(np.meshgrid(*[axes] * n, indexing='ij'),

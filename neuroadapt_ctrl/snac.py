@@ -462,14 +462,19 @@ def _region(value, n):
     if arr.ndim == 0 or arr.shape == (n,):
         half = np.broadcast_to(arr, (n,))
         arr = np.column_stack([-half, half])
+    # (lower, upper), the layout of design_slack's region, read as rows
+    pairs = arr.shape == (2, n) and np.all(arr[0] < 0) and np.all(arr[1] > 0)
+    hint = (f"; it reads as (lower, upper) bounds: give {n} rows (low, "
+            f"high), np.column_stack(region) = "
+            f"{_short(arr.T.tolist())}") if pairs else ""
     if arr.shape != (n, 2):
         raise ct.ControlDimension(
             f"region: expected a half-width (scalar or {n} values) or {n} "
-            f"rows (low, high), got shape {arr.shape}")
+            f"rows (low, high), got shape {arr.shape}{hint}")
     if np.any(arr[:, 0] >= 0) or np.any(arr[:, 1] <= 0):
         raise ct.ControlArgument(
             f"region: expected a box around the origin (low < 0 < high in "
-            f"every row), got {_short(value)}")
+            f"every row), got {_short(value)}{hint}")
     return arr.astype(float)
 
 

@@ -264,6 +264,11 @@ def _metric_value(name, fun, resp, case):
     if arr.size != 1 or arr.dtype.kind not in 'biuf':
         raise ct.ControlArgument(
             f"metrics[{name!r}]: expected a number, got {_short(value)}")
+    if np.isnan(arr.reshape(())):       # would read as an ordinary value
+        raise ct.ControlArgument(
+            f"metrics[{name!r}]: returned nan, expected a number (a "
+            f"metric of signals the response lacks, of an empty window, or "
+            f"of a run that went non-finite?)")
     return float(arr.reshape(()))
 
 
@@ -345,6 +350,14 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
                 f"build: expected a case with sys and X0 (a Case), got "
                 f"{_short(case)}")
         X0 = initial_state(case.X0, 'case.X0', case.sys)
+        inputs = getattr(case.sys, 'input_labels', None)
+        if inputs:      # a sweep gives no U: every input would be held at 0
+            raise _SweepArgumentError(
+                f"build: the case's system {getattr(case.sys, 'name', '')!r} "
+                f"has inputs {_short(list(inputs))}, which a sweep cannot "
+                f"drive (it passes no U; they would be held at 0); build a "
+                f"system without inputs (a reference block for a desired "
+                f"trajectory, as paper_example's cases)")
         case_params = getattr(case, 'params', None)
         if case_params is not None and not isinstance(case_params, dict):
             raise ct.ControlArgument(
