@@ -870,3 +870,367 @@ def test_a_flag_is_no_parameter_value():
     with pytest.raises(ct.ControlArgument,
                        match=r"params: expected finite numbers for \['k'\]"):
         sys.dynamics(0.0, [1.0], [0.0], params={'k': True})
+
+
+# --- held-out probe, second round: silent or unclear classes ---------------
+
+def _vdp_rates(x, u):
+    return np.array([x[1], (1 - x[0] ** 2) * x[1] - x[0]
+                     + (1 + x[0] ** 2 + x[1] ** 2) * u[0]])
+
+
+def _later(t, value, size):
+    """`value` until t = 0.05, then `size` values: a block that goes wrong
+    only after the start (a probe at t = 0 passes)."""
+    value = np.asarray(value, dtype=float)
+    return value if t < 0.05 else np.resize(value, size)
+
+
+def _loop_with(which, size, dt=None):
+    """The Van der Pol loop with one user block that returns `size` values
+    from t = 0.05 on."""
+    def plant(t, x, u, p):
+        dx = _vdp_rates(x, u) + np.array([0.0, -np.cos(x[1])])
+        return _later(t, dx, size) if which == 'plant' else dx
+    gain = np.atleast_2d(nac.create_lqr_controller(
+        vdp.create_nominal_model(), Q=np.eye(2), R=1.0).lqr_gain)
+
+    def control(t, x, u, p):
+        un = -gain @ np.asarray(u)[:2]
+        return _later(t, un, size) if which == 'nominal_controller' else un
+    blocks = dict(
+        plant=ct.nlsys(plant, None, states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                       outputs=['x[0]', 'x[1]'], name='plant'),
+        nominal_controller=ct.nlsys(None, control, inputs=['xn[0]', 'xn[1]'],
+                                    outputs=['un[0]'],
+                                    name='nominal_controller'))
+    sensor = None
+    if which == 'sensor':
+        sensor = ct.nlsys(None, lambda t, x, u, p: _later(t, u, size),
+                          inputs=2, outputs=2, name='sensor')
+    reference = None
+    if which == 'reference':
+        reference = ct.nlsys(None, lambda t, x, u, p: _later(t, [0.0], size),
+                             inputs=0, outputs=['r'], name='reference')
+        blocks['nominal_controller'] = ct.nlsys(
+            None, lambda t, x, u, p: -gain @ np.asarray(u)[:2],
+            inputs=['xn[0]', 'xn[1]', 'r'], outputs=['un[0]'],
+            name='nominal_controller')
+    return nac.create_adaptive_loop(
+        blocks['plant'], vdp.create_nominal_model(),
+        blocks['nominal_controller'], vdp.create_networks(), slack=vdp.SLACK,
+        sensor=sensor, reference=reference, dt=dt)
+
+
+_LATER_T = np.linspace(0, 0.2, 21)
+
+
+def _run(loop, path):
+    X0 = loop.initial_state([1.0, 1.0])
+    if path == 'diagram':
+        return ct.input_output_response(loop.diagram, _LATER_T, 0, X0)
+    if path == 'sys':
+        return ct.input_output_response(loop.sys, _LATER_T, 0, X0)
+    if path == 'sampled':
+        return ct.input_output_response(loop.sys, 0.02 * np.arange(11), 0, X0)
+    return nac.simulate(loop.sys, _LATER_T, X0=X0, compiled=path == 'compiled'
+                        and None)
+
+
+@pytest.mark.parametrize("which, size, match", [
+    ('plant', 1, r"plant: its update function returned 1 value \[.*\] at "
+                 r"t = .*; expected 2, one per state"),
+    ('plant', 3, r"plant: its update function returned 3 values"),
+    ('nominal_controller', 2, r"nominal_controller: its output function "
+                              r"returned 2 values .*expected 1, one per "
+                              r"output"),
+    ('sensor', 1, r"sensor: its output function returned 1 value"),
+    ('sensor', 3, r"sensor: its output function returned 3 values"),
+    ('reference', 2, r"reference: its output function returned 2 values"),
+])
+@pytest.mark.parametrize("path", ['diagram', 'sys', 'simulate', 'python',
+                                  'sampled'])
+def test_a_block_of_the_wrong_size_later_is_named_on_every_path(
+        which, size, match, path):
+    # one value for two states was broadcast silently (fused, RK4, numba);
+    # three failed in numpy ("could not broadcast") naming no block
+    loop = _loop_with(which, size, dt=0.02 if path == 'sampled' else None)
+    if path == 'python':
+        X0 = loop.initial_state([1.0, 1.0])
+        call = lambda: nac.simulate(loop.sys, _LATER_T, X0=X0,   # noqa: E731
+                                    compiled=False)
+    else:
+        call = lambda: _run(loop, path)     # noqa: E731
+    with pytest.raises(ct.ControlDimension, match=match):
+        call()
+
+
+@pytest.mark.parametrize("size", [1, 3])
+@pytest.mark.parametrize("method", ['RK4', 'RK45'])
+def test_a_compiled_block_of_the_wrong_size_later_is_named(size, method):
+    # numba broadcast one value silently, or failed "cannot assign slice"
+    @nac.jitable
+    def short(t, x, u, p):
+        dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
+        return dx[:1] if t > 0.05 else dx
+
+    @nac.jitable
+    def long(t, x, u, p):
+        dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
+        if t > 0.05:
+            out = np.zeros(3)
+            out[:2] = dx
+            return out
+        return dx
+    plant = nac.compilable_system(short if size == 1 else long,
+                                  params={'a': 1.0}, states=['x[0]', 'x[1]'],
+                                  inputs=['u[0]'], outputs=['x[0]', 'x[1]'],
+                                  name='plant')
+    nominal = vdp.create_nominal_model()
+    loop = nac.create_adaptive_loop(plant, nominal,
+                                    vdp.create_nominal_controller(nominal),
+                                    vdp.create_networks(), slack=vdp.SLACK)
+    with pytest.raises(ct.ControlDimension,
+                       match=rf"plant: its update function returned {size} "
+                             r"values?"):
+        nac.simulate(loop.sys, _LATER_T, X0=loop.initial_state([1.0, 1.0]),
+                     method=method)
+
+
+@pytest.fixture(scope='module')
+def vdp_loop():
+    return vdp.paper_example(tfinal=0.2).loop
+
+
+@pytest.mark.parametrize("params, match", [
+    ({'plant': {'a': 2.0}}, r"params: 'plant' is a dict \{'a': 2.0\}, which "
+                            r"reaches no block.*params=\{'plant.a': \.\.\.\}"),
+    ({'nominal_model': {'a': 2.0, 'b': 1.0}},
+     r"params: 'nominal_model' is a dict"),
+    ({'nominal_controller': {'k': 2.0}},
+     r"nominal_controller declares no parameters of its own"),
+    ({'aa': 2.0}, r"params: 'aa' reaches no block of the loop: every user "
+                  r"block declares its parameters.*'plant.a'"),
+    ({'gamma': 3.0}, r"params: 'gamma' reaches no block.*'nac_gamma'"),
+    ({'plant': 2.0}, r"params: 'plant' reaches no block"),
+])
+@pytest.mark.parametrize("path", ['ct', 'simulate'])
+def test_params_that_change_nothing_are_refused(vdp_loop, params, match,
+                                                path):
+    # each ran, silently, with the parameters unchanged
+    X0 = vdp_loop.initial_state([1.0, 1.0])
+    T = np.linspace(0, 0.05, 6)
+    with pytest.raises(ct.ControlArgument, match=match):
+        if path == 'ct':
+            ct.input_output_response(vdp_loop.sys, T, 0, X0, params=params)
+        else:
+            nac.simulate(vdp_loop.sys, T, X0=X0, params=params)
+
+
+@pytest.mark.filterwarnings('ignore::neuroadapt_ctrl.CompiledPathWarning')
+def test_a_flat_key_is_accepted_where_a_block_may_read_it():
+    # a plant that declares no params sees the flat dict, as python-control
+    # gives it: any key may be its
+    plant = ct.nlsys(lambda t, x, u, p: -p.get('k', 1.0) * x + u, None,
+                     states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+                     name='plant')
+    nominal = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['xn[0]'],
+                       inputs=['un[0]'], outputs=['xn[0]'],
+                       name='nominal_model')
+    loop = nac.create_adaptive_loop(
+        plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    T = np.linspace(0, 1, 11)
+    fast = nac.simulate(loop.sys, T, X0=loop.initial_state([1.0]),
+                        params={'k': 5.0})
+    slow = nac.simulate(loop.sys, T, X0=loop.initial_state([1.0]))
+    assert not np.allclose(fast.states, slow.states)
+
+
+def _vdp_with_limits(limits):
+    nominal = vdp.create_nominal_model()
+    return nac.create_adaptive_loop(
+        vdp.create_plant(), nominal, vdp.create_nominal_controller(nominal),
+        vdp.create_networks(), slack=vdp.SLACK, input_limits=limits)
+
+
+@pytest.mark.parametrize("limits", [lambda t, x: (-1, 1), lambda x: (-1, 1),
+                                    lambda t, x, p, q: (-1, 1)])
+def test_a_limits_function_of_the_wrong_arity_is_named_when_given(limits):
+    # it was a TypeError at the first evaluation, inside the actuator
+    with pytest.raises(ct.ControlArgument,
+                       match=r"input_limits: expected a callable "
+                             r"input_limits\(t, x, params\) of three"):
+        _vdp_with_limits(limits)
+
+
+@pytest.mark.parametrize("limits", [
+    lambda t, x, p: 1.0,                            # not a pair
+    lambda t, x, p: ([-1, -1, -1], [1, 1, 1]),      # 3 bounds for 1 input
+    lambda t, x, p: (-1, 1, 2),                     # three values
+])
+@pytest.mark.filterwarnings("ignore::neuroadapt_ctrl.CompiledPathWarning")
+def test_a_limits_function_of_the_wrong_shape_is_named(limits):
+    # numpy's "cannot unpack" or broadcast error named no argument
+    loop = _vdp_with_limits(limits)
+    with pytest.raises(ct.ControlDimension,
+                       match=r"input_limits\(t, x, params\): expected "
+                             r"\(lower, upper\), each a number or 1 numbers"):
+        nac.simulate(loop.sys, TIMEPTS, X0=loop.initial_state([1.0, 1.0]))
+
+
+@pytest.mark.parametrize("call, error, match", [
+    (lambda: nac.create_reference(lambda: 1.0), ct.ControlArgument,
+     r"r: expected a callable r\(t\) of one"),
+    (lambda: nac.create_reference(np.sin, rdot=lambda t, k: 1.0),
+     ct.ControlArgument, r"rdot: expected a callable rdot\(t\)"),
+    (lambda: nac.create_reference(lambda t: [0.0] if t < 1 else [0.0, 1.0])
+     .output(2.0, [], []), ct.ControlDimension,
+     r"r: r\(t\) returned 2 values \[0. 1.\] at t = 2.0; expected 1"),
+])
+def test_reference_callbacks_checked(call, error, match):
+    with pytest.raises(error, match=match):
+        call()
+
+
+def test_input_map_callbacks_of_the_wrong_arity(tanh_model):
+    with pytest.raises(ct.ControlArgument,
+                       match=r"input_map\[1\]: expected a callable "
+                             r"inverse\(w\)"):
+        nac.create_dynamic_inversion_controller(
+            tanh_model, positions=[0], velocities=[1],
+            input_map=(np.tanh, lambda w, k: np.arctanh(w), 1.0))
+
+
+@pytest.mark.parametrize("region, match", [
+    # rows (low, high) per state, as create_snac_controller takes them
+    ([[-1, 1], [-2, 2]], r"region: expected lower <= upper.*it reads as 2 "
+                         r"rows \(low, high\), one per state: give "
+                         r"region=\(\[-1. -2.\], \[1. 2.\]\)"),
+    ([[-2, 1], [-1, 2]], r"region: as \(lower, upper\) the box .* excludes "
+                         r"x0 = \[0. 0.\]; it reads as 2 rows"),
+    ([[-1, 1], [-1, 1]], r"region: as \(lower, upper\) the box .* is flat"),
+    ([[-1, 1], [-1, 1], [-1, 1]], r"region: expected \(lower, upper\) state "
+                                  r"bounds"),
+])
+def test_a_region_given_as_rows_is_named(region, match):
+    # the last two scored a box of the wrong shape, silently
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.score_slack(vdp.create_nominal_model(), vdp.SLACK, region=region)
+
+
+def test_a_region_as_lower_upper_still_passes():
+    nac.score_slack(vdp.create_nominal_model(), vdp.SLACK,
+                    region=([-1, -2], [1, 2]))
+
+
+@pytest.mark.parametrize("region, error, match", [
+    ([[-1, -2], [1, 2]], ct.ControlArgument,
+     r"region: expected a box around the origin.*it reads as \(lower, "
+     r"upper\) bounds"),
+    ([[-1, -2, -3], [1, 2, 3]], ct.ControlDimension,
+     r"region: expected .* 3 rows \(low, high\), got shape \(2, 3\); it "
+     r"reads as \(lower, upper\)"),
+])
+def test_snac_region_given_as_lower_upper_is_named(region, error, match):
+    from neuroadapt_ctrl.snac import _region
+    with pytest.raises(error, match=match):
+        _region(region, len(region[0]))
+
+
+@pytest.mark.parametrize("centres", [[[-1.0, 0.0], [0.0, 1.0], [1.0, 2.0]],
+                                     [[0.0, 1.0]], np.zeros((2, 1))])
+def test_gaussian_centres_in_two_dimensions_are_refused(centres):
+    # they were flattened: 6 one-dimensional centres for 3 points in 2-D
+    with pytest.raises(ct.ControlDimension,
+                       match=r"centres: expected a 1-D sequence of numbers "
+                             r"\(a factor is of one variable"):
+        nac.GaussianFactor(centres, width=1.0)
+
+
+def test_gaussian_scalar_centre_passes():
+    assert nac.GaussianFactor(0.5, width=1.0).centres.shape == (1,)
+
+
+@pytest.mark.parametrize("metric", [lambda resp, case: np.nan,
+                                    lambda resp, case: np.array([np.nan])])
+def test_sweep_metric_returning_nan_fails_its_row(metric):
+    # it was an 'ok' row with a NaN in the table
+    with pytest.warns(RuntimeWarning, match="all 2 runs failed"):
+        result = nac.sweep(decay, {'k': [1.0, 2.0]}, {'m': metric}, TIMEPTS)
+    assert list(result.table['status']) == ['failed', 'failed']
+    assert "metrics['m']: returned nan" in result.table['reason'][0]
+
+
+def _driven(k=1.0):
+    sys = ct.nlsys(lambda t, x, u, p: -k * x + u,
+                   lambda t, x, u, p: [x[0], x[0]], states=['x[0]'],
+                   outputs=['x[0]', 'u[0]'], inputs=['r'], name='driven')
+    return _cases.Case(sys, np.array([1.0]))
+
+
+def test_sweep_of_a_system_with_inputs_raises_from_the_first_run():
+    # its input was held at 0 without a word, every row 'ok'
+    with pytest.raises(ct.ControlArgument,
+                       match=r"build: the case's system 'driven' has inputs "
+                             r"\['r'\], which a sweep cannot drive"):
+        nac.sweep(_driven, {'k': [1.0, 2.0]}, {'m': lambda r, c: 1.0},
+                  TIMEPTS)
+
+
+@pytest.mark.parametrize("kwargs", [dict(step=2.0), dict(step=100.0),
+                                    dict(solve_ivp_kwargs={'step': 1.5})])
+@pytest.mark.parametrize("compiled", [None, False])
+def test_a_step_longer_than_the_span_is_refused(vdp_loop, kwargs, compiled):
+    # RK4 took one step, the state blew up and the error blamed G
+    with pytest.raises(ct.ControlArgument,
+                       match=r"step: RK4's fixed step .* is longer than the "
+                             r"time span 0.2 \(T from 0 to 0.2\)"):
+        nac.simulate(vdp_loop.sys, np.linspace(0, 0.2, 3),
+                     X0=vdp_loop.initial_state([1.0, 1.0]), compiled=compiled,
+                     **kwargs)
+
+
+def test_rk4_step_longer_than_the_span_is_refused(vdp_loop):
+    with pytest.raises(ValueError, match=r"step: RK4's fixed step 2 is "
+                                         r"longer than the time span"):
+        ct.input_output_response(
+            vdp_loop.sys, np.linspace(0, 0.2, 3), 0,
+            vdp_loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
+            solve_ivp_kwargs={'step': 2.0})
+
+
+def test_a_failure_after_a_long_step_names_the_step():
+    ex = vdp.paper_example(tfinal=1.0)
+    with pytest.raises(nac.ControlSolveError,
+                       match=r"simulate: RK4 ran with a fixed step=0.5, 50 "
+                             r"times the default"):
+        nac.simulate(ex.loop.sys, np.linspace(0, 1, 11),
+                     X0=ex.loop.initial_state([1.0, 1.0]), step=0.5)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda c: nac.create_adaptive_loop(vdp.create_plant(), c, c,
+                                        vdp.create_networks(),
+                                        slack=vdp.SLACK), 'nominal_model'),
+    (lambda c: nac.create_adaptive_loop(vdp.create_plant(), c, c,
+                                        vdp.create_networks()),
+     'nominal_model'),
+    (lambda c: nac.split_model(c, slack=vdp.SLACK), 'sys'),
+    (lambda c: nac.design_slack(c), 'model'),
+    (lambda c: nac.score_slack(c, vdp.SLACK), 'model'),
+])
+@pytest.mark.parametrize("controller", [
+    lambda: nac.create_lqr_controller(vdp.create_nominal_model(), Q=np.eye(2),
+                                      R=1.0),
+    lambda: ct.ss([], [], [], [[1.0, 2.0]], inputs=['xn[0]', 'xn[1]'],
+                  outputs=['un[0]'], name='gain'),
+])
+def test_a_controller_given_as_the_model_is_named(call, name, controller):
+    # it was read as a model of no states: "nstates: expected a positive
+    # integer, got 0", or "has 2 controls for 0 states"
+    with pytest.raises(ct.ControlArgument,
+                       match=rf"{name}: expected a model with states, X' = "
+                             r"f\(X, U\), got '.*', a static .* with no "
+                             r"states"):
+        call(controller())
