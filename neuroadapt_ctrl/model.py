@@ -12,7 +12,7 @@ import numpy as np
 import control as ct
 
 from ._validation import (as_finite_array, callable_of, instance_of,
-                          positive_float, positive_int)
+                          model_with_states, positive_float, positive_int)
 from ._memo import once_per_params
 from . import _kernels
 from .solver import MAX_CONDITION, invert_control_map
@@ -276,24 +276,26 @@ def split_model(sys, slack=None, g0=None, eps=1e-6, u0=None):
     return ModelSplit(f0, g0, sys.nstates, sys.ninputs, slack=slack, f=f)
 
 
-def operating_input(u0, sys):
+def operating_input(u0, sys, name='sys'):
     """`u0` as the finite input vector of `sys` (zero when None)."""
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
         raise ct.ControlArgument(
-            f"sys: expected a continuous-time NonlinearIOSystem, got {sys!r}")
+            f"{name}: expected a continuous-time NonlinearIOSystem, got "
+            f"{sys!r}")
     if u0 is None:
         return np.zeros(sys.ninputs)
     return as_finite_array(u0, 'u0', (sys.ninputs,)).astype(float)
 
 
-def known_model(sys, g0=None, eps=1e-6, u0=None):
+def known_model(sys, g0=None, eps=1e-6, u0=None, name='sys'):
     """``f(t, x, u, params)`` of a python-control system, and its ``g0``.
 
     ``g0`` is the user's, or central differences of ``f`` at ``U0`` (zero
     by default) with step `eps` relative to ``max(1, |U0|)``; see
     `split_model`.
     """
-    u0 = operating_input(u0, sys)
+    u0 = operating_input(u0, sys, name)
+    model_with_states(sys, name)
     eps = positive_float(eps, 'eps') * max(1.0, float(np.max(np.abs(u0),
                                                              initial=0.0)))
     f = _KnownModel(sys.updfcn, once_per_params(_Merged(sys.params)))
