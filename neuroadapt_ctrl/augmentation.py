@@ -6,9 +6,8 @@ leave open, each by a rule it reports:
 
 - the operating region: a run of the nominal loop (or the user's);
 - the split of the model at the operating input, not at ``U = 0``;
-- a network only on the channels the control reaches (rows of ``g0``): on
-  a kinematic row (``x_i' = x_j``) or a channel no control acts on, what a
-  network learns cannot be cancelled, and its weights only grow;
+- a network on every channel but a kinematic row (``x_i' = x_j``), where
+  there is nothing to learn;
 - factors of the states normalised by the region, of the controls only
   where the model is not affine in them;
 - the gains from the nominal loop's own rates, in the region's units.
@@ -88,6 +87,18 @@ class Design:
         return "\n".join(self.lines)
 
 
+def _integrator_of(rate, x):
+    """``(j, c)`` when ``rate = c x_j`` at every sampled state (a row of a
+    chain of integrators), else None."""
+    scale = max(float(np.max(np.abs(rate))), 1e-300)
+    for j in range(x.shape[1]):
+        column = x[:, j]
+        c = float(column @ rate / max(float(column @ column), 1e-300))
+        if c != 0 and np.max(np.abs(rate - c * column)) <= 1e-9 * scale:
+            return j, c
+    return None
+
+
 def _rates(nominal_model, nominal_controller, region, params):
     """|Re| of the nominal closed loop's poles at the region's centre."""
     loop = nominal_loop(nominal_model, nominal_controller)
@@ -148,9 +159,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     - Split: at the operating input, the centre of the region's controls
       (`split_model` with ``u0``): where the plant works, and where a model
       that clips at ``U = 0`` is differentiable.
-    - Networks: channel ``i`` gets one when row ``i`` of ``g0`` reaches it
-      somewhere in the region (above `REACH` of the largest row, in the
-      region's units).  Its factors are ``[1, sin, cos]`` (``[1, sin]``
+    - Networks: channel ``i`` gets one unless it is a kinematic row
+      ``x_i' = c x_j`` over the region, not reached by ``g0`` (above
+      `REACH` of the largest row, in the region's units).  Its factors are
+      ``[1, sin, cos]`` (``[1, sin]``
       beyond `TRIG_STATES` states) of every state normalised by the region;
       control factors only when the model is not affine in the control in
       that channel (its remainder beyond `AFFINE` of ``g0 U``).
@@ -220,6 +232,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     # which channels the control reaches, and where it is affine in it
     points = region.samples()
     reach, remainder, linear = np.zeros(n), np.zeros(n), np.zeros(n)
+    rates = np.array([f(0.0, x, u, p) for x, u in zip(points[:, :n],
+                                                        points[:, n:])])
     for x, u in zip(points[:, :n], points[:, n:]):
         B = np.asarray(g0(0.0, x, p), dtype=float)
         # each row's pull in the region's units: per unit of u's range,
@@ -229,20 +243,28 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         rest = f(0.0, x, u, p) - f(0.0, x, u0, p) - B @ (u - u0)
         remainder = np.maximum(remainder, np.abs(rest) / region.x_scale)
         linear = np.maximum(linear, np.abs(B @ (u - u0)) / region.x_scale)
-    on = tuple(int(i) for i in np.flatnonzero(reach > REACH * reach.max()))
+    reached = reach > REACH * reach.max()
+    kinematic = [None if reached[i] else _integrator_of(rates[:, i],
+                                                        points[:, :n])
+                 for i in range(n)]
+    on = tuple(i for i in range(n) if kinematic[i] is None)
     affine = tuple(bool(remainder[i] <= AFFINE * max(linear[i], 1e-300))
                    for i in on)
     for i in range(n):
-        if i in on:
+        if i in on and reached[i]:
             kind = "affine in U" if affine[on.index(i)] else \
                 "not affine in U: control factors too"
             lines.append(f"x[{i}]: a network (the control reaches it; "
                          f"{kind})")
+        elif i in on:
+            lines.append(f"x[{i}]: a network (no control reaches it "
+                         f"directly: what it learns acts through the slack "
+                         f"coupling)")
         else:
-            lines.append(f"x[{i}]: no network (no control reaches it: row "
-                         f"{i} of g0 is zero over the region, so what a "
-                         f"network learnt there could not be cancelled)")
-    if not on:
+            lines.append(f"x[{i}]: no network (x[{i}]' = "
+                         f"{kinematic[i][1]:.4g} x[{kinematic[i][0]}], a "
+                         f"kinematic row: nothing to learn)")
+    if not any(reached):
         raise ct.ControlArgument(
             "nominal_model: g0 is zero over the region; no control reaches "
             "any state")
