@@ -99,13 +99,20 @@ def _integrator_of(rate, x):
     return None
 
 
-def _rates(nominal_model, nominal_controller, region, params):
-    """|Re| of the nominal closed loop's poles at the region's centre."""
+def _rates(nominal_model, nominal_controller, x0, timepts, U, params):
+    """|Re| of the nominal closed loop's poles where its run ends (the
+    last command held): the loop's own rates, with its inputs consistent
+    (a thrust of zero where the model clips would be no operating point)."""
     loop = nominal_loop(nominal_model, nominal_controller)
     n = nominal_model.nstates
-    x = np.concatenate([region.x_centre, np.zeros(loop.nstates - n)])
+    X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
     try:
-        A = loop.linearize(x, np.zeros(loop.ninputs), params=params or {}).A
+        resp = ct.input_output_response(loop, timepts, U, X0,
+                                        params=params or {}, return_x=True)
+        inputs = np.atleast_2d(resp.inputs)[:, -1] if loop.ninputs else \
+            np.zeros(0)
+        A = loop.linearize(np.atleast_2d(resp.states)[:, -1], inputs,
+                           params=params or {}).A
         rates = np.abs(np.linalg.eigvals(A).real)
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
@@ -166,9 +173,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       beyond `TRIG_STATES` states) of every state normalised by the region;
       control factors only when the model is not affine in the control in
       that channel (its remainder beyond `AFFINE` of ``g0 U``).
-    - ``K``: the median rate of the nominal closed loop's poles (1 when it
-      has none): the plant is pulled onto the model at the model's pace,
-      whatever the unit of time.
+    - ``K``: the median rate of the nominal closed loop's poles where its
+      run ends, the last command held (1 when it has no linearisation):
+      the plant is pulled onto the model at the model's pace, whatever the
+      unit of time.
     - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
       carrying the states' units, the training error and the weight error
       obey ``e'' + Ka e' + gamma |Phi|^2 e = 0`` (``|Phi|^2`` at the
@@ -281,11 +289,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     networks = ChannelNetworks(bases)
 
     # gains from the nominal loop's rates (no unit of time assumed)
-    rates = _rates(nominal_model, nominal_controller, region, params)
+    rates = _rates(nominal_model, nominal_controller, x0, timepts, U,
+                   params)
     if K is None:
         K = float(np.median(rates)) if rates is not None else 1.0
         lines.append(f"K = {K:.3g}: the median rate of the nominal loop's "
-                     f"poles" if rates is not None else
+                     f"poles where its run ends" if rates is not None else
                      "K = 1: the nominal loop has no linearisation")
     K = positive_float(K, 'K')
     if Ka is None:
