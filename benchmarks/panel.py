@@ -43,6 +43,7 @@ import panel                                               # noqa: E402
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)),
                        'results')
 MAX_WEIGHTS = 60000       # a first-try basis above this is not run
+FAILURES = []            # full messages, written to results/
 TIME_LIMIT = 120          # s per simulation, then it counts as a failure
 
 
@@ -121,10 +122,6 @@ def first_try_loop(case, nominal_controller=None):
     basis = nac.KroneckerBasis(x={i: 'trig' for i in range(n)},
                                us={k: 'trig' for k in range(ns)} or None)
     networks = nac.ChannelNetworks(basis, nstates=n)
-    if networks.nweights > MAX_WEIGHTS:
-        raise MemoryError(
-            f'first-try basis has {basis.size} terms per channel, '
-            f'{networks.nweights} weights: not run (limit {MAX_WEIGHTS})')
     slack = None
     if ns:
         design = nac.design_slack(case.nominal_model, x0=case.U[:n, 0],
@@ -141,10 +138,22 @@ def adaptive(case, nominal_controller=None):
     stage = 'build'
     try:
         loop, how = first_try_loop(case, nominal_controller)
+        stage = 'initial state'
+        X0 = loop.initial_state(case.x0)
         stage = 'simulate'
-        resp = run(loop.sys, case, loop.initial_state(case.x0))
+        if loop.networks.nweights > MAX_WEIGHTS:
+            raise MemoryError(
+                f'first-try basis has {loop.networks.nweights} weights '
+                f'({loop.networks.nweights // case.plant.nstates} per '
+                f'channel): not simulated here (limit {MAX_WEIGHTS}; the '
+                f'recorded weight history alone would be '
+                f'{loop.networks.nweights * len(case.timepts) * 8 / 1e9:.1f}'
+                f' GB)')
+        resp = run(loop.sys, case, X0)
         return resp, f'ok ({how})', loop
     except Exception as error:                     # the failure is data
+        FAILURES.append(f'{case.name} ({stage}):\n' + ''.join(
+            traceback.format_exception_only(type(error), error)))
         return None, f'{stage}: {first_line(error)}', loop
 
 
@@ -195,7 +204,18 @@ def figure(case, ref, resp_a, resp_b, resp_c, path):
         if resp_b is not None:
             ax.plot(T, resp_b.outputs[resp_b.output_labels.index(
                 f'u[{j}]')], 'C1', lw=1)
+        if resp_c is not None:
+            u = resp_c.outputs[resp_c.output_labels.index(f'u[{j}]')]
+            ax.plot(T, u, 'C2--', lw=1)
+            ref_u = ref.outputs[ref.output_labels.index(f'un[{j}]')]
+            span = np.ptp(ref_u) + np.abs(ref_u).max() + 1e-9
+            ax.set_ylim(ref_u.min() - span, ref_u.max() + span)
         ax.set_ylabel(f'u[{j}]')
+    for i in range(n):
+        if resp_c is not None:
+            r = states(ref, 'xn', n)[i]
+            span = np.ptp(r) + 0.1 * np.abs(r).max() + 1e-9
+            axes[i].set_ylim(r.min() - span, r.max() + span)
     axes[0].legend(fontsize=7, loc='best')
     axes[0].set_title(f'{case.name}: {case.notes}')
     axes[-1].set_xlabel('time')
@@ -230,10 +250,29 @@ def main(argv=None):
             status_b = first_line(error)
         if args.check:
             status, loop = 'not run (--check)', None
+            followed = [''] * n
         else:
             resp_c, status, loop = adaptive(case)
+            followed = [''] * n
             if resp_c is not None:
                 ec = last_third(case, states(resp_c, 'x', n) - xn)
+                keep = [k for k in resp_c.output_labels
+                        if k.split('[')[0] in ('x', 'xn', 'u', 'us', 'xa')
+                        or k.startswith('solver')]
+                np.savez(os.path.join(RESULTS, f'panel_{name}_adaptive.npz'),
+                         time=resp_c.time, labels=np.array(keep),
+                         outputs=np.array([resp_c.outputs[
+                             resp_c.output_labels.index(k)] for k in keep]))
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter('ignore')
+                        report = nac.following_report(resp_c, loop,
+                                                      warn=False)
+                    followed = [bool(f) for f in report.followed]
+                    for p in report.problems:
+                        FAILURES.append(f'{name} (following_report): {p}')
+                except Exception as error:
+                    followed = [first_line(error)] * n
         try:
             if loop is not None:
                 alone = loop.nominal_case(case.x0)
@@ -254,6 +293,7 @@ def main(argv=None):
                 plant=name, state=f'x[{i}]', follow=i in case.follow,
                 nominal_alone=ea[i], integral_lqr=eb[i], adaptive=ec[i],
                 first_try_ok=resp_c is not None if not args.check else '',
+                followed=followed[i],
                 status=status if i == 0 else '',
                 nominal_settle=settle if i == 0 else '',
                 seconds=round(seconds, 1) if i == 0 else ''))
@@ -275,9 +315,12 @@ def main(argv=None):
                         status=status_i if h == k == 0 else ''))
         print(f'{name}: {seconds:.1f} s', flush=True)
     print_table(rows, ['plant', 'state', 'nominal_alone', 'integral_lqr',
-                       'adaptive', 'first_try_ok', 'status',
+                       'adaptive', 'first_try_ok', 'followed', 'status',
                        'nominal_settle', 'seconds'])
     write(rows, 'panel.csv' if not args.check else 'panel_check.csv')
+    if FAILURES:
+        with open(os.path.join(RESULTS, 'panel_failures.txt'), 'w') as f:
+            f.write('\n'.join(FAILURES) + '\n')
     if offset_rows:
         print('\nSteady offset |x - command| at the end of each hold:')
         print_table(offset_rows, list(offset_rows[0]))
