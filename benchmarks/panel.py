@@ -36,7 +36,11 @@ import warnings
 import numpy as np
 import control as ct
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+# this checkout's package, not whichever one the environment has installed
+# (a script's sys.path[0] is its own folder, not the working directory)
+sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(1, HERE)
 import neuroadapt_ctrl as nac                              # noqa: E402
 import panel                                               # noqa: E402
 
@@ -233,6 +237,8 @@ def main(argv=None):
                         help='plants for the held-command offset check')
     args = parser.parse_args(argv)
     os.makedirs(RESULTS, exist_ok=True)
+    print(f'neuroadapt_ctrl from {os.path.dirname(nac.__file__)}; '
+          f'nac.augment: {hasattr(nac, "augment")}', flush=True)
     rows, offset_rows = [], []
     for name in args.only or panel.MODULES:
         t0 = time.perf_counter()

@@ -62,6 +62,6 @@ def case():
         name='flexible_joint', plant=plant, nominal_model=model,
         nominal_controller=ctrl, x0=np.array([0.2, 0, 0.2, 0.0]),
         timepts=timepts, U=held(timepts, segments), integral_lqr=closed,
-        integral_controller=ictrl, integral_C=C, step=0.002,
+        integral_controller=ictrl, integral_C=C, step=0.005,
         holds=hold_windows(timepts, segments),
         notes='Spong 1987 model (values unverified); k -30 %')
