@@ -267,8 +267,16 @@ def test_singular_state_dependent_G_is_announced_alike(x0, expected,
     y = ctrl.output(0.0, [], inputs)
     assert diagnostics(ctrl, y)['solver_status'] == expected
     assert np.all(np.isfinite(y))
-    if expected == nac.SolverStatus.SINGULAR:    # V0 = [ud; 0], as documented
-        np.testing.assert_array_equal(y[:2], [0.3, 0.0])
+    if expected == nac.SolverStatus.SINGULAR:
+        # the safe control u = g0^+ (f*(xn, un) - K (x - xn) - f0), g0 =
+        # [0, 1]^T, K = 1, f0 = 0: f* = [0, 0.3], x - xn = [x0, 0.2]
+        H = np.array([0.0, 0.3]) - np.array([x0, 0.2])
+        np.testing.assert_allclose(y[:2], [H[1], 0.0], atol=1e-12)
+        # without the fallback: V0 = [ud; 0], as documented
+        plain = nac.create_model_following_controller(
+            nominal, split, nets, compiled=compiled, fallback=False)
+        np.testing.assert_array_equal(plain.output(0.0, [], inputs)[:2],
+                                      [0.3, 0.0])
 
 
 @pytest.mark.parametrize("compiled", [None, False])

@@ -112,7 +112,7 @@ def equilibrium(model, fixed, guess_x, guess_u):
     Solves ``f(xe, ue) = 0`` for the free states and every input (as many
     unknowns as equations when ``len(fixed) == m``).
     """
-    n, m = model.nstates, model.ninputs
+    n = model.nstates
     free = [i for i in range(n) if i not in fixed]
 
     def pack(z):
@@ -143,14 +143,12 @@ def lqr_tracking(model, xe, ue, Q, R):
     """
     lin = ct.linearize(model, xe, ue)
     K, _, _ = ct.lqr(lin, Q, R)
-    n, m = model.nstates, model.ninputs
     ctrl, _ = _statefbk(model, K)
     return ctrl, K
 
 
 def _statefbk(sys, K, **keywords):
     n, m = sys.nstates, sys.ninputs
-    ctrl, cl = None, None
     ctrl, clsys = ct.create_statefbk_iosystem(
         sys, K, xd_labels=[f'xd[{i}]' for i in range(n)],
         ud_labels=[f'ud[{j}]' for j in range(m)],

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from . import (PanelCase, make_pair, equilibrium, lqr_tracking,
+from . import (PanelCase, make_pair, lqr_tracking,
                integral_lqr, held, hold_windows)
 
 NOMINAL = dict(B=0.7143, G=9.81)

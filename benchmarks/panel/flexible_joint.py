@@ -40,7 +40,7 @@ PLANT = dict(NOMINAL, k=70.0)
 
 
 def flexible_joint(t, x, u, p):
-    I, J, MgL, k = p[0], p[1], p[2], p[3]
+    I, J, MgL, k = p[0], p[1], p[2], p[3]   # noqa: E741 - Spong's names
     spring = k * (x[0] - x[2])
     return np.array([x[1], (-MgL * math.sin(x[0]) - spring) / I,
                      x[3], (spring + u[0]) / J])

@@ -23,7 +23,6 @@ linearisation, Bryson weights (1 cm, 0.1 m/s, 1 A):
 ``ct.create_statefbk_iosystem(nominal_model, K)``.  Integral action on y.
 """
 
-import math
 
 import numpy as np
 

@@ -31,7 +31,7 @@ import math
 
 import numpy as np
 
-from . import (PanelCase, make_pair, equilibrium, lqr_tracking,
+from . import (PanelCase, make_pair, lqr_tracking,
                integral_lqr, held, hold_windows)
 
 NOMINAL = dict(m=4.0, J=0.0475, r=0.25, g=9.8, c=0.05)
