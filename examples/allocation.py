@@ -1,4 +1,4 @@
-"""Over-actuated allocation (issue 16): three thrusters for two states.
+"""Over-actuated allocation: three thrusters for two states.
 
 A planar vehicle's velocity ``v = [vx, vy]`` with linear drag, pushed by
 three thrusters at 90, 210 and 330 degrees (``n = 2``, ``m = 3``):

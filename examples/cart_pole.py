@@ -1,4 +1,4 @@
-"""The cart-pole (issue 15, not from the paper): underactuated, n = 4, m = 1.
+"""The cart-pole (not from the paper): underactuated, n = 4, m = 1.
 
 Simulates, with python-control's default integrator, the LQR nominal
 controller on the nominal model ("ideal"), the same controller alone on the
@@ -150,7 +150,7 @@ def main(outdir='figures'):
     nac.save_figures(figures(ex, responses), outdir)
     key = summary(ex, responses, seconds)
     fmt = dict(precision=5)
-    print("Cart-pole (issue 15), default integrator, 30 s; states "
+    print("Cart-pole, default integrator, 30 s; states "
           "[p, v, theta, omega]")
     print("  range of the nominal model's state: ",
           np.array2string(key['range'], **fmt))

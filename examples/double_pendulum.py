@@ -24,7 +24,7 @@ from neuroadapt_ctrl.systems import double_pendulum     # noqa: E402
 STYLES = {'ideal': dict(color='k', ls='--', label='nominal model, DI control'),
           'nominal': dict(color='tab:red', ls=':', label='plant, DI control'),
           'adaptive': dict(color='tab:blue', label='plant, adaptive control')}
-#: The options of the control solution compared (item 3 of the issue)
+#: The options of the control solution compared
 VARIANTS = {
     'fixed point, networks learn tanh residual': dict(),
     'Newton, networks learn tanh residual': dict(solver='newton'),

@@ -1,4 +1,4 @@
-"""Textbook direct MRAC against the paper's method, on two cases (issue #17).
+"""Textbook direct MRAC against the paper's method, on two cases.
 
 Cases:
 
@@ -255,7 +255,7 @@ def main(argv=None):
 
 
 def wing_rock_options():
-    """The options of issue #17, item 3, measured on the wing rock."""
+    """The options of the paper's method, one at a time, measured on the wing rock."""
     return [
         ("as designed (design_slack as it comes: scale 10, pole -1)", {}),
         ("C scale 1", dict(slack=wing_rock_slack(scale=1.0))),
