@@ -268,6 +268,7 @@ def example():
 
 @pytest.mark.parametrize("allocation, limits", [
     ('min-norm', None), ([1.0, 1.0, 2.0], None), ('lp', (-0.7, 0.7))])
+@pytest.mark.slow
 def test_loop_follows_with_the_failing_thruster(example, allocation, limits):
     # 14 s: the fault at 10 s, 4 s to learn it; shorter grid for the LP
     T = np.arange(0.0, 14.0 + 1e-9, 0.02)
@@ -286,6 +287,7 @@ def test_loop_follows_with_the_failing_thruster(example, allocation, limits):
         assert np.abs(nac.signals(resp, 'u')).max() <= 0.7 + 1e-12
 
 
+@pytest.mark.slow
 def test_example_script_numbers(example, tmp_path):
     results = example['main'](tmp_path)
     assert (tmp_path / 'allocation.png').exists()

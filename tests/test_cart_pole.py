@@ -247,6 +247,7 @@ def test_short_run_follows_the_nominal_model(short_run):
     assert np.abs(nac.signal(adaptive, 'x[2]')).max() < 0.1
 
 
+@pytest.mark.slow
 def test_example_script_writes_figures_and_prints(tmp_path, capsys):
     module = runpy.run_path(str(EXAMPLES / 'cart_pole.py'), run_name='test')
     key = module['main'](tmp_path)

@@ -127,8 +127,9 @@ def integrator_model(t, x, u, p):
 
 
 @needs_numba
-@pytest.mark.parametrize('gamma, cause', [(1.0, 'the loop is diverging'),
-                                          (1e6, 'raise nac_maxiter')])
+@pytest.mark.parametrize('gamma, cause', [
+    pytest.param(1.0, 'the loop is diverging', marks=pytest.mark.slow),
+    (1e6, 'raise nac_maxiter')])
 def test_a_failed_solve_raises_the_python_paths_error(gamma, cause):
     plant = scalar_model(blowup_plant, 'plant', 'x')
     nominal = scalar_model(integrator_model)
@@ -251,6 +252,7 @@ def test_an_index_past_p_names_the_declared_parameters():
         sys.dynamics(0.0, [1.0], [1.0])
 
 
+@pytest.mark.slow
 def test_the_generated_module_runs_as_plain_python_too():
     # the module's functions uncompiled (numba or not): the same results
     loop = scalar_loop()
@@ -361,6 +363,7 @@ def test_compiled_is_checked():
 
 
 @needs_numba
+@pytest.mark.slow
 def test_loops_alike_but_for_their_closures_run_their_own_functions():
     # the same generated text, different functions: run from memory, each
     # module must call its own (not the first one compiled)
@@ -402,6 +405,7 @@ def test_a_sweep_gives_the_python_paths_table(method):
 
 
 @needs_numba
+@pytest.mark.slow
 def test_python_controls_state_feedback_compiles_and_takes_its_inputs():
     # ct.create_statefbk_iosystem's controller (a StateSpace: the desired
     # trajectory xd, ud comes in as U) is compiled from its matrices

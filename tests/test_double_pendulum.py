@@ -135,7 +135,8 @@ def test_split_of_tanh_model_matches_analytic(seed):
 
 # --- Newton and fixed point on the same solve -----------------------------
 
-@pytest.mark.parametrize("keep_residual", [False, True])
+@pytest.mark.parametrize("keep_residual",
+                         [pytest.param(False, marks=pytest.mark.slow), True])
 def test_newton_and_fixed_point_agree(keep_residual):
     model = dp.create_nominal_model()
     split = dp.create_split(model)
@@ -169,6 +170,7 @@ def results(tmp_path_factory):
     return module['main'](outdir), outdir
 
 
+@pytest.mark.slow
 def test_contract(results):
     out, _ = results
     ex = out['example']
@@ -183,12 +185,14 @@ def test_contract(results):
         set(out['responses']['adaptive'].output_labels)
 
 
+@pytest.mark.slow
 def test_nominal_controller_misses_reference_every_period(results):
     errors = results[0]['errors']
     assert np.all(errors['nominal'].max(axis=1) > 1.0)
     assert errors['ideal'][-1].max() < 1e-3
 
 
+@pytest.mark.slow
 def test_adaptive_controller_tracks_over_last_period(results):
     errors = results[0]['errors']
     assert errors['adaptive'][-1].max() < 0.03
@@ -197,6 +201,7 @@ def test_adaptive_controller_tracks_over_last_period(results):
         assert row['worst_status'] == 0, name
 
 
+@pytest.mark.slow
 def test_network_outputs_follow_targets_after_start_up(results):
     out, _ = results
     resp = out['responses']['adaptive']
@@ -207,6 +212,7 @@ def test_network_outputs_follow_targets_after_start_up(results):
     assert np.all(error < 0.05 * nac.rms(target[:, after]))
 
 
+@pytest.mark.slow
 def test_solver_reports_iterations(results):
     comparison = results[0]['comparison']
     fixed = comparison['fixed point, networks learn tanh residual']
@@ -215,6 +221,7 @@ def test_solver_reports_iterations(results):
     assert newton['iterations_max'] < fixed['iterations_max']
 
 
+@pytest.mark.slow
 def test_newton_and_fixed_point_give_the_same_loop(results):
     variants = results[0]['variants']
     fixed = variants['fixed point, networks learn tanh residual'][1]
@@ -223,6 +230,7 @@ def test_newton_and_fixed_point_give_the_same_loop(results):
                                nac.signals(fixed, 'x'), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_figures_written(results):
     _, outdir = results
     for name in ('fig3_states', 'fig4_controls', 'fig5_networks'):

@@ -4,9 +4,12 @@ import pathlib
 import runpy
 import warnings
 
+import pytest
+
 EXAMPLES = pathlib.Path(__file__).parents[1] / 'examples'
 
 
+@pytest.mark.slow
 def test_robustness_script_runs_and_writes_figures(tmp_path, capsys):
     module = runpy.run_path(str(EXAMPLES / 'robustness.py'), run_name='test')
     with warnings.catch_warnings():

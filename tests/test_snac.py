@@ -81,6 +81,7 @@ def snac_control(ctrl):
     return lambda x: np.asarray(ctrl.output(0, [], x), dtype=float)
 
 
+@pytest.mark.slow
 def test_training_converged_and_is_reproducible(snac):
     train = snac.snac_training
     assert train.success and len(train.stages) == vdp.SNAC_DESIGN['stages']
@@ -98,6 +99,7 @@ def test_training_converged_and_is_reproducible(snac):
     assert np.abs(other.snac.weights - one.snac.weights).max() > 0
 
 
+@pytest.mark.slow
 def test_block_is_named_like_the_nominal_model(snac):
     assert snac.input_labels == ['xn[0]', 'xn[1]']
     assert snac.output_labels == ['un[0]']
@@ -111,6 +113,7 @@ def test_block_is_named_like_the_nominal_model(snac):
 
 @pytest.mark.parametrize('x0', [[1.0, 1.0], [1.0, 0.0], [0.0, 1.0],
                                 [-1.0, 1.0], [0.5, -0.5]])
+@pytest.mark.slow
 def test_cost_against_the_bvp_optimum(snac, riccati, x0):
     # the finite-horizon optimum bounds any controller's cost from below;
     # SNAC comes within 1 % of it (0.05 to 0.75 % measured), LQR does not
@@ -125,6 +128,7 @@ def test_cost_against_the_bvp_optimum(snac, riccati, x0):
     assert J_snac < J_lqr
 
 
+@pytest.mark.slow
 def test_cost_against_lqr_over_a_grid(snac, riccati):
     _, _, P = riccati
     # the 5 x 5 grid of the training box but the origin and the corner
@@ -143,11 +147,13 @@ def test_cost_against_lqr_over_a_grid(snac, riccati):
 
 @pytest.mark.xfail(strict=True, reason="known limitation: from the box "
                    "corner (1, -1) the degree-7 critic's loop diverges")
+@pytest.mark.slow
 def test_cost_from_the_corner(snac):
     J_snac, x_end = closed_loop_cost(snac_control(snac), np.array([1.0, -1.0]))
     assert np.abs(x_end).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_linearisation_against_riccati(snac, riccati):
     # d lambda_{k+1} / dX_k at 0 against the discrete-time Riccati
     # solution of the Euler model, P_d (A_d - B_d K_d), and the continuous
@@ -173,6 +179,7 @@ def test_linearisation_against_riccati(snac, riccati):
     assert abs(J_snac / J_lqr - 1) < 0.01
 
 
+@pytest.mark.slow
 def test_costate_equation_on_held_out_states(snac):
     # held-out states drawn from the training box with another seed; the
     # residual is in the units of Q X (|X| up to 1.41 in the box)
@@ -255,6 +262,7 @@ def test_not_a_model():
         nac.create_snac_controller(ct.tf([1], [1, 1]), 1.0, 1.0, 1.0)
 
 
+@pytest.mark.slow
 def test_paper_example_with_snac():
     ex = vdp.paper_example(nominal='snac', tfinal=15.0)
     ideal = ex.ideal.simulate(ex.timepts)

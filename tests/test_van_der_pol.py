@@ -82,6 +82,7 @@ def test_weights_stay_bounded_and_unpack(example):
     assert 0 < np.linalg.norm(weights[1][:, -1]) < 10
 
 
+@pytest.mark.slow
 def test_example_script_writes_figures_and_prints(tmp_path, capsys):
     module = runpy.run_path(str(EXAMPLES / 'van_der_pol.py'), run_name='test')
     figures = module['main'](tmp_path)
