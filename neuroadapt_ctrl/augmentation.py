@@ -99,25 +99,32 @@ def _integrator_of(rate, x):
     return None
 
 
-def _rates(nominal_model, nominal_controller, x0, timepts, U, params):
-    """|Re| of the nominal closed loop's poles where its run ends (the
-    last command held): the loop's own rates, with its inputs consistent
-    (a thrust of zero where the model clips would be no operating point)."""
+def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
+           count=5):
+    """The largest |Re| of the nominal closed loop's poles at `count` times
+    of its own run from `x0`: its bandwidth where it works, its state and
+    inputs
+    consistent there (at a state of the region with zero inputs a model
+    that clips its thrust at zero would have no control)."""
     loop = nominal_loop(nominal_model, nominal_controller)
     n = nominal_model.nstates
     X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
+    p = params or {}
     try:
-        resp = ct.input_output_response(loop, timepts, U, X0,
-                                        params=params or {}, return_x=True)
-        inputs = np.atleast_2d(resp.inputs)[:, -1] if loop.ninputs else \
-            np.zeros(0)
-        A = loop.linearize(np.atleast_2d(resp.states)[:, -1], inputs,
-                           params=params or {}).A
-        rates = np.abs(np.linalg.eigvals(A).real)
+        resp = ct.input_output_response(loop, timepts, U, X0, params=p,
+                                        return_x=True)
+        states = np.atleast_2d(resp.states)
+        inputs = np.atleast_2d(resp.inputs) if loop.ninputs else \
+            np.zeros((0, states.shape[1]))
+        rates = [np.abs(np.linalg.eigvals(loop.linearize(
+            states[:, k], inputs[:, k], params=p).A).real)
+            for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
-    rates = rates[np.isfinite(rates) & (rates > 0)]
-    return rates if rates.size else None
+    fastest = np.array([np.max(r[np.isfinite(r)], initial=0.0)
+                        for r in rates])
+    fastest = fastest[fastest > 0]
+    return fastest if fastest.size else None
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
@@ -173,10 +180,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       beyond `TRIG_STATES` states) of every state normalised by the region;
       control factors only when the model is not affine in the control in
       that channel (its remainder beyond `AFFINE` of ``g0 U``).
-    - ``K``: the median rate of the nominal closed loop's poles where its
-      run ends, the last command held (1 when it has no linearisation):
-      the plant is pulled onto the model at the model's pace, whatever the
-      unit of time.
+    - ``K``: the nominal closed loop's fastest pole rate, the median of it
+      at five times of the loop's run (1 when it has no linearisation):
+      the plant is pulled onto the model as fast as the model's fastest
+      mode moves (a slower pull lets the plant lag it), whatever the unit
+      of time.
     - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
       carrying the states' units, the training error and the weight error
       obey ``e'' + Ka e' + gamma |Phi|^2 e = 0`` (``|Phi|^2`` at the
@@ -293,8 +301,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                    params)
     if K is None:
         K = float(np.median(rates)) if rates is not None else 1.0
-        lines.append(f"K = {K:.3g}: the median rate of the nominal loop's "
-                     f"poles where its run ends" if rates is not None else
+        lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
+                     f"(median along its run)" if rates is not None else
                      "K = 1: the nominal loop has no linearisation")
     K = positive_float(K, 'K')
     if Ka is None:
