@@ -347,26 +347,24 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
             text = (f"the control solve did not converge: the loop is "
                     f"diverging ({numbers}; rate {rate:.3g}); the state "
                     f"blows up, so raising nac_maxiter only moves the failure "
-                    f"later. Check that the nominal controller stabilises "
-                    f"the nominal model and that the plant can follow it, "
-                    f"then lower gamma or K, or start nearer the model")
+                    f"later: the cause is the loop's dynamics (can the plant "
+                    f"follow the nominal model from here?), not the solve; "
+                    f"no remedy is known to this message")
         elif solver == 'newton':
             text = (f"the Newton solve did not converge within nac_maxiter "
                     f"steps (residual {residual:.3g}{state}): its damped "
                     f"steps stopped lowering the residual of G V + dhat(V) "
                     f"= H, so near V0 = [Ud; 0] the networks' output leaves "
                     f"no solution, or the Jacobian G + dhat'(V) is nearly "
-                    f"singular on the way; no solver setting is known to "
-                    f"cure it: bounding the weights (bound=) keeps dhat "
-                    f"and its slope small")
+                    f"singular on the way; no remedy is known to this "
+                    f"message")
         elif rate >= 1:
             text = (f"the control solve did not converge: the map V -> G^-1 "
                     f"(H - dhat(V)) does not contract at this state (rate "
                     f"estimate {rate:.3g} >= 1, residual {residual:.3g}"
                     f"{state}); raising nac_maxiter cannot help: "
-                    f"solver='newton', a smaller gamma, or a larger slack "
-                    f"matrix C (a smaller ||G^-1||) (docs: guide, 'The "
-                    f"solver's diagnostics')")
+                    f"solver='newton' (docs: guide, 'The solver's "
+                    f"diagnostics')")
         elif rate >= SLOW_RATE:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations: the map barely contracts (rate estimate "
@@ -374,8 +372,7 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"is where the weights grow towards the limit "
                     f"||G^-1|| ||W|| ~ 1. Raising nac_maxiter only helps "
                     f"while the rate stays below 1: solver='newton' "
-                    f"(quadratic, whatever the rate), bound the weights "
-                    f"(emod=, bound=), lower gamma, or enlarge C")
+                    f"(quadratic, whatever the rate)")
         elif rate >= SLOW_CONTRACTION:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations: the map contracts slowly (rate estimate "
@@ -383,13 +380,12 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     f"gaining a factor {rate:.2g} only, and the rate rises "
                     f"as the weights grow, so more iterations only move the "
                     f"failure later: solver='newton' (a few iterations "
-                    f"whatever the rate), or bound the weights (emod=, "
-                    f"bound=)")
+                    f"whatever the rate)")
         else:
             text = (f"the control solve did not converge within nac_maxiter "
                     f"iterations, though the map contracts (rate estimate "
                     f"{rate:.3g} < 1, residual {residual:.3g}): raise "
-                    f"nac_maxiter or loosen nac_tol")
+                    f"nac_maxiter")
         if nslack and not diverging and solver != 'newton':
             text += (f"; or the slack matrix: where a slack pole of C is not "
                      f"stable the following error grows along the "

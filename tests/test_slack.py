@@ -128,6 +128,12 @@ def test_an_unstable_slack_pole_warns_and_its_failure_names_the_slack():
     with warnings.catch_warnings():
         warnings.simplefilter('error')          # the paper's C: no notice
         nac.create_adaptive_loop(*build, slack=vdp.SLACK)
+    # the remedy named: design_slack's C runs the 15 s
+    designed = nac.create_adaptive_loop(
+        *build, slack=nac.design_slack(nominal).C, on_failure='raise')
+    resp = nac.simulate(designed.sys, np.linspace(0, 15, 1501), 0,
+                        designed.initial_state([1.0, 1.0]))
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
 
 
 def test_score_flags_a_slow_and_a_marginal_slack():
