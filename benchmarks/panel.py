@@ -97,6 +97,64 @@ def nominal_on(sys_, case, prefix):
         + [f'{uname}[{j}]' for j in range(m)], name=f'nominal_on_{prefix}')
 
 
+class _SafeControl:
+    """The loop's safe control, applied always: ``G V = f*(Xn, Un) - K (X
+    - Xn) - f0(X)`` (the package's own `control_target`), ``U = V[:m]``;
+    least squares where ``G`` is singular, as the package falls back."""
+
+    def __init__(self, case, loop):
+        self.f = case.nominal_model.updfcn
+        self.params = case.nominal_model.params
+        self.split, self.n, self.m = loop.split, case.plant.nstates, \
+            case.plant.ninputs
+        design = loop.design
+        self.K = design.K * np.eye(self.n)
+        self.Ka = design.Ka
+
+    def __call__(self, t, _, inputs, params):
+        n, m, split = self.n, self.m, self.split
+        x, xn, un = inputs[:n], inputs[n:2 * n], inputs[2 * n:]
+        fstar = np.asarray(self.f(t, xn, un, self.params), dtype=float)
+        f0 = np.asarray(split.f0(t, x, {}), dtype=float)
+        H = nac._kernels.plain.control_target(fstar, f0, self.K, self.Ka,
+                                              x, x, xn)
+        G = np.asarray(split.G(t, x, {}), dtype=float)
+        try:
+            return np.linalg.solve(G, H)[:m] if G.shape[0] == G.shape[1] \
+                else np.linalg.pinv(G) @ H
+        except np.linalg.LinAlgError:
+            return np.linalg.pinv(G[:, :m]) @ H
+
+
+def safe_alone(case, loop):
+    """The plant under the safe control alone (the augmentation's fallback
+    at every instant), following the nominal loop."""
+    n, m = case.plant.nstates, case.plant.ninputs
+    nominal = nominal_on(case.nominal_model, case, 'xn')
+    safe = ct.nlsys(None, _SafeControl(case, loop),
+                    inputs=[f'x[{i}]' for i in range(n)]
+                    + [f'xn[{i}]' for i in range(n)]
+                    + [f'un[{j}]' for j in range(m)],
+                    outputs=[f'u[{j}]' for j in range(m)], name='safe')
+    inp = [f'xd[{i}]' for i in range(n)] + [f'ud[{j}]' for j in range(m)]
+    P = case.plant.name
+    conn = [[f'safe.x[{i}]', f'{P}.x[{i}]'] for i in range(n)]
+    conn += [[f'safe.xn[{i}]', f'{nominal.name}.xn[{i}]'] for i in range(n)]
+    conn += [[f'safe.un[{j}]', f'{nominal.name}.un[{j}]'] for j in range(m)]
+    conn += [[f'{P}.u[{j}]', f'safe.u[{j}]'] for j in range(m)]
+    sys_ = ct.interconnect(
+        [case.plant, nominal, safe], connections=conn,
+        inplist=[f'{nominal.name}.{s}' for s in inp], inputs=inp,
+        outlist=[f'{P}.x[{i}]' for i in range(n)],
+        outputs=[f'x[{i}]' for i in range(n)], name='safe_alone')
+    X0 = np.concatenate([case.x0, case.x0,
+                         np.zeros(sys_.nstates - 2 * n)])
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        return ct.input_output_response(sys_, case.timepts, case.U, X0,
+                                        solve_ivp_method='RK45')
+
+
 def reference(case):
     sys_ = nominal_on(case.nominal_model, case, 'xn')
     resp = run(sys_, case, case.x0)
@@ -246,7 +304,7 @@ def main(argv=None):
         n = case.plant.nstates
         ref, xn = reference(case)
         resp_a = resp_b = resp_c = None
-        ea = eb = ec = np.full(n, np.nan)
+        ea = eb = ec = es = np.full(n, np.nan)
         status_a = status_b = 'ok'
         try:
             resp_b = run(case.integral_lqr, case, np.concatenate(
@@ -279,6 +337,13 @@ def main(argv=None):
                         FAILURES.append(f'{name} (following_report): {p}')
                 except Exception as error:
                     followed = [first_line(error)] * n
+        if loop is not None and loop.design is not None:
+            try:
+                es = last_third(case, states(safe_alone(case, loop), 'x', n)
+                                - xn)
+            except Exception as error:
+                FAILURES.append(f'{name} (safe control alone): '
+                                f'{first_line(error)}')
         try:
             if loop is not None:
                 alone = loop.nominal_case(case.x0)
@@ -298,6 +363,7 @@ def main(argv=None):
             rows.append(dict(
                 plant=name, state=f'x[{i}]', follow=i in case.follow,
                 nominal_alone=ea[i], integral_lqr=eb[i], adaptive=ec[i],
+                safe_alone=es[i],
                 first_try_ok=resp_c is not None if not args.check else '',
                 followed=followed[i],
                 status=status if i == 0 else '',
@@ -321,7 +387,8 @@ def main(argv=None):
                         status=status_i if h == k == 0 else ''))
         print(f'{name}: {seconds:.1f} s', flush=True)
     print_table(rows, ['plant', 'state', 'nominal_alone', 'integral_lqr',
-                       'adaptive', 'first_try_ok', 'followed', 'status',
+                       'adaptive', 'safe_alone', 'first_try_ok', 'followed',
+                       'status',
                        'nominal_settle', 'seconds'])
     write(rows, 'panel.csv' if not args.check else 'panel_check.csv')
     if FAILURES:

@@ -463,7 +463,13 @@ def check_state_output(sys, name, n, m):
             f"{sys.noutputs} outputs")
     states = _probes(n, (1.0, -1.0))[1:] + [np.linspace(-0.5, 0.7, n)]
     for x in states:
-        rates = np.shape(sys.updfcn(0.0, x, np.zeros(m), sys.params))
+        # the probes are states of no particular plant (1 K, -1 K): an
+        # Arrhenius term may overflow there, which says nothing of its size
+        try:
+            with np.errstate(all='ignore'):
+                rates = np.shape(sys.updfcn(0.0, x, np.zeros(m), sys.params))
+        except ArithmeticError:
+            continue
         if int(np.prod(rates)) != n:
             raise ct.ControlDimension(
                 f"{name}: its update function returns {int(np.prod(rates))} "

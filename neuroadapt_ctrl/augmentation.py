@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import control as ct
+import scipy.linalg
 
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
@@ -34,6 +35,9 @@ REACH = 1e-6
 #: A channel whose remainder f - f0 - g0 U is beyond this share of g0 U over
 #: the region is not affine in the control
 AFFINE = 1e-3
+#: The directions no control acts on are left alone when their own poles
+#: are faster than this share of K
+SLOW_OWN = 0.1
 #: Kronecker products of [1, sin, cos] on up to this many states (3**n
 #: terms per channel), of [1, sin] beyond
 TRIG_STATES = 4
@@ -129,7 +133,7 @@ def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             region=None, follow=None, K=None, Ka=None, gamma=None,
-            params=None, **options):
+            slack=None, params=None, **options):
     """The adaptive loop of a plant, each choice made by a stated rule.
 
     Parameters
@@ -153,6 +157,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     K, Ka, gamma : float, optional
         The following gain, the approximate system's gain and the learning
         rate; default by the rules in Notes.
+    slack : array_like or callable, optional
+        The slack matrix ``C`` (fewer controls than states), instead of the
+        rule's; `augment` builds the split itself, at the operating input.
     params : dict, optional
         Parameters for the nominal run and the linearisation.
     **options
@@ -191,8 +198,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       region's centre), so this is critically damped, at twice the rate of
       ``K``: the networks learn faster than the loop moves, without
       ringing.
-    - Slack (fewer controls than states): `design_slack` at the centre,
-      its poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
+    - Slack (fewer controls than states), kept out of the approximate
+      system (``virtual_slack``): where the directions no control acts on
+      settle by themselves (the model's poles along ``null(g0^T)`` at the
+      centre faster than `SLOW_OWN` ``K``), ``C`` spans ``null(g0^T)``: no
+      coupling, the channels the control reaches follow and the others go
+      where the plant's physics puts them.  Otherwise (a chain of
+      integrators, an unstable mode) `design_slack` at the centre, its
+      poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
       model's fastest instability.
 
     Examples
@@ -218,6 +231,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     for sys, name in ((plant, 'plant'), (nominal_model, 'nominal_model'),
                       (nominal_controller, 'nominal_controller')):
         instance_of(sys, ct.InputOutputSystem, name)
+    if 'split' in options:
+        raise ct.ControlArgument(
+            "split: augment splits the model itself, at the operating input "
+            "(the region's centre); give slack=C for a slack matrix of your "
+            "own, or build the loop with create_adaptive_loop(..., "
+            "split=...)")
     n, m = nominal_model.nstates, nominal_model.ninputs
     x0 = as_finite_array(x0, 'x0', (n,))
     lines = []
@@ -317,17 +336,38 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"gamma = {gamma:.3g} = Ka^2 / (4 |Phi|^2): the weights' "
                      f"error dynamics e'' + Ka e' + gamma |Phi|^2 e = 0 "
                      f"critically damped (|Phi|^2 = {size:.3g} at the centre)")
-    slack_poles = None
-    if n > m:
+    slack_poles, C = None, None
+    if n > m and slack is not None:
+        C = slack
+        lines.append("slack: as given")
+    elif n > m:
         A = np.asarray(nominal_model.linearize(
             region.x_centre, u0, params=p).A)
-        rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
-        poles = -rate * (1 + 0.25 * np.arange(n - m))
-        design = design_slack(nominal_model, x0=region.x_centre, u0=u0,
-                              poles=poles, params=p)
-        slack_poles, C = design.slack_poles[0], design.C
-        lines.append(f"slack: {n - m} slack pole(s) at "
-                     f"{np.array2string(slack_poles.real, precision=3)}")
+        B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
+        N = scipy.linalg.null_space(B.T)
+        own = np.linalg.eigvals(N.T @ A @ N)
+        if np.max(own.real) < -SLOW_OWN * K:
+            # the directions no control acts on settle by themselves: no
+            # coupling, so the channels the control reaches follow exactly
+            # and the others go where the plant's physics puts them
+            C, slack_poles = N, own
+            lines.append(f"slack: C spans null(g0^T): the {n - m} "
+                         f"direction(s) no control acts on are stable by "
+                         f"themselves (poles "
+                         f"{np.array2string(own.real, precision=3)}), so "
+                         f"they are left to the plant and the reached "
+                         f"channels follow uncoupled")
+        else:
+            rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
+            poles = -rate * (1 + 0.25 * np.arange(n - m))
+            design = design_slack(nominal_model, x0=region.x_centre, u0=u0,
+                                  poles=poles, params=p)
+            slack_poles, C = design.slack_poles[0], design.C
+            lines.append(f"slack: {n - m} slack pole(s) placed at "
+                         f"{np.array2string(slack_poles.real, precision=3)} "
+                         f"(the directions no control acts on do not "
+                         f"settle by themselves: poles "
+                         f"{np.array2string(own.real, precision=3)})")
     follow = tuple(range(n)) if follow is None else tuple(
         int(i) for i in np.atleast_1d(follow))
     if any(not 0 <= i < n for i in follow):
@@ -336,7 +376,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     lines.append(f"follow: x{list(follow)}")
     if m > n:
         options.setdefault('allocation', 'min-norm')
-    split = split_model(nominal_model, slack=C if n > m else None, u0=u0)
+    split = split_model(nominal_model, slack=C, u0=u0)
     if n > m:
         options.setdefault('virtual_slack', True)
     loop = create_adaptive_loop(plant, nominal_model, nominal_controller,

@@ -383,10 +383,22 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 text += "; no remedy is known to this report"
             problems.append(text)
         else:
+            tail = np.abs(error[i, start:])
+            half = tail.size // 2
+            settled = half > 0 and tail[half:].max() >= 0.5 * tail[:half].max()
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
-                f"controls reach: the networks have not learned the "
-                f"uncertainty there (yet)"
+                f"controls reach"
+                + ("; it has settled (it fell by less than half over the "
+                   "final window): the loop holds it there, it is not "
+                   "slow learning" + ("; with slack controls whose matrix "
+                                      "has a part in range(g0), the "
+                                      "controls trade this channel against "
+                                      "the ones no control reaches"
+                                      if split.nslack else "")
+                   if settled else
+                   ": it is still decaying, the networks have not learned "
+                   "the uncertainty there yet")
                 + ("" if networks.bases[i] is not None else
                    "; this channel has no network, so nothing is learnt "
                    "there") + "; no remedy is known to this report")

@@ -156,3 +156,44 @@ def test_follow_is_checked_and_reaches_the_report():
     resp = run(loop, [1.0, 1.0], T, 0, 0.01)
     report = nac.following_report(resp, loop, warn=False)
     assert 'x[0] is not asked to follow' in report.notes[0]
+
+
+def cstr(k0):
+    """Seborg, Edgar and Mellichamp's exothermic CSTR: C_A (mol/L), T (K),
+    coolant temperature T_c (K), time in minutes."""
+    q, V, CAf, Tf, EoR, dH, rho, Cp, UA = (100.0, 100.0, 1.0, 350.0, 8750.0,
+                                           5e4, 1000.0, 0.239, 5e4)
+
+    def f(t, x, u, p):
+        r = k0 * np.exp(-EoR / x[1]) * x[0]
+        return np.array([q / V * (CAf - x[0]) - r,
+                         q / V * (Tf - x[1]) + dH / (rho * Cp) * r
+                         + UA / (V * rho * Cp) * (u[0] - x[1])])
+    return f
+
+
+def test_a_stable_unactuated_direction_is_left_to_the_plant():
+    # the coolant reaches T only; C_A settles by itself: C spans null(g0^T),
+    # T follows the model and C_A goes where the faster kinetics put it
+    plant = ct.nlsys(cstr(1.2 * 7.2e10), None, states=['x[0]', 'x[1]'],
+                     inputs=['u[0]'], outputs=['x[0]', 'x[1]'], name='plant')
+    nominal = ct.nlsys(cstr(7.2e10), None, states=['xn[0]', 'xn[1]'],
+                       inputs=['un[0]'], outputs=['xn[0]', 'xn[1]'],
+                       name='nominal_model')
+    xe, ue = [0.5, 350.0], [300.0]
+    K, _, _ = ct.lqr(nominal.linearize(xe, ue), np.diag([100.0, 1.0]), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    T = np.linspace(0, 20, 2001)                    # minutes
+    U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
+    loop = nac.augment(plant, nominal, ctrl, xe, T, U, follow=[1])
+    C = loop.split.slack(0.0, np.array(xe), {})
+    g0 = loop.split.g0(0.0, np.array(xe), {})
+    assert abs((g0.T @ C).item()) < 1e-9 * np.abs(g0).max()
+    assert 'C spans null(g0^T)' in str(loop.design)
+    resp = run(loop, xe, T, U, 0.01)
+    alone = ct.input_output_response(loop.nominal_case(xe).sys, T, U, xe)
+    late = T > 10
+    err = abs(nac.signal(resp, 'x[1]') - nac.signal(resp, 'xn[1]'))[late]
+    base = abs(nac.signal(alone, 'x[1]') - nac.signal(resp, 'xn[1]'))[late]
+    assert err.max() < 0.01 * base.max()
+    assert nac.following_report(resp, loop, warn=False).ok
