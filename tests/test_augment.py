@@ -197,3 +197,28 @@ def test_a_stable_unactuated_direction_is_left_to_the_plant():
     base = abs(nac.signal(alone, 'x[1]') - nac.signal(resp, 'xn[1]'))[late]
     assert err.max() < 0.01 * base.max()
     assert nac.following_report(resp, loop, warn=False).ok
+
+
+def test_a_settled_error_is_not_called_slow_learning():
+    # the CSTR with a slack matrix that couples T to C_A (design_slack's):
+    # T settles off the model, and the report says it settled
+    plant = ct.nlsys(cstr(1.2 * 7.2e10), None, states=['x[0]', 'x[1]'],
+                     inputs=['u[0]'], outputs=['x[0]', 'x[1]'], name='plant')
+    nominal = ct.nlsys(cstr(7.2e10), None, states=['xn[0]', 'xn[1]'],
+                       inputs=['un[0]'], outputs=['xn[0]', 'xn[1]'],
+                       name='nominal_model')
+    xe, ue = [0.5, 350.0], [300.0]
+    K, _, _ = ct.lqr(nominal.linearize(xe, ue), np.diag([100.0, 1.0]), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    T = np.linspace(0, 20, 2001)
+    U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
+    coupled = nac.design_slack(nominal, x0=xe, u0=ue).C
+    with pytest.raises(ct.ControlArgument, match="split: augment splits"):
+        nac.augment(plant, nominal, ctrl, xe, T, U,
+                    split=nac.split_model(nominal, slack=coupled))
+    loop = nac.augment(plant, nominal, ctrl, xe, T, U, slack=coupled)
+    assert 'slack: as given' in str(loop.design)
+    resp = run(loop, xe, T, U, 0.01)
+    report = nac.following_report(resp, loop, warn=False)
+    text = [p for p in report.problems if p.startswith('x[1]')]
+    assert text and 'it has settled' in text[0]
