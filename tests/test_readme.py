@@ -3,7 +3,6 @@
 import pathlib
 import re
 
-import numpy as np
 
 README = pathlib.Path(__file__).parents[1] / 'README.md'
 
