@@ -428,6 +428,21 @@ def _user_block(sys, check=True):
     return wrapped
 
 
+def controls_of(nominal_model, nominal_controller):
+    """The nominal controller's outputs that feed the model's inputs, in
+    order: by name, or all of them when there are exactly as many."""
+    nu = nominal_model.input_labels
+    cu = nominal_controller.output_labels
+    if set(nu) <= set(cu):
+        # by name; any other outputs (diagnostics) become loop outputs
+        return list(nu)
+    if len(cu) == len(nu):
+        return list(cu)
+    raise ct.ControlDimension(
+        f"nominal_controller: expected outputs named {list(nu)} (the "
+        f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
+
+
 def outputs_of_blocks(blocks):
     """Every output label of the blocks."""
     return {label for block in blocks for label in block.output_labels}
@@ -659,15 +674,7 @@ def create_adaptive_loop(
             f"{nominal_controller!r}")
     nu = nominal_model.input_labels
     cu = nominal_controller.output_labels
-    if set(nu) <= set(cu):
-        # by name; any other outputs (diagnostics) become loop outputs
-        control_outputs = list(nu)
-    elif len(cu) == m:
-        control_outputs = list(cu)
-    else:
-        raise ct.ControlDimension(
-            f"nominal_controller: expected outputs named {list(nu)} (the "
-            f"nominal model's inputs) or exactly {m} outputs, got {cu}")
+    control_outputs = controls_of(nominal_model, nominal_controller)
     extra_outputs = [label for label in cu if label not in control_outputs]
     if reference is not None and (
             not isinstance(reference, ct.InputOutputSystem)

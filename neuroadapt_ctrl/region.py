@@ -114,17 +114,9 @@ def nominal_loop(nominal_model, nominal_controller):
     """The nominal controller on the nominal model, wired by name as in
     `create_adaptive_loop`: outputs ``xn[i]`` and ``un[j]``, the controller's
     other inputs as inputs."""
+    from .loop import controls_of
     nx, nu = nominal_model.output_labels, nominal_model.input_labels
-    cu = nominal_controller.output_labels
-    if not set(nu) <= set(cu):
-        if len(cu) != len(nu):
-            raise ct.ControlDimension(
-                f"nominal_controller: expected outputs named {list(nu)} (the "
-                f"nominal model's inputs) or exactly {len(nu)} outputs, got "
-                f"{cu}")
-        cu = list(cu)
-    else:
-        cu = list(nu)
+    cu = controls_of(nominal_model, nominal_controller)
     M, NC = nominal_model.name, nominal_controller.name
     connections = [[f"{M}.{nu[j]}", f"{NC}.{cu[j]}"] for j in range(len(nu))]
     inputs = []

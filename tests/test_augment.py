@@ -172,9 +172,9 @@ def cstr(k0):
     return f
 
 
-def test_a_stable_unactuated_direction_is_left_to_the_plant():
-    # the coolant reaches T only; C_A settles by itself: C spans null(g0^T),
-    # T follows the model and C_A goes where the faster kinetics put it
+def cstr_case():
+    """The CSTR with 20 % faster kinetics than its model, and an LQR
+    designed at 350 K: plant, model, controller, xe, ue."""
     plant = ct.nlsys(cstr(1.2 * 7.2e10), None, states=['x[0]', 'x[1]'],
                      inputs=['u[0]'], outputs=['x[0]', 'x[1]'], name='plant')
     nominal = ct.nlsys(cstr(7.2e10), None, states=['xn[0]', 'xn[1]'],
@@ -183,6 +183,13 @@ def test_a_stable_unactuated_direction_is_left_to_the_plant():
     xe, ue = [0.5, 350.0], [300.0]
     K, _, _ = ct.lqr(nominal.linearize(xe, ue), np.diag([100.0, 1.0]), 1.0)
     ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    return plant, nominal, ctrl, xe, ue
+
+
+def test_a_stable_unactuated_direction_is_left_to_the_plant():
+    # the coolant reaches T only; C_A settles by itself: C spans null(g0^T),
+    # T follows the model and C_A goes where the faster kinetics put it
+    plant, nominal, ctrl, xe, ue = cstr_case()
     T = np.linspace(0, 20, 2001)                    # minutes
     U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
     loop = nac.augment(plant, nominal, ctrl, xe, T, U, follow=[1])
@@ -202,14 +209,7 @@ def test_a_stable_unactuated_direction_is_left_to_the_plant():
 def test_a_settled_error_is_not_called_slow_learning():
     # the CSTR with a slack matrix that couples T to C_A (design_slack's):
     # T settles off the model, and the report says it settled
-    plant = ct.nlsys(cstr(1.2 * 7.2e10), None, states=['x[0]', 'x[1]'],
-                     inputs=['u[0]'], outputs=['x[0]', 'x[1]'], name='plant')
-    nominal = ct.nlsys(cstr(7.2e10), None, states=['xn[0]', 'xn[1]'],
-                       inputs=['un[0]'], outputs=['xn[0]', 'xn[1]'],
-                       name='nominal_model')
-    xe, ue = [0.5, 350.0], [300.0]
-    K, _, _ = ct.lqr(nominal.linearize(xe, ue), np.diag([100.0, 1.0]), 1.0)
-    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    plant, nominal, ctrl, xe, ue = cstr_case()
     T = np.linspace(0, 20, 2001)
     U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
     coupled = nac.design_slack(nominal, x0=xe, u0=ue).C
