@@ -67,8 +67,8 @@ def test_process_pool_and_dask_give_identical_tables(serial):
 def test_batches_change_nothing(serial):
     pooled = nac.sweep(
         van_der_pol.scenario,
-        {'maxiter': [1, 100], 'tol': [1e-12], 'x1': stats.uniform(0.5, 1.0),
-         'x2': lambda rng: rng.normal()},
+        {'maxiter': [1, 100], 'tol': [1e-12], 'on_failure': ['raise'],
+         'x1': stats.uniform(0.5, 1.0), 'x2': lambda rng: rng.normal()},
         METRICS, TIMEPTS, runs=2, seed=7, keep=['x[0]'], batch=1)
     assert pooled.table.equals(serial.table)
 
