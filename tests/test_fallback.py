@@ -144,3 +144,17 @@ def test_damped_newton_converges_where_the_full_step_overshoots():
     # the plain step overshoots to a larger residual (what damping avoids)
     v1 = 3.0 - 10 * np.arctan(3.0) / (10 / 10.0)
     assert abs(10 * np.arctan(v1)) > abs(10 * np.arctan(3.0))
+
+
+def test_failures_at_an_adaptive_integrators_stages_do_not_end_the_run():
+    # python-control's default integrator (RK45) evaluates trial stages off
+    # the trajectory; a failed solve there falls back like any other, and
+    # the step's error estimate decides: the run reaches the end
+    loop = vdp_loop()
+    T = np.linspace(0, 4, 41)
+    with pytest.warns(nac.FallbackWarning):
+        resp = ct.input_output_response(loop.sys, T, 0,
+                                        loop.initial_state([1.0, 1.0]),
+                                        params=FORCED)
+    assert resp.time[-1] == 4.0 and np.all(np.isfinite(resp.states))
+    assert nac.fallback_report(resp).count >= 1
