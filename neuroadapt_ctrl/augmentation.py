@@ -13,6 +13,7 @@ leave open, each by a rule it reports:
 - the gains from the nominal loop's own rates, in the region's units.
 """
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -21,6 +22,7 @@ import scipy.linalg
 
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
+from .integrators import DEFAULT_STEP
 from .loop import create_adaptive_loop
 from .model import known_model, split_model
 from .networks import ChannelNetworks
@@ -63,6 +65,10 @@ class Design:
         The slack poles placed (fewer controls than states).
     lines : tuple of str
         The report, a line per choice.
+    step : float
+        An RK4 step for the loop, a tenth of its fastest designed time
+        constant ``1 / Ka``, in the model's unit of time (pass it to
+        `simulate`; its default step warns when longer than ``1 / Ka``).
 
     Examples
     --------
@@ -86,6 +92,7 @@ class Design:
     gamma: float
     slack_poles: object
     lines: tuple
+    step: float = None
 
     def __str__(self):
         return "\n".join(self.lines)
@@ -368,6 +375,18 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          f"(the directions no control acts on do not "
                          f"settle by themselves: poles "
                          f"{np.array2string(own.real, precision=3)})")
+    # a tenth of the fastest time constant the design sets (1 / Ka), in the
+    # model's unit of time: the loop's nonlinear rates run beyond Ka (Van der
+    # Pol's diverges at a step of 1 / Ka)
+    step = 0.1 / Ka
+    lines.append(f"step: RK4 steps of at most {step:.3g} "
+                 f"(nac.simulate(..., step=loop.design.step))")
+    if DEFAULT_STEP > 1.0 / Ka:
+        warnings.warn(
+            f"step: nac.simulate's default RK4 step {DEFAULT_STEP:g} is too "
+            f"long for this loop (its fastest rate Ka = {Ka:.3g}, in the "
+            f"model's unit of time, needs steps of at most {step:.3g}): pass "
+            f"step=loop.design.step", UserWarning, stacklevel=2)
     follow = tuple(range(n)) if follow is None else tuple(
         int(i) for i in np.atleast_1d(follow))
     if any(not 0 <= i < n for i in follow):
@@ -383,4 +402,5 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                                 networks, split=split, K=K, Ka=Ka,
                                 gamma=gamma, **options)
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,
-                                       gamma, slack_poles, tuple(lines)))
+                                       gamma, slack_poles, tuple(lines),
+                                       step))

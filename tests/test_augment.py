@@ -222,3 +222,28 @@ def test_a_settled_error_is_not_called_slow_learning():
     report = nac.following_report(resp, loop, warn=False)
     text = [p for p in report.problems if p.startswith('x[1]')]
     assert text and 'it has settled' in text[0]
+
+
+def test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works():
+    # the heater in hours: every rate is 3600 times larger, and so is Ka;
+    # nac.simulate's default RK4 step of 0.01 (36 s) is unstable there
+    plant, nominal, ctrl, x0, T, U = heater(time=3600.0)
+    with pytest.warns(UserWarning, match=r"step: nac.simulate's default RK4 "
+                      r"step 0.01 is too long .*step=loop.design.step"):
+        loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        with pytest.raises(nac.ControlSolveError, match="diverged"):
+            nac.simulate(loop.sys, T, U, loop.initial_state(x0))
+    resp = run(loop, x0, T, U, loop.design.step)
+    # the same run as in seconds, but for the unit of time
+    plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s = heater()
+    seconds = run(nac.augment(plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s),
+                  x0_s, T_s, U_s, loop.design.step * 3600)
+    np.testing.assert_allclose(nac.signal(resp, 'x[0]'),
+                               nac.signal(seconds, 'x[0]'),
+                               atol=1e-4 * np.ptp(nac.signal(seconds, 'x[0]')))
+    # and a loop the default step suits says nothing
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        nac.augment(plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s)
