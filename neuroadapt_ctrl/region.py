@@ -78,17 +78,6 @@ class OperatingRegion:
         return cls.from_bounds((x.min(axis=1), x.max(axis=1)),
                                (u.min(axis=1), u.max(axis=1)))
 
-    def normalise(self, x=None, u=None):
-        """``(x - centre) / scale`` (and of `u`): what the factors see."""
-        out = []
-        if x is not None:
-            out.append((np.asarray(x, dtype=float).T - self.x_centre).T
-                       / self.x_scale[(...,) + (None,) * (np.ndim(x) - 1)])
-        if u is not None:
-            out.append((np.asarray(u, dtype=float).T - self.u_centre).T
-                       / self.u_scale[(...,) + (None,) * (np.ndim(u) - 1)])
-        return out[0] if len(out) == 1 else tuple(out)
-
     def samples(self, count=64):
         """The centre and `count` points drawn uniformly over the box
         (seeded, so the same every call): rows ``[x, u]``."""
