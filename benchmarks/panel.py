@@ -13,9 +13,11 @@ nominal model), for
     default gains, ``nac.create_adaptive_loop``),
 
 and whether (c) ran to the end on its first try (else the exception type
-and the first line of its message).  Then the steady offset
-|x - command| at the end of each held command, integral LQR alone against
-the adaptive loop whose nominal controller is that integral LQR.
+and the first line of its message).  Then the offset |x - command| at the
+end of each held command (the last held five times as long, to settle),
+integral LQR alone against the adaptive loop
+whose nominal controller is that integral LQR, beside the nominal model's
+own |xn - command| (what following exactly would give).
 
     python benchmarks/panel.py                 # the table, CSV in results/
     python benchmarks/panel.py --check         # nominal-loop figures only
@@ -26,6 +28,7 @@ No tuning for the adaptive loop: whatever the first try does is the data.
 
 import argparse
 import csv
+import dataclasses
 import os
 import signal
 import sys
@@ -175,9 +178,11 @@ def first_try_loop(case, nominal_controller=None):
     """Today's documented first try (or ``nac.augment`` when it exists)."""
     ctrl = nominal_controller or case.nominal_controller
     if hasattr(nac, 'augment'):
+        # an integral-action controller says itself what must follow
         loop = nac.augment(case.plant, case.nominal_model, ctrl,
                            x0=case.x0, timepts=case.timepts, U=case.U,
-                           follow=case.follow)
+                           follow=None if nominal_controller is not None
+                           else case.follow)
         return loop, 'nac.augment'
     n, m = case.plant.nstates, case.plant.ninputs
     ns = max(n - m, 0)
@@ -230,6 +235,20 @@ def offsets(case, resp, prefix):
             if t1 < case.timepts[-1] else len(case.timepts) - 1
         out.append([abs(x[i, k] - case.U[i, k]) for i in rows])
     return rows, np.array(out)
+
+
+def held_longer(case, factor=5):
+    """The case with its last command held `factor` times as long: its
+    offsets at the end are the loops' settled ones, not a transient's."""
+    t = case.timepts
+    start, end = case.holds[-1]
+    extra = np.arange(1, int(round((factor - 1) * (end - start)
+                                   / (t[1] - t[0]))) + 1) * (t[1] - t[0])
+    timepts = np.concatenate([t, t[-1] + extra])
+    U = np.hstack([case.U, np.repeat(case.U[:, -1:], extra.size, axis=1)])
+    return dataclasses.replace(
+        case, timepts=timepts, U=U,
+        holds=case.holds[:-1] + [(start, float(timepts[-1]))])
 
 
 def figure(case, ref, resp_a, resp_b, resp_c, path):
@@ -361,7 +380,9 @@ def main(argv=None):
         seconds = time.perf_counter() - t0
         for i in range(n):
             rows.append(dict(
-                plant=name, state=f'x[{i}]', follow=i in case.follow,
+                plant=name, state=f'x[{i}]',
+                follow=i in (loop.design.follow if getattr(
+                    loop, 'design', None) else case.follow or range(n)),
                 nominal_alone=ea[i], integral_lqr=eb[i], adaptive=ec[i],
                 safe_alone=es[i],
                 first_try_ok=resp_c is not None if not args.check else '',
@@ -372,10 +393,16 @@ def main(argv=None):
         if status_a != 'ok' or status_b != 'ok':
             print(f'{name}: (a) {status_a}; (b) {status_b}')
         if not args.check and name in args.offsets:
+            # the last command held five times as long, so that the last
+            # row is the settled offset
+            case = held_longer(case)
+            resp_b = run(case.integral_lqr, case, np.concatenate(
+                [case.x0, np.zeros(case.integral_lqr.nstates - n)]))
             rows_i, off_b = offsets(case, resp_b, 'x')
             resp_ci, status_i, _ = adaptive(case, case.integral_controller)
-            off_c = offsets(case, resp_ci, 'x')[1] if resp_ci is not None \
-                else np.full_like(off_b, np.nan)
+            off_c, off_n = (offsets(case, resp_ci, 'x')[1],
+                            offsets(case, resp_ci, 'xn')[1]) \
+                if resp_ci is not None else (np.full_like(off_b, np.nan),) * 2
             for h, (t_0, t_1) in enumerate(case.holds):
                 for k, i in enumerate(rows_i):
                     offset_rows.append(dict(
@@ -384,6 +411,9 @@ def main(argv=None):
                             case.timepts, t_0)],
                         integral_lqr=off_b[h, k],
                         adaptive_on_integral_lqr=off_c[h, k],
+                        # what following exactly would give: the nominal
+                        # loop's own residual on its model
+                        nominal_model=off_n[h, k],
                         status=status_i if h == k == 0 else ''))
         print(f'{name}: {seconds:.1f} s', flush=True)
     print_table(rows, ['plant', 'state', 'nominal_alone', 'integral_lqr',
@@ -395,7 +425,8 @@ def main(argv=None):
         with open(os.path.join(RESULTS, 'panel_failures.txt'), 'w') as f:
             f.write('\n'.join(FAILURES) + '\n')
     if offset_rows:
-        print('\nSteady offset |x - command| at the end of each hold:')
+        print('\nOffset |x - command| at the end of each hold (the last held '
+              'five times as long):')
         print_table(offset_rows, list(offset_rows[0]))
         write(offset_rows, 'panel_offsets.csv')
 

@@ -110,6 +110,55 @@ def _integrator_of(rate, x):
     return None
 
 
+def _integrated_states(nominal_model, nominal_controller, region, params):
+    """The states the nominal controller integrates, in order: its states
+    ``z_k' = x_i - (command)`` (a zero row of its own linearised dynamics,
+    one state input with a nonzero gain), as python-control's
+    ``create_statefbk_iosystem(..., integral_action=C)`` builds for ``C``
+    of unit rows.  Empty when it has no such state (or no linearisation)."""
+    nz = nominal_controller.nstates
+    labels = list(nominal_controller.input_labels)
+    state_inputs = [labels.index(label) if label in labels else None
+                    for label in nominal_model.output_labels]
+    if nz == 0 or nominal_model.output_labels != nominal_model.state_labels:
+        return ()
+    u = np.zeros(len(labels))
+    for i, k in enumerate(state_inputs):
+        if k is not None:
+            u[k] = region.x_centre[i]
+    try:
+        lin = nominal_controller.linearize(np.zeros(nz), u, params=params)
+    except Exception:   # noqa: BLE001 - no linearisation: no rule
+        return ()
+    A, B = np.asarray(lin.A, float), np.asarray(lin.B, float)
+    found = []
+    for row in range(nz):
+        scale = max(float(np.abs(B[row]).max()), 1e-300)
+        if np.abs(A[row]).max() > 1e-9 * scale:
+            continue
+        gains = [i for i, k in enumerate(state_inputs)
+                 if k is not None and abs(B[row, k]) > 1e-9 * scale]
+        if len(gains) == 1 and gains[0] not in found:
+            found.append(gains[0])
+    return tuple(found)
+
+
+def _follow_slack(A, B, follow):
+    """The slack matrix that lets exactly the `follow` rows follow: ``C``
+    the unit directions of the other states (``g0`` square on the followed
+    rows), and the poles of what the others then do (the zero dynamics
+    ``A_rr - B_r B_f^-1 A_fr``).  None when ``B_f`` is singular."""
+    n = A.shape[0]
+    rest = [i for i in range(n) if i not in follow]
+    f = list(follow)
+    Bf = B[f]
+    if np.linalg.cond(Bf) > 1e8:
+        return None
+    zero_dynamics = A[np.ix_(rest, rest)] - B[rest] @ np.linalg.solve(
+        Bf, A[np.ix_(f, rest)])
+    return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
+
+
 def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
            count=5):
     """The largest |Re| of the nominal closed loop's poles at `count` times
@@ -158,9 +207,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         Where the loop works; default: what the nominal loop covers from
         `x0` over `timepts` with `U` (`nominal_region`).
     follow : array_like of int, optional
-        The states that must follow the nominal model (default: all).  A
-        state whose difference the plant physically needs (an actuator
-        deflection, a concentration that physics sets) need not.
+        The states that must follow the nominal model; default: the states
+        the nominal controller integrates (its integral action), else all.
+        A state whose difference the plant physically needs (an actuator
+        deflection, a concentration that physics sets) need not.  With
+        fewer controls than states and exactly as many followed states as
+        controls, it shapes the slack (see Notes).
     K, Ka, gamma : float, optional
         The following gain, the approximate system's gain and the learning
         rate; default by the rules in Notes.
@@ -205,8 +257,18 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       region's centre), so this is critically damped, at twice the rate of
       ``K``: the networks learn faster than the loop moves, without
       ringing.
+    - Follow: the states the nominal controller integrates (a state
+      ``z' = x_i - r_i`` of its linearisation, as
+      ``create_statefbk_iosystem(..., integral_action=C)`` builds), so that
+      the plant keeps the baseline's zero offset on held commands; all
+      states when it integrates none.
     - Slack (fewer controls than states), kept out of the approximate
-      system (``virtual_slack``): where the directions no control acts on
+      system (``virtual_slack``): with as many followed states as controls,
+      ``g0`` invertible on their rows and the others' zero dynamics
+      (``A_rr - B_r B_f^-1 A_fr`` at the centre) stable, ``C`` is the unit
+      directions of the states not followed: the followed states follow
+      exactly (networks on their rows only) and the others go where the
+      plant's physics puts them.  Otherwise, where the directions no control acts on
       settle by themselves (the model's poles along ``null(g0^T)`` at the
       centre faster than `SLOW_OWN` ``K``), ``C`` spans ``null(g0^T)``: no
       coupling, the channels the control reaches follow and the others go
@@ -271,6 +333,25 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     lines.append(f"split: f0 + g0 U at the operating input U0 = "
                  f"{np.array2string(u0, precision=4)} (the region's centre)")
 
+    if follow is None:
+        follow = _integrated_states(nominal_model, nominal_controller,
+                                    region, p)
+        lines.append(
+            f"follow: x{list(follow)}, the states the nominal controller "
+            f"integrates (its integral action holds them at their commands; "
+            f"the others serve them)" if follow else
+            f"follow: x{list(range(n))}, every state (the nominal controller "
+            f"integrates none)")
+        follow = follow or tuple(range(n))
+    else:
+        follow = tuple(int(i) for i in np.atleast_1d(follow))
+        if any(not 0 <= i < n for i in follow) or \
+                len(set(follow)) != len(follow):
+            raise ct.ControlArgument(
+                f"follow: expected distinct state indices in [0, {n}), got "
+                f"{follow}")
+        lines.append(f"follow: x{list(follow)}, as given")
+
     # which channels the control reaches, and where it is affine in it
     points = region.samples()
     reach, remainder, linear = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -290,6 +371,28 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                                                         points[:, :n])
                  for i in range(n)]
     on = tuple(i for i in range(n) if kinematic[i] is None)
+    # as many followed states as controls: the slack takes the other rows,
+    # so the control serves the followed ones alone
+    shaped = None
+    if n > m and slack is None and len(follow) == m:
+        A = np.asarray(nominal_model.linearize(
+            region.x_centre, u0, params=p).A)
+        shaped = _follow_slack(A, np.asarray(g0(0.0, region.x_centre, p),
+                                             dtype=float), follow)
+        if shaped is None:
+            lines.append(f"slack: not from follow: g0 is singular on the "
+                         f"followed rows x{list(follow)} (no control reaches "
+                         f"them directly)")
+        elif np.max(shaped[1].real) >= 0:
+            lines.append(f"slack: not from follow: with x{list(follow)} held "
+                         f"on the model the other states would not settle "
+                         f"(zero-dynamics poles "
+                         f"{np.array2string(shaped[1].real, precision=3)})")
+            shaped = None
+    unfollowed = ()
+    if shaped is not None:
+        unfollowed = tuple(i for i in on if i not in follow)
+        on = tuple(i for i in on if i in follow)
     affine = tuple(bool(remainder[i] <= AFFINE * max(linear[i], 1e-300))
                    for i in on)
     for i in range(n):
@@ -302,6 +405,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             lines.append(f"x[{i}]: a network (no control reaches it "
                          f"directly: what it learns acts through the slack "
                          f"coupling)")
+        elif i in unfollowed:
+            lines.append(f"x[{i}]: no network (not followed: the slack "
+                         f"takes its row, so what it would learn reaches no "
+                         f"control)")
         else:
             lines.append(f"x[{i}]: no network (x[{i}]' = "
                          f"{kinematic[i][1]:.4g} x[{kinematic[i][0]}], a "
@@ -347,6 +454,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     if n > m and slack is not None:
         C = slack
         lines.append("slack: as given")
+    elif shaped is not None:
+        C, slack_poles = shaped
+        rest = [i for i in range(n) if i not in follow]
+        lines.append(f"slack: C the unit directions of x{rest}: the "
+                     f"followed states x{list(follow)} follow exactly, the "
+                     f"others go where the plant's physics puts them (their "
+                     f"zero-dynamics poles "
+                     f"{np.array2string(slack_poles.real, precision=3)})")
     elif n > m:
         A = np.asarray(nominal_model.linearize(
             region.x_centre, u0, params=p).A)
@@ -387,12 +502,6 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"long for this loop (its fastest rate Ka = {Ka:.3g}, in the "
             f"model's unit of time, needs steps of at most {step:.3g}): pass "
             f"step=loop.design.step", UserWarning, stacklevel=2)
-    follow = tuple(range(n)) if follow is None else tuple(
-        int(i) for i in np.atleast_1d(follow))
-    if any(not 0 <= i < n for i in follow):
-        raise ct.ControlArgument(
-            f"follow: expected state indices in [0, {n}), got {follow}")
-    lines.append(f"follow: x{list(follow)}")
     if m > n:
         options.setdefault('allocation', 'min-norm')
     split = split_model(nominal_model, slack=C, u0=u0)

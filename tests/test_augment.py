@@ -4,6 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
+import scipy.optimize
 import control as ct
 
 import neuroadapt_ctrl as nac
@@ -149,8 +150,10 @@ def test_follow_is_checked_and_reaches_the_report():
     T = np.linspace(0, 15, 1501)
     args = (vdp.create_plant(), nominal,
             vdp.create_nominal_controller(nominal), [1.0, 1.0], T)
-    with pytest.raises(ct.ControlArgument, match=r"follow: expected state "):
+    with pytest.raises(ct.ControlArgument, match=r"follow: expected distinct state "):
         nac.augment(*args, follow=[2])
+    with pytest.raises(ct.ControlArgument, match=r"got \(1, 1\)"):
+        nac.augment(*args, follow=[1, 1])
     loop = nac.augment(*args, follow=[1])
     assert loop.design.follow == (1,)
     resp = run(loop, [1.0, 1.0], T, 0, 0.01)
@@ -187,8 +190,9 @@ def cstr_case():
 
 
 def test_a_stable_unactuated_direction_is_left_to_the_plant():
-    # the coolant reaches T only; C_A settles by itself: C spans null(g0^T),
-    # T follows the model and C_A goes where the faster kinetics put it
+    # the coolant reaches T only; C_A settles by itself: C spans null(g0^T)
+    # (here the unit direction of C_A, the state not followed), T follows
+    # the model and C_A goes where the faster kinetics put it
     plant, nominal, ctrl, xe, ue = cstr_case()
     T = np.linspace(0, 20, 2001)                    # minutes
     U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
@@ -196,7 +200,7 @@ def test_a_stable_unactuated_direction_is_left_to_the_plant():
     C = loop.split.slack(0.0, np.array(xe), {})
     g0 = loop.split.g0(0.0, np.array(xe), {})
     assert abs((g0.T @ C).item()) < 1e-9 * np.abs(g0).max()
-    assert 'C spans null(g0^T)' in str(loop.design)
+    assert 'slack: C the unit directions of x[0]' in str(loop.design)
     resp = run(loop, xe, T, U, 0.01)
     alone = ct.input_output_response(loop.nominal_case(xe).sys, T, U, xe)
     late = T > 10
@@ -247,3 +251,110 @@ def test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works():
     with warnings.catch_warnings():
         warnings.simplefilter('error', UserWarning)
         nac.augment(plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s)
+
+
+def quadruple_tank(outlets=(1.0, 1.0, 1.0, 1.0), split=(0.70, 0.60)):
+    """Johansson's (2000) four tanks, levels in cm, pumps in V, time in s:
+    the model, and a plant whose outlets are scaled by `outlets`; `split`
+    the valves' (gamma1, gamma2), (0.70, 0.60) minimum phase, (0.43, 0.34)
+    not.  Returns plant, model, an integral-action LQR on h1, h2, the plain
+    LQR, and the operating point."""
+    A, g, k = [28.0, 32.0, 28.0, 32.0], 981.0, [3.33, 3.35]
+    a = [0.071, 0.057, 0.071, 0.057]
+
+    def tanks(scale):
+        def f(t, x, u, p):
+            q = [scale[i] * a[i] * np.sqrt(2 * g * max(x[i], 0.0))
+                 for i in range(4)]
+            g1, g2 = split
+            return np.array([(-q[0] + q[2] + g1 * k[0] * u[0]) / A[0],
+                             (-q[1] + q[3] + g2 * k[1] * u[1]) / A[1],
+                             (-q[2] + (1 - g2) * k[1] * u[1]) / A[2],
+                             (-q[3] + (1 - g1) * k[0] * u[0]) / A[3]])
+        return f
+
+    def system(f, x, u, name):
+        return ct.nlsys(f, None, states=[f'{x}[{i}]' for i in range(4)],
+                        inputs=[f'{u}[0]', f'{u}[1]'],
+                        outputs=[f'{x}[{i}]' for i in range(4)], name=name)
+
+    plant = system(tanks(outlets), 'x', 'u', 'plant')
+    model = system(tanks((1.0,) * 4), 'xn', 'un', 'nominal_model')
+    # the equilibrium with h1 = 12.4, h2 = 12.7 cm
+    z = scipy.optimize.fsolve(lambda z: model.updfcn(
+        0, np.r_[12.4, 12.7, z[:2]], z[2:], {}), [1.8, 1.4, 3.0, 3.0])
+    xe, ue = np.r_[12.4, 12.7, z[:2]], z[2:]
+    lin = model.linearize(xe, ue)
+    Ci = np.eye(4)[:2]
+    Aa = np.block([[lin.A, np.zeros((4, 2))], [Ci, np.zeros((2, 2))]])
+    Ba = np.vstack([lin.B, np.zeros((2, 2))])
+    Kg, _, _ = ct.lqr(Aa, Ba, np.diag([1, 1, 1, 1, 0.01, 0.01]), np.eye(2))
+    integral, _ = ct.create_statefbk_iosystem(model, Kg, integral_action=Ci)
+    K, _, _ = ct.lqr(lin, np.eye(4), np.eye(2))
+    plain, _ = ct.create_statefbk_iosystem(model, K)
+    return plant, model, integral, plain, xe, ue
+
+
+def held_at(xe, ue, T):
+    return np.vstack([np.repeat(xe[:, None], T.size, 1),
+                      np.repeat(ue[:, None], T.size, 1)])
+
+
+def test_an_integral_controller_says_what_follows_and_shapes_the_slack():
+    plant, model, integral, plain, xe, ue = quadruple_tank()
+    T = np.linspace(0, 300, 301)
+    x0 = [11.0, 11.0, 1.5, 1.2]
+    loop = nac.augment(plant, model, integral, x0, T, held_at(xe, ue, T))
+    design = loop.design
+    assert design.follow == (0, 1)
+    assert 'the states the nominal controller integrates' in str(design)
+    # the slack takes the upper tanks' rows: h1, h2 follow, h3, h4 serve
+    C = loop.split.slack(0.0, xe, {})
+    np.testing.assert_array_equal(C, np.eye(4)[:, 2:])
+    assert design.networks_on == (0, 1)
+    # the upper tanks' own poles once h1, h2 are held (stable: minimum
+    # phase), from the linearisation at the region's centre
+    assert np.all(design.slack_poles.real < 0)
+    # a controller with no integrator: every state follows, C from g0
+    loop = nac.augment(plant, model, plain, x0, T, held_at(xe, ue, T))
+    assert loop.design.follow == (0, 1, 2, 3)
+    g0 = loop.split.g0(0.0, xe, {})
+    assert np.abs(g0.T @ loop.split.slack(0.0, xe, {})).max() < 1e-9
+
+
+def test_followed_states_with_unstable_zero_dynamics_keep_the_slack_rule():
+    # Johansson's non-minimum-phase setting: holding h1, h2 on the model
+    # makes the upper tanks run away, so follow does not shape the slack
+    plant, model, integral, plain, xe, ue = quadruple_tank(
+        split=(0.43, 0.34))
+    T = np.linspace(0, 300, 301)
+    loop = nac.augment(plant, model, integral, [11.0, 11.0, 1.5, 1.2], T,
+                       held_at(xe, ue, T))
+    assert loop.design.follow == (0, 1)
+    assert 'slack: not from follow: with x[0, 1] held on the model the ' \
+        'other states would not settle' in str(loop.design)
+    assert not np.array_equal(loop.split.slack(0.0, xe, {}),
+                              np.eye(4)[:, 2:])
+
+
+@pytest.mark.slow
+def test_the_integral_baseline_keeps_its_zero_offset_on_the_plant():
+    # the lower outlets 10 % smaller: the plant's upper tanks settle
+    # elsewhere than the model's, off range(g0).  Following every state
+    # (g0's null space as the slack) leaves h1, h2 off their commands; the
+    # integral controller's own states followed hold them there
+    plant, model, integral, plain, xe, ue = quadruple_tank(
+        outlets=(0.9, 0.9, 1.0, 1.0))
+    T = np.linspace(0, 2000, 2001)
+    U, x0 = held_at(xe, ue, T), [11.0, 11.0, 1.5, 1.2]
+    offset = {}
+    for follow in (None, [0, 1, 2, 3]):
+        loop = nac.augment(plant, model, integral, x0, T, U, follow=follow)
+        resp = run(loop, x0, T, U, loop.design.step)
+        x = nac.signals(resp, 'x')
+        offset[follow is None] = np.abs(x[:2, -1] - xe[:2]).max()
+        # settled: the last tenth of the run moved it by no more than 1 %
+        late = np.abs(x[:2, -200:] - xe[:2, None]).max()
+        assert late <= 1.01 * offset[follow is None] + 1e-9
+    assert offset[False] > 0.05               # cm: a steady offset
+    assert offset[True] < 1e-6                # cm: none, to the solve's tol

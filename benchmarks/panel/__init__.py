@@ -46,8 +46,9 @@ class PanelCase:
     U : ndarray, shape (n + m, len(timepts))
         The loop inputs ``[xd; ud]``: held set-points (equilibria of the
         nominal model), stepped during the run.
-    follow : list of int
-        Indices of the states that must follow (all by default).
+    follow : list of int or None
+        Indices of the states that must follow, where the published problem
+        names its outputs; None leaves the choice to ``nac.augment``.
     integral_lqr : InputOutputSystem
         The same plant under an integral-action LQR designed on the
         nominal model's linearisation (`integral_lqr`), closed loop,
@@ -79,10 +80,6 @@ class PanelCase:
     step: float = 0.01
     holds: list = field(default_factory=list)
     notes: str = ''
-
-    def __post_init__(self):
-        if self.follow is None:
-            self.follow = list(range(self.plant.nstates))
 
 
 def make_pair(fun, n, m, nominal, plant):

@@ -24,6 +24,9 @@ model's equilibrium there).
 Mismatch: the plant's outlet holes are 10 % smaller (a_i = 0.9 a_i,
 scale or deposits), so its tanks stand higher at the same voltages.
 
+Outputs: the lower levels h1, h2 (Johansson's y = k_c (h1, h2)), so
+those two must follow; the upper tanks serve them.
+
 Nominal controller: LQR about P- on the nominal model's linearisation,
 Q = I (1 cm), R = I (1 V).  Integral action on h1, h2 (the measured lower
 tanks, as in Johansson's decentralised PI).
@@ -73,7 +76,8 @@ def case():
     return PanelCase(
         name='quadruple_tank', plant=plant, nominal_model=model,
         nominal_controller=ctrl, x0=np.array([11.0, 11.0, 1.5, 1.2]),
-        timepts=timepts, U=held(timepts, segments), integral_lqr=closed,
+        timepts=timepts, U=held(timepts, segments), follow=[0, 1],
+        integral_lqr=closed,
         integral_controller=ictrl, integral_C=C, step=0.1,
         holds=hold_windows(timepts, segments),
         notes='Johansson 2000 P-; outlet areas -10 %')
