@@ -262,6 +262,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       ``create_statefbk_iosystem(..., integral_action=C)`` builds), so that
       the plant keeps the baseline's zero offset on held commands; all
       states when it integrates none.
+    - ``sigma = 0`` where the nominal controller integrates: the default
+      sigma-modification leaks the weights towards zero and so leaves an
+      offset of about ``sigma |W|`` on held commands (1.3e-8 g/L on a
+      bioreactor's biomass, 3e-15 without).
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
       ``g0`` invertible on their rows and the others' zero dynamics
@@ -342,6 +346,13 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"the others serve them)" if follow else
             f"follow: x{list(range(n))}, every state (the nominal controller "
             f"integrates none)")
+        if follow and 'sigma' not in options:
+            # sigma-modification leaks the weights towards zero, which
+            # leaves an offset of about sigma |W| on a held command
+            options['sigma'] = 0.0
+            lines.append("sigma = 0: no leak of the weights, so the integral "
+                         "action's zero offset on held commands holds on the "
+                         "plant")
         follow = follow or tuple(range(n))
     else:
         follow = tuple(int(i) for i in np.atleast_1d(follow))

@@ -357,4 +357,4 @@ def test_the_integral_baseline_keeps_its_zero_offset_on_the_plant():
         late = np.abs(x[:2, -200:] - xe[:2, None]).max()
         assert late <= 1.01 * offset[follow is None] + 1e-9
     assert offset[False] > 0.05               # cm: a steady offset
-    assert offset[True] < 1e-6                # cm: none, to the solve's tol
+    assert offset[True] < 1e-9                # cm: none (1e-10 of 12 cm)

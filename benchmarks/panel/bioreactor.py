@@ -19,6 +19,9 @@ t = 20 h.
 
 Mismatch: the plant's organism grows 10 % slower (mu_max = 0.477 1/h).
 
+Output: the biomass (Bequette's controlled variable), so it must follow;
+the substrate serves it.
+
 Nominal controller: LQR about the operating point on the nominal model's
 linearisation, Bryson weights (0.1 g/L, 0.1 g/L; 0.05 1/h).  Integral
 action on the biomass.
@@ -55,7 +58,8 @@ def case():
     return PanelCase(
         name='bioreactor', plant=plant, nominal_model=model,
         nominal_controller=ctrl, x0=np.array([1.4, 0.3]),
-        timepts=timepts, U=held(timepts, segments), integral_lqr=closed,
-        integral_controller=ictrl, integral_C=C, step=0.01,
+        timepts=timepts, U=held(timepts, segments), follow=[0],
+        integral_lqr=closed, integral_controller=ictrl, integral_C=C,
+        step=0.01,
         holds=hold_windows(timepts, segments),
         notes='Bequette bioreactor; mu_max -10 %')
