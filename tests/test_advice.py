@@ -180,3 +180,231 @@ def test_snac_region_as_pair_the_rows_it_names_work():
     ctrl = nac.create_snac_controller(model, Q=1, R=1, degree=3, stages=1,
                                       region=np.column_stack(pair))
     assert ctrl.ninputs >= 2
+
+
+# --- API corrections --------------------------------------------------------
+
+def scalar_blocks():
+    plant = ct.nlsys(lambda t, x, u, p: -x + u + 0.5, None, states=['x[0]'],
+                     inputs=['u[0]'], outputs=['x[0]'], name='plant')
+    nominal = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['xn[0]'],
+                       inputs=['un[0]'], outputs=['xn[0]'],
+                       name='nominal_model')
+    lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    return plant, nominal, lqr, nets
+
+
+T_SHORT = np.linspace(0, 1, 101)
+
+
+def test_saturation_report_a_loop_with_input_limits_has_one():
+    plant, nominal, lqr, nets = scalar_blocks()
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, nets)
+    resp = nac.simulate(loop.sys, T_SHORT, 0, loop.initial_state([1.0]))
+    with pytest.raises(ct.ControlArgument, match=r"simulate a loop built "
+                       r"with input_limits=\(lower, upper\)"):
+        nac.saturation_report(resp)
+    limited = nac.create_adaptive_loop(plant, nominal, lqr, nets,
+                                       input_limits=(-0.2, 0.2))
+    resp = nac.simulate(limited.sys, T_SHORT, 0, limited.initial_state([1.0]))
+    assert nac.saturation_report(resp).fraction[0] > 0
+
+
+def test_over_actuated_controller_an_allocation_builds_it():
+    nominal, split, nets = over_actuated()
+    with pytest.raises(ct.ControlArgument, match="choose an allocation: "
+                       "'min-norm', a vector of 3 weights, or 'lp'"):
+        nac.create_model_following_controller(nominal, split, nets, K=1.0)
+    for allocation in ('min-norm', [1.0, 2.0, 4.0], 'lp'):
+        ctrl = nac.create_model_following_controller(
+            nominal, split, nets, K=1.0, allocation=allocation)
+        assert ctrl.noutputs >= 3
+
+
+def test_over_actuated_newton_the_fixed_point_builds_it():
+    nominal, split, nets = over_actuated()
+    with pytest.raises(ct.ControlArgument, match="use solver='fixed-point' "
+                       "with the allocation"):
+        nac.create_model_following_controller(
+            nominal, split, nets, K=1.0, allocation='min-norm',
+            solver='newton')
+    nac.create_model_following_controller(
+        nominal, split, nets, K=1.0, allocation='min-norm',
+        solver='fixed-point')
+
+
+def test_lp_allocation_compiled_the_uncompiled_or_a_linear_one_builds():
+    nominal, split, nets = over_actuated()
+    with pytest.raises(ct.ControlArgument, match=r"use compiled=None or "
+                       r"False, or a linear allocation"):
+        nac.create_model_following_controller(
+            nominal, split, nets, K=1.0, allocation='lp', compiled=True)
+    for options in (dict(allocation='lp', compiled=None),
+                    dict(allocation='lp', compiled=False),
+                    dict(allocation='min-norm', compiled=True),
+                    dict(allocation=[1.0, 2.0, 4.0], compiled=True)):
+        nac.create_model_following_controller(nominal, split, nets, K=1.0,
+                                              **options)
+
+
+@pytest.fixture(scope='module')
+def resp():
+    sys = ct.nlsys(lambda t, x, u, p: -x, None, states=['x[0]'],
+                   outputs=['x[0]'], inputs=0)
+    return ct.input_output_response(sys, T_SHORT, 0, [1.0])
+
+
+def test_an_outputs_array_the_response_itself_works(resp):
+    with pytest.raises(ct.ControlArgument, match=r"\(pass the response "
+                       r"itself, not resp.outputs\)"):
+        nac.signal(resp.outputs, 'x[0]')
+    np.testing.assert_allclose(nac.signal(resp, 'x[0]'), np.exp(-T_SHORT),
+                               rtol=1e-3)
+
+
+def test_signals_of_one_name_signal_works(resp):
+    with pytest.raises(ct.ControlArgument, match=r"use signal\(resp, "
+                       r"'x\[0\]'\) for one signal"):
+        nac.signals(resp, 'x[0]')
+    assert nac.signal(resp, 'x[0]').shape == T_SHORT.shape
+
+
+def split_without_f():
+    f0 = lambda t, x, p: np.array([x[1], -x[0]])        # noqa: E731
+    g0 = [[0.0], [1.0]]
+    return f0, g0
+
+
+def test_keep_residual_needs_f_split_model_or_f_given_works():
+    f0, g0 = split_without_f()
+    bare = nac.ModelSplit(f0, g0, 2, 1, slack=[[-1.0], [1.0]])
+    f = lambda t, x, u, p: f0(t, x, p) + np.array([0.0, u[0]])   # noqa: E731
+    model = ct.nlsys(f, None, states=2, inputs=1, name='nominal_model')
+    given = nac.ModelSplit(f0, g0, 2, 1, slack=[[-1.0], [1.0]], f=f)
+    derived = nac.split_model(model, slack=[[-1.0], [1.0]])
+    nets = nac.ChannelNetworks(nac.KroneckerBasis(x={0: 'trig'}), nstates=2)
+    advice = (r"build the split with split_model or pass f= to ModelSplit")
+    with pytest.raises(ct.ControlArgument, match=advice):
+        nac.create_approximate_system(bare, keep_residual=True)
+    with pytest.raises(ct.ControlArgument, match=advice):
+        nac.create_model_following_controller(model, bare, nets, K=1.0,
+                                              keep_residual=True)
+    with pytest.raises(ct.ControlArgument, match=r"pass f= \(or build the "
+                       r"split with split_model\)"):
+        bare.residual(0.0, np.zeros(2), np.zeros(1), {})
+    for split in (given, derived):
+        nac.create_approximate_system(split, keep_residual=True)
+        nac.create_model_following_controller(model, split, nets, K=1.0,
+                                              keep_residual=True)
+        np.testing.assert_allclose(
+            split.residual(0.0, [1.0, 2.0], [3.0], {}), 0.0, atol=1e-6)
+
+
+def test_augment_with_split_slack_or_create_adaptive_loop_works():
+    plant, nominal, ctrl, _ = vdp_build()
+    T = np.linspace(0, 1, 101)
+    split = nac.split_model(nominal, slack=vdp.SLACK)
+    with pytest.raises(ct.ControlArgument, match=r"give slack=C for a slack "
+                       r"matrix of your own, or build the loop with "
+                       r"create_adaptive_loop\(..., split=...\)"):
+        nac.augment(plant, nominal, ctrl, [1.0, 1.0], T, split=split)
+    loop = nac.augment(plant, nominal, ctrl, [1.0, 1.0], T, slack=vdp.SLACK)
+    np.testing.assert_allclose(loop.split.slack(0.0, np.zeros(2), {}),
+                               vdp.SLACK)
+    loop = nac.create_adaptive_loop(plant, nominal, ctrl,
+                                    vdp.create_networks(), split=split)
+    runs_to_the_end(loop, T, [1.0, 1.0], compiled=False)
+
+
+def test_loop_slack_and_split_the_slack_in_split_builds():
+    build = vdp_build()
+    split = nac.split_model(build[1], slack=vdp.SLACK)
+    with pytest.raises(ct.ControlArgument,
+                       match="give the slack matrix in split, not both"):
+        nac.create_adaptive_loop(*build, split=split, slack=vdp.SLACK)
+    loop = nac.create_adaptive_loop(*build, split=split, on_failure='raise')
+    runs_to_the_end(loop, T_SHORT, [1.0, 1.0])
+
+
+def test_a_nominal_controller_on_the_plant_built_on_the_model_works():
+    plant, nominal, lqr, nets = scalar_blocks()
+    K = np.array([[1.0]])
+    on_plant, _ = ct.create_statefbk_iosystem(plant, K,
+                                              name='nominal_controller')
+    with pytest.raises(ct.ControlArgument, match=r"build it on "
+                       r"nominal_model, as ct.create_statefbk_iosystem"
+                       r"\(nominal_model, K\)"):
+        nac.create_adaptive_loop(plant, nominal, on_plant, nets)
+    on_model, _ = ct.create_statefbk_iosystem(nominal, K,
+                                              name='nominal_controller')
+    loop = nac.create_adaptive_loop(plant, nominal, on_model, nets,
+                                    on_failure='raise')
+    runs_to_the_end(loop, T_SHORT, [1.0])
+
+
+def test_a_discrete_block_at_another_period_continuous_or_at_dt_works():
+    plant, nominal, lqr, nets = scalar_blocks()
+    other = ct.nlsys(None, lqr.outfcn, inputs=lqr.input_labels,
+                     outputs=lqr.output_labels, name=lqr.name, dt=0.05)
+    with pytest.raises(ct.ControlArgument, match=r"give it continuous \(the "
+                       r"loop samples it\) or at dt"):
+        nac.create_adaptive_loop(plant, nominal, other, nets, dt=0.1)
+    at_dt = ct.nlsys(None, lqr.outfcn, inputs=lqr.input_labels,
+                     outputs=lqr.output_labels, name=lqr.name, dt=0.1)
+    t = 0.1 * np.arange(11)
+    for ctrl in (lqr, at_dt):
+        loop = nac.create_adaptive_loop(plant, nominal, ctrl, nets, dt=0.1)
+        resp = ct.input_output_response(loop.sys, t, 0,
+                                        loop.initial_state([1.0]))
+        assert np.all(np.isfinite(resp.outputs))
+
+
+def test_a_transfer_function_in_a_sampled_loop_as_a_statespace_works():
+    plant, nominal, lqr, nets = scalar_blocks()
+    tf = ct.tf([-1.0], [0.1, 1.0], inputs='xn[0]', outputs='un[0]',
+               name='nominal_controller')
+    with pytest.raises(ct.ControlArgument, match=r"give a NonlinearIOSystem, "
+                       r"a StateSpace or a discrete-time system at dt"):
+        nac.create_adaptive_loop(plant, nominal, tf, nets, dt=0.1)
+    ss = ct.ss(tf, inputs='xn[0]', outputs='un[0]', name='nominal_controller')
+    loop = nac.create_adaptive_loop(plant, nominal, ss, nets, dt=0.1)
+    resp = ct.input_output_response(loop.sys, 0.1 * np.arange(11), 0,
+                                    loop.initial_state([1.0]))
+    assert np.all(np.isfinite(resp.outputs))
+
+
+def test_fuse_of_a_loop_its_system_works():
+    plant, nominal, lqr, nets = scalar_blocks()
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, nets)
+    with pytest.raises(ct.ControlArgument, match=r"\(pass loop.sys, the "
+                       r"loop's system\)"):
+        nac.fuse(loop)
+    fused = nac.fuse(loop.sys)
+    x = loop.initial_state([1.0])
+    np.testing.assert_allclose(fused.dynamics(0.0, x, []),
+                               loop.diagram.dynamics(0.0, x, []), atol=1e-12)
+
+
+def test_dynamic_inversion_clip_too_small_a_larger_clip_works():
+    model = ct.nlsys(lambda t, x, u, p: [x[1], 2 * np.tanh(u[0])], None,
+                     states=2, inputs=1, outputs=2)
+    tanh = (np.tanh, np.arctanh, 1.0)
+    with pytest.raises(ct.ControlArgument, match="use a larger clip"):
+        nac.create_dynamic_inversion_controller(model, [0], [1],
+                                                input_map=tanh, clip=1e-17)
+    di = nac.create_dynamic_inversion_controller(model, [0], [1],
+                                                 input_map=tanh, clip=1e-3)
+    y = di.output(0, [], [0.0, 0.0, 0.1, 0.0, 0.0])
+    assert np.isclose(y[0], np.arctanh(0.05))
+
+
+def test_region_note_of_a_state_that_does_not_move_the_region_given_sets_it():
+    x = np.vstack([np.linspace(1.0, 2.0, 11), np.zeros(11)])
+    u = np.linspace(0.0, 1.0, 11)[None, :]
+    run = nac.OperatingRegion.from_trajectory(x, u)
+    assert any("(give the region to set it)" in note for note in run.notes)
+    given = nac.OperatingRegion.from_bounds(x=([1.0, -0.5], [2.0, 0.5]),
+                                            u=([0.0], [1.0]))
+    assert not given.notes
+    np.testing.assert_allclose(given.x_scale, [0.5, 0.5])
