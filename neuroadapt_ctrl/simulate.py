@@ -248,14 +248,17 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             times, states, known, message = _rk4(rhs, T[0], X0, T[-1], step,
                                                  t_eval)
     except ControlSolveError as exc:
-        if options is None and step is not None and step > DEFAULT_STEP:
-            # the fixed step may be the cause, not what the solve names
+        h = DEFAULT_STEP if step is None else float(step)
+        rate = _fastest_rate(rhs, T[0], X0) if options is None else np.nan
+        if h * rate > RK4_STABILITY:
+            # the fixed step is the cause, not what the solve names
             raise ControlSolveError(
-                f"{exc} (simulate: RK4 ran with a fixed step={step:g}, "
-                f"{step / DEFAULT_STEP:.3g} times the default "
-                f"{DEFAULT_STEP:g}: a step too long for the loop's dynamics "
-                f"makes the integration itself diverge; try a smaller "
-                f"step)") from exc
+                f"{exc} (simulate: RK4 ran with a fixed step={h:g}, and the "
+                f"loop's fastest rate at the start is {rate:.3g} (the "
+                f"largest |eigenvalue| of its Jacobian), so step x rate = "
+                f"{h * rate:.3g} is past RK4's stability limit "
+                f"{RK4_STABILITY:g}: the integration itself diverges; try a "
+                f"smaller step, at most {RK4_STABILITY / rate:.3g})") from exc
         raise
     if y is not None or options is None:
         pass
@@ -448,6 +451,32 @@ def _check_update(sys, t, x, u):
             f"sys: its update function returns {_short(dx)} (shape "
             f"{dx.shape}) at t = {t:.6g}, X0 = {_short(x)}; expected "
             f"{sys.nstates} numbers, one per state")
+
+
+#: RK4 is stable for ``h |lambda| <= 2.785`` on the negative real axis
+#: (about 2.83 on the imaginary one): a step past it diverges on its own
+RK4_STABILITY = 2.785
+
+
+def _fastest_rate(rhs, t, x):
+    """The largest ``|eigenvalue|`` of the loop's Jacobian at ``(t, x)``
+    (central differences), NaN where the right-hand side cannot be
+    evaluated there."""
+    x = np.asarray(x, dtype=float)
+    J = np.empty((x.size, x.size))
+    try:
+        with warnings.catch_warnings(), np.errstate(all='ignore'):
+            warnings.simplefilter('ignore')
+            for j in range(x.size):
+                h = 1e-6 * max(1.0, abs(x[j]))
+                e = np.zeros(x.size)
+                e[j] = h
+                J[:, j] = (np.asarray(rhs(t, x + e), dtype=float)
+                           - np.asarray(rhs(t, x - e), dtype=float)) / (2 * h)
+        return float(np.abs(np.linalg.eigvals(J)).max()) \
+            if np.all(np.isfinite(J)) else np.nan
+    except Exception:   # noqa: BLE001 - a failed solve at a probe
+        return np.nan
 
 
 class _RightHandSide:

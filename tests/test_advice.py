@@ -408,3 +408,86 @@ def test_region_note_of_a_state_that_does_not_move_the_region_given_sets_it():
                                             u=([0.0], [1.0]))
     assert not given.notes
     np.testing.assert_allclose(given.x_scale, [0.5, 0.5])
+
+
+# --- simulate ---------------------------------------------------------------
+
+def test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs():
+    # the loop's fastest rate at the start is 13.5: RK4 diverges past a
+    # step of 2.785 / 13.5 = 0.207
+    loop = nac.create_adaptive_loop(*vdp_build(), slack=vdp.SLACK,
+                                    on_failure='raise')
+    T = np.linspace(0, 5, 11)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        with pytest.raises(nac.ControlSolveError, match=r"fastest rate at "
+                           r"the start is 13\.\d .*step x rate = 4\.0\d is "
+                           r"past RK4's stability limit 2\.785: .*try a "
+                           r"smaller step, at most 0\.207"):
+            nac.simulate(loop.sys, T, 0, loop.initial_state([1.0, 1.0]),
+                         step=0.3)
+    runs_to_the_end(loop, T, [1.0, 1.0], step=0.2)
+
+
+def test_a_failed_solve_at_a_stable_step_is_not_blamed_on_the_step():
+    # C = [10, 10]: a slack pole at +1, the solve fails whatever the step;
+    # step x rate = 0.27 is well inside RK4's limit, so no step advice
+    with pytest.warns(UserWarning, match="slack pole"):
+        loop = nac.create_adaptive_loop(*vdp_build(), slack=[[10.0], [10.0]],
+                                        on_failure='raise')
+    T = np.linspace(0, 15, 151)
+    for step in (0.02, 0.005):
+        with pytest.raises(nac.ControlSolveError) as info:
+            nac.simulate(loop.sys, T, 0, loop.initial_state([1.0, 1.0]),
+                         step=step)
+        assert "smaller step" not in str(info.value)
+        assert "or the slack matrix" in str(info.value)
+
+
+def test_step_with_an_adaptive_method_max_step_bounds_it(recwarn):
+    plant, nominal, lqr, nets = scalar_blocks()
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, nets)
+    x0 = loop.initial_state([1.0])
+    with pytest.warns(UserWarning, match=r"bound them with max_step=\.\.\."):
+        nac.simulate(loop.sys, T_SHORT, 0, x0, method='RK45', step=0.05,
+                     compiled=False)
+    recwarn.clear()
+    resp = nac.simulate(loop.sys, T_SHORT, 0, x0, method='RK45',
+                        compiled=False, solve_ivp_kwargs={'max_step': 0.05})
+    assert not [w for w in recwarn if 'no effect' in str(w.message)]
+    assert resp.success and resp.time[-1] == T_SHORT[-1]
+
+
+# --- split_model's g0 -------------------------------------------------------
+
+def clipped_model():
+    """``x0' = x1, x1' = max(u, 0)``: no derivative at U = 0."""
+    return ct.nlsys(lambda t, x, u, p: [x[1], max(u[0], 0.0)], None,
+                    states=2, inputs=1, name='nominal_model')
+
+
+def test_a_kink_at_U0_an_operating_input_or_g0_given_splits_it():
+    model = clipped_model()
+    with pytest.raises(ct.ControlArgument, match=r"split it where the plant "
+                       r"operates, split_model\(sys, u0=...\) .*or pass the "
+                       r"derivative you mean: split_model\(sys, g0=...\)"):
+        nac.split_model(model, slack=[[-1.0], [1.0]]).check(
+            0.0, np.array([0.3, -0.2]), {})
+    for split in (nac.split_model(model, slack=[[-1.0], [1.0]], u0=[1.0]),
+                  nac.split_model(model, slack=[[-1.0], [1.0]],
+                                  g0=lambda t, x, p: np.array([[0.0], [1.0]]))):
+        split.check(0.0, np.array([0.3, -0.2]), {})
+        np.testing.assert_allclose(split.g0(0.0, np.zeros(2), {}),
+                                   [[0.0], [1.0]], atol=1e-6)
+
+
+def test_a_deadzone_at_U0_the_derivative_given_splits_it():
+    def deadzone(t, x, u, p):
+        return [x[1], np.sign(u[0]) * max(abs(u[0]) - 0.1, 0.0)]
+    model = ct.nlsys(deadzone, None, states=2, inputs=1)
+    with pytest.raises(ct.ControlArgument, match=r"zero column there. Pass "
+                       r"the derivative you mean: split_model\(sys, g0=...\)"):
+        nac.split_model(model, slack=[[-1.0], [1.0]]).check(
+            0.0, np.array([0.3, -0.2]), {})
+    split = nac.split_model(model, slack=[[-1.0], [1.0]], g0=[[0.0], [1.0]])
+    split.check(0.0, np.array([0.3, -0.2]), {})
