@@ -491,3 +491,83 @@ def test_a_deadzone_at_U0_the_derivative_given_splits_it():
             0.0, np.array([0.3, -0.2]), {})
     split = nac.split_model(model, slack=[[-1.0], [1.0]], g0=[[0.0], [1.0]])
     split.check(0.0, np.array([0.3, -0.2]), {})
+
+
+# --- sweeps -----------------------------------------------------------------
+
+def decay(k=1.0):
+    """``x' = -k x``, outputs x[0] and u[0] = x: a scenario for sweeps."""
+    sys = ct.nlsys(lambda t, x, u, p: -k * x, lambda t, x, u, p: [x[0], x[0]],
+                   states=['x[0]'], outputs=['x[0]', 'u[0]'], inputs=0,
+                   name='decay')
+    return nac.systems._cases.Case(sys, np.array([1.0]))
+
+
+def driven(k=1.0):
+    """`decay` with an input: a sweep cannot drive it."""
+    sys = ct.nlsys(lambda t, x, u, p: -k * x + u, lambda t, x, u, p:
+                   [x[0], x[0]], states=['x[0]'], outputs=['x[0]', 'u[0]'],
+                   inputs=['r[0]'], name='driven')
+    return nac.systems._cases.Case(sys, np.array([1.0]))
+
+
+def sweep(**changes):
+    args = dict(build=decay, parameters={'k': [1.0, 2.0]},
+                metrics={'final': nac.final_error}, timepts=T_SHORT)
+    args.update(changes)
+    return nac.sweep(**args)
+
+
+def test_sweep_a_metric_factory_called_works():
+    with pytest.raises(ct.ControlArgument, match=r"tracking_error\(period\) "
+                       r"\(call it\)"):
+        sweep(metrics={'track': nac.tracking_error})
+
+    def factory(threshold=1.0, scale=2.0):
+        return lambda resp, case: threshold
+    with pytest.warns(RuntimeWarning, match=r"pass the metric \(the factory "
+                      r"called\), not the factory"):
+        sweep(metrics={'m': factory})
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        result = sweep(metrics={'track': nac.final_error, 'm': factory()})
+    assert list(result.table['status']) == ['ok', 'ok']
+    assert list(result.table['m']) == [1.0, 1.0]
+
+
+def test_sweep_a_closure_in_a_process_pool_module_level_or_serial_works():
+    from concurrent.futures import ProcessPoolExecutor
+    closure = lambda k: decay(k)        # noqa: E731
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        with pytest.raises(ct.ControlArgument, match=r"define it at module "
+                           r"level \(or run serially, or on dask"):
+            sweep(build=closure, executor=pool)
+        result = sweep(build=decay, executor=pool)     # at module level
+    assert list(result.table['status']) == ['ok', 'ok']
+    assert list(sweep(build=closure).table['status']) == ['ok', 'ok']
+
+
+def test_sweep_an_executor_class_an_instance_works():
+    from concurrent.futures import ThreadPoolExecutor
+    with pytest.raises(ct.ControlArgument, match=r"\(create one: "
+                       r"ThreadPoolExecutor\(...\)\)"):
+        sweep(executor=ThreadPoolExecutor)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        assert list(sweep(executor=pool).table['status']) == ['ok', 'ok']
+
+
+def test_sweep_a_system_with_inputs_one_without_works():
+    with pytest.raises(ct.ControlArgument, match="build a system without "
+                       "inputs"):
+        sweep(build=driven)
+    assert list(sweep(build=decay).table['status']) == ['ok', 'ok']
+
+
+def test_plot_envelope_of_a_history_not_kept_keep_works():
+    import matplotlib
+    matplotlib.use('Agg')
+    with pytest.raises(ct.ControlArgument, match=r"\(pass keep=\[...\] to "
+                       r"sweep\)"):
+        nac.plot_envelope(sweep(), 'x[0]')
+    ax = nac.plot_envelope(sweep(keep=['x[0]']), 'x[0]')
+    assert ax.get_ylabel() == 'x[0]'
