@@ -571,3 +571,48 @@ def test_plot_envelope_of_a_history_not_kept_keep_works():
         nac.plot_envelope(sweep(), 'x[0]')
     ax = nac.plot_envelope(sweep(keep=['x[0]']), 'x[0]')
     assert ax.get_ylabel() == 'x[0]'
+
+
+# --- compiled paths ---------------------------------------------------------
+
+@pytest.mark.slow
+def test_python_blocks_compilable_ones_run_compiled():
+    from neuroadapt_ctrl import _kernels, compiled
+    if not _kernels.available():
+        pytest.skip("numba is not installed")
+
+    def model(t, x, u, p):
+        return np.array([-x[0] + u[0]])
+
+    def plant_rhs(t, x, u, p):
+        return np.array([helper(x[0]) + u[0]])
+    helper = lambda x: -x       # noqa: E731
+    blocks = dict(states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'])
+    python = nac.create_adaptive_loop(*scalar_blocks())
+    with pytest.warns(compiled.CompiledPathWarning, match=r"make it "
+                      r"numba-compilable with nac.compilable / "
+                      r"nac.compilable_system"):
+        nac.simulate(python.sys, T_SHORT, 0, python.initial_state([1.0]))
+    nominal = nac.compilable_system(
+        model, states=['xn[0]'], inputs=['un[0]'], outputs=['xn[0]'],
+        name='nominal_model')
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    lqr = nac.create_lqr_controller(nominal, Q=1, R=1)
+    unmarked = nac.create_adaptive_loop(
+        nac.compilable_system(plant_rhs, name='plant', **blocks), nominal,
+        lqr, nets)
+    with pytest.raises(ct.ControlArgument, match=r"mark it with nac.jitable"):
+        nac.simulate(unmarked.sys, T_SHORT, 0, unmarked.initial_state([1.0]),
+                     compiled=True)
+    marked_helper = nac.jitable(lambda x: -x)      # the remedy: marked
+
+    def marked_rhs(t, x, u, p):
+        return np.array([marked_helper(x[0]) + u[0]])
+    marked = nac.create_adaptive_loop(
+        nac.compilable_system(marked_rhs, name='plant', **blocks), nominal,
+        lqr, nets)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', compiled.CompiledPathWarning)
+        resp = nac.simulate(marked.sys, T_SHORT, 0,
+                            marked.initial_state([1.0]), compiled=True)
+    assert resp.success
