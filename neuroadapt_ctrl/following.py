@@ -369,9 +369,9 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                     f"and the slowest slack pole at the final state is "
                     f"{slowest:.3g}")
             if not slowest < 0:
-                text += ("; it does not decay there: a slack matrix whose "
-                         "poles are stable at this state "
-                         "(nac.design_slack(nominal_model, x0=...))")
+                text += ("; it does not decay there: the slack matrix's "
+                         "poles are not stable at this state; no remedy is "
+                         "known to this report")
             else:
                 text += (f" (time constant {-1 / slowest:.3g}, in the "
                          f"model's unit of time)")
@@ -412,10 +412,9 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         factor = int(np.ceil(slack_max / SLACK_RANGE))
         notes.append(
             f"the slack controls reach |us| = {slack_max:.3g}, past pi/2: "
-            f"sine and cosine factors in us may misfit the slack term there; "
-            f"if a channel does not follow, scale C up (C * {factor}, or "
-            f"design_slack(..., scale={factor})), which shrinks us as much "
-            f"and leaves the slack poles")
+            f"sine and cosine factors in us may misfit the slack term there "
+            f"(a C {factor} times larger would keep us within pi/2); no "
+            f"remedy is known to this report")
     report = FollowingReport(
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
         slack_max, poles, tuple(problems), tuple(notes), judged)

@@ -415,8 +415,9 @@ def create_snac_controller(nominal_model, Q, R, region, dt=0.01, degree=7,
                                 max_nfev=max_nfev)
         if not np.all(np.isfinite(sol.x)):
             raise ct.ControlArgument(
-                f"region: training diverged in stage {stage} of {stages}; "
-                f"try a smaller region or more stages")
+                f"region: training diverged in stage {stage} of {stages} (the "
+                f"least-squares fit of the costate network left finite "
+                f"weights); no remedy is known to this message")
         W = sol.x.reshape(n, nterms)
         log.append(dict(scale=stage / stages, nfev=int(sol.nfev),
                         status=int(sol.status), message=sol.message,

@@ -616,3 +616,194 @@ def test_python_blocks_compilable_ones_run_compiled():
         resp = nac.simulate(marked.sys, T_SHORT, 0,
                             marked.initial_state([1.0]), compiled=True)
     assert resp.success
+
+
+# --- the registry -----------------------------------------------------------
+
+#: Every piece of advice in the package, by (module, a phrase of it), and
+#: the test that applies it and shows that it helps
+ADVICE = {
+    ('actuator.py', "simulate a loop built with input_limits"):
+        'test_saturation_report_a_loop_with_input_limits_has_one',
+    ('allocation.py', "choose an allocation"):
+        'test_over_actuated_controller_an_allocation_builds_it',
+    ('analysis.py', "pass the response itself, not resp.outputs"):
+        'test_an_outputs_array_the_response_itself_works',
+    ('analysis.py', "for one signal"):
+        'test_signals_of_one_name_signal_works',
+    ('approximate.py', "build the split with split_model or pass f="):
+        'test_keep_residual_needs_f_split_model_or_f_given_works',
+    ('approximate.py', "nac.fallback_report(resp) lists the events"):
+        'test_fallback_warning_names_fallback_report_which_lists_the_events',
+    ('augmentation.py', "give slack=C for a slack matrix of your own"):
+        'test_augment_with_split_slack_or_create_adaptive_loop_works',
+    ('augmentation.py', "(nac.simulate(..., step=loop.design.step))"):
+        'test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works',
+    ('augmentation.py', "pass step=loop.design.step"):
+        'test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works',
+    ('compiled.py', "make it numba-compilable with nac.compilable"):
+        'test_python_blocks_compilable_ones_run_compiled',
+    ('compiled.py', "mark it with nac.jitable"):
+        'test_python_blocks_compilable_ones_run_compiled',
+    ('controller.py', "build the split with split_model or pass f="):
+        'test_keep_residual_needs_f_split_model_or_f_given_works',
+    ('controller.py', "use solver='fixed-point' with the allocation"):
+        'test_over_actuated_newton_the_fixed_point_builds_it',
+    ('controller.py', "use compiled=None or False, or a linear allocation"):
+        'test_lp_allocation_compiled_the_uncompiled_or_a_linear_one_builds',
+    ('fused.py', "pass loop.sys, the loop's system"):
+        'test_fuse_of_a_loop_its_system_works',
+    ('loop.py', "change C's direction (a sign, say)"):
+        'test_loop_slack_pole_warning_a_sign_of_C_removes_it',
+    ('loop.py', "give the slack matrix in split, not both"):
+        'test_loop_slack_and_split_the_slack_in_split_builds',
+    ('loop.py', "build it on nominal_model"):
+        'test_a_nominal_controller_on_the_plant_built_on_the_model_works',
+    ('model.py', "choose C so that G is nonsingular"):
+        'test_singular_reason_a_C_that_makes_G_nonsingular_fixes_it',
+    ('model.py', "pass f= (or build the split with split_model)"):
+        'test_keep_residual_needs_f_split_model_or_f_given_works',
+    ('model.py', "Pass the derivative you mean: split_model(sys, g0=...)"):
+        'test_a_deadzone_at_U0_the_derivative_given_splits_it',
+    ('model.py', "split_model(sys, u0=...)"):
+        'test_a_kink_at_U0_an_operating_input_or_g0_given_splits_it',
+    ('nominal.py', "use a larger clip"):
+        'test_dynamic_inversion_clip_too_small_a_larger_clip_works',
+    ('region.py', "give the region to set it"):
+        'test_region_note_of_a_state_that_does_not_move_the_region_given_'
+        'sets_it',
+    ('sampled.py', "give it continuous (the loop samples it) or at dt"):
+        'test_a_discrete_block_at_another_period_continuous_or_at_dt_works',
+    ('sampled.py', "give a NonlinearIOSystem, a StateSpace"):
+        'test_a_transfer_function_in_a_sampled_loop_as_a_statespace_works',
+    ('simulate.py', "bound them with max_step"):
+        'test_step_with_an_adaptive_method_max_step_bounds_it',
+    ('simulate.py', "try a smaller step"):
+        'test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs',
+    ('slack.py', "otherwise choose distinct poles"):
+        'test_design_slack_repeated_poles_distinct_ones_place',
+    ('slack.py', "give region=("):
+        'test_design_slack_region_as_rows_the_pair_it_names_works',
+    ('slack.py', "choose another operating point x0, or check g0"):
+        'test_design_slack_rank_deficient_g0_another_x0_or_g0_fixes_it',
+    ('slack.py', "choose C with columns outside range(g0) there"):
+        'test_score_slack_singular_G_a_C_outside_range_g0_fixes_it',
+    ('slack.py', "change the direction of C (for example a sign)"):
+        'test_score_slack_unstable_pole_a_sign_or_design_slack_fixes_it',
+    ('slack.py', "choose another operating point x0 or add a control"):
+        'test_design_slack_uncoupled_another_x0_or_a_control_fixes_it',
+    ('slack.py', "place the slack poles faster (design_slack)"):
+        'test_score_slack_slow_pole_design_slack_places_it_faster',
+    ('snac.py', "np.column_stack(region)"):
+        'test_snac_region_as_pair_the_rows_it_names_work',
+    ('solver.py', "nac.design_slack places them"):
+        'test_an_unstable_slack_pole_warns_and_its_failure_names_the_slack',
+    ('solver.py', "raising nac_maxiter cannot help: solver='newton'"):
+        'test_a_map_that_does_not_contract_is_named',
+    ('solver.py', "Raising nac_maxiter only helps while the rate stays"):
+        'test_a_barely_contracting_map_advises_bounding_the_weights',
+    ('solver.py', "more iterations only move the failure later: solver="):
+        'test_a_slowly_contracting_map_advises_newton',
+    ('solver.py', "though the map contracts"):
+        'test_a_slow_contraction_advises_maxiter',
+    ('studies.py', "(call it)"):
+        'test_sweep_a_metric_factory_called_works',
+    ('studies.py', "pass the metric (the factory called)"):
+        'test_sweep_a_metric_factory_called_works',
+    ('studies.py', "define it at module level (or run serially"):
+        'test_sweep_a_closure_in_a_process_pool_module_level_or_serial_works',
+    ('studies.py', "(create one: "):
+        'test_sweep_an_executor_class_an_instance_works',
+    ('studies.py', "build a system without inputs"):
+        'test_sweep_a_system_with_inputs_one_without_works',
+    ('studies.py', "pass keep=[...] to sweep"):
+        'test_plot_envelope_of_a_history_not_kept_keep_works',
+}
+
+#: An imperative remedy at the start of a clause, a call of the library's
+#: suggested in parentheses, or a solver named after a colon
+VERBS = ("try|use|pass|give|raise|choose|change|scale|let|add|call|build|"
+         "split|place|mark|make|define|simulate|bound|check|set|create|"
+         "increase|reduce|shorten|widen|narrow|remove|drop|install|supply|"
+         "provide|select|pick|replace|wrap|convert|run")
+ADVICE_PATTERN = re.compile(
+    r"(?:^|[;:,(]\s*|\.\s+|\bor\s+|\botherwise\s+|\bthen\s+)(?:" + VERBS
+    + r")\s+(?!\{\}\()[\w'\"({]|\(\s*nac\.\w+\(|:\s*solver=|\bplaces? them\b", re.I)
+
+
+def string_literals(source):
+    """``(line, text)`` of each string literal but docstrings, an f-string
+    joined (its fields as ``{}``)."""
+    tree = ast.parse(source)
+    skip = {id(node.body[0].value) for node in ast.walk(tree)
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef,
+                                 ast.AsyncFunctionDef))
+            and node.body and isinstance(node.body[0], ast.Expr)
+            and isinstance(node.body[0].value, ast.Constant)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.JoinedStr):
+            skip.update(id(value) for value in node.values)
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            yield node.lineno, node.value
+        elif isinstance(node, ast.JoinedStr):
+            yield node.lineno, ''.join(
+                value.value if isinstance(value, ast.Constant) else '{}'
+                for value in node.values)
+
+
+def advice_in(source):
+    """The string literals of `source` that give advice (messages only:
+    generated code, with its newlines, is not one)."""
+    return [(line, text) for line, text in string_literals(source)
+            if len(text) > 25 and '\n' not in text.strip()
+            and ADVICE_PATTERN.search(text)]
+
+
+def test_fallback_warning_names_fallback_report_which_lists_the_events():
+    # one iteration to 1e-15: the solve fails at once, the loop falls back
+    loop = nac.create_adaptive_loop(*vdp_build(), slack=vdp.SLACK)
+    with pytest.warns(nac.FallbackWarning, match=r"nac.fallback_report\(resp"
+                      r"\) lists the events"):
+        resp = nac.simulate(loop.sys, np.linspace(0, 1, 11), 0,
+                            loop.initial_state([1.0, 1.0]),
+                            params={'nac_maxiter': 1, 'nac_tol': 1e-15})
+    report = nac.fallback_report(resp)
+    assert report.count >= 1 and report.fraction > 0
+    assert "fallback event(s)" in str(report)
+
+
+def test_the_detector_finds_advice_and_passes_causes():
+    found = [text for _, text in advice_in(
+        'raise ValueError(f"x: expected a number, got {x}; use float(x)")\n'
+        'warn("the loop is slow; no remedy is known to this message")\n'
+        'lines.append(f"step: at most {h} (nac.simulate(..., step=h))")\n'
+        'raise ValueError("bound: expected values of at least 1")\n')]
+    assert found == ["x: expected a number, got {}; use float(x)",
+                     "step: at most {} (nac.simulate(..., step=h))"]
+
+
+def test_every_piece_of_advice_has_a_test():
+    found = [(path.name, line, text)
+             for path in sorted(PACKAGE.rglob('*.py'))
+             for line, text in advice_in(path.read_text())]
+    assert len(found) >= len(ADVICE) // 2      # the scan reads the package
+    untested = [f"{module}:{line}: {text}" for module, line, text in found
+                if not any(module == key[0] and key[1] in text
+                           for key in ADVICE)]
+    assert not untested, (
+        "advice without a test in ADVICE (apply it in a test, or say the "
+        "cause and 'no remedy is known to this message'):\n"
+        + "\n".join(untested))
+    stale = [key for key in ADVICE if not any(
+        module == key[0] and key[1] in text for module, _, text in found)]
+    assert not stale, f"ADVICE lists advice the package no longer gives: " \
+        f"{stale}"
+    tests = {node.name for path in TESTS.glob('test_*.py')
+             for node in ast.walk(ast.parse(path.read_text()))
+             if isinstance(node, ast.FunctionDef)
+             and node.name.startswith('test_')}
+    missing = sorted(set(ADVICE.values()) - tests)
+    assert not missing, f"ADVICE names tests that do not exist: {missing}"
