@@ -10,7 +10,6 @@ package's string literals for advice and asserts that each is listed in
 
 import ast
 import pathlib
-import pickle
 import re
 import warnings
 
@@ -38,14 +37,6 @@ def runs_to_the_end(loop, T, x0, **options):
     assert resp.time[-1] == T[-1]
     assert np.all(nac.signal(resp, 'solver_status') == 0)
     return resp
-
-
-def decay_case(k=1.0):
-    sys = ct.nlsys(lambda t, x, u, p: -k * x, lambda t, x, u, p: [x[0], x[0]],
-                   states=['x[0]'], outputs=['x[0]', 'u[0]'], inputs=0,
-                   name='decay')
-    return nac.studies.Case(sys, np.array([1.0])) if hasattr(
-        nac, 'studies') else None
 
 
 def over_actuated():

@@ -1203,8 +1203,9 @@ def test_rk4_step_longer_than_the_span_is_refused(vdp_loop):
 def test_a_failure_after_a_long_step_names_the_step():
     ex = vdp.paper_example(tfinal=1.0)
     with pytest.raises(nac.ControlSolveError,
-                       match=r"simulate: RK4 ran with a fixed step=0.5, 50 "
-                             r"times the default"):
+                       match=r"simulate: RK4 ran with a fixed step=0.5, and "
+                             r"the loop's fastest rate at the start is .* "
+                             r"past RK4's stability limit 2.785"):
         nac.simulate(ex.loop.sys, np.linspace(0, 1, 11),
                      X0=ex.loop.initial_state([1.0, 1.0]), step=0.5)
 
