@@ -101,52 +101,54 @@ def nominal_on(sys_, case, prefix):
 
 
 class _SafeControl:
-    """The loop's safe control, applied always: ``G V = f*(Xn, Un) - K (X
-    - Xn) - f0(X)`` (the package's own `control_target`), ``U = V[:m]``;
-    least squares where ``G`` is singular, as the package falls back."""
+    """The loop's safe control, applied always: the nominal controller's
+    law at the plant's state, ``U = Un + D (X - Xn)`` with the package's
+    own ``D`` (`nominal_law_gain` at the region's centre, as `augment`
+    takes it)."""
 
     def __init__(self, case, loop):
-        self.f = case.nominal_model.updfcn
-        self.params = case.nominal_model.params
-        self.split, self.n, self.m = loop.split, case.plant.nstates, \
-            case.plant.ninputs
-        design = loop.design
-        self.K = design.K * np.eye(self.n)
-        self.Ka = design.Ka
+        from neuroadapt_ctrl.loop import nominal_law_gain
+        self.n, self.m = case.plant.nstates, case.plant.ninputs
+        self.D = nominal_law_gain(case.nominal_model, case.nominal_controller,
+                                  loop.design.region.x_centre)
 
     def __call__(self, t, _, inputs, params):
-        n, m, split = self.n, self.m, self.split
+        n = self.n
         x, xn, un = inputs[:n], inputs[n:2 * n], inputs[2 * n:]
-        fstar = np.asarray(self.f(t, xn, un, self.params), dtype=float)
-        f0 = np.asarray(split.f0(t, x, {}), dtype=float)
-        H = nac._kernels.plain.control_target(fstar, f0, self.K, self.Ka,
-                                              x, x, xn)
-        G = np.asarray(split.G(t, x, {}), dtype=float)
-        try:
-            return np.linalg.solve(G, H)[:m] if G.shape[0] == G.shape[1] \
-                else np.linalg.pinv(G) @ H
-        except np.linalg.LinAlgError:
-            return np.linalg.pinv(G[:, :m]) @ H
+        return un + self.D @ (x - xn)
+
+
+def bound(sys_):
+    """`sys_` with its own parameter values fixed: `ct.interconnect` hands
+    every block one merged params dict, so a plant and a model with the
+    same parameter names would both run with the last block's values."""
+    p = dict(sys_.params)
+    out = None if sys_.outfcn is None else \
+        (lambda t, x, u, _: sys_.outfcn(t, x, u, p))
+    return ct.nlsys(lambda t, x, u, _: sys_.updfcn(t, x, u, p), out,
+                    states=sys_.state_labels, inputs=sys_.input_labels,
+                    outputs=sys_.output_labels, name=sys_.name)
 
 
 def safe_alone(case, loop):
     """The plant under the safe control alone (the augmentation's fallback
     at every instant), following the nominal loop."""
     n, m = case.plant.nstates, case.plant.ninputs
-    nominal = nominal_on(case.nominal_model, case, 'xn')
+    nominal = nominal_on(bound(case.nominal_model), case, 'xn')
+    plant = bound(case.plant)
     safe = ct.nlsys(None, _SafeControl(case, loop),
                     inputs=[f'x[{i}]' for i in range(n)]
                     + [f'xn[{i}]' for i in range(n)]
                     + [f'un[{j}]' for j in range(m)],
                     outputs=[f'u[{j}]' for j in range(m)], name='safe')
     inp = [f'xd[{i}]' for i in range(n)] + [f'ud[{j}]' for j in range(m)]
-    P = case.plant.name
+    P = plant.name
     conn = [[f'safe.x[{i}]', f'{P}.x[{i}]'] for i in range(n)]
     conn += [[f'safe.xn[{i}]', f'{nominal.name}.xn[{i}]'] for i in range(n)]
     conn += [[f'safe.un[{j}]', f'{nominal.name}.un[{j}]'] for j in range(m)]
     conn += [[f'{P}.u[{j}]', f'safe.u[{j}]'] for j in range(m)]
     sys_ = ct.interconnect(
-        [case.plant, nominal, safe], connections=conn,
+        [plant, nominal, safe], connections=conn,
         inplist=[f'{nominal.name}.{s}' for s in inp], inputs=inp,
         outlist=[f'{P}.x[{i}]' for i in range(n)],
         outputs=[f'x[{i}]' for i in range(n)], name='safe_alone')

@@ -817,28 +817,22 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
 
 
 @kernel
-def safe_control(G, Ginv, H, ninputs, V0, folded, layout, tables, objects,
-                 known, allocator):
+def safe_control(V0, safe_gain, x, xn, folded, layout, tables, objects):
     """The control a failed solve falls back to, and the networks at it.
 
-    ``G V = H`` with the networks off (``dhat = 0``; with a known
-    remainder, that remainder at ``V0``), for ``H`` the caller's: the
-    plant's state in place of the approximate system's (`solve`), so the
-    control is a feedback of the plant alone, whatever the networks and
-    the approximate system have become.  One linear step: where ``G`` is
-    singular (an empty `Ginv`, no allocator) the least-squares control of
-    ``g0 U = H``, ``U = g0^+ H``, slack controls zero.
+    The nominal controller's law at the plant's state: ``U = Un + D (X -
+    Xn)``, ``D`` (`safe_gain`) its output's derivative in its state inputs,
+    slack controls zero.  For python-control's state feedback (``u = ud -
+    K (x - xd) - Ki z``, ``D = -K``) that is exactly what the nominal
+    controller alone would apply to the plant (with the nominal loop's
+    integrator state): a failed solve is never worse than the design the
+    user started from, whatever the networks and the approximate system
+    have become.
     """
     V = V0.copy()
-    r = H if known is None else H - known.value(V0)
-    if allocator is not None:
-        V, _ = allocator.allocate(r)
-    elif Ginv.size:
-        map_step(Ginv, r, np.zeros(H.size), V)
-    else:
-        V[:] = 0.0
-        V[:ninputs] = np.linalg.pinv(np.ascontiguousarray(G[:, :ninputs])) @ r
-    return V, network_output(V, folded, H.size, layout, tables, objects)
+    m = safe_gain.shape[0]
+    V[:m] += matvec(safe_gain, x - xn)
+    return V, network_output(V, folded, x.size, layout, tables, objects)
 
 
 @kernel
@@ -873,8 +867,8 @@ def pack_outputs(V, dhat, iterations, residual, status, rate):
 
 @kernel
 def solve(inputs, fstar, f0, G, Ginv, winv, K, Ka, tol, maxiter, newton,
-          fallback, max_condition, ninputs, layout, tables, objects, known,
-          allocator):
+          fallback, safe_gain, max_condition, ninputs, layout, tables,
+          objects, known, allocator):
     """The model-following controller's outputs from its inputs.
 
     `inputs` is ``[x, xa, xn, un, W]``; ``H`` from `fstar`, `f0`, `K` and
@@ -884,7 +878,8 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, Ka, tol, maxiter, newton,
     `Ginv` means: compute `allocation_map` of `G` with the inverse weights
     `winv` here (not needed with an `allocator`).  Never raises: a failure
     is a status, with `V` the last iterate, or with `fallback` the
-    `safe_control` (the status still says the solve failed).
+    `safe_control` of `safe_gain` (the status still says the solve
+    failed).
     """
     n = fstar.size
     x, xa, xn = inputs[:n], inputs[n:2 * n], inputs[2 * n:3 * n]
@@ -900,18 +895,15 @@ def solve(inputs, fstar, f0, G, Ginv, winv, K, Ka, tol, maxiter, newton,
         if Ginv.size == 0:
             if not fallback:
                 return pack_outputs(V0, np.zeros(n), 0, np.inf, SINGULAR, 0.0)
-            V, d = safe_control(G, Ginv, control_target(fstar, f0, K, Ka,
-                                                        x, x, xn), ninputs, V0,
-                                folded, layout, tables, objects, known,
-                                allocator)
+            V, d = safe_control(V0, safe_gain, x, xn, folded, layout,
+                                tables, objects)
             return pack_outputs(V, d, 0, np.inf, SINGULAR, 0.0)
     V, d, iterations, residual, status, rate = iterate(
         G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition, layout,
         tables, objects, known, allocator)
     if fallback and status == NOT_CONVERGED:
-        V, d = safe_control(G, Ginv, control_target(fstar, f0, K, Ka, x, x, xn),
-                            ninputs, V0, folded, layout, tables, objects,
-                            known, allocator)
+        V, d = safe_control(V0, safe_gain, x, xn, folded, layout, tables,
+                            objects)
     return pack_outputs(V, d, iterations, residual, status, rate)
 
 

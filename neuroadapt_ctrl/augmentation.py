@@ -23,7 +23,7 @@ import scipy.linalg
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .integrators import DEFAULT_STEP
-from .loop import create_adaptive_loop
+from .loop import create_adaptive_loop, nominal_law_gain
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_loop, nominal_region
@@ -513,6 +513,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"long for this loop (its fastest rate Ka = {Ka:.3g}, in the "
             f"model's unit of time, needs steps of at most {step:.3g}): pass "
             f"step=loop.design.step", UserWarning, stacklevel=2)
+    if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
+            'safe_gain' not in options:
+        options['safe_gain'] = nominal_law_gain(nominal_model,
+                                                nominal_controller,
+                                                region.x_centre)
+        lines.append("safe control (a failed solve): the nominal "
+                     "controller's law at the plant's state, Un + D (X - Xn), "
+                     "D its derivative at the region's centre")
     if m > n:
         options.setdefault('allocation', 'min-norm')
     split = split_model(nominal_model, slack=C, u0=u0)

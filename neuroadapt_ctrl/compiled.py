@@ -358,11 +358,11 @@ def _register_blocks():
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, shape, fun.fallback, fun.Ka)
+                    fun.winv, shape, fun.fallback, fun.Ka, fun.safe_gain)
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
                 pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback, \
-                    Ka = data
+                    Ka, safe_gain = data
                 n, m, nv, newton = shape
                 if not kernels.finite(u):
                     return kernels.unsolved(u, n, m, nv)
@@ -371,7 +371,7 @@ def _register_blocks():
                 return kernels.solve(
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
                     Ginv, winv, K, Ka, tol, maxiter, newton, fallback,
-                    {max_condition},
+                    safe_gain, {max_condition},
                     m, {layout}, {tables}, None, None, None)
             ''', n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
             max_condition=MAX_CONDITION),

@@ -15,8 +15,8 @@ import numpy as np
 import control as ct
 
 from ._signals import labels, static_system
-from ._validation import (all_finite, check_block_params, check_nac_params,
-                          choice, flag, gain_matrix, instance_of,
+from ._validation import (all_finite, as_finite_array, check_block_params,
+                          check_nac_params, choice, flag, gain_matrix, instance_of,
                           positive_float, positive_int, relative_tolerance,
                           system_name)
 from ._validation import check_flat_params
@@ -64,7 +64,8 @@ def check_nominal_model(nominal_model, split):
 def create_model_following_controller(
         nominal_model, split, networks, K=1.0, tol=1e-10, maxiter=100,
         solver='fixed-point', keep_residual=False, compiled=None,
-        allocation=None, fallback=True, Ka=1.0, name='controller'):
+        allocation=None, fallback=True, Ka=1.0, safe_gain=None,
+        name='controller'):
     """Create the model-following controller block.
 
     Parameters
@@ -110,12 +111,17 @@ def create_model_following_controller(
         when over-actuated.  See the module `neuroadapt_ctrl.allocation`.
     fallback : bool
         On a failed solve (iteration limit, singular ``G``), output the
-        safe control instead of the last iterate: ``G V = f*(Xd, Ud) - K
-        (X - Xd) - f0(X)``, the known model's inversion onto the nominal
-        model, a feedback of the plant's state alone (no network, no
-        approximate state); where ``G`` is singular, ``U = g0^+`` of the
-        same right-hand side.  ``solver_status`` still reports the
-        failure; the adaptive law freezes the weights on it.
+        safe control instead of the last iterate: the nominal controller's
+        law at the plant's state, ``U = Ud + D (X - Xd)``, slack controls
+        zero (see `safe_gain`); no network, no approximate state.
+        ``solver_status`` still reports the failure; the adaptive law
+        freezes the weights on it.
+    safe_gain : array_like, shape (m, n), optional
+        ``D``: the nominal controller's output's derivative in the nominal
+        model's state (``-K`` for python-control's state feedback, for
+        which the safe control is exactly what the nominal controller
+        alone applies to the plant).  Default zero (``U = Ud``);
+        `create_adaptive_loop` takes it from the nominal controller.
     Ka : float
         The gain of ``X - Xa`` in the approximate system (positive; the
         paper's is 1): the rate at which ``Xa`` is pulled onto ``X``, in
@@ -215,11 +221,13 @@ def create_model_following_controller(
                 f"slack: G = [g0 C] is constant and singular or badly "
                 f"conditioned: {np.array2string(constant_G, precision=4)}")
     parse = once_per_params(_Parameters(defaults, n, iterative, nominal_params))
+    safe_gain = np.zeros((m, n)) if safe_gain is None else \
+        as_finite_array(safe_gain, 'safe_gain', (m, n))
     output = once_per_input(_Solve(   # interconnect asks several times per step
         name, n, m, ns, ni, nominal_rhs, split, constant_G, Ginv, winv, lp,
         newton, flag(fallback, 'fallback'), positive_float(Ka, 'Ka'),
-        keep_residual, kernels, layout,
-        tables, objects, parse))
+        np.ascontiguousarray(safe_gain, dtype=float), keep_residual, kernels,
+        layout, tables, objects, parse))
 
     return static_system(
         output, name=name, params=defaults,
@@ -266,10 +274,10 @@ class _Solve:
     """The controller's output function: the solve of ``G V = H - dhat``."""
 
     def __init__(self, name, n, m, ns, ni, nominal_rhs, split, constant_G,
-                 Ginv, winv, lp, newton, fallback, Ka, keep_residual, kernels,
-                 layout, tables, objects, parse):
+                 Ginv, winv, lp, newton, fallback, Ka, safe_gain,
+                 keep_residual, kernels, layout, tables, objects, parse):
         self.name, self.n, self.m, self.ns, self.ni = name, n, m, ns, ni
-        self.fallback, self.Ka = fallback, Ka
+        self.fallback, self.Ka, self.safe_gain = fallback, Ka, safe_gain
         self.nominal_rhs, self.split = nominal_rhs, split
         self.constant_G, self.Ginv, self.newton = constant_G, Ginv, newton
         self.winv, self.lp = winv, lp
@@ -303,7 +311,8 @@ class _Solve:
             self.lp.at(t, x, np.asarray(G, dtype=float), params)
         return self.kernels.solve(u, fstar, f0, G, self.Ginv, self.winv,
                                   p['K'], self.Ka, p['tol'], p['maxiter'], self.newton,
-                                  self.fallback, MAX_CONDITION, m, self.layout, self.tables,
+                                  self.fallback, self.safe_gain, MAX_CONDITION, m,
+                                  self.layout, self.tables,
                                   self.objects, known, allocator)
 
 

@@ -103,10 +103,11 @@ adaptive_law : NonlinearIOSystem
 
         The same plant, nominal controller, reference and sensor blocks as
         the loop (with their params), the controller reading the plant
-        where it read the nominal model and driving the plant directly
-        (no actuator limits, no augmentation); the outputs ``x[i]``,
-        ``u[j]``, the reference's and the controller's other outputs, and
-        the loop's own inputs (a desired trajectory) as inputs.
+        where it read the nominal model and driving the plant through the
+        loop's actuator limits (`input_limits`, no hedge) or directly, no
+        augmentation; the outputs ``x[i]``, ``u[j]`` (as applied), the
+        reference's and the controller's other outputs, and the loop's own
+        inputs (a desired trajectory) as inputs.
 
         Parameters
         ----------
@@ -443,6 +444,46 @@ def controls_of(nominal_model, nominal_controller):
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
 
 
+def nominal_law_gain(nominal_model, nominal_controller, x=None):
+    """``D``: the derivative of the nominal controller's controls in the
+    nominal model's state (its inputs wired to the model's outputs by
+    name), linearised at its zero state, the model's state `x` (default
+    0) and its other inputs 0.  ``-K`` for python-control's state
+    feedback, wherever it is taken.  The safe control is ``Un + D (X -
+    Xn)``: the nominal controller's law at the plant's state."""
+    n, m = nominal_model.nstates, nominal_model.ninputs
+    inputs = list(nominal_controller.input_labels)
+    outputs = list(nominal_controller.output_labels)
+    controls = [outputs.index(c) for c in
+                controls_of(nominal_model, nominal_controller)]
+    state_inputs = [inputs.index(label) if label in inputs else None
+                    for label in nominal_model.output_labels]
+    u = np.zeros(len(inputs))
+    x = np.zeros(n) if x is None else np.asarray(x, dtype=float)
+    for i, k in enumerate(state_inputs):
+        if k is not None:
+            u[k] = x[i]
+    try:
+        D = np.asarray(nominal_controller.linearize(
+            np.zeros(nominal_controller.nstates), u).D, dtype=float)
+    except Exception as error:   # noqa: BLE001 - reported, then no feedback
+        warnings.warn(
+            f"safe_gain: the nominal controller could not be linearised at "
+            f"X = {np.array2string(x, precision=4)} ({error}); the safe "
+            f"control is the nominal control Un alone, with no feedback of "
+            f"the plant's state", UserWarning, stacklevel=3)
+        return np.zeros((m, n))
+    gain = np.zeros((m, n))
+    for i, k in enumerate(state_inputs):
+        if k is not None:
+            gain[:, i] = D[controls, k]
+    if not np.all(np.isfinite(gain)):
+        raise ct.ControlArgument(
+            f"nominal_controller: its linearisation at X = "
+            f"{np.array2string(x, precision=4)} is not finite")
+    return gain
+
+
 def outputs_of_blocks(blocks):
     """Every output label of the blocks."""
     return {label for block in blocks for label in block.output_labels}
@@ -455,7 +496,7 @@ def create_adaptive_loop(
         adaptation_input=False, input_limits=None, hedging=True, tol=1e-10,
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
-        dt=None, substeps=4, virtual_slack=False, Ka=1.0,
+        dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
         name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
@@ -546,6 +587,11 @@ def create_adaptive_loop(
         The gain of ``X - Xa`` in the approximate system and the solve
         (positive; the paper's is 1, in the model's unit of time): the
         training error decays at this rate.
+    safe_gain : array_like, shape (m, n), optional
+        ``D`` of the safe control ``Un + D (X - Xn)`` (see Notes, "A failed
+        solve"); default the nominal controller's derivative in the
+        model's state, from its linearisation at ``X = 0`` (exact for
+        python-control's state feedback, where it is ``-K``).
     name : str
         Name of the closed loop.
 
@@ -566,20 +612,26 @@ def create_adaptive_loop(
     2.8 to 2.2 per halving of `dt` from 0.04 to 0.0025 s, towards 2.
 
     A failed solve: a real controller cannot stop, so by default the
-    controller falls back to the safe control, ``G V = f*(Xd, Ud) - K (X -
-    Xd) - f0(X)``: the known model inverted onto the nominal model, with no
-    network and no approximate state in it (``U = g0^+`` of the same
-    right-hand side where ``G`` is singular).  It is chosen over the
-    nominal control ``Ud`` because ``Ud`` is computed from the nominal
-    model's state: applied alone, it drives the plant open loop.  It is
-    chosen over the last good control because a control held while the
-    state moves is no control, and over the loop's own right-hand side
-    with the networks off because that reads the approximate state, which
-    the networks that broke the solve have driven.  The weights hold
-    meanwhile (the adaptive law reads ``solver_status``), so whatever broke
-    the solve does not grow.  ``solver_status`` is non-zero at every such
-    sample, and the first failure of a run warns (`FallbackWarning`) with
-    its cause.
+    controller falls back to the safe control, the nominal controller's law
+    at the plant's state: ``U = Un + D (X - Xn)``, ``D`` its derivative in
+    the model's state (`safe_gain`), slack controls zero.  For
+    python-control's state feedback, ``u = ud - K (x - xd) - Ki z``, that
+    is exactly the control the nominal controller alone would apply to the
+    plant (with the nominal loop's integrator state), so a failed solve is
+    never worse than the design the user started from.  It is chosen over
+    the nominal control ``Un`` alone, which is computed from the nominal
+    model's state and would drive the plant open loop; over the last good
+    control, which held while the state moves is no control; over the
+    loop's own right-hand side with the networks off, which reads the
+    approximate state the networks that broke the solve have driven; and
+    over the known model inverted onto the nominal one (``G V = f*(Xd,
+    Ud) - K (X - Xd) - f0(X)``), which on a panel of six plants followed
+    worse than the nominal controller alone on four (the flexible joint's
+    link angle 0.049 rad against 0.024).  The weights hold meanwhile (the
+    adaptive law reads ``solver_status``), so whatever broke the solve
+    does not grow.  ``solver_status`` is non-zero at every such sample,
+    and the first failure of a run warns (`FallbackWarning`) with its
+    cause.
 
     Parameters per block: `ct.interconnect` hands every block the union of
     all blocks' params, so a plant and a nominal model that both declare
@@ -649,6 +701,7 @@ def create_adaptive_loop(
     # f*, f0 and g0 come from the nominal model's params-only view
     nominal_view = _user_block(nominal_model, check=False)
     given = plant, nominal_model    # checked as given: no t = 0 in a probe
+    given_controller = nominal_controller
     plant, nominal_model, nominal_controller, reference, sensor = map(
         _user_block, (plant, nominal_model, nominal_controller, reference,
                       sensor))
@@ -685,10 +738,13 @@ def create_adaptive_loop(
     allocation = parse_allocation(allocation, n, m, input_limits)
     choice(on_failure, 'on_failure', FAILURE_POLICIES)
     fallback = on_failure in ('fallback', 'warn')
+    if safe_gain is None and fallback:
+        safe_gain = nominal_law_gain(given[1], given_controller)
     controller = create_model_following_controller(
         nominal_view, split, networks, K=K, tol=tol, maxiter=maxiter,
         solver=solver, keep_residual=keep_residual, compiled=compiled,
-        allocation=allocation, fallback=fallback, Ka=Ka)
+        allocation=allocation, fallback=fallback, Ka=Ka,
+        safe_gain=safe_gain)
     solve = controller.outfcn.fun       # the _Solve behind its memo
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure,
@@ -862,13 +918,28 @@ def create_adaptive_loop(
     nominal_connections = [[f"{NC}.{label}", read[label]]
                            for label in nominal_controller.input_labels
                            if label in read]
-    nominal_connections += [[f"{P}.{pu[j]}", f"{NC}.{control_outputs[j]}"]
-                            for j in range(m)]
+    if actuator is None:
+        nominal_connections += [[f"{P}.{pu[j]}", f"{NC}.{control_outputs[j]}"]
+                                for j in range(m)]
+        nominal_applied = [f"{NC}.{label}" for label in control_outputs]
+    else:
+        # the loop's actuator limits on the baseline too: the comparison is
+        # of two controllers on one plant with one actuator
+        clip = create_actuator(input_limits, m, n, name=actuator.name)
+        nominal_blocks.append(clip)
+        nominal_applied = [f"{clip.name}.ua[{j}]" for j in range(m)]
+        nominal_connections += [
+            [f"{clip.name}.u[{j}]", f"{NC}.{control_outputs[j]}"]
+            for j in range(m)]
+        nominal_connections += [[f"{clip.name}.x[{i}]", measured[i]]
+                                for i in range(n)]
+        nominal_connections += [[f"{P}.{pu[j]}", nominal_applied[j]]
+                                for j in range(m)]
     if sensor is not None:
         nominal_connections += [[f"{sensor.name}.{label}", f"{P}.{px[i]}"]
                                 for i, label in enumerate(sensor.input_labels)]
-    nominal_out = [f"{P}.{label}" for label in px] \
-        + [f"{NC}.{label}" for label in control_outputs + extra_outputs] \
+    nominal_out = [f"{P}.{label}" for label in px] + nominal_applied \
+        + [f"{NC}.{label}" for label in extra_outputs] \
         + ([f"{R}.{label}" for label in reference.output_labels]
            if reference is not None else [])
     nominal_names = labels('x', n) + labels('u', m) + extra_outputs \

@@ -116,3 +116,16 @@ def test_saturation_report_needs_a_limited_loop():
     ex = vdp.paper_example(tfinal=0.1, npoints=3)
     with pytest.raises(ct.ControlArgument, match="no u_excess"):
         nac.saturation_report(ex.adaptive.simulate(ex.timepts))
+
+
+def test_the_baseline_has_the_loops_actuator_limits(limited):
+    # the nominal controller alone runs through the same clip: two
+    # controllers on one plant with one actuator
+    ex, _ = limited
+    T = np.linspace(0, 5, 501)
+    resp = ex.loop.nominal_case([1.0, 1.0]).simulate(T)
+    u = nac.signal(resp, 'u[0]')
+    assert np.abs(u).max() <= 1.2 + 1e-12
+    # and clips what the controller asks: without limits it asks more
+    free = vdp.paper_example(tfinal=5.0).loop.nominal_case([1.0, 1.0])
+    assert np.abs(nac.signal(free.simulate(T), 'u[0]')).max() > 1.3

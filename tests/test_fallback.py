@@ -75,21 +75,42 @@ def test_the_weights_hold_while_the_solve_fails(forced):
     assert np.abs(np.diff(weights(after, loop), axis=1)).max() > 1e-8
 
 
-def test_the_safe_control_is_a_feedback_of_the_plant_alone(forced):
+def test_the_safe_control_is_the_nominal_law_at_the_plants_state(forced):
     loop, resp = forced
     failed = np.flatnonzero(nac.signal(resp, 'solver_status') != 0)
-    k = failed[len(failed) // 2]
-    x, xa, xn = (nac.signals(resp, base)[:, k] for base in ('x', 'xa', 'xn'))
-    un = nac.signals(resp, 'un')[:, k]
-    # H of the paper's eq. 83 with the plant's state for Xa's, and G = [g0
-    # C] there: no network, no approximate state
-    fstar = vdp.vector_field(xn, un)
-    f0 = loop.split.f0(0.0, x, {})
-    G = loop.split.G(0.0, x, {})
-    H = fstar - 1.0 * (x - xn) - f0
-    V = np.concatenate([nac.signals(resp, 'u')[:, k],
-                        nac.signals(resp, 'us')[:, k]])
-    np.testing.assert_allclose(G @ V, H, atol=1e-9 * max(1, abs(H).max()))
+    nominal = vdp.create_nominal_model()
+    ctrl = vdp.create_nominal_controller(nominal)
+    model_states = nominal.output_labels
+    for k in failed[::max(1, len(failed) // 20)]:
+        x = nac.signals(resp, 'x')[:, k]
+        # the nominal controller itself, its state inputs given the plant's
+        # state (its other inputs, the loop's, are 0 here)
+        inputs = np.array([x[model_states.index(label)]
+                           if label in model_states else 0.0
+                           for label in ctrl.input_labels])
+        expected = np.atleast_1d(ctrl.output(resp.time[k], [], inputs))
+        np.testing.assert_allclose(nac.signals(resp, 'u')[:, k], expected,
+                                   atol=1e-9 * max(1, abs(expected).max()))
+        np.testing.assert_array_equal(nac.signals(resp, 'us')[:, k], 0.0)
+
+
+def test_a_failed_solve_throughout_is_the_nominal_controller_alone():
+    # the solve forced to fail at every sample: the plant runs under the
+    # nominal controller's law, as under the nominal controller alone
+    loop = vdp_loop()
+    T = np.linspace(0, 4, 401)
+    # weights not zero from the start: the networks' output depends on the
+    # control, so one iteration fails at t = 0 already
+    X0 = loop.initial_state([1.0, 1.0],
+                            W0=np.full(loop.networks.nweights, 1e-3))
+    forced = ct.input_output_response(loop.sys, T, 0, X0, params=FORCED,
+                                      **RK4)
+    alone = ct.input_output_response(loop.nominal_case([1.0, 1.0]).sys, T,
+                                     0, [1.0, 1.0], **RK4)
+    failed = nac.signal(forced, 'solver_status') != 0
+    assert failed[:-1].all()
+    np.testing.assert_allclose(nac.signals(forced, 'x'),
+                               nac.signals(alone, 'x'), atol=1e-9)
 
 
 @pytest.mark.parametrize("compiled", [None, False])
