@@ -156,8 +156,7 @@ def safe_alone(case, loop):
                          np.zeros(sys_.nstates - 2 * n)])
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        return ct.input_output_response(sys_, case.timepts, case.U, X0,
-                                        solve_ivp_method='RK45')
+        return run(sys_, case, X0)      # the same RK4 as the other runs
 
 
 def reference(case):
@@ -312,7 +311,7 @@ def main(argv=None):
     parser.add_argument('--only', nargs='*', default=None)
     parser.add_argument('--check', action='store_true',
                         help='nominal loops and figures only')
-    parser.add_argument('--offsets', nargs='*', default=['quadruple_tank'],
+    parser.add_argument('--offsets', nargs='*', default=list(panel.MODULES),
                         help='plants for the held-command offset check')
     args = parser.parse_args(argv)
     os.makedirs(RESULTS, exist_ok=True)

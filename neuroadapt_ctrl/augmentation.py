@@ -23,7 +23,7 @@ import scipy.linalg
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .integrators import DEFAULT_STEP
-from .loop import create_adaptive_loop, nominal_law_gain
+from .loop import command_inputs, create_adaptive_loop, nominal_law_gain
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_loop, nominal_region
@@ -161,9 +161,9 @@ def _follow_slack(A, B, follow):
 
 def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
            count=5):
-    """The largest |Re| of the nominal closed loop's poles at `count` times
-    of its own run from `x0`: its bandwidth where it works, its state and
-    inputs
+    """The largest and the smallest |Re| of the nominal closed loop's poles
+    at `count` times of its own run from `x0` (two arrays, or None): its
+    bandwidth and its slowest mode where it works, its state and inputs
     consistent there (at a state of the region with zero inputs a model
     that clips its thrust at zero would have no control)."""
     loop = nominal_loop(nominal_model, nominal_controller)
@@ -180,11 +180,11 @@ def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
             states[:, k], inputs[:, k], params=p).A).real)
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
-        return None
-    fastest = np.array([np.max(r[np.isfinite(r)], initial=0.0)
-                        for r in rates])
-    fastest = fastest[fastest > 0]
-    return fastest if fastest.size else None
+        return None, None
+    rates = [r[np.isfinite(r) & (r > 0)] for r in rates]
+    fastest = np.array([r.max() for r in rates if r.size])
+    slowest = np.array([r.min() for r in rates if r.size])
+    return (fastest, slowest) if fastest.size else (None, None)
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
@@ -266,6 +266,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       sigma-modification leaks the weights towards zero and so leaves an
       offset of about ``sigma |W|`` on held commands (1.3e-8 g/L on a
       bioreactor's biomass, 3e-15 without).
+    - A plant integral (``plant_integral``) where the integrated states
+      do not shape the slack (no control reaches them directly): an
+      integrator of the plant's own error ``x_i - xd_i`` at half the
+      nominal loop's slowest pole rate moves the nominal controller's
+      command, so that the plant, not only the model, settles on it.
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
       ``g0`` invertible on their rows and the others' zero dynamics
@@ -346,6 +351,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"the others serve them)" if follow else
             f"follow: x{list(range(n))}, every state (the nominal controller "
             f"integrates none)")
+        integrated = bool(follow)
         if follow and 'sigma' not in options:
             # sigma-modification leaks the weights towards zero, which
             # leaves an offset of about sigma |W| on a held command
@@ -355,6 +361,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          "plant")
         follow = follow or tuple(range(n))
     else:
+        integrated = False
         follow = tuple(int(i) for i in np.atleast_1d(follow))
         if any(not 0 <= i < n for i in follow) or \
                 len(set(follow)) != len(follow):
@@ -441,8 +448,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     networks = ChannelNetworks(bases)
 
     # gains from the nominal loop's rates (no unit of time assumed)
-    rates = _rates(nominal_model, nominal_controller, x0, timepts, U,
-                   params)
+    rates, slowest = _rates(nominal_model, nominal_controller, x0, timepts,
+                            U, params)
     if K is None:
         K = float(np.median(rates)) if rates is not None else 1.0
         lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
@@ -513,6 +520,24 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"long for this loop (its fastest rate Ka = {Ka:.3g}, in the "
             f"model's unit of time, needs steps of at most {step:.3g}): pass "
             f"step=loop.design.step", UserWarning, stacklevel=2)
+    if integrated and n > m and shaped is None and \
+            'plant_integral' not in options and slowest is not None:
+        # the control reaches the integrated states only through the
+        # plant's dynamics: the nominal controller's integrator holds the
+        # model there, not the plant, and the plant keeps an offset (a
+        # flexible joint's link angle: 0.028 rad); an integrator of the
+        # plant's own error moves the command until the plant is there
+        commands = command_inputs(nominal_model, nominal_controller)
+        rate = 0.5 * float(np.median(slowest))
+        held = {i: rate for i in follow if i in commands}
+        if held:
+            options['plant_integral'] = held
+            lines.append(
+                f"plant integral: x{sorted(held)} held at their commands by "
+                f"an integrator of the plant's own error at rate {rate:.3g} "
+                f"(half the nominal loop's slowest pole rate): no control "
+                f"reaches them directly, so the nominal controller's "
+                f"integrator holds the model there, not the plant")
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,

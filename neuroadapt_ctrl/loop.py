@@ -15,7 +15,8 @@ from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._validation import (_short, all_finite, as_finite_array,
                           block_params, check_state_output, choice, flag,
-                          instance_of, model_with_states, positive_int,
+                          instance_of, model_with_states, positive_float,
+                          positive_int,
                           system_name)
 from .actuator import create_actuator, hedged_model
 from .adaptive_law import create_adaptive_law
@@ -444,14 +445,13 @@ def controls_of(nominal_model, nominal_controller):
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
 
 
-def nominal_law_gain(nominal_model, nominal_controller, x=None):
-    """``D``: the derivative of the nominal controller's controls in the
-    nominal model's state (its inputs wired to the model's outputs by
-    name), linearised at its zero state, the model's state `x` (default
-    0) and its other inputs 0.  ``-K`` for python-control's state
-    feedback, wherever it is taken.  The safe control is ``Un + D (X -
-    Xn)``: the nominal controller's law at the plant's state."""
-    n, m = nominal_model.nstates, nominal_model.ninputs
+def _controller_linearisation(nominal_model, nominal_controller, x=None):
+    """The nominal controller's ``D`` (controls by inputs) at its zero
+    state, the model's state `x` (default 0) and its other inputs 0, and
+    the position among its inputs of each model state (None where it
+    reads none).  None where it has no linearisation there (the error
+    is given)."""
+    n = nominal_model.nstates
     inputs = list(nominal_controller.input_labels)
     outputs = list(nominal_controller.output_labels)
     controls = [outputs.index(c) for c in
@@ -466,7 +466,23 @@ def nominal_law_gain(nominal_model, nominal_controller, x=None):
     try:
         D = np.asarray(nominal_controller.linearize(
             np.zeros(nominal_controller.nstates), u).D, dtype=float)
-    except Exception as error:   # noqa: BLE001 - reported, then no feedback
+    except Exception as error:   # noqa: BLE001 - the caller reports it
+        return None, state_inputs, error
+    return D[controls], state_inputs, None
+
+
+def nominal_law_gain(nominal_model, nominal_controller, x=None):
+    """``D``: the derivative of the nominal controller's controls in the
+    nominal model's state (its inputs wired to the model's outputs by
+    name), linearised at its zero state, the model's state `x` (default
+    0) and its other inputs 0.  ``-K`` for python-control's state
+    feedback, wherever it is taken.  The safe control is ``Un + D (X -
+    Xn)``: the nominal controller's law at the plant's state."""
+    n, m = nominal_model.nstates, nominal_model.ninputs
+    D, state_inputs, error = _controller_linearisation(
+        nominal_model, nominal_controller, x)
+    if D is None:
+        x = np.zeros(n) if x is None else np.asarray(x, dtype=float)
         warnings.warn(
             f"safe_gain: the nominal controller could not be linearised at "
             f"X = {np.array2string(x, precision=4)} ({error}); the safe "
@@ -476,12 +492,80 @@ def nominal_law_gain(nominal_model, nominal_controller, x=None):
     gain = np.zeros((m, n))
     for i, k in enumerate(state_inputs):
         if k is not None:
-            gain[:, i] = D[controls, k]
+            gain[:, i] = D[:, k]
     if not np.all(np.isfinite(gain)):
         raise ct.ControlArgument(
-            f"nominal_controller: its linearisation at X = "
-            f"{np.array2string(x, precision=4)} is not finite")
+            "nominal_controller: its linearisation is not finite")
     return gain
+
+
+def command_inputs(nominal_model, nominal_controller):
+    """``{i: label}``: the nominal controller's input that commands the
+    model's state ``x[i]``, where it has one (its controls' derivative in
+    it the opposite of theirs in ``x[i]``, nonzero: ``xd[i]`` of
+    python-control's state feedback)."""
+    D, state_inputs, _ = _controller_linearisation(nominal_model,
+                                                   nominal_controller)
+    if D is None:
+        return {}
+    labels_ = list(nominal_controller.input_labels)
+    taken = {k for k in state_inputs if k is not None}
+    found = {}
+    for i, k in enumerate(state_inputs):
+        if k is None or not np.any(D[:, k]):
+            continue
+        scale = np.abs(D[:, k]).max()
+        matches = [j for j in range(len(labels_)) if j not in taken
+                   and np.abs(D[:, j] + D[:, k]).max() <= 1e-9 * scale]
+        # equal gains match several: the one of the state's own index
+        # (xd[i] for x[i]) first
+        own = [j for j in matches if labels_[j].endswith(f"[{i}]")]
+        if matches:
+            j = (own or matches)[0]
+            found[i] = labels_[j]
+            taken.add(j)
+    return found
+
+
+def _plant_integrator(plant_integral, nominal_model, nominal_controller,
+                      dt):
+    """The block of `plant_integral` (None without one) and ``{i: the
+    nominal controller's command input for x[i]}``."""
+    if plant_integral is None:
+        return None, {}
+    n = nominal_model.nstates
+    if not isinstance(plant_integral, dict) or not plant_integral:
+        raise ct.ControlArgument(
+            f"plant_integral: expected a dict {{state index: rate}}, got "
+            f"{plant_integral!r}")
+    commands = command_inputs(nominal_model, nominal_controller)
+    held = []
+    for i, rate in plant_integral.items():
+        if not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+            raise ct.ControlArgument(
+                f"plant_integral: expected state indices in [0, {n}), got "
+                f"{i!r}")
+        positive_float(rate, f"plant_integral[{i}]")
+        if i not in commands:
+            raise ct.ControlArgument(
+                f"plant_integral: the nominal controller has no command "
+                f"input for x[{i}] (an input whose effect on its controls "
+                f"is the opposite of x[{i}]'s, as xd[{i}] of "
+                f"ct.create_statefbk_iosystem); its inputs are "
+                f"{list(nominal_controller.input_labels)}")
+        held.append(int(i))
+    held.sort()
+    k = len(held)
+    rates = np.diag([float(plant_integral[i]) for i in held])
+    block = ct.ss(np.zeros((k, k)), np.hstack([rates, -rates]), -np.eye(k),
+                  np.hstack([np.zeros((k, k)), np.eye(k)]),
+                  inputs=[f"x[{i}]" for i in held]
+                  + [f"xd[{i}]" for i in held],
+                  outputs=[f"xc[{i}]" for i in held],
+                  states=[f"z[{i}]" for i in held], name='plant_integral')
+    if dt is not None:
+        block = exact_hold(block, dt)
+    return block, {i: commands[i] for i in held}
 
 
 def outputs_of_blocks(blocks):
@@ -497,7 +581,7 @@ def create_adaptive_loop(
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
         dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
-        name='adaptive_loop'):
+        plant_integral=None, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -592,6 +676,17 @@ def create_adaptive_loop(
         solve"); default the nominal controller's derivative in the
         model's state, from its linearisation at ``X = 0`` (exact for
         python-control's state feedback, where it is ``-K``).
+    plant_integral : dict, optional
+        ``{i: rate}``: hold the plant's state ``x[i]`` at its command with
+        an integrator of the plant's own error, ``z' = rate (x_i - xd_i)``,
+        that moves the nominal controller's command to ``xd_i - z`` (a
+        block ``plant_integral``, states ``z[i]``).  For a state the
+        control reaches only through the plant's dynamics (a link angle
+        behind a flexible joint, a pitch rate behind an actuator), where
+        the nominal loop's own integrator holds the model, not the plant.
+        ``rate`` in the model's unit of time, slower than the loop.  The
+        nominal controller must have a command input for ``x[i]``
+        (``xd[i]`` of ``ct.create_statefbk_iosystem``).
     name : str
         Name of the closed loop.
 
@@ -782,10 +877,13 @@ def create_adaptive_loop(
                     (actuator, 'actuator'), (controller, 'controller')))
         approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
         law = sampled_euler(law, dt, dt)
+    integrator, commands = _plant_integrator(plant_integral, given[1],
+                                             given_controller, dt)
     blocks = [plant, nominal_model, nominal_controller, controller,
               approximate, law] + ([reference] if reference is not None else []) \
         + ([sensor] if sensor is not None else []) \
-        + ([actuator] if actuator is not None else [])
+        + ([actuator] if actuator is not None else []) \
+        + ([integrator] if integrator is not None else [])
     names = [sys.name for sys in blocks]
     # the controller sees every key, once per simulation: it names a dotted
     # one no block owns, and a flat one that reaches no block
@@ -854,6 +952,13 @@ def create_adaptive_loop(
     sources = {label: N for label in nx}
     if reference is not None:
         sources.update({label: R for label in reference.output_labels})
+    # a held state's command reaches the nominal controller through the
+    # integrator of the plant's error; the loop input keeps its name
+    entry = {}
+    for i, label in commands.items():
+        connections += [[f"{integrator.name}.x[{i}]", measured[i]],
+                        [f"{NC}.{label}", f"{integrator.name}.xc[{i}]"]]
+        entry[label] = f"{integrator.name}.xd[{i}]"
     # the nominal controller's inputs no block feeds (a desired state and
     # input, as ct.create_statefbk_iosystem's xd, ud) are the loop's inputs
     loop_inputs = []
@@ -862,6 +967,8 @@ def create_adaptive_loop(
             connections.append([f"{NC}.{label}", f"{sources[label]}.{label}"])
         else:
             loop_inputs.append(label)
+    entry.update({label: f"{NC}.{label}" for label in loop_inputs
+                  if label not in entry})
     clash = [label for label in loop_inputs
              if label in px or label in outputs_of_blocks(
                  [controller, approximate, law])]
@@ -896,7 +1003,7 @@ def create_adaptive_loop(
     if reference is not None:
         outlist += [f"{R}.{label}" for label in reference.output_labels]
         outputs += list(reference.output_labels)
-    inplist = [f"{NC}.{label}" for label in loop_inputs]
+    inplist = [entry[label] for label in loop_inputs]
     if adaptation_input:
         if 'adapt' in loop_inputs:
             raise ct.ControlArgument(

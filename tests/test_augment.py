@@ -1,5 +1,6 @@
 """One call on a new plant: the rules, and that they hold across units."""
 
+import math
 import warnings
 
 import numpy as np
@@ -8,6 +9,7 @@ import scipy.optimize
 import control as ct
 
 import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.loop import command_inputs
 from neuroadapt_ctrl.systems import van_der_pol as vdp
 
 STEP = dict(step=0.01)
@@ -358,3 +360,87 @@ def test_the_integral_baseline_keeps_its_zero_offset_on_the_plant():
         assert late <= 1.01 * offset[follow is None] + 1e-9
     assert offset[False] > 0.05               # cm: a steady offset
     assert offset[True] < 1e-9                # cm: none (1e-10 of 12 cm)
+
+
+def flexible_joint(stiffness=70.0):
+    """A link behind a flexible joint (rad, rad/s, N m; round values): the
+    model with a 100 N m/rad spring, the plant softer; an integral-action
+    LQR on the link angle q1.  Returns plant, model, controller."""
+    def joint(t, x, u, p):
+        spring = p[3] * (x[0] - x[2])
+        return np.array([x[1], (-p[2] * math.sin(x[0]) - spring) / p[0],
+                         x[3], (spring + u[0]) / p[1]])
+
+    def system(k, x, u, name):
+        return nac.compilable_system(
+            joint, params=dict(I=1.0, J=1.0, MgL=10.0, k=k),
+            states=[f'{x}[{i}]' for i in range(4)], inputs=[f'{u}[0]'],
+            outputs=[f'{x}[{i}]' for i in range(4)], name=name)
+
+    plant = system(stiffness, 'x', 'u', 'plant')
+    model = system(100.0, 'xn', 'un', 'nominal_model')
+    Ci = np.array([[1.0, 0.0, 0.0, 0.0]])
+    lin = model.linearize(np.zeros(4), [0.0])
+    Q = np.diag([400.0, 4.0, 400.0, 4.0, 400.0])
+    Kg, _, _ = ct.lqr(lin, Q, np.array([[0.01]]), integral_action=Ci)
+    controller, _ = ct.create_statefbk_iosystem(model, Kg, integral_action=Ci)
+    return plant, model, controller
+
+
+def test_the_controllers_command_inputs_are_found():
+    plant, model, controller = flexible_joint()
+    assert command_inputs(model, controller) == {
+        i: f'xd[{i}]' for i in range(4)}
+    assert command_inputs(model, ct.create_statefbk_iosystem(
+        model, np.ones((1, 4)), xd_labels=[f'r[{i}]' for i in range(4)])[0]
+    ) == {i: f'r[{i}]' for i in range(4)}
+
+
+def test_a_plant_integral_needs_a_command_and_a_rate():
+    plant, model, controller = flexible_joint()
+    split = nac.split_model(model, slack=nac.design_slack(model).C)
+    build = (plant, model, controller, nac.ChannelNetworks(
+        nac.KroneckerBasis(x={0: 'trig'}), nstates=4))
+    with pytest.raises(ct.ControlArgument, match=r"plant_integral: expected "
+                       r"state indices in \[0, 4\), got 4"):
+        nac.create_adaptive_loop(*build, split=split, plant_integral={4: 1.0})
+    with pytest.raises(ct.ControlArgument, match=r"plant_integral\[0\]"):
+        nac.create_adaptive_loop(*build, split=split,
+                                 plant_integral={0: -1.0})
+    with pytest.raises(ct.ControlArgument, match=r"plant_integral: expected "
+                       r"a dict"):
+        nac.create_adaptive_loop(*build, split=split, plant_integral=[0])
+    # a controller with no command for the state: named, with its inputs
+    bare = ct.nlsys(None, lambda t, x, u, p: [-u[0]],
+                    inputs=[f'xn[{i}]' for i in range(4)],
+                    outputs=['un[0]'], name='nominal_controller')
+    with pytest.raises(ct.ControlArgument, match=r"no command input for "
+                       r"x\[0\] .* its inputs are \['xn\[0\]'"):
+        nac.create_adaptive_loop(plant, model, bare, build[3], split=split,
+                                 plant_integral={0: 1.0})
+
+
+@pytest.mark.slow
+def test_a_link_behind_a_soft_joint_keeps_the_integral_baselines_offset():
+    # the control reaches the motor only; the link angle follows through
+    # the spring.  The nominal controller's integrator holds the model's
+    # link: without the plant integral the plant's link keeps an offset
+    # (the softer spring needs more twist, and the loop splits the error
+    # between the two angles); with it, the link settles on its command
+    plant, model, controller = flexible_joint()
+    q1 = 0.5
+    q2 = q1 + 10.0 * math.sin(q1) / 100.0       # the model's equilibrium
+    T = np.arange(0.0, 40.0 + 1e-9, 0.01)
+    U = held_at(np.array([q1, 0.0, q2, 0.0]),
+                np.array([10.0 * math.sin(q1)]), T)
+    x0 = [0.2, 0.0, 0.2, 0.0]
+    loop = nac.augment(plant, model, controller, x0, T, U)
+    assert 'plant integral: x[0] held at their commands' in str(loop.design)
+    resp = run(loop, x0, T, U, 0.005)
+    offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    without = nac.augment(plant, model, controller, x0, T, U,
+                          plant_integral=None)       # the rule turned off
+    resp = run(without, x0, T, U, 0.005)
+    kept = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    assert kept > 0.01                          # rad: a steady offset
+    assert offset < 1e-6                        # rad: settled on q1

@@ -277,13 +277,14 @@ def test_slack_turning_singular_during_the_run(policy):
             # where singular, the nominal control goes to the plant
             np.testing.assert_allclose(u, nac.signal(resp, 'un[0]')[late])
         else:
-            # the least-squares feedback g0^+ (f*(Xd, Ud) - K (X - Xd) - f0)
+            # the nominal controller's law at the plant's state: the LQR's
+            # un + D (x - xn), D = -K
             x, xn = nac.signals(resp, 'x')[:, late], nac.signals(resp, 'xn')
-            xn, un = xn[:, late], nac.signal(resp, 'un[0]')[late]
-            expected = [np.linalg.pinv(vdp.control_map(0.0, x[:, k], {})) @ (
-                vdp.vector_field(xn[:, k], un[k:k + 1]) - (x[:, k] - xn[:, k])
-                - vdp.vector_field(x[:, k], [0.0])) for k in range(u.size)]
-            np.testing.assert_allclose(u, np.ravel(expected), atol=1e-9)
+            un = nac.signal(resp, 'un[0]')[late]
+            K = np.asarray(vdp.create_nominal_controller(nominal).linearize(
+                [], np.zeros(2)).D)
+            expected = un + (K @ (x - xn[:, late])).ravel()
+            np.testing.assert_allclose(u, expected, atol=1e-9)
 
 
 @pytest.mark.parametrize("example", ['van_der_pol', 'double_pendulum'])
