@@ -11,7 +11,7 @@ from . import (basis, networks, model, solver, controller, approximate,
                adaptive_law, nominal, reference, loop, analysis, integrators,
                fused, studies, plots, slack, following, actuator, mrac,
                allocation, snac, compiled, fallback, region,
-               augmentation)
+               augmentation, tuning)
 from . import simulate as _simulate     # the module; nac.simulate is the function
 from . import compilable as _compilable     # the module; likewise
 from .basis import *            # noqa: F401,F403
@@ -41,6 +41,7 @@ from .compiled import *         # noqa: F401,F403
 from .fallback import *         # noqa: F401,F403
 from .region import *           # noqa: F401,F403
 from .augmentation import *     # noqa: F401,F403
+from .tuning import *           # noqa: F401,F403
 
 __version__ = '0.1.0'
 
@@ -49,5 +50,5 @@ __all__ = [name for module in (basis, networks, model, solver, controller,
                                loop, analysis, integrators, fused, _simulate,
                                studies, plots, slack, following, actuator,
                                mrac, allocation, snac, _compilable, compiled,
-                               fallback, region, augmentation)
+                               fallback, region, augmentation, tuning)
            for name in module.__all__]

@@ -295,7 +295,7 @@ def _check_picklable(executor, build, what):
             f"which takes closures)") from None
 
 
-def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
+def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet, U=0.0):
     """The run's response: `simulate` (compiled where the loop can be) with
     python-control's default integrator unless one is given, or
     python-control itself for a sampled (discrete-time) loop; with the
@@ -315,7 +315,7 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
         simulate_kwargs = dict(simulate_kwargs, params={
             **(given or {}), **params})
     if not (isinstance(sys, ct.NonlinearIOSystem) and sys.isctime()):
-        return ct.input_output_response(sys, timepts, 0, X0,
+        return ct.input_output_response(sys, timepts, U, X0,
                                         **simulate_kwargs)
     options = dict(simulate_kwargs)
     if 'solve_ivp_method' not in options and 'method' not in options:
@@ -324,7 +324,7 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet):
         if quiet:       # the first run, in the caller's process, said it
             warnings.simplefilter('ignore', CompiledPathWarning)
         try:
-            return simulate(sys, timepts, 0, X0, **options)
+            return simulate(sys, timepts, U, X0, **options)
         except ct.ControlArgument as exc:
             # a keyword of the sweep's own that simulate refuses: every run
             # would (a run's params, merged in, are the run's own)
@@ -351,20 +351,22 @@ def _run_one(build, params, timepts, metrics, keep, simulate_kwargs,
                 f"{_short(case)}")
         X0 = initial_state(case.X0, 'case.X0', case.sys)
         inputs = getattr(case.sys, 'input_labels', None)
-        if inputs:      # a sweep gives no U: every input would be held at 0
+        U = getattr(case, 'U', None)
+        if inputs and U is None:    # held at 0 they would mean nothing
             raise _SweepArgumentError(
                 f"build: the case's system {getattr(case.sys, 'name', '')!r} "
-                f"has inputs {_short(list(inputs))}, which a sweep cannot "
-                f"drive (it passes no U; they would be held at 0); build a "
-                f"system without inputs (a reference block for a desired "
-                f"trajectory, as paper_example's cases)")
+                f"has inputs {_short(list(inputs))} and the case no U to "
+                f"drive them (they would be held at 0); expected a case "
+                f"with U (the inputs over timepts), or a system without "
+                f"inputs (a reference block for a desired trajectory, as "
+                f"paper_example's cases)")
         case_params = getattr(case, 'params', None)
         if case_params is not None and not isinstance(case_params, dict):
             raise ct.ControlArgument(
                 f"build: expected the case's params to be a dict or None, "
                 f"got {_short(case_params)}")
         resp = _simulation(case.sys, timepts, X0, case_params,
-                           simulate_kwargs, quiet)
+                           simulate_kwargs, quiet, 0.0 if U is None else U)
         for name, fun in metrics.items():
             record['metrics'][name] = _metric_value(name, fun, resp, case)
         for name in keep:
@@ -398,10 +400,11 @@ def sweep(build, parameters, metrics, timepts, runs=None, seed=0,
     Parameters
     ----------
     build : callable
-        ``build(**params)`` returns an object with ``sys`` (no inputs) and
-        ``X0``, such as a paper example's ``Case``, and optionally
-        ``params``, the values to simulate with (so that runs differing
-        only in parameters can share one system).  For a process pool it
+        ``build(**params)`` returns an object with ``sys`` and ``X0``,
+        such as a paper example's ``Case``, and optionally ``params``, the
+        values to simulate with (so that runs differing only in parameters
+        can share one system), and ``U``, the system's inputs over
+        `timepts` (required when it has inputs).  For a process pool it
         must be picklable (a module-level function); dask also takes
         closures.
     parameters : dict

@@ -1,4 +1,4 @@
-"""Over-actuated allocation (issue 16, item 5): min-norm, weighted, LP, loop."""
+"""Over-actuated allocation: min-norm, weighted, LP, loop."""
 
 import itertools
 import pathlib

@@ -1,4 +1,4 @@
-"""Every bad input gets a clear error that names its cause (issue #13).
+"""Every bad input gets a clear error that names its cause.
 
 Each case is an honest mistake a user could make; each must raise
 python-control's ``ControlArgument`` (a TypeError) or ``ControlDimension``
@@ -7,6 +7,7 @@ any simulation.  The rows of ``docs/failure_modes.rst`` point here.
 """
 
 from concurrent.futures import ProcessPoolExecutor
+import types
 
 import numpy as np
 import pytest
@@ -514,7 +515,7 @@ def test_unknown_keywords_are_type_errors():
         vdp.paper_example(gama=1.0)
 
 
-# --- classes found by the held-out probe (issue #13, item 5) ----------------
+# --- classes found by the held-out probe ----------------
 # Examples differ from the probe's: the fixes are by class, in _validation.
 
 def two_state_nominal():
@@ -1173,9 +1174,23 @@ def test_sweep_of_a_system_with_inputs_raises_from_the_first_run():
     # its input was held at 0 without a word, every row 'ok'
     with pytest.raises(ct.ControlArgument,
                        match=r"build: the case's system 'driven' has inputs "
-                             r"\['r'\], which a sweep cannot drive"):
+                             r"\['r'\] and the case no U to drive them"):
         nac.sweep(_driven, {'k': [1.0, 2.0]}, {'m': lambda r, c: 1.0},
                   TIMEPTS)
+
+
+def test_sweep_drives_a_system_with_inputs_by_the_cases_U():
+    # x' = -k x + r, r = 1: x(t) -> 1 / k, every run 'ok'
+    T = np.linspace(0, 20, 201)
+
+    def driven(k):
+        case = _driven(k)
+        return types.SimpleNamespace(sys=case.sys, X0=case.X0,
+                                     U=np.ones(T.size))
+    result = nac.sweep(driven, {'k': [1.0, 2.0]},
+                       {'final': lambda r, c: float(r.states[0, -1])}, T)
+    assert list(result.table['status']) == ['ok', 'ok']
+    np.testing.assert_allclose(result.table['final'], [1.0, 0.5], rtol=1e-3)
 
 
 @pytest.mark.parametrize("kwargs", [dict(step=2.0), dict(step=100.0),

@@ -1,4 +1,4 @@
-"""The cart-pole example (issue 15): equations, linearisation, slack, following."""
+"""The cart-pole example: equations, linearisation, slack, following."""
 
 import inspect
 import pathlib
@@ -255,7 +255,7 @@ def test_example_script_writes_figures_and_prints(tmp_path, capsys):
     assert 'adaptive |X - Xn|, last period' in out
     for name in ('states', 'following_error', 'controls', 'networks'):
         assert (tmp_path / f'cart_pole_{name}.png').stat().st_size > 10000
-    # issue 15's target: within 1 % of each state's range over the last
+    # the target: within 1 % of each state's range over the last
     # period, where the LQR alone on the plant misses p, v and theta by more
     assert np.all(key['adaptive']['relative'] < 0.01)
     assert np.all(key['nominal']['relative'][:3] > 0.01)

@@ -262,16 +262,18 @@ def test_singular_state_dependent_G_is_announced_alike(x0, expected,
                                                    us={0: 'sin'}), None])
     inputs = np.concatenate([[x0, 0.2], [0.1, 0.1], [0.0, 0.0], [0.3],
                              0.1 * np.ones(nets.nweights)])
+    D = np.array([[-1.0, -2.0]])
     ctrl = nac.create_model_following_controller(nominal, split, nets,
-                                                 compiled=compiled)
+                                                 compiled=compiled,
+                                                 safe_gain=D)
     y = ctrl.output(0.0, [], inputs)
     assert diagnostics(ctrl, y)['solver_status'] == expected
     assert np.all(np.isfinite(y))
     if expected == nac.SolverStatus.SINGULAR:
-        # the safe control u = g0^+ (f*(xn, un) - K (x - xn) - f0), g0 =
-        # [0, 1]^T, K = 1, f0 = 0: f* = [0, 0.3], x - xn = [x0, 0.2]
-        H = np.array([0.0, 0.3]) - np.array([x0, 0.2])
-        np.testing.assert_allclose(y[:2], [H[1], 0.0], atol=1e-12)
+        # the safe control, the nominal law at the plant's state: u = un +
+        # D (x - xn), un = 0.3, x - xn = [x0, 0.2]; slack control 0
+        u = 0.3 + (D @ np.array([x0, 0.2])).item()
+        np.testing.assert_allclose(y[:2], [u, 0.0], atol=1e-12)
         # without the fallback: V0 = [ud; 0], as documented
         plain = nac.create_model_following_controller(
             nominal, split, nets, compiled=compiled, fallback=False)

@@ -1,4 +1,4 @@
-"""Faults named by their cause (issue #13): feedthrough, a g0 that
+"""Faults named by their cause: feedthrough, a g0 that
 differentiation gets wrong, a failed control solve told apart by its cause,
 initial states of the wrong length.
 
