@@ -228,11 +228,10 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 f"got {_short(values)}")
         factors[name] = [float(v) for v in values]
     activity = positive_float(activity, 'activity')
-    for key in ('K', 'Ka', 'gamma'):
-        if key in options:
-            raise ct.ControlArgument(
-                f"{key}: tune searches it (give the factors K=, gamma=); "
-                f"got {key}={options[key]!r} among the options")
+    if 'Ka' in options:     # Ka = 4 K: it moves with the K searched
+        raise ct.ControlArgument(
+            f"Ka: tune searches it with K (Ka = 4 K; give the factors K=); "
+            f"got Ka={options['Ka']!r} among the options")
     rule = augment(plants[0], nominal_model, nominal_controller, x0,
                    timepts, U, **options).design
     build = _Candidate(plants, nominal_model, nominal_controller, x0,

@@ -613,6 +613,21 @@ def test_python_blocks_compilable_ones_run_compiled():
 
 #: Every piece of advice in the package, by (module, a phrase of it), and
 #: the test that applies it and shows that it helps
+def test_tune_given_a_gain_its_factors_search_it():
+    nominal = vdp.create_nominal_model()
+    args = ([vdp.create_plant()], nominal,
+            vdp.create_nominal_controller(nominal), [1.0, 1.0],
+            np.linspace(0, 1, 101))
+    with pytest.raises(ct.ControlArgument, match=r"Ka: tune searches it "
+                       r"with K \(Ka = 4 K; give the factors K=\)"):
+        nac.tune(*args, gamma=(1.0,), Ka=8.0)
+    # the remedy: the gain as a factor of the rule's, searched
+    found = nac.tune(*args, K=(2.0,), gamma=(1.0,))
+    assert found.K_factor == 2.0
+    rule = nac.augment(args[0][0], *args[1:]).design
+    assert found.K == pytest.approx(2.0 * rule.K)
+
+
 ADVICE = {
     ('actuator.py', "simulate a loop built with input_limits"):
         'test_saturation_report_a_loop_with_input_limits_has_one',
@@ -705,8 +720,8 @@ ADVICE = {
         'test_sweep_a_closure_in_a_process_pool_module_level_or_serial_works',
     ('studies.py', "(create one: "):
         'test_sweep_an_executor_class_an_instance_works',
-    ('studies.py', "build a system without inputs"):
-        'test_sweep_a_system_with_inputs_one_without_works',
+    ('tuning.py', "give the factors K="):
+        'test_tune_given_a_gain_its_factors_search_it',
     ('studies.py', "pass keep=[...] to sweep"):
         'test_plot_envelope_of_a_history_not_kept_keep_works',
 }

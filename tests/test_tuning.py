@@ -82,7 +82,7 @@ def test_drawn_plants_are_seeded(problem):
     (dict(K=(0.0, 1.0)), r"K: expected positive factors"),
     (dict(gamma=()), r"gamma: expected positive factors"),
     (dict(activity=-1.0), r"activity"),
-    (dict(Ka=3.0), r"Ka: tune searches it"),
+    (dict(Ka=3.0), r"Ka: tune searches it with K"),
 ])
 def test_bad_arguments_are_named(problem, keywords, match):
     with pytest.raises(ct.ControlArgument, match=match):
