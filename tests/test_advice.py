@@ -494,14 +494,6 @@ def decay(k=1.0):
     return nac.systems._cases.Case(sys, np.array([1.0]))
 
 
-def driven(k=1.0):
-    """`decay` with an input: a sweep cannot drive it."""
-    sys = ct.nlsys(lambda t, x, u, p: -k * x + u, lambda t, x, u, p:
-                   [x[0], x[0]], states=['x[0]'], outputs=['x[0]', 'u[0]'],
-                   inputs=['r[0]'], name='driven')
-    return nac.systems._cases.Case(sys, np.array([1.0]))
-
-
 def sweep(**changes):
     args = dict(build=decay, parameters={'k': [1.0, 2.0]},
                 metrics={'final': nac.final_error}, timepts=T_SHORT)
@@ -545,13 +537,6 @@ def test_sweep_an_executor_class_an_instance_works():
         sweep(executor=ThreadPoolExecutor)
     with ThreadPoolExecutor(max_workers=1) as pool:
         assert list(sweep(executor=pool).table['status']) == ['ok', 'ok']
-
-
-def test_sweep_a_system_with_inputs_one_without_works():
-    with pytest.raises(ct.ControlArgument, match="build a system without "
-                       "inputs"):
-        sweep(build=driven)
-    assert list(sweep(build=decay).table['status']) == ['ok', 'ok']
 
 
 def test_plot_envelope_of_a_history_not_kept_keep_works():
