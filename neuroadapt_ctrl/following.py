@@ -126,8 +126,11 @@ def slack_effort(resp, loop, params=None):
 def uncertainty_split(resp, loop, params=None):
     """The learned uncertainty, split into matched and unmatched parts.
 
-    The networks' estimate of the uncertainty is ``dhat + C(X) Us`` (what
-    they output, less the slack term they cancel, see `learning_target`).
+    The networks' estimate of the plant's uncertainty is ``dhat + C(X)
+    Us`` where the approximate system carries the slack term (the paper's
+    form: what they output, less the slack term they cancel, see
+    `learning_target`), and ``dhat`` alone with ``virtual_slack`` (as
+    `augment` builds it), where the slack term only shapes the control.
     Its part in ``range(g0(X))`` is *matched*: the controls cancel it.  The
     rest is *unmatched*: only the coupling of the states through the slack
     directions can remove its effect.
@@ -144,7 +147,7 @@ def uncertainty_split(resp, loop, params=None):
     Returns
     -------
     matched, unmatched : ndarray, shape (nstates, ntimes)
-        They add up to ``dhat + C Us``.
+        They add up to the estimate.
 
     Examples
     --------
@@ -163,8 +166,11 @@ def uncertainty_split(resp, loop, params=None):
     """
     split = _loop(loop).split
     params = _params(resp, params)
-    estimate = _of_loop(resp, split, 'dhat') + slack_effort(resp, loop,
-                                                           params)
+    estimate = _of_loop(resp, split, 'dhat')
+    if not getattr(_loop(loop).approximate.updfcn, 'virtual_slack', False):
+        # the paper's approximate system carries C Us: the networks learn
+        # d - C Us there, so the plant's uncertainty is their output plus it
+        estimate = estimate + slack_effort(resp, loop, params)
     x = _of_loop(resp, split, 'x')
     matched = np.empty_like(estimate)
     for k, t in enumerate(resp.time):

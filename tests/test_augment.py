@@ -444,3 +444,19 @@ def test_a_link_behind_a_soft_joint_keeps_the_integral_baselines_offset():
     kept = abs(nac.signal(resp, 'x[0]')[-1] - q1)
     assert kept > 0.01                          # rad: a steady offset
     assert offset < 1e-6                        # rad: settled on q1
+
+
+def test_the_learned_uncertainty_of_a_virtual_slack_is_dhat_alone():
+    # virtual_slack: the approximate system has no C Us, so the networks
+    # learn the plant's d itself; the slack term is not uncertainty
+    nominal = vdp.create_nominal_model()
+    T = np.linspace(0, 5, 501)
+    loop = nac.augment(vdp.create_plant(), nominal,
+                       vdp.create_nominal_controller(nominal), [1.0, 1.0], T)
+    resp = run(loop, [1.0, 1.0], T, 0, 0.01)
+    matched, unmatched = nac.uncertainty_split(resp, loop)
+    assert np.abs(nac.signals(resp, 'us')).max() > 1e-6    # a slack term
+    np.testing.assert_allclose(matched + unmatched, nac.signals(resp, 'dhat'),
+                               atol=1e-12)
+    # the network is on x[1], which the control reaches: all matched
+    assert np.abs(unmatched).max() <= 1e-9 * max(1.0, np.abs(matched).max())
