@@ -26,7 +26,7 @@ from .integrators import DEFAULT_STEP
 from .loop import command_inputs, create_adaptive_loop, nominal_law_gain
 from .model import known_model, split_model
 from .networks import ChannelNetworks
-from .region import OperatingRegion, nominal_loop, nominal_region
+from .region import OperatingRegion, nominal_run
 from .slack import design_slack
 
 __all__ = ['augment', 'Design']
@@ -40,6 +40,9 @@ AFFINE = 1e-3
 #: The directions no control acts on are left alone when their own poles
 #: are faster than this share of K
 SLOW_OWN = 0.1
+#: A mode of the nominal loop sets K when its share in a followed state (in
+#: the region's units) is at least this share of its largest
+PARTICIPATION = 1e-3
 #: Kronecker products of [1, sin, cos] on up to this many states (3**n
 #: terms per channel), of [1, sin] beyond
 TRIG_STATES = 4
@@ -66,9 +69,10 @@ class Design:
     lines : tuple of str
         The report, a line per choice.
     step : float
-        An RK4 step for the loop, a tenth of its fastest designed time
-        constant ``1 / Ka``, in the model's unit of time (pass it to
-        `simulate`; its default step warns when longer than ``1 / Ka``).
+        An RK4 step for the loop, in the model's unit of time: a tenth of
+        its fastest designed time constant ``1 / Ka``, and no longer than
+        the time constant of the nominal loop's fastest mode (pass it to
+        `simulate`; its default step warns when ten times longer).
 
     Examples
     --------
@@ -159,32 +163,54 @@ def _follow_slack(A, B, follow):
     return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
 
 
-def _rates(nominal_model, nominal_controller, x0, timepts, U, params,
-           count=5):
-    """The largest and the smallest |Re| of the nominal closed loop's poles
-    at `count` times of its own run from `x0` (two arrays, or None): its
-    bandwidth and its slowest mode where it works, its state and inputs
-    consistent there (at a state of the region with zero inputs a model
-    that clips its thrust at zero would have no control)."""
-    loop = nominal_loop(nominal_model, nominal_controller)
-    n = nominal_model.nstates
-    X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
+@dataclass(frozen=True)
+class _Rates:
+    """The nominal closed loop's rates at a few times of its run: per time,
+    the fastest ``|Re|`` of the modes that move the followed states (`K`),
+    the slowest ``|Re|`` of all (the plant integral) and the fastest
+    ``|lambda|`` of all (the step)."""
+
+    fastest: np.ndarray
+    slowest: np.ndarray
+    largest: np.ndarray
+
+
+def _rates(loop, resp, n, follow, scale, params, count=5):
+    """`_Rates` of the nominal `loop` at `count` times of its run `resp`,
+    where its state and inputs are consistent (at a state of the region
+    with zero inputs a model that clips its thrust at zero would have no
+    control); None without a linearisation.  A mode moves the followed
+    states where its eigenvector's share in them, in the region's units
+    (`scale`), is at least `PARTICIPATION` of its largest share in any
+    state: a motor's electrical pole, a million times faster than its
+    angle, does not set the pull on the angle."""
     p = params or {}
     try:
-        resp = ct.input_output_response(loop, timepts, U, X0, params=p,
-                                        return_x=True)
         states = np.atleast_2d(resp.states)
         inputs = np.atleast_2d(resp.inputs) if loop.ninputs else \
             np.zeros((0, states.shape[1]))
-        rates = [np.abs(np.linalg.eigvals(loop.linearize(
-            states[:, k], inputs[:, k], params=p).A).real)
+        modes = [np.linalg.eig(loop.linearize(
+            states[:, k], inputs[:, k], params=p).A)
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
-        return None, None
-    rates = [r[np.isfinite(r) & (r > 0)] for r in rates]
-    fastest = np.array([r.max() for r in rates if r.size])
-    slowest = np.array([r.min() for r in rates if r.size])
-    return (fastest, slowest) if fastest.size else (None, None)
+        return None
+    fastest, slowest, largest = [], [], []
+    follow = list(follow)
+    for values, vectors in modes:
+        ok = np.isfinite(values) & (np.abs(values.real) > 0)
+        if not ok.any():
+            continue
+        share = np.abs(vectors[:n]) / np.asarray(scale)[:, None]
+        moves = share[follow].max(axis=0) >= \
+            PARTICIPATION * np.maximum(share.max(axis=0), 1e-300)
+        rate = np.abs(values.real)
+        fastest.append(rate[ok & moves].max(initial=0.0))
+        slowest.append(rate[ok].min())
+        largest.append(np.abs(values[ok]).max())
+    fastest = np.array(fastest)
+    if not fastest.size or not np.all(fastest > 0):
+        return None
+    return _Rates(fastest, np.array(slowest), np.array(largest))
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
@@ -246,11 +272,19 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       beyond `TRIG_STATES` states) of every state normalised by the region;
       control factors only when the model is not affine in the control in
       that channel (its remainder beyond `AFFINE` of ``g0 U``).
-    - ``K``: the nominal closed loop's fastest pole rate, the median of it
-      at five times of the loop's run (1 when it has no linearisation):
-      the plant is pulled onto the model as fast as the model's fastest
-      mode moves (a slower pull lets the plant lag it), whatever the unit
-      of time.
+    - ``K``: the nominal closed loop's fastest pole rate among the modes
+      that move the followed states (their eigenvector's share there, in
+      the region's units, at least `PARTICIPATION` of its largest), the
+      median of it at five times of the loop's run (1 when it has no
+      linearisation): the plant is pulled onto the model as fast as the
+      model's followed states move (a slower pull lets the plant lag it),
+      whatever the unit of time; a mode they do not show (a motor's
+      electrical pole under its angle) does not set it.
+    - The step: a tenth of ``1 / Ka``, and at most one time constant of the
+      nominal loop's fastest mode (its ``|lambda|``), which the plant has
+      too.  The nominal run itself goes to LSODA where that mode is
+      beyond ten thousand time constants over the span (RK45
+      would stall).
     - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
       carrying the states' units, the training error and the weight error
       obey ``e'' + Ka e' + gamma |Phi|^2 e = 0`` (``|Phi|^2`` at the
@@ -318,9 +352,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     n, m = nominal_model.nstates, nominal_model.ninputs
     x0 = as_finite_array(x0, 'x0', (n,))
     lines = []
+    nominal, run = nominal_run(nominal_model, nominal_controller, x0,
+                               timepts, U, params)
     if region is None:
-        region = nominal_region(nominal_model, nominal_controller, x0,
-                                timepts, U, params)
+        region = OperatingRegion.from_trajectory(
+            np.atleast_2d(run.outputs)[:n], np.atleast_2d(run.outputs)[n:])
         lines.append("region: the nominal loop's run from x0 (centre, "
                      "half-range per signal)")
     elif not isinstance(region, OperatingRegion):
@@ -448,13 +484,15 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     networks = ChannelNetworks(bases)
 
     # gains from the nominal loop's rates (no unit of time assumed)
-    rates, slowest = _rates(nominal_model, nominal_controller, x0, timepts,
-                            U, params)
+    rates = _rates(nominal, run, n, follow, region.x_scale, params)
+    slowest = None if rates is None else rates.slowest
     if K is None:
-        K = float(np.median(rates)) if rates is not None else 1.0
+        K = float(np.median(rates.fastest)) if rates is not None else 1.0
+        among = "" if len(follow) == n else \
+            "among the modes that move the followed states "
         lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
-                     f"(median along its run)" if rates is not None else
-                     "K = 1: the nominal loop has no linearisation")
+                     f"{among}(median along its run)" if rates is not None
+                     else "K = 1: the nominal loop has no linearisation")
     K = positive_float(K, 'K')
     if Ka is None:
         Ka = 4 * K
@@ -510,16 +548,27 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          f"{np.array2string(own.real, precision=3)})")
     # a tenth of the fastest time constant the design sets (1 / Ka), in the
     # model's unit of time: the loop's nonlinear rates run beyond Ka (Van der
-    # Pol's diverges at a step of 1 / Ka)
+    # Pol's diverges at a step of 1 / Ka); and no longer than the time
+    # constant of the nominal loop's fastest mode, which the plant has too
+    # (a motor's electrical pole: RK4 is stable to step x rate = 2.8)
     step = 0.1 / Ka
-    lines.append(f"step: RK4 steps of at most {step:.3g} "
-                 f"(nac.simulate(..., step=loop.design.step))")
-    if DEFAULT_STEP > 1.0 / Ka:
+    fastest_mode = None if rates is None else float(rates.largest.max())
+    if fastest_mode is not None and 1.0 / fastest_mode < step:
+        step = 1.0 / fastest_mode
+        lines.append(f"step: RK4 steps of at most {step:.3g} (one time "
+                     f"constant of the nominal loop's fastest mode, "
+                     f"|lambda| = {fastest_mode:.3g}; "
+                     f"nac.simulate(..., step=loop.design.step))")
+    else:
+        lines.append(f"step: RK4 steps of at most {step:.3g} "
+                     f"(nac.simulate(..., step=loop.design.step))")
+    if DEFAULT_STEP > 10 * step:
         warnings.warn(
             f"step: nac.simulate's default RK4 step {DEFAULT_STEP:g} is too "
-            f"long for this loop (its fastest rate Ka = {Ka:.3g}, in the "
-            f"model's unit of time, needs steps of at most {step:.3g}): pass "
-            f"step=loop.design.step", UserWarning, stacklevel=2)
+            f"long for this loop (its fastest rates, Ka = {Ka:.3g} and the "
+            f"nominal loop's fastest mode, in the model's unit of time, need "
+            f"steps of at most {step:.3g}): pass step=loop.design.step",
+            UserWarning, stacklevel=2)
     if integrated and n > m and shaped is None and \
             'plant_integral' not in options and slowest is not None:
         # the control reaches the integrated states only through the

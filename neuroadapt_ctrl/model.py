@@ -170,10 +170,13 @@ class ModelSplit:
         zero = [j for j in range(self.ninputs)
                 if np.max(np.abs(g0[:, j])) <= _ZERO_COLUMN * scale]
         if zero:
-            made = ("split_model differentiated the model at U = 0 by central "
-                    "differences; a model that clips its inputs or has a "
-                    "deadzone at U = 0 gives a zero column there. Pass the "
-                    "derivative you mean: split_model(sys, g0=...)") if \
+            u0 = getattr(self.g0, 'u0', None)
+            at = "U = 0" if u0 is None or not np.any(u0) else \
+                f"U0 = {np.array2string(np.asarray(u0), precision=4)}"
+            made = (f"split_model differentiated the model at {at} by "
+                    f"central differences; a model that clips its inputs or "
+                    f"has a deadzone at {at} gives a zero column there. Pass "
+                    f"the derivative you mean: split_model(sys, g0=...)") if \
                 getattr(self.g0, 'check_one_sided', None) is not None else \
                 ("the g0 given is zero there; an input without effect "
                  "cannot be solved for")

@@ -160,16 +160,47 @@ def nominal_region(nominal_model, nominal_controller, x0, timepts, U=0.0,
     >>> bool(np.all(region.x_scale > 0.4)), region.x_centre.shape
     (True, (2,))
     """
+    n = nominal_model.nstates
+    _, resp = nominal_run(nominal_model, nominal_controller, x0, timepts, U,
+                          params)
+    y = np.atleast_2d(resp.outputs)
+    return OperatingRegion.from_trajectory(y[:n], y[n:])
+
+
+#: Above this many of its fastest time constants over the span, the
+#: nominal run is stiff for an explicit method (RK45 would take millions of
+#: steps for a motor's electrical pole): it runs on LSODA instead
+STIFF_SPAN = 1e4
+
+
+def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
+                params=None):
+    """The nominal loop (`nominal_loop`) and its run from `x0` over
+    `timepts` with loop inputs `U`, states kept: python-control's RK45,
+    or LSODA where the loop's fastest rate at the start times the span is
+    beyond `STIFF_SPAN`."""
     loop = nominal_loop(nominal_model, nominal_controller)
     n = nominal_model.nstates
     x0 = as_finite_array(x0, 'x0', (n,))
     X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
-    resp = ct.input_output_response(loop, timepts, U, X0,
-                                    params=params or {})
-    y = np.atleast_2d(resp.outputs)
-    if not np.all(np.isfinite(y)):
+    timepts = np.asarray(timepts, dtype=float)
+    p = params or {}
+    method = 'RK45'
+    try:
+        u0 = np.asarray(U, dtype=float)
+        u0 = np.full(loop.ninputs, float(u0)) if u0.ndim == 0 else \
+            u0 if u0.shape == (loop.ninputs,) else np.atleast_2d(u0)[:, 0]
+        rate = np.abs(np.linalg.eigvals(loop.linearize(
+            X0, u0, params=p).A)).max(initial=0.0)
+        if rate * (timepts[-1] - timepts[0]) > STIFF_SPAN:
+            method = 'LSODA'
+    except Exception:   # noqa: BLE001 - no linearisation: the default method
+        pass
+    resp = ct.input_output_response(loop, timepts, U, X0, params=p,
+                                    return_x=True, solve_ivp_method=method)
+    if not np.all(np.isfinite(np.atleast_2d(resp.outputs))):
         raise ct.ControlArgument(
             "nominal_controller: the nominal loop (the controller on the "
             "nominal model) does not stay finite from x0; it must stabilise "
             "the nominal model before it can be augmented")
-    return OperatingRegion.from_trajectory(y[:n], y[n:])
+    return loop, resp
