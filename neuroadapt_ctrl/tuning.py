@@ -44,6 +44,16 @@ class Tuning:
         Every run (candidate and plant), from `sweep`.
     loop : AdaptiveLoop
         The chosen design built on the first plant.
+
+    Examples
+    --------
+    What `tune` returns (see it for a search):
+
+    >>> from neuroadapt_ctrl import Tuning
+    >>> found = Tuning(K=2.0, gamma=8.0, K_factor=2.0, gamma_factor=1.0,
+    ...                candidates=None, runs=None, loop=None)
+    >>> found.K / found.K_factor          # the rule's K
+    1.0
     """
 
     K: float

@@ -226,6 +226,9 @@ def test_over_actuated_newton_the_fixed_point_builds_it():
 
 
 def test_lp_allocation_compiled_the_uncompiled_or_a_linear_one_builds():
+    from neuroadapt_ctrl import _kernels
+    if not _kernels.available():
+        pytest.skip("compiled=True needs numba")
     nominal, split, nets = over_actuated()
     with pytest.raises(ct.ControlArgument, match=r"use compiled=None or "
                        r"False, or a linear allocation"):
