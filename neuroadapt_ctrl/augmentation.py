@@ -68,6 +68,12 @@ class Design:
         The slack poles placed (fewer controls than states).
     lines : tuple of str
         The report, a line per choice.
+    plant_integral : dict or None
+        ``{i: rate}``, offered and not applied: where no control reaches
+        the integrated states directly, the `create_adaptive_loop`
+        ``plant_integral`` that holds the plant (not only the model) at
+        their commands, at the cost of moving the model's command on every
+        transient (pass it back to `augment` to apply it).
     step : float
         An RK4 step for the loop, in the model's unit of time: a tenth of
         its fastest designed time constant ``1 / Ka``, and no longer than
@@ -97,6 +103,7 @@ class Design:
     slack_poles: object
     lines: tuple
     step: float = None
+    plant_integral: dict = None
 
     def __str__(self):
         return "\n".join(self.lines)
@@ -300,11 +307,13 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       sigma-modification leaks the weights towards zero and so leaves an
       offset of about ``sigma |W|`` on held commands (1.3e-8 g/L on a
       bioreactor's biomass, 3e-15 without).
-    - A plant integral (``plant_integral``) where the integrated states
-      do not shape the slack (no control reaches them directly): an
-      integrator of the plant's own error ``x_i - xd_i`` at half the
-      nominal loop's slowest pole rate moves the nominal controller's
-      command, so that the plant, not only the model, settles on it.
+    - A plant integral (``plant_integral``) is offered, not applied, where
+      the integrated states do not shape the slack (no control reaches
+      them directly): an integrator of the plant's own error ``x_i - xd_i``
+      at half the nominal loop's slowest pole rate, which moves the
+      nominal controller's command so that the plant, not only the model,
+      settles on it (``loop.design.plant_integral``; it moves the command
+      on every transient too).
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
       ``g0`` invertible on their rows and the others' zero dynamics
@@ -569,24 +578,28 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"nominal loop's fastest mode, in the model's unit of time, need "
             f"steps of at most {step:.3g}): pass step=loop.design.step",
             UserWarning, stacklevel=2)
+    suggested = None
     if integrated and n > m and shaped is None and \
             'plant_integral' not in options and slowest is not None:
         # the control reaches the integrated states only through the
         # plant's dynamics: the nominal controller's integrator holds the
-        # model there, not the plant, and the plant keeps an offset (a
-        # flexible joint's link angle: 0.028 rad); an integrator of the
-        # plant's own error moves the command until the plant is there
+        # model there, not the plant, which can keep an offset (a flexible
+        # joint's link: 0.028 rad).  A plant integral removes it but moves
+        # the model's command on every transient (a ship's heading followed
+        # 6.1 deg off the nominal run with it, 0.20 deg without): offered,
+        # not applied
         commands = command_inputs(nominal_model, nominal_controller)
         rate = 0.5 * float(np.median(slowest))
-        held = {i: rate for i in follow if i in commands}
-        if held:
-            options['plant_integral'] = held
+        suggested = {i: rate for i in follow if i in commands} or None
+        if suggested:
             lines.append(
-                f"plant integral: x{sorted(held)} held at their commands by "
-                f"an integrator of the plant's own error at rate {rate:.3g} "
-                f"(half the nominal loop's slowest pole rate): no control "
-                f"reaches them directly, so the nominal controller's "
-                f"integrator holds the model there, not the plant")
+                f"plant integral: not applied.  No control reaches "
+                f"x{sorted(suggested)} directly, so the nominal controller's "
+                f"integrator holds the model there, not the plant, which may "
+                f"keep an offset; plant_integral=loop.design.plant_integral "
+                f"(rate {rate:.3g}, half the nominal loop's slowest pole "
+                f"rate) removes it, and moves the model's command on every "
+                f"transient")
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,
@@ -605,4 +618,4 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                                 gamma=gamma, **options)
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,
                                        gamma, slack_poles, tuple(lines),
-                                       step))
+                                       step, suggested))

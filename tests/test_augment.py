@@ -421,12 +421,12 @@ def test_a_plant_integral_needs_a_command_and_a_rate():
 
 
 @pytest.mark.slow
-def test_a_link_behind_a_soft_joint_keeps_the_integral_baselines_offset():
+def test_a_link_behind_a_soft_joint_holds_its_command_with_the_plant_integral():
     # the control reaches the motor only; the link angle follows through
     # the spring.  The nominal controller's integrator holds the model's
-    # link: without the plant integral the plant's link keeps an offset
-    # (the softer spring needs more twist, and the loop splits the error
-    # between the two angles); with it, the link settles on its command
+    # link: the plant's link keeps an offset (the softer spring needs more
+    # twist, and the loop splits the error between the two angles); the
+    # plant integral the design offers settles the link on its command
     plant, model, controller = flexible_joint()
     q1 = 0.5
     q2 = q1 + 10.0 * math.sin(q1) / 100.0       # the model's equilibrium
@@ -435,13 +435,14 @@ def test_a_link_behind_a_soft_joint_keeps_the_integral_baselines_offset():
                 np.array([10.0 * math.sin(q1)]), T)
     x0 = [0.2, 0.0, 0.2, 0.0]
     loop = nac.augment(plant, model, controller, x0, T, U)
-    assert 'plant integral: x[0] held at their commands' in str(loop.design)
+    assert 'plant integral: not applied' in str(loop.design)
+    assert 'plant_integral' not in [s.name for s in loop.diagram.syslist]
     resp = run(loop, x0, T, U, 0.005)
-    offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
-    without = nac.augment(plant, model, controller, x0, T, U,
-                          plant_integral=None)       # the rule turned off
-    resp = run(without, x0, T, U, 0.005)
     kept = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    held = nac.augment(plant, model, controller, x0, T, U,
+                       plant_integral=loop.design.plant_integral)
+    resp = run(held, x0, T, U, 0.005)
+    offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
     assert kept > 0.01                          # rad: a steady offset
     assert offset < 1e-6                        # rad: settled on q1
 
