@@ -220,6 +220,28 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     return _Rates(fastest, np.array(slowest), np.array(largest))
 
 
+def _check_limits(limits, un):
+    """Warn where the nominal loop on its own model asks for controls
+    beyond constant `limits` (the region and the gains come from that run;
+    the plant will be clipped where the model is not)."""
+    if limits is None or callable(limits):
+        return
+    try:
+        lower, upper = (np.broadcast_to(np.asarray(b, dtype=float),
+                                        (un.shape[0],)) for b in limits)
+    except (TypeError, ValueError):
+        return      # create_adaptive_loop names the argument
+    for j in range(un.shape[0]):
+        low, high = float(un[j].min()), float(un[j].max())
+        if low < lower[j] or high > upper[j]:
+            warnings.warn(
+                f"input_limits: the nominal loop on its own model asks for "
+                f"u[{j}] from {low:.4g} to {high:.4g}, beyond the limits "
+                f"[{lower[j]:.4g}, {upper[j]:.4g}]: the plant will be "
+                f"clipped where the nominal model is not (the hedged model "
+                f"then sets xn)", UserWarning, stacklevel=3)
+
+
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             region=None, follow=None, K=None, Ka=None, gamma=None,
             slack=None, params=None, **options):
@@ -363,6 +385,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     lines = []
     nominal, run = nominal_run(nominal_model, nominal_controller, x0,
                                timepts, U, params)
+    _check_limits(options.get('input_limits'), np.atleast_2d(run.outputs)[n:])
     if region is None:
         region = OperatingRegion.from_trajectory(
             np.atleast_2d(run.outputs)[:n], np.atleast_2d(run.outputs)[n:])

@@ -1051,6 +1051,9 @@ def create_adaptive_loop(
            if reference is not None else [])
     nominal_names = labels('x', n) + labels('u', m) + extra_outputs \
         + (list(reference.output_labels) if reference is not None else [])
+    if actuator is not None:    # what the clip took off, as in the loop
+        nominal_out += [f"{actuator.name}.u_excess[{j}]" for j in range(m)]
+        nominal_names += labels('u_excess', m)
     nominal_inputs = [label for label in loop_inputs if label != 'adapt']
     wiring = (tuple(nominal_blocks), tuple(map(tuple, nominal_connections)),
               tuple(f"{NC}.{label}" for label in nominal_inputs),

@@ -1,5 +1,7 @@
 """Actuator limits: clipping, the hedge, the saturation report."""
 
+import warnings
+
 import numpy as np
 import pytest
 import control as ct
@@ -123,7 +125,11 @@ def test_the_baseline_has_the_loops_actuator_limits(limited):
     # controllers on one plant with one actuator
     ex, _ = limited
     T = np.linspace(0, 5, 501)
-    resp = ex.loop.nominal_case([1.0, 1.0]).simulate(T)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')      # every output of the clip used
+        case = ex.loop.nominal_case([1.0, 1.0])
+    resp = case.simulate(T)
+    assert 'u_excess[0]' in resp.output_labels
     u = nac.signal(resp, 'u[0]')
     assert np.abs(u).max() <= 1.2 + 1e-12
     # and clips what the controller asks: without limits it asks more

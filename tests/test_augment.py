@@ -461,3 +461,18 @@ def test_the_learned_uncertainty_of_a_virtual_slack_is_dhat_alone():
                                atol=1e-12)
     # the network is on x[1], which the control reaches: all matched
     assert np.abs(unmatched).max() <= 1e-9 * max(1.0, np.abs(matched).max())
+
+
+def test_a_nominal_loop_beyond_the_input_limits_is_named():
+    # Van der Pol's LQR asks up to |u| = 3.1 from [1, 1]; limits of 1.2
+    nominal = vdp.create_nominal_model()
+    args = (vdp.create_plant(), nominal,
+            vdp.create_nominal_controller(nominal), [1.0, 1.0],
+            np.linspace(0, 15, 151))
+    with pytest.warns(UserWarning, match=r"input_limits: the nominal loop "
+                      r"on its own model asks for u\[0\] from -?[\d.]+ to "
+                      r"[\d.]+, beyond the limits \[-1.2, 1.2\]"):
+        nac.augment(*args, input_limits=([-1.2], [1.2]))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        nac.augment(*args, input_limits=([-5.0], [5.0]))
