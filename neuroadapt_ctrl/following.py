@@ -411,6 +411,16 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}, the difference the plant needs"
              for i in np.flatnonzero(~judged)]
+    # the loop's xn is not the nominal run where the loop moves it
+    names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]
+    if 'plant_integral' in names:
+        notes.append("xn is the nominal model under a command the plant "
+                     "integral moves, not the nominal loop's own run: the "
+                     "plant can follow xn closely and the nominal run less")
+    if 'hedge[0]' in _loop(loop).nominal_model.input_labels:
+        notes.append("xn is the hedged nominal model (input_limits): held "
+                     "back by what the clip took off, not the nominal "
+                     "loop's own run")
     periodic_us = any(
         basis is not None and basis.us_indices.size for basis in
         networks.bases)

@@ -135,3 +135,14 @@ def test_the_baseline_has_the_loops_actuator_limits(limited):
     # and clips what the controller asks: without limits it asks more
     free = vdp.paper_example(tfinal=5.0).loop.nominal_case([1.0, 1.0])
     assert np.abs(nac.signal(free.simulate(T), 'u[0]')).max() > 1.3
+
+
+def test_the_report_says_when_xn_is_the_hedged_model(limited):
+    ex, resp = limited
+    report = nac.following_report(resp, ex.loop, warn=False)
+    assert any(note.startswith("xn is the hedged nominal model")
+               for note in report.notes)
+    plain = vdp.paper_example(tfinal=2.0)
+    resp = plain.adaptive.simulate(plain.timepts)
+    assert not any(note.startswith("xn is") for note in
+                   nac.following_report(resp, plain.loop, warn=False).notes)

@@ -443,6 +443,9 @@ def test_a_link_behind_a_soft_joint_holds_its_command_with_the_plant_integral():
                        plant_integral=loop.design.plant_integral)
     resp = run(held, x0, T, U, 0.005)
     offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    notes = nac.following_report(resp, held, warn=False).notes
+    assert any(note.startswith("xn is the nominal model under a command "
+                               "the plant integral moves") for note in notes)
     assert kept > 0.01                          # rad: a steady offset
     assert offset < 1e-6                        # rad: settled on q1
 
