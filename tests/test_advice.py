@@ -801,3 +801,23 @@ def test_every_piece_of_advice_has_a_test():
              and node.name.startswith('test_')}
     missing = sorted(set(ADVICE.values()) - tests)
     assert not missing, f"ADVICE names tests that do not exist: {missing}"
+
+
+def test_rtol_with_rk4_is_named_and_an_adaptive_method_reads_it():
+    # the warning's statement, applied: RK45 takes the tolerance
+    sys = ct.nlsys(lambda t, x, u, p: -x, None, states=['x[0]'], inputs=0,
+                   outputs=['x[0]'], name='decay')
+    T = np.linspace(0, 2, 21)
+    with pytest.warns(UserWarning, match=r"rtol has no effect with "
+                      r"method='RK4' .* an adaptive method such as 'RK45' "
+                      r"reads rtol"):
+        nac.simulate(sys, T, 0, [1.0], rtol=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        tight = nac.simulate(sys, T, 0, [1.0], method='RK45', rtol=1e-10,
+                             atol=1e-12)
+    loose = nac.simulate(sys, T, 0, [1.0], method='RK45', rtol=1e-2)
+    exact = np.exp(-T)
+    assert np.abs(tight.states[0] - exact).max() < 1e-8
+    assert np.abs(loose.states[0] - exact).max() > \
+        10 * np.abs(tight.states[0] - exact).max()
