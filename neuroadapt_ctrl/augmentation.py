@@ -23,7 +23,8 @@ import scipy.linalg
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .integrators import DEFAULT_STEP
-from .loop import command_inputs, create_adaptive_loop, nominal_law_gain
+from .loop import (command_inputs, controller_linearisation,
+                   create_adaptive_loop, nominal_law_gain)
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
@@ -128,18 +129,11 @@ def _integrated_states(nominal_model, nominal_controller, region, params):
     ``create_statefbk_iosystem(..., integral_action=C)`` builds for ``C``
     of unit rows.  Empty when it has no such state (or no linearisation)."""
     nz = nominal_controller.nstates
-    labels = list(nominal_controller.input_labels)
-    state_inputs = [labels.index(label) if label in labels else None
-                    for label in nominal_model.output_labels]
     if nz == 0 or nominal_model.output_labels != nominal_model.state_labels:
         return ()
-    u = np.zeros(len(labels))
-    for i, k in enumerate(state_inputs):
-        if k is not None:
-            u[k] = region.x_centre[i]
-    try:
-        lin = nominal_controller.linearize(np.zeros(nz), u, params=params)
-    except Exception:   # noqa: BLE001 - no linearisation: no rule
+    lin, _, state_inputs, _ = controller_linearisation(
+        nominal_model, nominal_controller, region.x_centre, params)
+    if lin is None:     # no linearisation: no rule
         return ()
     A, B = np.asarray(lin.A, float), np.asarray(lin.B, float)
     found = []

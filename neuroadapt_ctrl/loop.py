@@ -445,12 +445,14 @@ def controls_of(nominal_model, nominal_controller):
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
 
 
-def _controller_linearisation(nominal_model, nominal_controller, x=None):
-    """The nominal controller's ``D`` (controls by inputs) at its zero
-    state, the model's state `x` (default 0) and its other inputs 0, and
-    the position among its inputs of each model state (None where it
-    reads none).  None where it has no linearisation there (the error
-    is given)."""
+def controller_linearisation(nominal_model, nominal_controller, x=None,
+                             params=None):
+    """The nominal controller linearised at its zero state, the model's
+    state `x` (default 0) on the inputs it reads the model by, its other
+    inputs 0: ``(lin, controls, state_inputs, error)``, ``controls`` the
+    rows of its outputs that drive the model, ``state_inputs`` the position
+    among its inputs of each model state (None where it reads none);
+    ``lin`` None (and `error` the reason) where it has no linearisation."""
     n = nominal_model.nstates
     inputs = list(nominal_controller.input_labels)
     outputs = list(nominal_controller.output_labels)
@@ -464,11 +466,11 @@ def _controller_linearisation(nominal_model, nominal_controller, x=None):
         if k is not None:
             u[k] = x[i]
     try:
-        D = np.asarray(nominal_controller.linearize(
-            np.zeros(nominal_controller.nstates), u).D, dtype=float)
+        lin = nominal_controller.linearize(
+            np.zeros(nominal_controller.nstates), u, params=params or {})
     except Exception as error:   # noqa: BLE001 - the caller reports it
-        return None, state_inputs, error
-    return D[controls], state_inputs, None
+        return None, controls, state_inputs, error
+    return lin, controls, state_inputs, None
 
 
 def nominal_law_gain(nominal_model, nominal_controller, x=None):
@@ -479,9 +481,9 @@ def nominal_law_gain(nominal_model, nominal_controller, x=None):
     feedback, wherever it is taken.  The safe control is ``Un + D (X -
     Xn)``: the nominal controller's law at the plant's state."""
     n, m = nominal_model.nstates, nominal_model.ninputs
-    D, state_inputs, error = _controller_linearisation(
+    lin, controls, state_inputs, error = controller_linearisation(
         nominal_model, nominal_controller, x)
-    if D is None:
+    if lin is None:
         x = np.zeros(n) if x is None else np.asarray(x, dtype=float)
         warnings.warn(
             f"safe_gain: the nominal controller could not be linearised at "
@@ -489,6 +491,7 @@ def nominal_law_gain(nominal_model, nominal_controller, x=None):
             f"control is the nominal control Un alone, with no feedback of "
             f"the plant's state", UserWarning, stacklevel=3)
         return np.zeros((m, n))
+    D = np.asarray(lin.D, dtype=float)[controls]
     gain = np.zeros((m, n))
     for i, k in enumerate(state_inputs):
         if k is not None:
@@ -504,10 +507,11 @@ def command_inputs(nominal_model, nominal_controller):
     model's state ``x[i]``, where it has one (its controls' derivative in
     it the opposite of theirs in ``x[i]``, nonzero: ``xd[i]`` of
     python-control's state feedback)."""
-    D, state_inputs, _ = _controller_linearisation(nominal_model,
-                                                   nominal_controller)
-    if D is None:
+    lin, controls, state_inputs, _ = controller_linearisation(
+        nominal_model, nominal_controller)
+    if lin is None:
         return {}
+    D = np.asarray(lin.D, dtype=float)[controls]
     labels_ = list(nominal_controller.input_labels)
     taken = {k for k in state_inputs if k is not None}
     found = {}
