@@ -110,6 +110,11 @@ class Design:
         return "\n".join(self.lines)
 
 
+def _named(indices):
+    """``x[0], x[2]`` for the state indices [0, 2]."""
+    return ", ".join(f"x[{i}]" for i in indices)
+
+
 def _integrator_of(rate, x):
     """``(j, c)`` when ``rate = c x_j`` at every sampled state (a row of a
     chain of integrators), else None."""
@@ -408,10 +413,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         follow = _integrated_states(nominal_model, nominal_controller,
                                     region, p)
         lines.append(
-            f"follow: x{list(follow)}, the states the nominal controller "
+            f"follow: {_named(follow)}, the states the nominal controller "
             f"integrates (its integral action holds them at their commands; "
             f"the others serve them)" if follow else
-            f"follow: x{list(range(n))}, every state (the nominal controller "
+            f"follow: {_named(range(n))}, every state (the nominal controller "
             f"integrates none)")
         integrated = bool(follow)
         if follow and 'sigma' not in options:
@@ -430,7 +435,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             raise ct.ControlArgument(
                 f"follow: expected distinct state indices in [0, {n}), got "
                 f"{follow}")
-        lines.append(f"follow: x{list(follow)}, as given")
+        lines.append(f"follow: {_named(follow)}, as given")
 
     # which channels the control reaches, and where it is affine in it
     points = region.samples()
@@ -460,12 +465,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         shaped = _follow_slack(A, np.asarray(g0(0.0, region.x_centre, p),
                                              dtype=float), follow)
         if shaped is None:
-            lines.append(f"slack: not from follow: g0 is singular on the "
-                         f"followed rows x{list(follow)} (no control reaches "
-                         f"them directly)")
+            lines.append(f"slack: not the unit directions of the states "
+                         f"not followed: no control acts directly on the "
+                         f"followed {_named(follow)} (g0 is singular on "
+                         f"their rows)")
         elif np.max(shaped[1].real) >= 0:
-            lines.append(f"slack: not from follow: with x{list(follow)} held "
-                         f"on the model the other states would not settle "
+            lines.append(f"slack: not the unit directions of the states "
+                         f"not followed: with {_named(follow)} held on the "
+                         f"model the other states would not settle "
                          f"(zero-dynamics poles "
                          f"{np.array2string(shaped[1].real, precision=3)})")
             shaped = None
@@ -539,8 +546,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     elif shaped is not None:
         C, slack_poles = shaped
         rest = [i for i in range(n) if i not in follow]
-        lines.append(f"slack: C the unit directions of x{rest}: the "
-                     f"followed states x{list(follow)} follow exactly, the "
+        lines.append(f"slack: C the unit directions of {_named(rest)}: the "
+                     f"followed {_named(follow)} follow exactly, the "
                      f"others go where the plant's physics puts them (their "
                      f"zero-dynamics poles "
                      f"{np.array2string(slack_poles.real, precision=3)})")
@@ -611,9 +618,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         if suggested:
             lines.append(
                 f"plant integral: not applied.  No control reaches "
-                f"x{sorted(suggested)} directly, so the nominal controller's "
-                f"integrator holds the model there, not the plant, which may "
-                f"keep an offset; plant_integral=loop.design.plant_integral "
+                f"{_named(sorted(suggested))} directly, so the nominal "
+                f"controller's integrator holds the model there, not the "
+                f"plant, which may keep an offset (nac.following_report of a "
+                f"run on a held command shows whether it does); "
+                f"plant_integral=loop.design.plant_integral "
                 f"(rate {rate:.3g}, half the nominal loop's slowest pole "
                 f"rate) removes it, and moves the model's command on every "
                 f"transient")

@@ -192,7 +192,7 @@ class FollowingReport:
         Each state's range over the run (the larger of the plant's and the
         nominal model's), the yardstick of the tolerances.
     final_error : ndarray, shape (n,)
-        ``max |X - Xn|`` over the final window.
+        ``max |X - Xn|`` over the final window (the column ``late |x-xn|``).
     followed : ndarray of bool, shape (n,)
         ``final_error <= rtol * scale``.
     slack_effort : ndarray, shape (n,)
@@ -223,7 +223,7 @@ class FollowingReport:
     >>> report = nac.following_report(ex.adaptive.simulate(ex.timepts),
     ...                               ex.loop)
     >>> print(report)       # doctest: +ELLIPSIS
-    channel  range      final |x-xn|  rms C us     rms dhat     rms unmatched
+    channel  range      late |x-xn|   rms C us     rms dhat     rms unmatched
     x[0]     1.09       1.1...e-05 ...
     x[1]     1.39       0.0001...
     max |us| 0.112; slack poles at the final state [-1.]
@@ -248,7 +248,7 @@ class FollowingReport:
         return bool(np.all(self.followed))
 
     def __str__(self):
-        lines = ["channel  range      final |x-xn|  rms C us     rms dhat"
+        lines = ["channel  range      late |x-xn|   rms C us     rms dhat"
                  "     rms unmatched"]
         for i in range(self.scale.size):
             lines.append(
@@ -409,7 +409,10 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                    "; this channel has no network, so nothing is learnt "
                    "there") + "; no remedy is known to this report")
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
-             f"over the final {window:.0%}, the difference the plant needs"
+             f"over the final {window:.0%}" + (
+                 ", within the tolerance all the same"
+                 if final[i] <= rtol * scale[i] else
+                 ", beyond the tolerance (not judged)")
              for i in np.flatnonzero(~judged)]
     # the loop's xn is not the nominal run where the loop moves it
     names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]

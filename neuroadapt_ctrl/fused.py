@@ -157,9 +157,26 @@ def fuse(sys, name=None, compiled=None):
             f"sys: expected a continuous-time InterconnectedSystem{hint}, "
             f"got {type(sys).__name__} {getattr(sys, 'name', '')!r}")
     system_name(name)
+    _check_compiled(compiled)
+    # the same interconnection (blocks, maps, signals, params), evaluated by
+    # the plan: a shallow copy whose class says how it is evaluated
+    fused = copy.copy(sys)
+    fused.__class__ = FusedSystem
+    fused.name = name or f"{sys.name}_fused"
+    fused.params = dict(sys.params)
+    _evaluate_by_plan(fused, compiled)
+    return fused
+
+
+def _check_compiled(compiled):
     if compiled is not None and not isinstance(compiled, (bool, np.bool_)):
         raise ct.ControlArgument(
             f"compiled: expected None, True or False, got {compiled!r}")
+
+
+def _evaluate_by_plan(sys, compiled):
+    """Make `sys` (a `FusedSystem`) evaluate its blocks by a plan computed
+    once from its blocks and connection maps."""
     blocks = sys.syslist
     nin = np.cumsum([0] + [b.ninputs for b in blocks])
     nout = np.cumsum([0] + [b.noutputs for b in blocks])
@@ -208,18 +225,11 @@ def fuse(sys, name=None, compiled=None):
     stateful = [p for p in plan if p[0].nstates]
     output_map = _gather(sys.output_map)
 
-    # the same interconnection (blocks, maps, signals, params), evaluated by
-    # the plan: a shallow copy whose class says how it is evaluated
-    fused = copy.copy(sys)
-    fused.__class__ = FusedSystem
-    fused._plan = _Fused(state_outputs, sources, ordered, stateful,
-                         output_map, int(nout[-1]), int(nst[-1]))
-    fused.name = name or f"{sys.name}_fused"
-    fused._compiled_choice = compiled
-    fused.params = dict(sys.params)
-    fused.updfcn = _Interconnected(fused, '_rhs')
-    fused.outfcn = _Interconnected(fused, '_out')
-    return fused
+    sys._plan = _Fused(state_outputs, sources, ordered, stateful,
+                       output_map, int(nout[-1]), int(nst[-1]))
+    sys._compiled_choice = compiled
+    sys.updfcn = _Interconnected(sys, '_rhs')
+    sys.outfcn = _Interconnected(sys, '_out')
 
 
 class FusedSystem(ct.InterconnectedSystem):
@@ -235,7 +245,9 @@ class FusedSystem(ct.InterconnectedSystem):
     Parameters
     ----------
     syslist, connections, inplist, outlist, **kwargs
-        As for `InterconnectedSystem`; build one with `fuse` instead.
+        As for `InterconnectedSystem` (or build one with `fuse`).
+    compiled : bool, optional
+        As for `fuse`.
 
     Examples
     --------
@@ -247,6 +259,17 @@ class FusedSystem(ct.InterconnectedSystem):
     >>> isinstance(fused, ct.InterconnectedSystem), fused.syslist == sys.syslist
     (True, True)
     """
+
+    def __init__(self, syslist, *args, compiled=None, **kwargs):
+        _check_compiled(compiled)
+        super().__init__(syslist, *args, **kwargs)
+        if not self.isctime():
+            raise ct.ControlArgument(
+                f"syslist: expected continuous-time blocks, got an "
+                f"interconnection with dt = {self.dt} (python-control "
+                f"evaluates a sampled system step by step, with nothing to "
+                f"fuse)")
+        _evaluate_by_plan(self, compiled)
 
     def _fast(self, t, x, u):
         """The compiled path (`compiled.CompiledRates`) or None."""

@@ -161,6 +161,7 @@ def test_follow_is_checked_and_reaches_the_report():
     resp = run(loop, [1.0, 1.0], T, 0, 0.01)
     report = nac.following_report(resp, loop, warn=False)
     assert 'x[0] is not asked to follow' in report.notes[0]
+    assert report.notes[0].endswith('within the tolerance all the same')
 
 
 def cstr(k0):
@@ -333,8 +334,9 @@ def test_followed_states_with_unstable_zero_dynamics_keep_the_slack_rule():
     loop = nac.augment(plant, model, integral, [11.0, 11.0, 1.5, 1.2], T,
                        held_at(xe, ue, T))
     assert loop.design.follow == (0, 1)
-    assert 'slack: not from follow: with x[0, 1] held on the model the ' \
-        'other states would not settle' in str(loop.design)
+    assert 'slack: not the unit directions of the states not followed: ' \
+        'with x[0], x[1] held on the model the other states would not ' \
+        'settle' in str(loop.design)
     assert not np.array_equal(loop.split.slack(0.0, xe, {}),
                               np.eye(4)[:, 2:])
 
@@ -439,6 +441,8 @@ def test_a_link_behind_a_soft_joint_holds_its_command_with_the_plant_integral():
     assert 'plant_integral' not in [s.name for s in loop.diagram.syslist]
     resp = run(loop, x0, T, U, 0.005)
     kept = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    # the design's note: following_report of the held command shows it
+    assert not nac.following_report(resp, loop, warn=False).followed[0]
     held = nac.augment(plant, model, controller, x0, T, U,
                        plant_integral=loop.design.plant_integral)
     resp = run(held, x0, T, U, 0.005)

@@ -966,24 +966,29 @@ def test_a_block_of_the_wrong_size_later_is_named_on_every_path(
         call()
 
 
+# at module level, so that numba caches the loops: the two methods share
+# each one's compiled blocks
+@nac.jitable
+def _short_later(t, x, u, p):
+    dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
+    return dx[:1] if t > 0.05 else dx
+
+
+@nac.jitable
+def _long_later(t, x, u, p):
+    dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
+    if t > 0.05:
+        out = np.zeros(3)
+        out[:2] = dx
+        return out
+    return dx
+
+
 @pytest.mark.parametrize("size", [1, 3])
 @pytest.mark.parametrize("method", ['RK4', 'RK45'])
 def test_a_compiled_block_of_the_wrong_size_later_is_named(size, method):
     # numba broadcast one value silently, or failed "cannot assign slice"
-    @nac.jitable
-    def short(t, x, u, p):
-        dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
-        return dx[:1] if t > 0.05 else dx
-
-    @nac.jitable
-    def long(t, x, u, p):
-        dx = vdp.vector_field(x, u, p[0]) + vdp.disturbance(x)
-        if t > 0.05:
-            out = np.zeros(3)
-            out[:2] = dx
-            return out
-        return dx
-    plant = nac.compilable_system(short if size == 1 else long,
+    plant = nac.compilable_system(_short_later if size == 1 else _long_later,
                                   params={'a': 1.0}, states=['x[0]', 'x[1]'],
                                   inputs=['u[0]'], outputs=['x[0]', 'x[1]'],
                                   name='plant')

@@ -104,6 +104,28 @@ def test_plant_with_an_output_function_fuses():
                                rtol=0)
 
 
+def test_fused_system_built_as_an_interconnection_is_one():
+    # FusedSystem takes InterconnectedSystem's arguments: x' = -x + u under
+    # u = -2 x is x0 exp(-3 t)
+    plant = ct.nlsys(lambda t, x, u, p: -x + u, None, inputs=['u'],
+                     outputs=['y'], states=1, name='plant')
+    gain = ct.nlsys(None, lambda t, x, u, p: -2.0 * u, inputs=['y'],
+                    outputs=['u'], name='gain')
+    wiring = dict(connections=[['plant.u', 'gain.u'], ['gain.y', 'plant.y']],
+                  inplist=[], outlist=['plant.y'], name='loop')
+    fused = nac.FusedSystem([plant, gain], **wiring)
+    assert fused.name == 'loop' and fused.syslist == [plant, gain]
+    T = np.linspace(0, 1, 11)
+    resp = ct.input_output_response(fused, T, 0, [1.0], solve_ivp_kwargs=dict(
+        rtol=1e-10, atol=1e-12))
+    np.testing.assert_allclose(resp.outputs[0], np.exp(-3 * T), rtol=1e-8)
+    diagram = ct.InterconnectedSystem([plant, gain], **wiring)
+    np.testing.assert_allclose(fused.dynamics(0.3, [0.7], []),
+                               diagram.dynamics(0.3, [0.7], []), rtol=1e-15)
+    with pytest.raises(ct.ControlArgument, match="compiled: expected None"):
+        nac.FusedSystem([plant, gain], **wiring, compiled='yes')
+
+
 def controller_inputs(module, seed):
     """Controller inputs at a random state with random weights."""
     ex = module.paper_example()

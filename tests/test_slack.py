@@ -267,6 +267,7 @@ def test_following_report_flags_a_slow_slack_and_names_the_cause():
         warnings.simplefilter('error', nac.FollowingWarning)
         relaxed = nac.following_report(resp, loop, follow=[1])
     assert relaxed.ok and 'x[0] is not asked to follow' in relaxed.notes[0]
+    assert relaxed.notes[0].endswith('beyond the tolerance (not judged)')
     assert str(relaxed).endswith("each of the 1 states asked to follow does")
 
 
