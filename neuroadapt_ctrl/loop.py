@@ -12,6 +12,7 @@ import numpy as np
 import control as ct
 
 from ._memo import once_per_params
+from .case import Case
 from ._signals import interconnect, labels, no_states
 from ._validation import (_short, all_finite, as_finite_array,
                           block_params, check_state_output, choice, flag,
@@ -137,7 +138,6 @@ adaptive_law : NonlinearIOSystem
         >>> bool(np.allclose(resp.states, ideal.states, atol=1e-6))
         True
         """
-        from .systems._cases import Case
         system_name(name)
         blocks, connections, inplist, inputs, outlist, outputs = \
             self._nominal_wiring
