@@ -1,79 +1,86 @@
-"""Choose the test files of CI's tests_without_numba step.
+"""Choose the tests of CI's tests_without_numba step.
 
 Without numba the kernels are the same functions run by Python, so the
-step need not run the whole fast lane again: it needs the doctests and the
-test files that together reach every line of the package that the whole
-fast lane reaches on the numpy path.  This script measures that and prints
-the choice:
+step need not run the whole fast lane again: it needs the tests that
+together reach every line of the package that the whole fast lane reaches
+on the numpy path.  This script measures that and writes the choice to
+``.ci/numpy_leg.txt``, one test per line:
 
-    NEUROADAPT_NO_NUMBA=1 python -m coverage run --rcfile=RC -m pytest \\
-        -p no:cacheprovider -m "not slow" --durations=0 > DURATIONS
-    python .ci/numpy_leg.py DATA DURATIONS
+    python -m pip install pytest-cov
+    NEUROADAPT_NO_NUMBA=1 python -m pytest -p no:cacheprovider \\
+        -m "not slow" --cov=neuroadapt_ctrl --cov-context=test \\
+        --cov-report= --durations=0 > durations.txt
+    python .ci/numpy_leg.py .coverage durations.txt
 
-with RC a coverage config of ``source = neuroadapt_ctrl``,
-``dynamic_context = test_function`` and ``data_file = DATA``.  coverage
-names a test function's lines after it (``test_loop.test_x``); the lines
-of the doctests and of importing the package have no name, and the step
-runs every doctest.  The script adds test files greedily, the most new
-lines per second first, until they reach every named line, then prints
-the files and the time they take against the whole lane's.
+A test is a test function with all its parameters, or a doctest.  The
+script adds tests greedily, the most new lines per second first, until
+they reach every line the whole lane reaches, and prints the time they
+take against the whole lane's.  Rerun it when the tests or the package
+change much; a test it names that no longer exists fails the step.
 """
 
 import collections
+import pathlib
 import re
 import sys
 
 import coverage
 
+CHOICE = pathlib.Path(__file__).with_name('numpy_leg.txt')
+
+
+def test_of(nodeid):
+    """``tests/test_x.py::test_y`` of ``tests/test_x.py::test_y[3]``."""
+    return nodeid.split('[')[0]
+
 
 def line_sets(data_file):
-    """{test file: {(source file, line)}}; '' for the unnamed lines."""
+    """{test: {(source file, line)}}; '' for the lines of collection."""
     data = coverage.CoverageData(data_file)
     data.read()
     reached = collections.defaultdict(set)
     for source in data.measured_files():
         for line, contexts in data.contexts_by_lineno(source).items():
             for context in contexts:
-                name = f"tests/{context.split('.')[0]}.py" if context else ''
-                reached[name].add((source, line))
+                nodeid = context.rsplit('|', 1)[0]
+                reached[test_of(nodeid) if nodeid else ''].add((source, line))
     return reached
 
 
 def durations(path):
-    """{file: seconds} from pytest's ``--durations=0`` report."""
+    """{test: seconds} from pytest's ``--durations=0`` report."""
     seconds = collections.Counter()
-    pattern = re.compile(r"^([\d.]+)s (?:call|setup|teardown)\s+(\S+?)::")
+    pattern = re.compile(r"^([\d.]+)s (?:call|setup|teardown)\s+(\S+)")
     for line in open(path):
         match = pattern.match(line)
         if match:
-            seconds[match.group(2)] += float(match.group(1))
+            seconds[test_of(match.group(2))] += float(match.group(1))
     return seconds
 
 
 def choose(reached, seconds):
-    """The greedy cover: [(file, new lines, seconds)]."""
-    covered = set(reached.pop('', set()))
-    needed = set().union(*reached.values()) - covered
+    """The greedy cover, in the order chosen: [(test, new lines)]."""
+    needed = set().union(*reached.values()) - reached.pop('', set())
     chosen = []
     while needed:
-        best = max(reached, key=lambda f: len(reached[f] & needed)
-                   / (seconds.get(f, 0.0) + 0.5))
+        best = max(reached, key=lambda test: len(reached[test] & needed)
+                   / (seconds.get(test, 0.0) + 0.01))
         new = reached.pop(best) & needed
         needed -= new
-        chosen.append((best, len(new), seconds.get(best, 0.0)))
+        chosen.append((best, len(new)))
     return chosen
 
 
 def main(data_file, durations_file):
     reached, seconds = line_sets(data_file), durations(durations_file)
-    total = sum(seconds.values())
-    doctests = sum(s for f, s in seconds.items() if not f.startswith('tests/'))
+    lines = len(set().union(*reached.values()))
     chosen = choose(reached, seconds)
-    for name, new, time in sorted(chosen):
-        print(f"{name:40s} {new:5d} new lines  {time:6.1f} s")
-    spent = doctests + sum(time for _, _, time in chosen)
-    print(f"doctests {doctests:.0f} s + {len(chosen)} files: {spent:.0f} s "
-          f"of the whole lane's {total:.0f} s (with coverage's overhead)")
+    spent = sum(seconds.get(test, 0.0) for test, _ in chosen)
+    CHOICE.write_text(''.join(f"{test}\n" for test in sorted(
+        test for test, _ in chosen)))
+    print(f"{len(chosen)} tests reach the {lines} lines the fast lane "
+          f"reaches; {spent:.0f} s of its {sum(seconds.values()):.0f} s "
+          f"(under coverage); written to {CHOICE}")
 
 
 if __name__ == '__main__':
