@@ -153,6 +153,54 @@ def _integrated_states(nominal_model, nominal_controller, region, params):
     return tuple(found)
 
 
+def _behind_the_chain(A, B, reached, kinematic, networks_on):
+    """The steady following errors off the control's chain: an orthonormal
+    basis (n, q) of the errors ``e`` at which the model's linearisation can
+    rest, ``A e`` in ``range(B)`` plus the rows a network learns (where a
+    steady mismatch can sit), with ``e`` zero on the chain: the rows the
+    control reaches and the integrators of them (``x_i' = c x_j``, ``x_j``
+    on the chain).  ``(chain, basis)``, or None when there is none."""
+    n = A.shape[0]
+    chain = set(np.flatnonzero(reached))
+    grown = True
+    while grown:
+        grown = False
+        for i in range(n):
+            if i not in chain and kinematic[i] is not None and \
+                    kinematic[i][0] in chain:
+                chain.add(i)
+                grown = True
+    if len(chain) == n:
+        return None
+    rest = np.hstack([B, np.eye(n)[:, list(networks_on)]])
+    beyond = scipy.linalg.null_space(rest.T)      # where no mismatch sits
+    at_rest = np.vstack([beyond.T @ A, np.eye(n)[sorted(chain)]])
+    behind = scipy.linalg.null_space(at_rest)
+    return (sorted(chain), behind) if behind.shape[1] else None
+
+
+def _slack_keeping(model, x0, u0, params, poles, behind, margin):
+    """``(C, slack poles)`` of `design_slack` with `behind` in ``C``: the
+    first ``n - m - q`` of `poles` placed, scaled up by 1, 2, 4, ... 16, the
+    scale whose slack poles are all faster than `margin` and least spread
+    (largest over smallest ``|Re|``).  None when no scale makes them so."""
+    best = None
+    for factor in 2.0 ** np.arange(5):
+        placed = factor * poles[:poles.size - behind.shape[1]]
+        try:
+            design = design_slack(model, x0=x0, u0=u0, poles=placed,
+                                  params=params, free=behind)
+        except ct.ControlArgument:
+            continue
+        found = design.slack_poles[0]
+        if np.max(found.real) >= -margin:
+            continue
+        spread = float(np.max(np.abs(found)) / np.min(np.abs(found.real)))
+        if best is None or spread < best[0]:
+            best = (spread, design.C, found)
+    return None if best is None else best[1:]
+
+
 def _follow_slack(A, B, follow):
     """The slack matrix that lets exactly the `follow` rows follow: ``C``
     the unit directions of the other states (``g0`` square on the followed
@@ -571,14 +619,34 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         else:
             rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
             poles = -rate * (1 + 0.25 * np.arange(n - m))
-            design = design_slack(nominal_model, x0=region.x_centre, u0=u0,
-                                  poles=poles, params=p)
-            slack_poles, C = design.slack_poles[0], design.C
-            lines.append(f"slack: {n - m} slack pole(s) placed at "
-                         f"{np.array2string(slack_poles.real, precision=3)} "
-                         f"(the directions no control acts on do not "
-                         f"settle by themselves: poles "
-                         f"{np.array2string(own.real, precision=3)})")
+            behind = _behind_the_chain(A, B, reached, kinematic, on) \
+                if m == 1 and len(follow) == n else None
+            kept = None if behind is None else _slack_keeping(
+                nominal_model, region.x_centre, u0, p, poles, behind[1],
+                SLOW_OWN * K)
+            if kept is not None:
+                C, slack_poles = kept
+                chain, behind = behind
+                off = [i for i in range(n) if np.abs(behind[i]).max() > 1e-9]
+                follow = tuple(i for i in follow if i not in off)
+                lines.append(
+                    f"slack: at a steady state the control's chain "
+                    f"{_named(chain)} follows exactly and {_named(off)} "
+                    f"goes where the plant's physics puts it (a steady "
+                    f"mismatch the plant cannot follow is left there: C "
+                    f"contains that direction), so follow: "
+                    f"{_named(follow)}; slack poles "
+                    f"{np.array2string(slack_poles.real, precision=3)}")
+            else:
+                design = design_slack(nominal_model, x0=region.x_centre,
+                                      u0=u0, poles=poles, params=p)
+                slack_poles, C = design.slack_poles[0], design.C
+                lines.append(
+                    f"slack: {n - m} slack pole(s) placed at "
+                    f"{np.array2string(slack_poles.real, precision=3)} "
+                    f"(the directions no control acts on do not settle by "
+                    f"themselves: poles "
+                    f"{np.array2string(own.real, precision=3)})")
     # a tenth of the fastest time constant the design sets (1 / Ka), in the
     # model's unit of time: the loop's nonlinear rates run beyond Ka (Van der
     # Pol's diverges at a step of 1 / Ka); and no longer than the time
@@ -586,7 +654,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     # (a motor's electrical pole: RK4 is stable to step x rate = 2.8)
     step = 0.1 / Ka
     fastest_mode = None if rates is None else float(rates.largest.max())
-    if fastest_mode is not None and 1.0 / fastest_mode < step:
+    if slack_poles is not None:     # the following error's own rates
+        fastest_mode = max(fastest_mode or 0.0,
+                           float(np.max(np.abs(slack_poles))))
+    if fastest_mode and 1.0 / fastest_mode < step:
         step = 1.0 / fastest_mode
         lines.append(f"step: RK4 steps of at most {step:.3g} (one time "
                      f"constant of the nominal loop's fastest mode, "

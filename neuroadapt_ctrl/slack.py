@@ -191,7 +191,7 @@ class _Known:
 
 
 def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
-                 params=None, eps=1e-6, scale=10.0):
+                 params=None, eps=1e-6, scale=10.0, free=None):
     """Propose a constant slack matrix ``C`` by pole placement.
 
     At the operating point ``(x0, u0)``: ``A = df/dX``, ``B = g0(x0)``,
@@ -236,6 +236,16 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
         ``sigma_min(C) / sigma_min(B)`` (positive).  A larger ``C`` shrinks
         the slack controls the networks see, in proportion, without moving
         the slack poles, and raises ``cond(G)`` as much.
+    free : array_like, shape (n, q), optional
+        Following-error directions that ``C`` must contain, ``q < n - m``,
+        one control (``m = 1``).  At a steady state the loop holds the
+        error to ``l^T e = 0`` for the ``l`` orthogonal to ``C``: a
+        direction in ``C`` is left to the plant, which is what a steady
+        mismatch needs where the plant cannot settle where the model does
+        (a softer spring, a link that must twist more).  Then `poles` has
+        ``n - m - q`` entries, the poles placed; the other ``q`` land where
+        the constraint puts them (``slack_poles`` of the result gives them
+        all).
 
     Returns
     -------
@@ -275,10 +285,16 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
             f"x0, or check g0")
     N, Bo = scipy.linalg.null_space(B.T), scipy.linalg.orth(B)
     A11, A12 = N.T @ A @ N, N.T @ A @ Bo
-    if poles is None:
-        poles = default_poles(A, ns)
-    poles = _poles_argument(poles, ns)
-    F = _place(A11, A12, poles, x0)
+    if free is None:
+        if poles is None:
+            poles = default_poles(A, ns)
+        F = _place(A11, A12, _poles_argument(poles, ns), x0)
+    else:
+        free = _free_argument(free, n, ns, m)
+        if poles is None:
+            poles = default_poles(A, ns - free.shape[1])
+        poles = _poles_argument(poles, ns - free.shape[1])
+        F = _place_keeping(A11, A12, N.T @ free, Bo.T @ free, poles, x0)
     C0 = N + Bo @ F
     C = C0 * (positive_float(scale, 'scale')
               * np.linalg.svd(B, compute_uv=False)[-1]
@@ -498,6 +514,56 @@ def _place(A11, A12, poles, x0):
                 f"{_poles(placed)}).  {hint}")
         left.pop(k)
     return F
+
+
+def _free_argument(free, n, ns, m):
+    free = np.asarray(free, dtype=float)
+    if free.ndim == 1:
+        free = free[:, None]
+    if free.ndim != 2 or free.shape[0] != n or not 0 < free.shape[1] < ns \
+            or not np.all(np.isfinite(free)):
+        raise ct.ControlDimension(
+            f"free: expected an array of shape ({n}, q), 0 < q < {ns} (the "
+            f"number of slack controls), got {_short(free)}")
+    if m != 1:
+        raise ct.ControlArgument(
+            f"free: supported for one control, the model has {m}")
+    if np.linalg.matrix_rank(free) < free.shape[1]:
+        raise ct.ControlArgument(
+            f"free: expected independent directions, got rank "
+            f"{np.linalg.matrix_rank(free)} of {free.shape[1]}")
+    return free
+
+
+def _place_keeping(A11, A12, Nv, Bv, poles, x0):
+    """``F`` (one control) with ``F Nv = Bv``, so that ``N + Bo F`` spans
+    the directions ``N Nv + Bo Bv``, and `poles` among the eigenvalues of
+    ``A11 + A12 F``.  ``det(rI - A11 - A12 F)`` is affine in ``F`` (a
+    rank-one update): a pole ``r`` is one linear equation in ``F`` (its
+    real and imaginary parts for a complex pair), each scaled to its
+    largest coefficient."""
+    ns = A11.shape[0]
+    rows, rhs = [Nv.T], [Bv.ravel()]
+    for r in poles:
+        if r.imag < 0:
+            continue            # its conjugate's equations hold for it too
+        shifted = r * np.eye(ns) - A11
+        free = np.linalg.det(shifted)
+        slope = np.array([np.linalg.det(shifted - np.outer(A12[:, 0], e))
+                          for e in np.eye(ns)]) - free
+        parts = (np.real, np.imag) if r.imag > 0 else (np.real,)
+        for part in parts:
+            size = max(float(np.abs(part(slope)).max()), 1e-300)
+            rows.append(part(slope)[None, :] / size)
+            rhs.append([-part(free) / size])
+    M, b = np.vstack(rows), np.concatenate(rhs)
+    if np.linalg.cond(M) > 1e10:
+        raise ct.ControlArgument(
+            f"free: at x0 = {_short(x0)} no slack matrix both keeps these "
+            f"directions and places the slack poles {_short(poles)}: the "
+            f"conditions are dependent (a pole no control can move, or a "
+            f"direction that fixes it); no remedy is known to this message")
+    return np.linalg.solve(M, b)[None, :]
 
 
 def _rows_hint(region, n, x0=None):

@@ -389,6 +389,74 @@ def flexible_joint(stiffness=70.0):
     return plant, model, controller
 
 
+def plain_joint():
+    """The link behind a soft joint under a plain LQR (no integral action):
+    plant, model, controller, held command U on T, x0."""
+    plant, model, _ = flexible_joint()
+    K, _, _ = ct.lqr(model.linearize(np.zeros(4), [0.0]),
+                     np.diag([400.0, 4.0, 400.0, 4.0]), np.array([[0.01]]))
+    controller, _ = ct.create_statefbk_iosystem(model, K)
+    q1 = 0.5
+    q2 = q1 + 10.0 * math.sin(q1) / 100.0       # the model's equilibrium
+    T = np.arange(0.0, 20.0 + 1e-9, 0.01)
+    U = held_at(np.array([q1, 0.0, q2, 0.0]),
+                np.array([10.0 * math.sin(q1)]), T)
+    return plant, model, controller, T, U, [0.2, 0.0, 0.2, 0.0]
+
+
+def test_the_states_behind_the_chain_are_the_link():
+    from neuroadapt_ctrl.augmentation import _behind_the_chain
+    _, model, _, _, _, _ = plain_joint()
+    A = np.asarray(model.linearize(np.zeros(4), [0.0]).A)
+    B = np.eye(4)[:, [3]]
+    reached = np.array([False, False, False, True])
+    kinematic = [(1, 1.0), None, (3, 1.0), None]
+    chain, behind = _behind_the_chain(A, B, reached, kinematic, (1, 3))
+    assert chain == [2, 3]
+    np.testing.assert_allclose(np.abs(behind.ravel()), [1, 0, 0, 0],
+                               atol=1e-12)
+    # a ball on a beam: its position is behind the chain but free (no force
+    # at rest depends on it), so no slack leaves it and settles
+    from neuroadapt_ctrl.augmentation import _slack_keeping
+    beam = ct.nlsys(lambda t, x, u, p: [x[1], -7.0 * x[2], x[3], u[0]],
+                    None, states=4, inputs=1)
+    A = np.asarray(beam.linearize(np.zeros(4), [0.0]).A)
+    chain, behind = _behind_the_chain(A, B, reached, kinematic, (1, 3))
+    np.testing.assert_allclose(np.abs(behind.ravel()), [1, 0, 0, 0],
+                               atol=1e-12)
+    assert _slack_keeping(beam, np.zeros(4), np.zeros(1), {},
+                          -np.array([1.0, 1.25, 1.5]), behind, 0.1) is None
+
+
+@pytest.mark.slow
+def test_a_link_behind_a_soft_joint_follows_better_than_its_lqr_alone():
+    # no integral action: every state follows, but at rest the softer
+    # spring must twist more than the model's, so the plant cannot sit
+    # where the model does.  The slack leaves the link angle to the plant:
+    # the motor angle follows exactly, and the link settles nearer than
+    # under the LQR alone (which splits the error between the two angles)
+    plant, model, controller, T, U, x0 = plain_joint()
+    loop = nac.augment(plant, model, controller, x0, T, U)
+    assert "the control's chain x[2], x[3] follows exactly and x[0] goes " \
+        "where" in str(loop.design)
+    assert loop.design.follow == (1, 2, 3)
+    resp = run(loop, x0, T, U, loop.design.step)
+    report = nac.following_report(resp, loop, warn=False)
+    assert report.ok and report.notes[0].startswith(
+        'x[0] is not asked to follow')
+    case = loop.nominal_case(x0)
+    alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    xn = nac.signals(resp, 'xn')
+    late = T >= 2 * T[-1] / 3
+    adaptive = np.abs(nac.signals(resp, 'x') - xn)[:, late].max(axis=1)
+    baseline = np.abs(nac.signals(alone, 'x') - xn)[:, late].max(axis=1)
+    # the rates settle to rounding in both (1e-13 rad/s): no worse than
+    # that; the angles better, the motor's exact
+    assert np.all(adaptive <= baseline + 1e-9), (adaptive, baseline)
+    assert adaptive[0] < 0.8 * baseline[0]
+    assert adaptive[2] < 1e-3 * baseline[2]
+
+
 def test_the_controllers_command_inputs_are_found():
     plant, model, controller = flexible_joint()
     assert command_inputs(model, controller) == {

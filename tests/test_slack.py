@@ -210,6 +210,69 @@ def test_uncoupled_unactuated_state_has_no_slack_design():
         nac.design_slack(model)
 
 
+def _joint(k=100.0, g=10.0):
+    """A link behind a linear spring, the motor driven (unit inertias):
+    x = [q1, q1', q2, q2'], u the motor torque."""
+    return ct.nlsys(lambda t, x, u, p: [
+        x[1], -g * x[0] - k * (x[0] - x[2]), x[3], k * (x[0] - x[2]) + u[0]],
+        None, states=4, inputs=1)
+
+
+@pytest.mark.parametrize('poles', [[-20.0, -25.0], [-6.0 + 9.0j, -6.0 - 9.0j]])
+def test_a_free_direction_is_in_C_and_the_other_poles_are_placed(poles):
+    # the link angle free: l^T e = 0 (l orthogonal to C) needs no link angle.
+    # The zeros of l^T (sI - A)^-1 B with l_0 = 0 are the roots of
+    # s^3 + s1 s^2 + s2 s + w^2 s1 (w^2 = g + k = 110): the third pole is
+    # r3 = w^2 (r1 + r2) / (r1 r2 - w^2)
+    design = nac.design_slack(_joint(), poles=poles, free=[1, 0, 0, 0])
+    l = scipy.linalg.null_space(design.C.T)[:, 0]
+    assert abs(l[0]) <= 1e-12 * np.abs(l).max()
+    r1, r2 = poles
+    third = 110.0 * (r1 + r2) / (r1 * r2 - 110.0)
+    found = np.sort_complex(design.slack_poles[0])
+    np.testing.assert_allclose(found, np.sort_complex([r1, r2, third]),
+                               rtol=1e-8)
+    # without the constraint the link angle is in l: the steady error splits
+    plain = nac.design_slack(_joint(), poles=[r1, r2, -30.0])
+    assert abs(scipy.linalg.null_space(plain.C.T)[0, 0]) > 0.1
+    # the motor angle free instead: no s^2 term, the poles sum to 0, so the
+    # third is -(r1 + r2), never stable
+    motor = nac.design_slack(_joint(), poles=poles, free=[0, 0, 1, 0])
+    np.testing.assert_allclose(np.sum(motor.slack_poles[0]), 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize('kwargs, match', [
+    (dict(free=np.ones((4, 3))), r"free: expected an array of shape \(4, q\), "
+                                 r"0 < q < 3"),
+    (dict(free=np.ones((3, 1))), r"free: expected an array of shape \(4, q\)"),
+    (dict(free=np.ones((4, 2))), r"free: expected independent directions"),
+    (dict(free=[1, 0, 0, 0], poles=[-1.0, -2.0, -3.0]),
+     "poles: expected 2 finite slack poles"),
+])
+def test_free_bad_input(kwargs, match):
+    with pytest.raises((ct.ControlArgument, ct.ControlDimension), match=match):
+        nac.design_slack(_joint(), **kwargs)
+
+
+def test_free_directions_no_slack_can_keep_are_named():
+    # x0 settles alone; keeping x1 (the integrator of the chain) free pins
+    # the slack poles at -1 and 0 whatever F: a pole at -2 cannot be placed
+    model = ct.nlsys(lambda t, x, u, p: [-x[0], x[2], u[0]], None,
+                     states=3, inputs=1)
+    with pytest.raises(ct.ControlArgument, match="free: at x0 = .* no slack "
+                       "matrix both keeps these directions and places the "
+                       "slack poles"):
+        nac.design_slack(model, poles=[-2.0], free=[0, 1, 0])
+
+
+def test_free_needs_one_control():
+    model = ct.nlsys(lambda t, x, u, p: [x[1], x[2], u[0], u[1]], None,
+                     states=4, inputs=2)
+    with pytest.raises(ct.ControlArgument, match="free: supported for one "
+                       "control, the model has 2"):
+        nac.design_slack(model, free=[1, 0, 0, 0], poles=[-1.0])
+
+
 @pytest.mark.parametrize('kwargs, match', [
     (dict(poles=[-1.0, -2.0]), "poles: expected 1 finite slack poles"),
     (dict(poles=[0.5]), "poles: expected negative real parts"),
