@@ -225,8 +225,8 @@ def test_a_free_direction_is_in_C_and_the_other_poles_are_placed(poles):
     # s^3 + s1 s^2 + s2 s + w^2 s1 (w^2 = g + k = 110): the third pole is
     # r3 = w^2 (r1 + r2) / (r1 r2 - w^2)
     design = nac.design_slack(_joint(), poles=poles, free=[1, 0, 0, 0])
-    l = scipy.linalg.null_space(design.C.T)[:, 0]
-    assert abs(l[0]) <= 1e-12 * np.abs(l).max()
+    normal = scipy.linalg.null_space(design.C.T)[:, 0]
+    assert abs(normal[0]) <= 1e-12 * np.abs(normal).max()
     r1, r2 = poles
     third = 110.0 * (r1 + r2) / (r1 * r2 - 110.0)
     found = np.sort_complex(design.slack_poles[0])
