@@ -41,6 +41,7 @@ import control as ct
 
 from . import _kernels, drivers
 from ._kernels import numba
+from ._gather import _Product, _Slice, _Take, _Zeros
 from ._memo import _Memo
 from ._signals import no_states
 from .compilable import ArrayFunction
@@ -660,8 +661,7 @@ def _array_code(value):
 
 
 def _gather_code(gather, var, name, namespace):
-    """Source of ``gather(var)`` (see `fused._gather`)."""
-    from .fused import _Product, _Slice, _Take, _Zeros
+    """Source of ``gather(var)`` (see `_gather.gather`)."""
     if isinstance(gather, _Slice):
         return f"{var}[{gather.first}:{gather.last}]"
     if isinstance(gather, _Take):
