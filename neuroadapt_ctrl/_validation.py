@@ -141,7 +141,7 @@ def check_nac_params(params, prefix='nac_', known=NAC_PARAMS,
 
 def block_params(block):
     """The parameters a block of a loop keys ``'<its name>.<param>'`` (a
-    user block, see ``loop._UserFunction``), without the prefix."""
+    user block, see ``_user_blocks._UserFunction``), without the prefix."""
     prefix = f"{block.name}."
     return sorted(key[len(prefix):] for key in block.params
                   if isinstance(key, str) and key.startswith(prefix))

@@ -22,7 +22,6 @@ import scipy.linalg
 
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
-from .integrators import DEFAULT_STEP
 from .loop import (command_inputs, controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
 from .model import known_model, split_model
@@ -629,13 +628,18 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 chain, behind = behind
                 off = [i for i in range(n) if np.abs(behind[i]).max() > 1e-9]
                 follow = tuple(i for i in follow if i not in off)
+                at = next(k for k, line in enumerate(lines)
+                          if line.startswith("follow: "))
+                lines[at] = (f"follow: {_named(follow)} (the nominal "
+                             f"controller integrates none; {_named(off)}, "
+                             f"behind the control's chain, is left to the "
+                             f"plant: see slack)")
                 lines.append(
                     f"slack: at a steady state the control's chain "
                     f"{_named(chain)} follows exactly and {_named(off)} "
                     f"goes where the plant's physics puts it (a steady "
                     f"mismatch the plant cannot follow is left there: C "
-                    f"contains that direction), so follow: "
-                    f"{_named(follow)}; slack poles "
+                    f"contains that direction); slack poles "
                     f"{np.array2string(slack_poles.real, precision=3)}")
             else:
                 design = design_slack(nominal_model, x0=region.x_centre,
@@ -661,18 +665,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         step = 1.0 / fastest_mode
         lines.append(f"step: RK4 steps of at most {step:.3g} (one time "
                      f"constant of the nominal loop's fastest mode, "
-                     f"|lambda| = {fastest_mode:.3g}; "
-                     f"nac.simulate(..., step=loop.design.step))")
+                     f"|lambda| = {fastest_mode:.3g}; nac.simulate(loop.sys, "
+                     f"...) takes it unless given another)")
     else:
         lines.append(f"step: RK4 steps of at most {step:.3g} "
-                     f"(nac.simulate(..., step=loop.design.step))")
-    if DEFAULT_STEP > 10 * step:
-        warnings.warn(
-            f"step: nac.simulate's default RK4 step {DEFAULT_STEP:g} is too "
-            f"long for this loop (its fastest rates, Ka = {Ka:.3g} and the "
-            f"nominal loop's fastest mode, in the model's unit of time, need "
-            f"steps of at most {step:.3g}): pass step=loop.design.step",
-            UserWarning, stacklevel=2)
+                     f"(nac.simulate(loop.sys, ...) takes it unless given "
+                     f"another)")
     suggested = None
     if integrated and n > m and shaped is None and \
             'plant_integral' not in options and slowest is not None:
@@ -713,6 +711,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
                                 networks, split=split, K=K, Ka=Ka,
                                 gamma=gamma, **options)
+    loop.sys.design_step = step         # nac.simulate's default step
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,
                                        gamma, slack_poles, tuple(lines),
                                        step, suggested))

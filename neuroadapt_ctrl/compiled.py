@@ -236,7 +236,7 @@ def _passing(inner, pack):
 
 
 def _register_wrappers():
-    from .loop import _UserFunction
+    from ._user_blocks import _UserFunction
     from .model import _Constant, _ControlMap, _Drift, _KnownModel, _Reading
 
     @_rule(_UserFunction)

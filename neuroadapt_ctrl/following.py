@@ -194,7 +194,8 @@ class FollowingReport:
     final_error : ndarray, shape (n,)
         ``max |X - Xn|`` over the final window (the column ``late |x-xn|``).
     followed : ndarray of bool, shape (n,)
-        ``final_error <= rtol * scale``.
+        ``final_error <= rtol * scale``, every state's, asked to follow or
+        not (``ok`` reads the states asked).
     slack_effort : ndarray, shape (n,)
         RMS of ``C Us`` per channel over the run (see `slack_effort`).
     network_output : ndarray, shape (n,)
@@ -244,8 +245,13 @@ class FollowingReport:
 
     @property
     def ok(self):
-        """True when every channel follows."""
-        return bool(np.all(self.followed))
+        """True when every state asked to follow does."""
+        return not np.any(self._lost())
+
+    def _lost(self):
+        judged = np.ones(self.scale.size, bool) if self.judged is None \
+            else np.asarray(self.judged)
+        return judged & ~np.asarray(self.followed)
 
     def __str__(self):
         lines = ["channel  range      late |x-xn|   rms C us     rms dhat"
@@ -256,12 +262,13 @@ class FollowingReport:
                 f"{self.final_error[i]:<12.3g}  "
                 f"{self.slack_effort[i]:<11.3g}  "
                 f"{self.network_output[i]:<11.3g}  {self.unmatched[i]:<.3g}"
-                + ("" if self.followed[i] else "   does not follow"))
+                + ("" if self.followed[i] else "   does not follow"
+                   if self._lost()[i] else "   not asked to follow"))
         if self.slack_poles is not None:
             lines.append(f"max |us| {self.slack_max:.3g}; slack poles at the "
                          f"final state {_poles(self.slack_poles)}")
         lines += [f"- {text}" for text in self.problems + self.notes]
-        lost = int(np.sum(~np.asarray(self.followed)))
+        lost = int(np.sum(self._lost()))
         asked = self.scale.size if self.judged is None else \
             int(np.sum(self.judged))
         lines.append(("every state follows the nominal model"
@@ -348,7 +355,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         raise ct.ControlArgument(
             f"follow: expected state indices in [0, {split.nstates}), got "
             f"{_short(follow)}") from None
-    followed = (final <= rtol * scale) | ~judged
+    followed = final <= rtol * scale
     effort = slack_effort(resp, loop, params)
     unmatched = uncertainty_split(resp, loop, params)[1]
     dhat = _of_loop(resp, split, 'dhat')
@@ -364,7 +371,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     along = g0 @ np.linalg.lstsq(g0, error[:, -1], rcond=None)[0]
     problems = []
     networks = _loop(loop).networks
-    for i in np.flatnonzero(~followed):
+    for i in np.flatnonzero(judged & ~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
                 f"range {scale[i]:.3g}")
@@ -411,7 +418,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}" + (
                  ", within the tolerance all the same"
-                 if final[i] <= rtol * scale[i] else
+                 if followed[i] else
                  ", beyond the tolerance (not judged)")
              for i in np.flatnonzero(~judged)]
     # the loop's xn is not the nominal run where the loop moves it
@@ -438,7 +445,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
         slack_max, poles, tuple(problems), tuple(notes), judged)
     if warn and problems:       # one line: the report holds the causes
-        names = [f"x[{i}]" for i in np.flatnonzero(~followed)]
+        names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)]
         warnings.warn(
             f"{', '.join(names)} {'does' if len(names) == 1 else 'do'} not "
             f"follow the nominal model (within {rtol:g} of the range over "

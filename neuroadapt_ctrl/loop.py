@@ -12,9 +12,9 @@ import numpy as np
 import control as ct
 
 from ._memo import once_per_params
-from .case import Case
 from ._signals import interconnect, labels, no_states
-from ._validation import (_short, all_finite, as_finite_array,
+from ._user_blocks import _UserFunction, _user_block
+from ._validation import (as_finite_array,
                           block_params, check_state_output, choice, flag,
                           instance_of, model_with_states, positive_float,
                           positive_int,
@@ -23,6 +23,7 @@ from .actuator import create_actuator, hedged_model
 from .adaptive_law import create_adaptive_law
 from .allocation import parse_allocation
 from .approximate import FAILURE_POLICIES, create_approximate_system
+from .case import Case
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
 from .model import ModelSplit, split_model
@@ -30,7 +31,6 @@ from .networks import ChannelNetworks
 from .sampled import (check_period, exact_hold, sampled_block,
                       sampled_euler, zoh_step)
 from .slack import score_slack
-from .solver import ControlSolveError
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
 
@@ -263,72 +263,6 @@ class _Unprefixed:
                              and key.startswith(self.prefix)}}
 
 
-class _UserFunction:
-    """A user block's update or output function, as the loop calls it.
-
-    Two things python-control does not: parameters per block, and a
-    non-finite result named by its block.
-
-    - `ct.interconnect` hands every block the union of all blocks' params,
-      so a plant and its model that both declare ``m`` would both see one
-      value.  Inside the loop the params a block declares are keyed
-      ``'<name>.<param>'`` and this wrapper hands the block its own, updated
-      by any ``'<name>.<param>'`` given at simulation.
-    - A NaN or inf from a block at a finite state and input is announced
-      here, with the block, the time and the values; downstream it would
-      only show as python-control's "algebraic loop detected".
-    - So is a result of the wrong size (`size` values, one per state or
-      output), at any time: one value for two states would be broadcast
-      silently, three would fail in numpy naming no block.
-    """
-
-    def __init__(self, fun, name, what, defaults, check=True, size=None):
-        self.fun, self.name, self.what, self.check = fun, name, what, check
-        self.size = size
-        self.prefix, self.defaults = f"{name}.", dict(defaults)
-        # a block that declares no params sees them all, as python-control
-        # gives them: no per-call lookup
-        self.local = once_per_params(self._local) if defaults else None
-
-    def _local(self, params):
-        # keys checked by the controller (`check_block_params`)
-        n = len(self.prefix)
-        own = {key[n:]: value for key, value in params.items()
-               if isinstance(key, str) and key.startswith(self.prefix)
-               and key[n:] in self.defaults}
-        return {**self.defaults, **own}
-
-    def __call__(self, t, x, u, params):
-        value = self.fun(t, x, u, params if self.local is None
-                         else self.local(params))
-        if not self.check:
-            return value
-        result = np.asarray(value, dtype=float)
-        if result.size != self.size and self.size is not None:
-            raise ct.ControlDimension(
-                f"{self.name}: its {self.what} function returned "
-                f"{result.size} value{'' if result.size == 1 else 's'} "
-                f"{_short(result)} at t = {t:.6g}, X = {_short(x)}, U = "
-                f"{_short(u)}; expected {self.size}, one per "
-                f"{'state' if self.what == 'update' else 'output'}")
-        if all_finite(result):
-            return value
-        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-        if not (all_finite(x) and all_finite(u)):
-            return value        # the cause is upstream, and named there
-        size = max(np.abs(x).max(initial=0.0), np.abs(u).max(initial=0.0))
-        if size > _DIVERGED:
-            raise ControlSolveError(
-                f"at t = {t:.6g}, X = {_short(x)}: the loop has diverged "
-                f"({self.name}'s {self.what} function overflowed at values "
-                f"of {size:.3g}); an unstable design or a gain too high, not "
-                f"a bad block")
-        raise ControlSolveError(
-            f"at t = {t:.6g}: {self.name}'s {self.what} function returned "
-            f"non-finite values {_short(result)} at the finite state "
-            f"{_short(x)} and input {_short(u)}; the cause is in {self.name}")
-
-
 def _check_slack_poles(split):
     """Warn when the slack matrix puts a slack pole off the left half-plane
     at ``X = 0``: the loop builds, and fails later in the solve, which is
@@ -349,10 +283,6 @@ def _check_slack_poles(split):
             f"nac.design_slack(nominal_model) place the poles "
             f"(nac.score_slack scores a C over a region)", UserWarning,
             stacklevel=3)
-
-
-#: A state or input beyond this has blown up: no physical signal gets here
-_DIVERGED = 1e100
 
 
 def _reads_flat(fun):
@@ -403,31 +333,6 @@ def _flat_readers(user_blocks, split, actuator):
     if callable(limits):
         readers.append('input_limits')
     return readers
-
-
-def _user_block(sys, check=True):
-    """`sys` with its functions wrapped (see `_UserFunction`); with `check`
-    False, only its params (the view the controller and the model split
-    evaluate many times per step, and check themselves)."""
-    if not isinstance(sys, ct.NonlinearIOSystem) \
-            or isinstance(sys, ct.InterconnectedSystem) \
-            or not (check or sys.params):
-        return sys
-    wrap = [None if fun is None else
-            _UserFunction(fun, sys.name, what, sys.params, check, size)
-            for fun, what, size in ((sys.updfcn, 'update', sys.nstates),
-                                    (sys.outfcn, 'output', sys.noutputs))]
-    if sys.nstates == 0:
-        wrap[0] = no_states
-    wrapped = ct.nlsys(
-        *wrap, states=sys.state_labels, inputs=sys.input_labels,
-        outputs=sys.output_labels, name=sys.name, dt=sys.dt,
-        params={f"{sys.name}.{key}": value for key, value in sys.params.items()})
-    for key, value in vars(sys).items():    # what the user set (lqr_gain)
-        vars(wrapped).setdefault(key, value)
-    if isinstance(sys, ct.StateSpace):      # its matrices, for compiling
-        wrapped.linear = sys
-    return wrapped
 
 
 def controls_of(nominal_model, nominal_controller):

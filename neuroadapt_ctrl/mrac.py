@@ -551,7 +551,7 @@ projection_tolerance, compiled
     >>> print(np.round([Kx[0, 0, -1], Kr[0, 0, -1]], 1))  # ideal -2, 4
     [-1.9  3.9]
     """
-    from .loop import _user_block
+    from ._user_blocks import _user_block
     Am_ = _matrix(Am, 'Am')
     n = Am_.shape[0]
     B_ = _matrix(B, 'B', rows=n)

@@ -90,7 +90,9 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         subclass: adaptive steps, with solve_ivp's meaning of `rtol` and
         `atol`.
     step : float, optional
-        RK4's step; default 0.01, the paper's.
+        RK4's step; default the system's ``design_step`` where `augment`
+        set one (``loop.design.step``, from the loop's rates), else 0.01,
+        the paper's.
     rtol, atol : float, optional
         Relative and absolute tolerances of an adaptive method (`atol` may
         be one value per state); RK4 ignores them, with scipy's warning.
@@ -214,6 +216,10 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     transpose = flag(transpose, 'transpose')
     options = _options(method, step, rtol, atol, solve_ivp_kwargs, sys.nstates)
     if options is None:
+        if step is None and 'step' not in (solve_ivp_kwargs or {}) and \
+                getattr(sys, 'design_step', None) is not None:
+            # the step nac.augment chose for the loop's rates
+            step = min(float(sys.design_step), T[-1] - T[0])
         step = _step(step, solve_ivp_kwargs, T)
 
     inputs = _Interpolation(T, U)

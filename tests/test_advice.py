@@ -631,10 +631,8 @@ ADVICE = {
         'test_fallback_warning_names_fallback_report_which_lists_the_events',
     ('augmentation.py', "give slack=C for a slack matrix of your own"):
         'test_augment_with_split_slack_or_create_adaptive_loop_works',
-    ('augmentation.py', "(nac.simulate(..., step=loop.design.step))"):
-        'test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works',
-    ('augmentation.py', "pass step=loop.design.step"):
-        'test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works',
+    ('augmentation.py', "takes it unless given another"):
+        'test_a_loop_too_fast_for_the_paper_step_runs_at_its_design_step',
     ('compiled.py', "make it numba-compilable with nac.compilable"):
         'test_python_blocks_compilable_ones_run_compiled',
     ('compiled.py', "mark it with nac.jitable"):

@@ -231,18 +231,22 @@ def test_a_settled_error_is_not_called_slow_learning():
     assert text and 'it has settled' in text[0]
 
 
-def test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works():
+def test_a_loop_too_fast_for_the_paper_step_runs_at_its_design_step():
     # the heater in hours: every rate is 3600 times larger, and so is Ka;
-    # nac.simulate's default RK4 step of 0.01 (36 s) is unstable there
+    # the paper's RK4 step of 0.01 (36 s) is unstable there
     plant, nominal, ctrl, x0, T, U = heater(time=3600.0)
-    with pytest.warns(UserWarning, match=r"step: nac.simulate's default RK4 "
-                      r"step 0.01 is too long .*step=loop.design.step"):
-        loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    assert "nac.simulate(loop.sys, ...) takes it" in str(loop.design)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
         with pytest.raises(nac.ControlSolveError, match="diverged"):
-            nac.simulate(loop.sys, T, U, loop.initial_state(x0))
+            nac.simulate(loop.sys, T, U, loop.initial_state(x0), step=0.01)
     resp = run(loop, x0, T, U, loop.design.step)
+    # no step given: the design's
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        default = nac.simulate(loop.sys, T, U, loop.initial_state(x0))
+    np.testing.assert_array_equal(default.states, resp.states)
     # the same run as in seconds, but for the unit of time
     plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s = heater()
     seconds = run(nac.augment(plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s),
@@ -250,10 +254,6 @@ def test_a_loop_too_fast_for_the_default_step_says_so_and_its_step_works():
     np.testing.assert_allclose(nac.signal(resp, 'x[0]'),
                                nac.signal(seconds, 'x[0]'),
                                atol=1e-4 * np.ptp(nac.signal(seconds, 'x[0]')))
-    # and a loop the default step suits says nothing
-    with warnings.catch_warnings():
-        warnings.simplefilter('error', UserWarning)
-        nac.augment(plant_s, nominal_s, ctrl_s, x0_s, T_s, U_s)
 
 
 def quadruple_tank(outlets=(1.0, 1.0, 1.0, 1.0), split=(0.70, 0.60)):
@@ -440,6 +440,8 @@ def test_a_link_behind_a_soft_joint_follows_better_than_its_lqr_alone():
     assert "the control's chain x[2], x[3] follows exactly and x[0] goes " \
         "where" in str(loop.design)
     assert loop.design.follow == (1, 2, 3)
+    assert 'follow: x[1], x[2], x[3] (the nominal controller integrates ' \
+        'none; x[0], behind' in str(loop.design)
     resp = run(loop, x0, T, U, loop.design.step)
     report = nac.following_report(resp, loop, warn=False)
     assert report.ok and report.notes[0].startswith(
