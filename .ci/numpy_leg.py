@@ -74,6 +74,9 @@ def choose(reached, seconds):
 def main(data_file, durations_file):
     reached, seconds = line_sets(data_file), durations(durations_file)
     lines = len(set().union(*reached.values()))
+    if not lines or not seconds:
+        sys.exit(f"no coverage in {data_file} or no durations in "
+                 f"{durations_file}: run the lane as above first")
     chosen = choose(reached, seconds)
     spent = sum(seconds.get(test, 0.0) for test, _ in chosen)
     CHOICE.write_text(''.join(f"{test}\n" for test in sorted(
