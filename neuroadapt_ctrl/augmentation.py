@@ -357,7 +357,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       electrical pole under its angle) does not set it.
     - The step: a tenth of ``1 / Ka``, and at most one time constant of the
       nominal loop's fastest mode (its ``|lambda|``), which the plant has
-      too.  The nominal run itself goes to LSODA where that mode is
+      too, and of the fastest slack pole; ``nac.simulate(loop.sys, ...)``
+      takes it unless given another.  The nominal run itself goes to LSODA where that mode is
       beyond ten thousand time constants over the span (RK45
       would stall).
     - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
@@ -395,7 +396,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       where the plant's physics puts them.  Otherwise (a chain of
       integrators, an unstable mode) `design_slack` at the centre, its
       poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
-      model's fastest instability.
+      model's fastest instability.  There, with one control and every
+      state followed, the steady errors off the control's chain (the rows
+      ``g0`` reaches and their integrators) at which the model's
+      linearisation can rest, a mismatch sitting in a network's row, go
+      into ``C`` (``design_slack(..., free=...)``) and out of `follow`: at
+      a steady state the chain follows exactly and the states behind it go
+      where the plant's physics puts them (a joint softer than its model
+      twists more; splitting that between the link and the motor left
+      both worse than the LQR alone).  The placed poles are scaled by 1,
+      2, 4, 8 or 16, the scale whose poles are stable and least spread;
+      where none is, `design_slack` as above.
 
     Examples
     --------
