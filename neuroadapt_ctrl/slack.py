@@ -548,14 +548,14 @@ def _place_keeping(A11, A12, Nv, Bv, poles, x0):
         if r.imag < 0:
             continue            # its conjugate's equations hold for it too
         shifted = r * np.eye(ns) - A11
-        free = np.linalg.det(shifted)
+        at_zero = np.linalg.det(shifted)            # the value at F = 0
         slope = np.array([np.linalg.det(shifted - np.outer(A12[:, 0], e))
-                          for e in np.eye(ns)]) - free
+                          for e in np.eye(ns)]) - at_zero
         parts = (np.real, np.imag) if r.imag > 0 else (np.real,)
         for part in parts:
             size = max(float(np.abs(part(slope)).max()), 1e-300)
             rows.append(part(slope)[None, :] / size)
-            rhs.append([-part(free) / size])
+            rhs.append([-part(at_zero) / size])
     M, b = np.vstack(rows), np.concatenate(rhs)
     if np.linalg.cond(M) > 1e10:
         raise ct.ControlArgument(
