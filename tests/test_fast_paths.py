@@ -124,6 +124,15 @@ def test_fused_system_built_as_an_interconnection_is_one():
                                diagram.dynamics(0.3, [0.7], []), rtol=1e-15)
     with pytest.raises(ct.ControlArgument, match="compiled: expected None"):
         nac.FusedSystem([plant, gain], **wiring, compiled='yes')
+    # a sampled interconnection has nothing to fuse: named
+    sampled = [ct.nlsys(lambda t, x, u, p: 0.5 * x + u, None, inputs=['u'],
+                        outputs=['y'], states=1, name='plant', dt=0.1),
+               ct.nlsys(None, lambda t, x, u, p: -u, inputs=['y'],
+                        outputs=['u'], name='gain', dt=0.1)]
+    with pytest.raises(ct.ControlArgument, match=r"syslist: expected "
+                       r"continuous-time blocks, got an interconnection "
+                       r"with dt = 0.1"):
+        nac.FusedSystem(sampled, **wiring)
 
 
 def controller_inputs(module, seed):
