@@ -68,12 +68,10 @@ class Design:
         The slack poles placed (fewer controls than states).
     lines : tuple of str
         The report, a line per choice.
-    plant_integral : dict or None
-        ``{i: rate}``, offered and not applied: where no control reaches
-        the integrated states directly, the `create_adaptive_loop`
-        ``plant_integral`` that holds the plant (not only the model) at
-        their commands, at the cost of moving the model's command on every
-        transient (pass it back to `augment` to apply it).
+    following_integral : dict or None
+        ``{i: gain}``, the `create_adaptive_loop` ``following_integral``
+        applied where no control reaches the integrated states directly
+        (see `augment`'s Notes), else None.
     step : float
         An RK4 step for the loop, in the model's unit of time: a tenth of
         its fastest designed time constant ``1 / Ka``, and no longer than
@@ -103,7 +101,7 @@ class Design:
     slack_poles: object
     lines: tuple
     step: float = None
-    plant_integral: dict = None
+    following_integral: dict = None
 
     def __str__(self):
         return "\n".join(self.lines)
@@ -216,11 +214,55 @@ def _follow_slack(A, B, follow):
     return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
 
 
+def _following_gains(A, B, C, K, follow, settle=0.0):
+    """``(gains (m, k), poles, rate)`` of an integral of the following
+    error on the `follow` states, ``zf' = e_f``, its ``-gains zf`` added to
+    the control the solve inverts, or the reason there is none (a str).
+
+    Linearised with the networks converged, the solve holds ``l^T e' =
+    -K l^T e`` (``l`` spanning ``null(C^T)``): ``u = -(l^T B)^-1 l^T (K +
+    A) e + w`` on ``e' = A e + B u``.  At rest ``e_f = c w``, so the gains
+    ``c^+ r`` set ``zf``'s rate to about ``r``.  The ``r`` taken is the
+    smallest on a grid up to that loop's slowest rate whose loop with the
+    integral decays at `settle` (the nominal loop's slowest rate: the
+    plant settles as fast as the model), else the one whose loop decays
+    fastest."""
+    n, k = A.shape[0], len(follow)
+    l = scipy.linalg.null_space(C.T)
+    lB = l.T @ B
+    if np.linalg.cond(lB) > 1e8:
+        return "[g0 C] is singular at the region's centre"
+    loop = A - B @ np.linalg.solve(lB, l.T @ (K * np.eye(n) + A))
+    own = np.linalg.eigvals(loop)
+    if np.max(own.real) >= 0:
+        return (f"the following error's linearisation is not stable "
+                f"(poles {np.array2string(own.real, precision=3)})")
+    E = np.eye(n)[list(follow)]
+    c = -E @ np.linalg.solve(loop, B)
+    if np.linalg.matrix_rank(c, tol=1e-9 * max(np.abs(c).max(), 1e-300)) \
+            < k:
+        return (f"the controls cannot move {_named(follow)} at rest "
+                f"independently")
+    best = None
+    for rate in float(np.min(np.abs(own.real))) * np.geomspace(0.01, 1, 41):
+        gains = np.linalg.pinv(c) * rate
+        poles = np.linalg.eigvals(np.block([[loop, -B @ gains],
+                                            [E, np.zeros((k, k))]]))
+        decay = -float(np.max(poles.real))
+        if decay >= settle > 0:
+            return gains, poles, rate
+        if best is None or decay > best[0]:
+            best = (decay, gains, poles, rate)
+    if best[0] <= 0:
+        return "no gain makes it stable"
+    return best[1:]
+
+
 @dataclass(frozen=True)
 class _Rates:
     """The nominal closed loop's rates at a few times of its run: per time,
     the fastest ``|Re|`` of the modes that move the followed states (`K`),
-    the slowest ``|Re|`` of all (the plant integral) and the fastest
+    the slowest ``|Re|`` of all (the following integral) and the fastest
     ``|lambda|`` of all (the step)."""
 
     fastest: np.ndarray
@@ -376,13 +418,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       sigma-modification leaks the weights towards zero and so leaves an
       offset of about ``sigma |W|`` on held commands (1.3e-8 g/L on a
       bioreactor's biomass, 3e-15 without).
-    - A plant integral (``plant_integral``) is offered, not applied, where
-      the integrated states do not shape the slack (no control reaches
-      them directly): an integrator of the plant's own error ``x_i - xd_i``
-      at half the nominal loop's slowest pole rate, which moves the
-      nominal controller's command so that the plant, not only the model,
-      settles on it (``loop.design.plant_integral``; it moves the command
-      on every transient too).
+    - A following integral (``following_integral``) where the integrated
+      states do not shape the slack (no control reaches them directly): at
+      rest the loop holds only ``l^T (X - Xn) = 0``, ``l`` orthogonal to
+      ``C``, so a mismatch no network learns (a softer joint) leaves the
+      plant off the model there.  ``zf' = x_i - xn_i``, its ``-gain zf``
+      added to the control the solve inverts, holds it on the model.  Its
+      gain is the smallest with which the following error's linearisation
+      (the networks converged) still settles at the nominal loop's slowest
+      rate (the plant settles as fast as the model), else the one with
+      which it settles fastest; the model and its command are untouched.  ``loop.design.following_integral``
+      holds the gains.
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
       ``g0`` invertible on their rows and the others' zero dynamics
@@ -576,7 +622,6 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
 
     # gains from the nominal loop's rates (no unit of time assumed)
     rates = _rates(nominal, run, n, follow, region.x_scale, params)
-    slowest = None if rates is None else rates.slowest
     if K is None:
         K = float(np.median(rates.fastest)) if rates is not None else 1.0
         among = "" if len(follow) == n else \
@@ -682,30 +727,43 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"step: RK4 steps of at most {step:.3g} "
                      f"(nac.simulate(loop.sys, ...) takes it unless given "
                      f"another)")
-    suggested = None
-    if integrated and n > m and shaped is None and \
-            'plant_integral' not in options and slowest is not None:
+    split = split_model(nominal_model, slack=C, u0=u0)
+    held = None
+    if integrated and n > m and shaped is None and not (
+            {'plant_integral', 'following_integral'} & set(options)):
         # the control reaches the integrated states only through the
         # plant's dynamics: the nominal controller's integrator holds the
-        # model there, not the plant, which can keep an offset (a flexible
-        # joint's link: 0.028 rad).  A plant integral removes it but moves
-        # the model's command on every transient (a ship's heading followed
-        # 6.1 deg off the nominal run with it, 0.20 deg without): offered,
-        # not applied
-        commands = command_inputs(nominal_model, nominal_controller)
-        rate = 0.5 * float(np.median(slowest))
-        suggested = {i: rate for i in follow if i in commands} or None
-        if suggested:
+        # model there, and the plant can rest off it (a flexible joint's
+        # link: 0.028 rad), since at rest the loop holds only l^T e = 0
+        # with l orthogonal to C
+        settle = 0.0 if rates is None else float(np.median(rates.slowest))
+        held = _following_gains(
+            np.asarray(nominal_model.linearize(region.x_centre, u0,
+                                               params=p).A),
+            np.asarray(g0(0.0, region.x_centre, p), dtype=float),
+            np.asarray(split.G(0.0, region.x_centre, p),
+                       dtype=float)[:, m:], K, follow, settle)
+        if isinstance(held, str):
+            lines.append(f"following integral: none ({held})")
+            held = None
+        else:
+            gains, poles, rate = held
+            held = {i: gains[:, k] if m > 1 else float(gains[0, k])
+                    for k, i in enumerate(follow)}
+            options['following_integral'] = held
+            decay = -float(np.max(poles.real))
             lines.append(
-                f"plant integral: not applied.  No control reaches "
-                f"{_named(sorted(suggested))} directly, so the nominal "
-                f"controller's integrator holds the model there, not the "
-                f"plant, which may keep an offset (nac.following_report of a "
-                f"run on a held command shows whether it does); "
-                f"plant_integral=loop.design.plant_integral "
-                f"(rate {rate:.3g}, half the nominal loop's slowest pole "
-                f"rate) removes it, and moves the model's command on every "
-                f"transient")
+                f"following integral: zf' = x - xn on {_named(follow)}, its "
+                f"-gain zf added to the control the solve inverts (gain "
+                f"{np.array2string(gains, precision=3)}): no control reaches "
+                f"{_named(follow)} directly, so without it the plant may "
+                f"rest off the model there.  The following error then "
+                f"settles at rate {decay:.3g} (poles "
+                f"{np.array2string(np.sort(poles.real), precision=3)}), "
+                + (f"the smallest gain for the nominal loop's slowest rate "
+                   f"{settle:.3g}" if decay >= settle else
+                   f"the fastest any gain gives (the nominal loop's slowest "
+                   f"rate is {settle:.3g})"))
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,
@@ -716,7 +774,6 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                      "D its derivative at the region's centre")
     if m > n:
         options.setdefault('allocation', 'min-norm')
-    split = split_model(nominal_model, slack=C, u0=u0)
     if n > m:
         options.setdefault('virtual_slack', True)
     loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
@@ -725,4 +782,4 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     loop.sys.design_step = step         # nac.simulate's default step
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,
                                        gamma, slack_poles, tuple(lines),
-                                       step, suggested))
+                                       step, held))

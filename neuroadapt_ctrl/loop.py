@@ -477,6 +477,39 @@ def _plant_integrator(plant_integral, nominal_model, nominal_controller,
     return block, {i: commands[i] for i in held}
 
 
+def _following_integrator(following_integral, n, m, dt):
+    """The block of `following_integral` (None without one): states
+    ``zf[i]' = x_i - xn_i``, outputs ``w[j] = -sum_i gain_ij zf[i]``."""
+    if following_integral is None:
+        return None
+    if not isinstance(following_integral, dict) or not following_integral:
+        raise ct.ControlArgument(
+            f"following_integral: expected a dict {{state index: gain (one "
+            f"per control)}}, got {following_integral!r}")
+    held, gains = [], []
+    for i, gain in sorted(following_integral.items(), key=lambda kv: kv[0]):
+        if not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+            raise ct.ControlArgument(
+                f"following_integral: expected state indices in [0, {n}), "
+                f"got {i!r}")
+        gain = as_finite_array(gain, f"following_integral[{i}]")
+        if gain.size == 1 and m > 1:    # one gain for every control
+            gain = np.full(m, float(gain.flat[0]))
+        gains.append(as_finite_array(gain.ravel() if gain.size == m
+                                     else gain, f"following_integral[{i}]",
+                                     (m,)))
+        held.append(int(i))
+    k = len(held)
+    block = ct.ss(np.zeros((k, k)), np.hstack([np.eye(k), -np.eye(k)]),
+                  -np.array(gains).T, np.zeros((m, 2 * k)),
+                  inputs=[f"x[{i}]" for i in held]
+                  + [f"xn[{i}]" for i in held],
+                  outputs=[f"w[{j}]" for j in range(m)],
+                  states=[f"zf[{i}]" for i in held],
+                  name='following_integral')
+    return block if dt is None else exact_hold(block, dt)
+
+
 def outputs_of_blocks(blocks):
     """Every output label of the blocks."""
     return {label for block in blocks for label in block.output_labels}
@@ -490,7 +523,7 @@ def create_adaptive_loop(
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
         dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
-        plant_integral=None, name='adaptive_loop'):
+        plant_integral=None, following_integral=None, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -596,6 +629,16 @@ def create_adaptive_loop(
         ``rate`` in the model's unit of time, slower than the loop.  The
         nominal controller must have a command input for ``x[i]``
         (``xd[i]`` of ``ct.create_statefbk_iosystem``).
+    following_integral : dict, optional
+        ``{i: gain}``: hold the plant on the nominal model in ``x[i]`` at a
+        steady state with an integrator of the following error,
+        ``zf' = x_i - xn_i``, whose ``-gain zf`` (one gain per control) is
+        added to the nominal control the solve inverts (a block
+        ``following_integral``, states ``zf[i]``); the nominal model and its
+        command are untouched.  For a state the control reaches only
+        through the plant's dynamics, where a mismatch the networks cannot
+        learn (a softer joint) leaves the plant off the model at rest.
+        ``augment`` computes the gains from the loop's linearisation.
     name : str
         Name of the closed loop.
 
@@ -788,11 +831,13 @@ def create_adaptive_loop(
         law = sampled_euler(law, dt, dt)
     integrator, commands = _plant_integrator(plant_integral, given[1],
                                              given_controller, dt)
+    following = _following_integrator(following_integral, n, m, dt)
     blocks = [plant, nominal_model, nominal_controller, controller,
               approximate, law] + ([reference] if reference is not None else []) \
         + ([sensor] if sensor is not None else []) \
         + ([actuator] if actuator is not None else []) \
-        + ([integrator] if integrator is not None else [])
+        + ([integrator] if integrator is not None else []) \
+        + ([following] if following is not None else [])
     names = [sys.name for sys in blocks]
     # the controller sees every key, once per simulation: it names a dotted
     # one no block owns, and a flat one that reaches no block
@@ -842,13 +887,24 @@ def create_adaptive_loop(
         if hedging:
             connections += [[f"{N}.hedge[{i}]", f"{actuator.name}.hedge[{i}]"]
                             for i in range(n)]
+    # the integral of the following error adds to the control the solve
+    # inverts, not to the nominal model's
+    extra = [] if following is None else \
+        [[f"{following.name}.w[{j}]"] for j in range(m)]
     for j in range(m):
         uj = f"u[{j}]"
         connections += [[f"{P}.{pu[j]}", applied[j]],
                         [f"{A}.{uj}", applied[j]],
                         [f"{L}.{uj}", f"{C}.{uj}"],
                         [f"{N}.{nu[j]}", f"{NC}.{control_outputs[j]}"],
-                        [f"{C}.un[{j}]", f"{NC}.{control_outputs[j]}"]]
+                        [f"{C}.un[{j}]", f"{NC}.{control_outputs[j]}"]
+                        + (extra[j] if extra else [])]
+    if following is not None:
+        for label in following.input_labels:
+            i = int(label[label.index('[') + 1:-1])
+            connections.append([f"{following.name}.{label}",
+                                measured[i] if label.startswith('x[')
+                                else f"{N}.{nx[i]}"])
     for k in range(ns):
         connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
                         [f"{L}.us[{k}]", f"{C}.us[{k}]"]]

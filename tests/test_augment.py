@@ -9,6 +9,7 @@ import scipy.optimize
 import control as ct
 
 import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.augmentation import _following_gains
 from neuroadapt_ctrl.loop import command_inputs
 from neuroadapt_ctrl.systems import van_der_pol as vdp
 
@@ -492,13 +493,47 @@ def test_a_plant_integral_needs_a_command_and_a_rate():
                                  plant_integral={0: 1.0})
 
 
+def test_the_following_integral_of_a_double_integrator_by_hand():
+    # x1' = x2, x2' = u; C = (1, -2) so l = (2, 1): the solve holds
+    # 2 e1 + e2 on -K, so e' = [[0, 1], [-2K, -2 - K]] e + B w, with poles
+    # -K and -2, and at rest e1 = w / (2K): the gain that sets zf' = e1 at
+    # the rate r is 2 K r, and the loop with it is s^3 + (2 + K) s^2 +
+    # 2K s + 2K r
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0], [-2.0]])
+
+    def decay(K, r):
+        return -np.roots([1.0, 2 + K, 2 * K, 2 * K * r]).real.max()
+
+    for K in (0.5, 1.0, 8.0):
+        for settle in (0.05, 0.2):
+            gains, poles, rate = _following_gains(A, B, C, K, (0,), settle)
+            assert gains[0, 0] == pytest.approx(2 * K * rate, rel=1e-9)
+            np.testing.assert_allclose(
+                np.sort_complex(poles), np.sort_complex(
+                    np.roots([1.0, 2 + K, 2 * K, 2 * K * rate])), rtol=1e-9)
+            # the smallest rate of the grid (a ratio of 100^(1/40)) that
+            # settles at `settle`
+            assert decay(K, rate) >= settle > decay(K, rate / 100 ** 0.025)
+    # too fast a settling asked: the fastest the integral allows
+    gains, poles, rate = _following_gains(A, B, C, 1.0, (0,), 10.0)
+    rates = np.geomspace(0.01, 1, 41)
+    assert decay(1.0, rate) == pytest.approx(
+        max(decay(1.0, r) for r in rates), rel=1e-9)
+    # a slack that leaves the control no grip at rest: the reason, named
+    assert "singular" in _following_gains(A, B, np.array([[0.0], [1.0]]),
+                                          1.0, (0,))
+
+
 @pytest.mark.slow
-def test_a_link_behind_a_soft_joint_holds_its_command_with_the_plant_integral():
+def test_a_link_behind_a_soft_joint_holds_its_command():
     # the control reaches the motor only; the link angle follows through
     # the spring.  The nominal controller's integrator holds the model's
-    # link: the plant's link keeps an offset (the softer spring needs more
-    # twist, and the loop splits the error between the two angles); the
-    # plant integral the design offers settles the link on its command
+    # link; at rest the loop holds only l^T e = 0, so the plant's link
+    # would keep an offset (the softer spring needs more twist).  The
+    # following integral the design applies settles it on the model, and
+    # leaves the model's run as it was
     plant, model, controller = flexible_joint()
     q1 = 0.5
     q2 = q1 + 10.0 * math.sin(q1) / 100.0       # the model's equilibrium
@@ -507,21 +542,71 @@ def test_a_link_behind_a_soft_joint_holds_its_command_with_the_plant_integral():
                 np.array([10.0 * math.sin(q1)]), T)
     x0 = [0.2, 0.0, 0.2, 0.0]
     loop = nac.augment(plant, model, controller, x0, T, U)
-    assert 'plant integral: not applied' in str(loop.design)
-    assert 'plant_integral' not in [s.name for s in loop.diagram.syslist]
+    assert 'following integral: zf\' = x - xn on x[0]' in str(loop.design)
+    assert set(loop.design.following_integral) == {0}
+    assert 'following_integral' in [s.name for s in loop.diagram.syslist]
     resp = run(loop, x0, T, U, 0.005)
-    kept = abs(nac.signal(resp, 'x[0]')[-1] - q1)
-    # the design's note: following_report of the held command shows it
-    assert not nac.following_report(resp, loop, warn=False).followed[0]
+    offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
+    assert nac.following_report(resp, loop, warn=False).ok
+    # without it (following_integral=None): the offset
+    bare = nac.augment(plant, model, controller, x0, T, U,
+                       following_integral=None)
+    assert 'following_integral' not in [s.name
+                                        for s in bare.diagram.syslist]
+    kept = run(bare, x0, T, U, 0.005)
+    assert not nac.following_report(kept, bare, warn=False).followed[0]
+    assert abs(nac.signal(kept, 'x[0]')[-1] - q1) > 0.01   # rad: an offset
+    assert offset < 1e-9                                   # rad: settled
+    # the model is untouched: its run is the same with and without
+    np.testing.assert_allclose(nac.signals(resp, 'xn'),
+                               nac.signals(kept, 'xn'), rtol=0, atol=1e-12)
+    # and the transient is not worse (the integral is ten times slower
+    # than the following error): the largest |x - xn| of the run
+    transient = [np.abs(nac.signals(r, 'x') - nac.signals(r, 'xn')).max(
+        axis=1) for r in (resp, kept)]
+    assert np.all(transient[0] <= 1.1 * transient[1]), transient
+
+
+@pytest.mark.slow
+def test_a_plant_integral_given_holds_the_link_on_its_command():
+    # the plant integral moves the nominal controller's command instead
+    plant, model, controller = flexible_joint()
+    q1 = 0.5
+    q2 = q1 + 10.0 * math.sin(q1) / 100.0
+    T = np.arange(0.0, 40.0 + 1e-9, 0.01)
+    U = held_at(np.array([q1, 0.0, q2, 0.0]),
+                np.array([10.0 * math.sin(q1)]), T)
+    x0 = [0.2, 0.0, 0.2, 0.0]
     held = nac.augment(plant, model, controller, x0, T, U,
-                       plant_integral=loop.design.plant_integral)
+                       plant_integral={0: 0.344})
+    assert 'following integral' not in str(held.design)
     resp = run(held, x0, T, U, 0.005)
     offset = abs(nac.signal(resp, 'x[0]')[-1] - q1)
     notes = nac.following_report(resp, held, warn=False).notes
     assert any(note.startswith("xn is the nominal model under a command "
                                "the plant integral moves") for note in notes)
-    assert kept > 0.01                          # rad: a steady offset
     assert offset < 1e-6                        # rad: settled on q1
+
+
+def test_a_following_integral_is_checked_when_given():
+    plant, model, controller = flexible_joint()
+    split = nac.split_model(model, slack=nac.design_slack(model).C)
+    build = (plant, model, controller, nac.ChannelNetworks(
+        nac.KroneckerBasis(x={0: 'trig'}), nstates=4))
+    with pytest.raises(ct.ControlArgument, match=r"following_integral: "
+                       r"expected state indices in \[0, 4\), got 4"):
+        nac.create_adaptive_loop(*build, split=split,
+                                 following_integral={4: 1.0})
+    with pytest.raises(ct.ControlArgument, match=r"following_integral: "
+                       r"expected a dict"):
+        nac.create_adaptive_loop(*build, split=split, following_integral=[0])
+    with pytest.raises(ct.ControlArgument,
+                       match=r"following_integral\[0\]: expected a numeric"):
+        nac.create_adaptive_loop(*build, split=split,
+                                 following_integral={0: 'fast'})
+    with pytest.raises(ct.ControlDimension, match=r"following_integral\[0\]"):
+        nac.create_adaptive_loop(*build, split=split,
+                                 following_integral={0: [1.0, 2.0]})
 
 
 def test_the_learned_uncertainty_of_a_virtual_slack_is_dhat_alone():
