@@ -567,6 +567,56 @@ def test_a_link_behind_a_soft_joint_holds_its_command():
     assert np.all(transient[0] <= 1.1 * transient[1]), transient
 
 
+def norrbin_ship():
+    """A ship's heading (rad, rad/s, rudder rad): Norrbin's model, the
+    plant's gain 30 % lower and time constant 40 % longer, with a yaw
+    moment; an integral-action LQR on the heading.  Returns plant, model,
+    controller and a 20 degree turn at t = 50 s held to 600 s."""
+    def ship(t, x, u, p):
+        return np.array([x[1], (p[0] * u[0] - x[1] - p[2] * x[1] ** 3
+                                + p[3]) / p[1]])
+
+    def system(params, x, u, name):
+        return nac.compilable_system(
+            ship, params=params, states=[f'{x}[{i}]' for i in range(2)],
+            inputs=[f'{u}[0]'], outputs=[f'{x}[{i}]' for i in range(2)],
+            name=name)
+
+    model = system(dict(K=0.1, T=20.0, n3=30.0, b=0.0), 'xn', 'un',
+                   'nominal_model')
+    plant = system(dict(K=0.07, T=28.0, n3=30.0, b=0.002), 'x', 'u', 'plant')
+    deg = math.pi / 180
+    Ci = np.array([[1.0, 0.0]])
+    Q = np.diag([1 / (5 * deg) ** 2, 1 / (0.5 * deg) ** 2,
+                 0.01 / (5 * deg) ** 2])
+    Kg, _, _ = ct.lqr(model.linearize(np.zeros(2), [0.0]), Q,
+                      np.array([[1 / (20 * deg) ** 2]]), integral_action=Ci)
+    controller, _ = ct.create_statefbk_iosystem(model, Kg, integral_action=Ci)
+    T = np.linspace(0, 600, 6001)
+    U = np.zeros((3, T.size))
+    U[0, T >= 50] = 20 * deg
+    return plant, model, controller, T, U
+
+
+@pytest.mark.slow
+def test_the_following_integral_keeps_a_turn_as_it_was():
+    # the rudder reaches the yaw rate only: the heading gets the following
+    # integral; in the turn the heading follows as closely as without it,
+    # and settles on the command
+    plant, model, controller, T, U = norrbin_ship()
+    loop = nac.augment(plant, model, controller, [0.0, 0.0], T, U)
+    assert set(loop.design.following_integral) == {0}
+    bare = nac.augment(plant, model, controller, [0.0, 0.0], T, U,
+                       following_integral=None)
+    turn = (T > 50) & (T < 150)
+    runs = [run(sys, [0.0, 0.0], T, U, sys.design.step) for sys in (loop,
+                                                                   bare)]
+    err = [np.abs(nac.signal(r, 'x[0]') - nac.signal(r, 'xn[0]'))[turn].max()
+           for r in runs]
+    assert err[0] <= 1.01 * err[1], err
+    assert abs(nac.signal(runs[0], 'x[0]')[-1] - U[0, -1]) < 1e-9   # rad
+
+
 @pytest.mark.slow
 def test_a_plant_integral_given_holds_the_link_on_its_command():
     # the plant integral moves the nominal controller's command instead
