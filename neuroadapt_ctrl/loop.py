@@ -28,8 +28,9 @@ from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
 from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
-from .sampled import (check_period, exact_hold, sampled_block,
-                      sampled_euler, zoh_step)
+from .sampled import (WEIGHT_STEPS, check_learning_rate, check_period,
+                      exact_hold, sampled_block, sampled_euler, sampled_law,
+                      zoh_step)
 from .slack import score_slack
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
@@ -186,9 +187,11 @@ adaptive_law : NonlinearIOSystem
             as_finite_array(xd0, 'xd0', (n,)),
             self.approximate.name: x0 if xa0 is None else
             as_finite_array(xa0, 'xa0', (n,)),
-            self.adaptive_law.name: np.zeros(self.networks.nweights)
-            if W0 is None else as_finite_array(
-                W0, 'W0', (self.networks.nweights,)),
+            self.adaptive_law.name: _law_state(
+                self.adaptive_law, np.zeros(self.networks.nweights)
+                if W0 is None else as_finite_array(
+                    W0, 'W0', (self.networks.nweights,)),
+                x0, x0 if xa0 is None else xa0),
         }
         return _stacked_states(self._blocks, given, others, 'initial_state')
 
@@ -230,6 +233,18 @@ adaptive_law : NonlinearIOSystem
         state[start:start + nw] = np.zeros(nw) if W is None else \
             as_finite_array(W, 'W', (nw,))
         return state
+
+
+def _law_state(law, W0, x0, xa0):
+    """The adaptive law's initial state: the weights, and for a sampled
+    law that keeps the inputs of the last sample (`ErrorAfterStep`) those
+    inputs, ``x`` and ``xa`` at their initial values, the others zero."""
+    if law.nstates == W0.size:
+        return W0
+    n = x0.size
+    last = np.zeros(law.ninputs)
+    last[:n], last[n:2 * n] = x0, xa0
+    return np.concatenate([W0, last])
 
 
 def _stacked_states(blocks, given, others, caller):
@@ -523,7 +538,8 @@ def create_adaptive_loop(
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
         dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
-        plant_integral=None, following_integral=None, name='adaptive_loop'):
+        plant_integral=None, following_integral=None,
+        weight_step='semi-implicit', name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -604,6 +620,12 @@ def create_adaptive_loop(
     substeps : int
         With `dt`: RK4 steps per sample that integrate the plant, the
         nominal model and other continuous blocks with states.
+    weight_step : {'semi-implicit', 'euler'}
+        With `dt`: the weights' sample step.  ``'semi-implicit'`` (default)
+        steps with the features of the previous sample and the training
+        error they produced, now: stable for ``gamma |Phi|^2 dt^2 < 2 (2 -
+        Ka dt)``; ``'euler'``, forward Euler on the previous sample alone,
+        only for ``gamma |Phi|^2 dt < Ka`` (see `neuroadapt_ctrl.sampled`).
     virtual_slack : bool
         Keep the slack term ``C Us`` out of the approximate system, so the
         networks learn the plant's uncertainty alone (see
@@ -739,6 +761,7 @@ def create_adaptive_loop(
     if dt is not None:
         dt = check_period(dt)
     substeps = positive_int(substeps, 'substeps')
+    choice(weight_step, 'weight_step', WEIGHT_STEPS)
     if dt is not None:
         # linear user blocks that only compute take their exact hold
         nominal_controller, reference, sensor = (
@@ -828,7 +851,9 @@ def create_adaptive_loop(
                     (reference, 'reference'), (sensor, 'sensor'),
                     (actuator, 'actuator'), (controller, 'controller')))
         approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
-        law = sampled_euler(law, dt, dt)
+        check_learning_rate(networks, m, ns, law.params['nac_gamma'], Ka, dt,
+                            weight_step)
+        law = sampled_law(law, dt, weight_step, n)
     integrator, commands = _plant_integrator(plant_integral, given[1],
                                              given_controller, dt)
     following = _following_integrator(following_integral, n, m, dt)

@@ -15,11 +15,21 @@ discrete with period ``h``:
   discretisation: with its inputs held, ``Xa' = q - Xa`` (``q`` the held
   ``f0 + g0 U + C Us + dhat + X``) is linear in ``Xa`` with Jacobian
   ``-I``, so ``Xa+ = Xa + (1 - exp(-h)) Xa'``, one evaluation;
-- the adaptive law is updated by forward Euler, ``W+ = W + h W'``.  Its
-  exact hold discretisation differs by the factor ``(1 - exp(-a h)) /
-  (a h)`` with ``a = gamma sigma`` (1e-5 in the paper's designs: equal to
-  1e-7), and has no closed form under projection, so Euler is the method.
+- the adaptive law takes a semi-implicit step (`ErrorAfterStep`): the
+  weights of sample ``j`` are ``W_j = W_{j-1} + h W'`` with the features of
+  sample ``j - 1`` and the training error they produced, at sample ``j``
+  (forward Euler, ``weight_step='euler'``, takes both at ``j - 1``).  Per
+  direction of the features, the training error ``e`` and the weight error
+  ``w`` obey ``e_j = (1 - Ka h) e_{j-1} - h w_{j-1}`` and the step
+  ``w_j = w_{j-1} + h gamma |Phi|^2 e``: with ``e`` of sample ``j`` the map
+  keeps ``det = 1 - Ka h`` and is stable for ``gamma |Phi|^2 h^2 < 2 (2 -
+  Ka h)``; with ``e_{j-1}`` (Euler) ``det = 1 - Ka h + gamma |Phi|^2 h^2``,
+  stable only for ``gamma |Phi|^2 h < Ka`` (`stable_learning_rate`).  The
+  controller has the error of sample ``j`` before it solves, so the step
+  is causal.
 """
+
+import warnings
 
 import numpy as np
 import control as ct
@@ -29,6 +39,9 @@ from ._validation import _short, positive_float, positive_int
 from .integrators import rk4_step
 
 __all__ = []
+
+#: The adaptive law's sample steps (`sampled_law`)
+WEIGHT_STEPS = ('semi-implicit', 'euler')
 
 
 def check_period(dt):
@@ -68,6 +81,92 @@ class EulerStep:
     def __call__(self, t, x, u, params):
         return x + self.step * np.asarray(self.fun(t, x, u, params),
                                           dtype=float)
+
+
+class ErrorAfterStep:
+    """The adaptive law's semi-implicit sample step.
+
+    Its state is the weights ``W_{j-1}`` and the law's inputs of sample
+    ``j - 1`` (``x, xa, u, us, ...``).  At sample ``j`` it outputs ``W_j =
+    W_{j-1} + h rate(W_{j-1}, inputs)``, `rate` the law's own update
+    function on the inputs of sample ``j - 1`` with their ``xa`` moved so
+    that ``x - xa`` is the training error of sample ``j``; it then stores
+    ``W_j`` and the inputs of sample ``j``.
+    """
+
+    def __init__(self, rate, dt, nw, n):
+        self.rate, self.dt, self.nw, self.n = rate, dt, nw, n
+
+    def output(self, t, state, u, params):
+        nw, n = self.nw, self.n
+        state, u = np.asarray(state, dtype=float), np.asarray(u, dtype=float)
+        W, inputs = state[:nw], state[nw:].copy()
+        inputs[n:2 * n] = inputs[:n] - (u[:n] - u[n:2 * n])
+        return W + self.dt * np.asarray(
+            self.rate(t - self.dt, W, inputs, params), dtype=float)
+
+    def update(self, t, state, u, params):
+        return np.concatenate([self.output(t, state, u, params),
+                               np.asarray(u, dtype=float)])
+
+
+def sampled_law(law, dt, weight_step, n):
+    """The adaptive law `law` of `n` states sampled at `dt`:
+    `ErrorAfterStep` (``weight_step='semi-implicit'``) or forward Euler
+    (``'euler'``)."""
+    if weight_step == 'euler':
+        return sampled_euler(law, dt, dt)
+    step = ErrorAfterStep(law.updfcn, dt, law.nstates, n)
+    new = ct.nlsys(
+        step.update, step.output, inputs=law.input_labels,
+        outputs=law.output_labels,
+        states=list(law.state_labels)
+        + [f"last_{label}" for label in law.input_labels],
+        name=law.name, dt=dt, params=law.params)
+    for key, value in vars(law).items():
+        vars(new).setdefault(key, value)
+    return new
+
+
+def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
+    """The largest ``gamma`` of a sampled loop's linearised learning.
+
+    Per direction of the features, with ``|Phi|^2 = size``: ``gamma size
+    h^2 < 2 (2 - Ka h)`` for the semi-implicit step, ``gamma size h < Ka``
+    for forward Euler (see the module's notes), ``h = dt``.
+    """
+    if weight_step == 'euler':
+        return Ka / (size * dt)
+    return 2.0 * (2.0 - Ka * dt) / (size * dt ** 2)
+
+
+def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
+    """Warn, with the numbers, where a channel's ``gamma`` is beyond
+    `stable_learning_rate` at `dt`, with ``|Phi|^2`` at ``X = 0``, ``U =
+    0``, ``Us = 0`` (the loop has no other point to read at construction).
+    """
+    gamma = np.broadcast_to(np.asarray(gamma, dtype=float),
+                            (networks.nstates,))
+    for i, basis in enumerate(networks.bases):
+        if basis is None:
+            continue
+        phi = basis(np.zeros(networks.nstates), u=np.zeros(m),
+                    us=np.zeros(ns))
+        size = float(phi @ phi)
+        if size == 0:
+            continue
+        bound = stable_learning_rate(dt, Ka, size, weight_step)
+        if gamma[i] > bound:
+            better = "" if weight_step != 'euler' else (
+                f", or weight_step='semi-implicit' (stable up to "
+                f"{stable_learning_rate(dt, Ka, size):.3g})")
+            warnings.warn(
+                f"gamma: {gamma[i]:.3g} on x[{i}] is beyond the stable "
+                f"learning rate {bound:.3g} of the {weight_step} weight step "
+                f"at dt = {dt:g} (|Phi|^2 = {size:.3g} at X = 0, Ka = "
+                f"{Ka:g}): the weights oscillate and grow from sample to "
+                f"sample; a gamma below {bound:.3g}{better}", UserWarning,
+                stacklevel=3)
 
 
 def _rebuilt(sys, update, dt):

@@ -1,6 +1,8 @@
 """Sampled-data loops (create_adaptive_loop(dt=...)): exact holds,
 convergence to the continuous loop, bad periods."""
 
+import warnings
+
 import numpy as np
 import pytest
 import control as ct
@@ -64,7 +66,7 @@ def test_approximate_system_takes_its_exact_hold_step():
 def test_adaptive_law_takes_an_euler_step():
     h = 0.05
     loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, sigma=0.0,
-                                    dt=h)
+                                    dt=h, weight_step='euler')
     W = np.array([0.1, 0.2, 0.3])
     # x = 0, xa = -1 (e = 1), u = 0, the solve converged (status 0):
     # W' = 2 * [1, sin 0, cos 0]
@@ -74,6 +76,84 @@ def test_adaptive_law_takes_an_euler_step():
                                rtol=1e-14)
     # a failed solve (status 1) holds the weights
     np.testing.assert_array_equal(law.dynamics(0.0, W, [0, -1, 0, 1]), W)
+
+
+def test_adaptive_law_steps_with_the_last_features_and_the_error_now():
+    h = 0.05
+    loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, sigma=0.0,
+                                    dt=h)
+    law = loop.adaptive_law
+    assert law.state_labels[3:] == ['last_x[0]', 'last_xa[0]', 'last_u[0]',
+                                    'last_solver_status']
+    W = np.array([0.1, 0.2, 0.3])
+    # the last sample: x = 0, xa = 0, u = 0, converged; now x = 0.5,
+    # xa = -0.5 (e = 1): W' = 2 * [1, sin 0, cos 0] * 1, the features of
+    # x = 0, not of 0.5
+    state = np.concatenate([W, [0.0, 0.0, 0.0, 0.0]])
+    now = [0.5, -0.5, 0.25, 0.0]
+    W1 = W + h * 2.0 * np.array([1.0, 0.0, 1.0])
+    np.testing.assert_allclose(law.output(0.0, state, now), W1, rtol=1e-14)
+    # it keeps the weights it gave and the inputs of this sample
+    np.testing.assert_allclose(law.dynamics(0.0, state, now),
+                               np.concatenate([W1, now]), rtol=1e-14)
+    # the last solve failed: the weights hold
+    held = np.concatenate([W, [0.0, 0.0, 0.0, 1.0]])
+    np.testing.assert_array_equal(law.output(0.0, held, now), W)
+    # the loop starts with the last inputs at x0, xa0: no step at first
+    x0 = loop.initial_state([0.3])
+    start = x0[-law.nstates:]
+    np.testing.assert_array_equal(start, [0, 0, 0, 0.3, 0.3, 0, 0])
+
+
+def edge_loop(gamma, weight_step, h=0.1):
+    """The scalar loop with gamma, sampled at h: warnings of its
+    construction, the largest |W| and the following error of its last 5 s
+    and the count of failed solves over 30 s."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=gamma,
+                                        sigma=0.0, dt=h,
+                                        weight_step=weight_step)
+    t = h * np.arange(round(30 / h) + 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.FallbackWarning)
+        resp = ct.input_output_response(loop.sys, t, 0,
+                                        loop.initial_state([1.0]))
+    late = t >= t[-1] - 5
+    error = np.abs(nac.signal(resp, 'x[0]') - nac.signal(resp, 'xn[0]'))
+    weights = [k for k, label in enumerate(loop.sys.state_labels)
+               if label.startswith('adaptive_law_W[')]
+    return ([str(w.message) for w in caught if 'gamma:' in str(w.message)],
+            np.abs(resp.states[weights]).max(), error[late].max(),
+            int(np.count_nonzero(nac.signal(resp, 'solver_status'))))
+
+
+def test_the_learning_rate_check_holds_at_its_bound():
+    # trig features on x: |Phi|^2 = 2 at X = 0; Ka = 1, h = 0.1.  The
+    # semi-implicit step is stable for gamma < 2 (2 - Ka h) / (2 h^2) =
+    # 190, Euler for gamma < Ka / (2 h) = 5
+    h = 0.1
+    assert nac.sampled.stable_learning_rate(h, 1.0, 2.0) == \
+        pytest.approx(190.0, rel=1e-12)
+    assert nac.sampled.stable_learning_rate(h, 1.0, 2.0, 'euler') == \
+        pytest.approx(5.0, rel=1e-12)
+    # within: quiet, and it learns
+    warned, W, error, failed = edge_loop(171.0, 'semi-implicit')
+    assert not warned and failed == 0 and error < 1e-6
+    # beyond: the warning gives the bound, and the weights grow
+    warned, W, error, failed = edge_loop(209.0, 'semi-implicit')
+    assert len(warned) == 1 and "gamma: 209 on x[0] is beyond the stable " \
+        "learning rate 190 of the semi-implicit weight step at dt = 0.1" \
+        in warned[0]
+    assert W > 1e3 and failed > 0
+    # Euler beyond its bound: the warning offers the semi-implicit step,
+    # which at the same gamma is quiet and learns
+    warned, W, error_euler, _ = edge_loop(10.0, 'euler')
+    assert len(warned) == 1 and "weight_step='semi-implicit' (stable up " \
+        "to 190)" in warned[0]
+    warned, W, error, failed = edge_loop(10.0, 'semi-implicit')
+    assert not warned and failed == 0 and error < 1e-6
+    assert error < 1e-3 * error_euler
 
 
 def test_every_block_and_the_loop_are_discrete_at_dt():
