@@ -525,6 +525,26 @@ def _following_integrator(following_integral, n, m, dt):
     return block if dt is None else exact_hold(block, dt)
 
 
+def _computation_delay(delay, m, ns, dt):
+    """The block of one sample of computation delay (None for none)."""
+    if isinstance(delay, (bool, np.bool_)) or not isinstance(
+            delay, (int, np.integer)) or delay not in (0, 1):
+        raise ct.ControlArgument(
+            f"delay: expected 0 or 1 (samples of computation delay), got "
+            f"{delay!r}")
+    if not delay:
+        return None
+    if dt is None:
+        raise ct.ControlArgument(
+            "delay: a computation delay is of a sampled loop; give dt (the "
+            "sample period) too")
+    k = m + ns
+    names = labels('u', m) + labels('us', ns)
+    return ct.ss(np.zeros((k, k)), np.eye(k), np.eye(k), np.zeros((k, k)),
+                 dt=dt, inputs=names, outputs=names,
+                 states=[f"sent_{label}" for label in names], name='delay')
+
+
 def outputs_of_blocks(blocks):
     """Every output label of the blocks."""
     return {label for block in blocks for label in block.output_labels}
@@ -539,7 +559,7 @@ def create_adaptive_loop(
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
         dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
         plant_integral=None, following_integral=None,
-        weight_step='semi-implicit', name='adaptive_loop'):
+        weight_step='semi-implicit', delay=0, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -626,6 +646,14 @@ def create_adaptive_loop(
         error they produced, now: stable for ``gamma |Phi|^2 dt^2 < 2 (2 -
         Ka dt)``; ``'euler'``, forward Euler on the previous sample alone,
         only for ``gamma |Phi|^2 dt < Ka`` (see `neuroadapt_ctrl.sampled`).
+    delay : {0, 1}
+        With `dt`: samples of computation delay.  With 1 the controls (and
+        slack controls) computed at a sample are applied from the next
+        one, as on a controller that computes during the sample (a block
+        ``delay``, states the controls in flight, zero at the start unless
+        ``initial_state(..., delay=...)`` gives them); the plant, the
+        approximate system and the adaptive law see them as applied, the
+        loop's ``u`` outputs are the controls as computed.
     virtual_slack : bool
         Keep the slack term ``C Us`` out of the approximate system, so the
         networks learn the plant's uncertainty alone (see
@@ -857,12 +885,14 @@ def create_adaptive_loop(
     integrator, commands = _plant_integrator(plant_integral, given[1],
                                              given_controller, dt)
     following = _following_integrator(following_integral, n, m, dt)
+    delayed = _computation_delay(delay, m, ns, dt)
     blocks = [plant, nominal_model, nominal_controller, controller,
               approximate, law] + ([reference] if reference is not None else []) \
         + ([sensor] if sensor is not None else []) \
         + ([actuator] if actuator is not None else []) \
         + ([integrator] if integrator is not None else []) \
-        + ([following] if following is not None else [])
+        + ([following] if following is not None else []) \
+        + ([delayed] if delayed is not None else [])
     names = [sys.name for sys in blocks]
     # the controller sees every key, once per simulation: it names a dotted
     # one no block owns, and a flat one that reaches no block
@@ -901,11 +931,19 @@ def create_adaptive_loop(
                         [f"{C}.{xai}", f"{A}.{xai}"],
                         [f"{L}.{xai}", f"{A}.{xai}"],
                         [f"{A}.dhat[{i}]", f"{C}.dhat[{i}]"]]
+    # what leaves the controller: its controls now, or with a computation
+    # delay those of the last sample
+    sent = [f"{C}.u[{j}]" for j in range(m)] + \
+        [f"{C}.us[{k}]" for k in range(ns)]
+    if delayed is not None:
+        connections += [[f"{delayed.name}.{label}", source] for label, source
+                        in zip(delayed.input_labels, sent)]
+        sent = [f"{delayed.name}.{label}" for label in delayed.output_labels]
     # the plant and the approximate system get the control as applied
-    applied = [f"{C}.u[{j}]" for j in range(m)] if actuator is None else \
+    applied = sent[:m] if actuator is None else \
         [f"{actuator.name}.ua[{j}]" for j in range(m)]
     if actuator is not None:
-        connections += [[f"{actuator.name}.u[{j}]", f"{C}.u[{j}]"]
+        connections += [[f"{actuator.name}.u[{j}]", sent[j]]
                         for j in range(m)]
         connections += [[f"{actuator.name}.x[{i}]", measured[i]]
                         for i in range(n)]
@@ -920,7 +958,7 @@ def create_adaptive_loop(
         uj = f"u[{j}]"
         connections += [[f"{P}.{pu[j]}", applied[j]],
                         [f"{A}.{uj}", applied[j]],
-                        [f"{L}.{uj}", f"{C}.{uj}"],
+                        [f"{L}.{uj}", sent[j]],
                         [f"{N}.{nu[j]}", f"{NC}.{control_outputs[j]}"],
                         [f"{C}.un[{j}]", f"{NC}.{control_outputs[j]}"]
                         + (extra[j] if extra else [])]
@@ -931,8 +969,8 @@ def create_adaptive_loop(
                                 measured[i] if label.startswith('x[')
                                 else f"{N}.{nx[i]}"])
     for k in range(ns):
-        connections += [[f"{A}.us[{k}]", f"{C}.us[{k}]"],
-                        [f"{L}.us[{k}]", f"{C}.us[{k}]"]]
+        connections += [[f"{A}.us[{k}]", sent[m + k]],
+                        [f"{L}.us[{k}]", sent[m + k]]]
     if networks.nweights:       # by base name: every W[k] in one entry
         connections.append([f"{C}.W", f"{L}.W"])
     connections += [[f"{A}.{label}", f"{C}.{label}"] for label in

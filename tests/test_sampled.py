@@ -156,6 +156,33 @@ def test_the_learning_rate_check_holds_at_its_bound():
     assert error < 1e-3 * error_euler
 
 
+def test_a_computation_delay_applies_the_last_samples_control():
+    # x' = -x + u + 0.5, u held over the sample: x+ = e^-h x + (1 - e^-h)
+    # (u + 0.5), with u the control computed one sample earlier (zero at
+    # the first); without the delay, the control of the same sample
+    h = 0.1
+    a = np.exp(-h)
+    for delay in (0, 1):
+        loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, dt=h,
+                                        delay=delay)
+        t = h * np.arange(51)
+        resp = ct.input_output_response(loop.sys, t, 0,
+                                        loop.initial_state([1.0]))
+        x, u = nac.signal(resp, 'x[0]'), nac.signal(resp, 'u[0]')
+        applied = np.concatenate([[0.0], u[:-1]]) if delay else u
+        np.testing.assert_allclose(
+            x[1:], a * x[:-1] + (1 - a) * (applied[:-1] + 0.5), rtol=0,
+            atol=1e-8)
+        assert ('delay' in [b.name for b in loop._blocks]) == bool(delay)
+    for bad in (2, True, 0.5, [1]):
+        with pytest.raises(ct.ControlArgument, match=r"delay: expected 0 or "
+                           r"1 \(samples of computation delay\)"):
+            nac.create_adaptive_loop(*scalar_blocks(), dt=h, delay=bad)
+    with pytest.raises(ct.ControlArgument, match=r"delay: a computation "
+                       r"delay is of a sampled loop; give dt"):
+        nac.create_adaptive_loop(*scalar_blocks(), delay=1)
+
+
 def test_every_block_and_the_loop_are_discrete_at_dt():
     loop = vdp.paper_example(dt=0.02).loop
     assert loop.dt == 0.02 and loop.sys.dt == 0.02
