@@ -1,25 +1,33 @@
-"""Where the sampled paper loops go unstable as gamma rises.
+"""Designing for a sample rate: where the sampled paper loops go unstable
+as gamma rises, and what sampling and a computation delay cost.
 
 Each paper example's loop (its design but for the learning rate) run as a
 sampled-data loop, ``create_adaptive_loop(..., dt=h)``: the controller
 solved once per sample and held, the plant integrated over each sample with
-the control held.  On a coarse grid of sample periods ``h`` and learning
-rates ``gamma`` each run is classed
+the control held.
+
+The stability map: on a coarse grid of sample periods ``h`` and learning
+rates ``gamma``, for the semi-implicit weight step (the default) and
+forward Euler, each run is classed
 
 - ``follows``: the following error ``max |X - Xn|`` over the last window
   (Van der Pol: 2 s; double pendulum: the last reference period, 10 s)
   below 0.05;
 - ``bounded``: neither;
-- ``diverged``: ``|X|`` above 10 or the run stopped (the loop overflowed,
-  or the control solve failed: the weights grew until the fixed point no
-  longer contracts).
+- ``diverged``: ``|X|`` above 10, or a control solve failed (the weights
+  grew until the fixed point no longer contracts; the loop then goes on on
+  the safe control, which would hide it).
 
 Per period the boundary is bracketed by the largest gamma that did not
-diverge and the smallest that did; both are printed and drawn.  gamma is
-swept through the ``nac_gamma`` parameter, one loop per period.  A run
-that survives its horizon may still diverge later (the double pendulum at
-dt = 0.05, gamma = 20 stops at 10.85 s): the boundary is the one within the
-horizon.
+diverge and the smallest that did; both are printed and drawn, beside the
+bound of the linearised learning (`nac.sampled.stable_learning_rate`, with
+``|Phi|^2`` at X = 0).  gamma is swept through the ``nac_gamma``
+parameter, one loop per period.  A run that survives its horizon may still
+diverge later: the boundary is the one within the horizon.
+
+The trade-off: at the paper's gamma, the largest following error of the
+run against the sample period, with and without one sample of computation
+delay (``delay=1``), beside the continuous loop's.
 
     python examples/sample_rate.py [--outdir figures] \
         [--examples van_der_pol double_pendulum]
@@ -61,19 +69,22 @@ def classify(case, dt, gamma, tfinal, window):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', RuntimeWarning)
+            warnings.simplefilter('ignore', nac.FallbackWarning)
             resp = ct.input_output_response(case.sys, t, 0, case.X0,
                                             params={'nac_gamma': gamma})
     except nac.ControlSolveError:
         return 'diverged'
     x = nac.signals(resp, 'x')
-    if not np.all(np.isfinite(x)) or np.abs(x).max() > 10:
+    if not np.all(np.isfinite(x)) or np.abs(x).max() > 10 or \
+            np.any(nac.signal(resp, 'solver_status') != 0):
         return 'diverged'
     late = t >= tfinal - window
     error = np.abs(x[:, late] - nac.signals(resp, 'xn')[:, late]).max()
     return 'follows' if error < TOLERANCE else 'bounded'
 
 
-def study(name, periods=None, gammas=None, tfinal=None):
+def study(name, periods=None, gammas=None, tfinal=None,
+          weight_step='semi-implicit'):
     """The class of every (period, gamma) of example `name`."""
     spec = STUDIES[name]
     periods = spec['periods'] if periods is None else periods
@@ -82,7 +93,10 @@ def study(name, periods=None, gammas=None, tfinal=None):
     window = min(spec['window'], tfinal / 2)
     table = {}
     for dt in periods:
-        case = spec['module'].paper_example(dt=dt).adaptive
+        with warnings.catch_warnings():     # the paper's gamma may be
+            warnings.simplefilter('ignore', UserWarning)    # beyond the bound
+            case = spec['module'].paper_example(
+                dt=dt, weight_step=weight_step).adaptive
         for gamma in gammas:
             table[dt, gamma] = classify(case, dt, gamma, tfinal, window)
     return table

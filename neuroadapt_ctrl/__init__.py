@@ -11,7 +11,7 @@ from . import (basis, networks, model, solver, controller, approximate,
                adaptive_law, nominal, reference, loop, analysis, integrators,
                fused, studies, plots, slack, following, actuator, mrac,
                allocation, snac, compiled, fallback, region,
-               augmentation, tuning)
+               augmentation, tuning, sampled)
 from . import simulate as _simulate     # the module; nac.simulate is the function
 from . import compilable as _compilable     # the module; likewise
 from .basis import *            # noqa: F401,F403
@@ -42,6 +42,7 @@ from .fallback import *         # noqa: F401,F403
 from .region import *           # noqa: F401,F403
 from .augmentation import *     # noqa: F401,F403
 from .tuning import *           # noqa: F401,F403
+from .sampled import *          # noqa: F401,F403
 
 __version__ = '0.1.0'
 
@@ -50,5 +51,6 @@ __all__ = [name for module in (basis, networks, model, solver, controller,
                                loop, analysis, integrators, fused, _simulate,
                                studies, plots, slack, following, actuator,
                                mrac, allocation, snac, _compilable, compiled,
-                               fallback, region, augmentation, tuning)
+                               fallback, region, augmentation, tuning,
+                               sampled)
            for name in module.__all__]

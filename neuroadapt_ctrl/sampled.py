@@ -38,7 +38,7 @@ from ._signals import no_states
 from ._validation import _short, positive_float, positive_int
 from .integrators import rk4_step
 
-__all__ = []
+__all__ = ['stable_learning_rate', 'learning_rate_bounds']
 
 #: The adaptive law's sample steps (`sampled_law`)
 WEIGHT_STEPS = ('semi-implicit', 'euler')
@@ -129,44 +129,101 @@ def sampled_law(law, dt, weight_step, n):
 
 
 def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
-    """The largest ``gamma`` of a sampled loop's linearised learning.
+    """The largest stable ``gamma`` of a sampled loop's linearised learning.
 
-    Per direction of the features, with ``|Phi|^2 = size``: ``gamma size
-    h^2 < 2 (2 - Ka h)`` for the semi-implicit step, ``gamma size h < Ka``
-    for forward Euler (see the module's notes), ``h = dt``.
+    Per direction of the features, with ``|Phi|^2 = size`` and ``h = dt``:
+    ``gamma size h^2 < 2 (2 - Ka h)`` for the semi-implicit weight step,
+    ``gamma size h < Ka`` for forward Euler (see `neuroadapt_ctrl.sampled`).
+
+    Parameters
+    ----------
+    dt : float
+        Sample period, in the model's unit of time.
+    Ka : float
+        The approximate system's gain.
+    size : float
+        ``|Phi|^2``, the squared norm of a channel's features.
+    weight_step : {'semi-implicit', 'euler'}
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    Trig features of one state (``|Phi|^2 = 2``), ``Ka = 1``, at 10 Hz:
+
+    >>> import neuroadapt_ctrl as nac
+    >>> round(nac.stable_learning_rate(0.1, 1.0, 2.0), 9)
+    190.0
+    >>> round(nac.stable_learning_rate(0.1, 1.0, 2.0, "euler"), 9)
+    5.0
     """
+    dt = check_period(dt)
+    Ka = positive_float(Ka, 'Ka')
+    size = positive_float(size, 'size')
+    if weight_step not in WEIGHT_STEPS:
+        raise ct.ControlArgument(
+            f"weight_step: expected one of {list(WEIGHT_STEPS)}, got "
+            f"{weight_step!r}")
     if weight_step == 'euler':
         return Ka / (size * dt)
     return 2.0 * (2.0 - Ka * dt) / (size * dt ** 2)
 
 
-def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
-    """Warn, with the numbers, where a channel's ``gamma`` is beyond
-    `stable_learning_rate` at `dt`, with ``|Phi|^2`` at ``X = 0``, ``U =
-    0``, ``Us = 0`` (the loop has no other point to read at construction).
+def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='semi-implicit'):
+    """`stable_learning_rate` of each channel of `networks`.
+
+    ``|Phi|^2`` at ``X = 0``, ``U = 0``, ``Us = 0``; infinite for a channel
+    with no network (or no feature there).
+
+    Parameters
+    ----------
+    networks : ChannelNetworks
+    m, ns : int
+        Controls and slack controls.
+    Ka, dt, weight_step
+        As for `stable_learning_rate`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+
+    Examples
+    --------
+    >>> import neuroadapt_ctrl as nac
+    >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    >>> nac.learning_rate_bounds(nets, 1, 0, 1.0, 0.1).round(9)
+    array([190.])
     """
-    gamma = np.broadcast_to(np.asarray(gamma, dtype=float),
-                            (networks.nstates,))
+    bounds = np.full(networks.nstates, np.inf)
     for i, basis in enumerate(networks.bases):
         if basis is None:
             continue
         phi = basis(np.zeros(networks.nstates), u=np.zeros(m),
                     us=np.zeros(ns))
         size = float(phi @ phi)
-        if size == 0:
-            continue
-        bound = stable_learning_rate(dt, Ka, size, weight_step)
-        if gamma[i] > bound:
-            better = "" if weight_step != 'euler' else (
-                f", or weight_step='semi-implicit' (stable up to "
-                f"{stable_learning_rate(dt, Ka, size):.3g})")
-            warnings.warn(
-                f"gamma: {gamma[i]:.3g} on x[{i}] is beyond the stable "
-                f"learning rate {bound:.3g} of the {weight_step} weight step "
-                f"at dt = {dt:g} (|Phi|^2 = {size:.3g} at X = 0, Ka = "
-                f"{Ka:g}): the weights oscillate and grow from sample to "
-                f"sample; a gamma below {bound:.3g}{better}", UserWarning,
-                stacklevel=3)
+        if size > 0:
+            bounds[i] = stable_learning_rate(dt, Ka, size, weight_step)
+    return bounds
+
+
+def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
+    """Warn, with the numbers, where a channel's ``gamma`` is beyond its
+    `learning_rate_bounds`."""
+    gamma = np.broadcast_to(np.asarray(gamma, dtype=float),
+                            (networks.nstates,))
+    bounds = learning_rate_bounds(networks, m, ns, Ka, dt, weight_step)
+    for i in np.flatnonzero(gamma > bounds):
+        better = "" if weight_step != 'euler' else (
+            f", or weight_step='semi-implicit' (stable up to "
+            f"{learning_rate_bounds(networks, m, ns, Ka, dt)[i]:.3g})")
+        warnings.warn(
+            f"gamma: {gamma[i]:.3g} on x[{i}] is beyond the stable learning "
+            f"rate {bounds[i]:.3g} of the {weight_step} weight step at dt = "
+            f"{dt:g} (Ka = {Ka:g}, |Phi|^2 at X = 0; nac.stable_learning_rate"
+            f"): the weights oscillate and grow from sample to sample; a "
+            f"gamma below {bounds[i]:.3g}{better}", UserWarning, stacklevel=3)
 
 
 def _rebuilt(sys, update, dt):
