@@ -34,6 +34,7 @@ delay (``delay=1``), beside the continuous loop's.
 """
 
 import argparse
+import json
 import pathlib
 import time
 import warnings
@@ -130,35 +131,132 @@ def print_table(name, table, rows, tfinal):
               + f"   {str(ok):>11}   {str(bad):>13}   {edge}")
 
 
-def figure(results, path=None):
-    """One stability map per example; saved to `path` and closed, or left
-    open (for the docs' plot directive).
+def fastest_pole(name):
+    """The largest ``|lambda|`` of the example's continuous adaptive loop
+    (the plant, the model, the following error and the learning),
+    linearised at its initial state."""
+    case = STUDIES[name]['module'].paper_example().adaptive
+    return float(np.abs(np.linalg.eigvals(
+        case.sys.linearize(case.X0, []).A)).max())
 
-    `results` maps an example's name to its table.
+
+def following_error(case, t, step=None):
+    """``max |X - Xn|`` over the run of `case` on `t` (RK4 at `step` for a
+    continuous loop); infinite where the loop diverged."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.FallbackWarning)
+            warnings.simplefilter('ignore', RuntimeWarning)
+            resp = nac.simulate(case.sys, t, 0, case.X0, step=step) \
+                if step is not None else \
+                ct.input_output_response(case.sys, t, 0, case.X0)
+    except nac.ControlSolveError:
+        return np.inf
+    error = np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn')).max()
+    return float(error) if np.isfinite(error) else np.inf
+
+
+def tradeoff(name, periods=None, tfinal=None):
+    """At the paper's gamma: ``{(dt, delay): following error}`` of the
+    sampled loop, ``dt`` over `periods` and the period that samples at ten
+    times the fastest pole (``2 pi / (10 |lambda|)``), and the continuous
+    loop's error (``'continuous'``) and that period (``'ten_times'``)."""
+    spec = STUDIES[name]
+    tfinal = spec['tfinal'] if tfinal is None else tfinal
+    ten_times = 2 * np.pi / (10 * fastest_pole(name))
+    periods = sorted(set(spec['periods'] if periods is None else periods)
+                     | {ten_times})
+    out = {'ten_times': ten_times}
+    fine = 0.001
+    out['continuous'] = following_error(
+        spec['module'].paper_example().adaptive,
+        fine * np.arange(round(tfinal / fine) + 1), step=fine)
+    for dt in periods:
+        t = dt * np.arange(round(tfinal / dt) + 1)
+        for delay in (0, 1):
+            case = spec['module'].paper_example(dt=dt, delay=delay).adaptive
+            out[dt, delay] = following_error(case, t)
+    return out
+
+
+def print_tradeoff(name, out):
+    print(f"\n{name}, following error max |X - Xn| at the paper's gamma "
+          f"(continuous: {out['continuous']:.3g}; ten times the fastest pole "
+          f"is dt = {out['ten_times']:.3g})")
+    print(f"{'dt':>10}{'no delay':>12}{'ratio':>8}{'delay 1':>12}"
+          f"{'ratio':>8}")
+    for dt in sorted(k[0] for k in out if isinstance(k, tuple) and k[1] == 0):
+        e0, e1 = out[dt, 0], out[dt, 1]
+        print(f"{dt:>10.4g}{e0:>12.3g}{e0 / out['continuous']:>8.2f}"
+              f"{e1:>12.3g}{e1 / out['continuous']:>8.2f}")
+
+
+def bounds(name, periods):
+    """``{weight step: {dt: the learning-rate bound}}`` of the example's
+    networks (the smallest over channels, ``|Phi|^2`` at X = 0)."""
+    loop = STUDIES[name]['module'].paper_example().loop
+    m, ns = loop.split.ninputs, loop.split.nslack
+    Ka = loop.controller.outfcn.fun.Ka
+    return {step: {dt: float(nac.learning_rate_bounds(
+        loop.networks, m, ns, Ka, dt, step).min()) for dt in periods}
+        for step in nac.sampled.WEIGHT_STEPS}
+
+
+def figure(results, path=None):
+    """Per example, the stability map (the semi-implicit step's classes,
+    both steps' measured boundaries and their bounds) over the trade-off
+    (the following error against the sample period, with and without the
+    delay); saved to `path` and closed, or left open (for the docs' plot
+    directive).  `results` maps an example's name to `run_example`'s dict.
     """
-    fig, axes = plt.subplots(1, len(results), figsize=(5.5 * len(results),
-                                                       4.4), squeeze=False)
+    fig, axes = plt.subplots(2, len(results), figsize=(5.5 * len(results),
+                                                       8.4), squeeze=False)
     style = {'follows': ('o', 'tab:green'), 'bounded': ('s', 'tab:orange'),
              'diverged': ('x', 'tab:red')}
-    for ax, (name, table) in zip(axes[0], results.items()):
+    for k, (name, result) in enumerate(results.items()):
+        ax = axes[0, k]
+        table = result['maps']['semi-implicit']
         for cls in CLASSES:
             pts = [(dt, g) for (dt, g), c in table.items() if c == cls]
             if pts:
                 marker, color = style[cls]
-                ax.scatter(*zip(*pts), marker=marker, color=color, label=cls)
-        edge = [(dt, np.sqrt(ok * bad)) for dt, (ok, bad) in
-                boundary(table).items() if ok is not None and bad is not None]
-        if edge:
-            ax.plot(*zip(*edge), 'k--', label='boundary (geometric midpoint)')
+                ax.scatter(*zip(*pts), marker=marker, color=color,
+                           label=f"{cls} (semi-implicit)")
+        for step, line in (('semi-implicit', 'k'), ('euler', 'tab:purple')):
+            edge = [(dt, np.sqrt(ok * bad)) for dt, (ok, bad) in
+                    boundary(result['maps'][step]).items()
+                    if ok is not None and bad is not None]
+            if edge:
+                ax.plot(*zip(*edge), '--', color=line,
+                        label=f"{step}: measured edge")
+            bound = sorted(result['bounds'][step].items())
+            ax.plot(*zip(*bound), ':', color=line, label=f"{step}: bound")
         paper = STUDIES[name]['paper_gamma']
         ax.axhline(paper, color='0.6', lw=0.8)
+        gammas = sorted({g for _, g in table})
         ax.set(xscale='log', yscale='log', xlabel='sample period dt (s)',
                ylabel='learning rate gamma',
-               title=f"{TITLES[name]}, sampled-data loop")
+               ylim=(gammas[0] / 2, gammas[-1] * 2),
+               title=f"{TITLES[name]}: where the learning holds")
         ax.text(0.02, paper * 1.08, f"the paper's gamma = {paper:g}",
                 transform=ax.get_yaxis_transform(), fontsize=7, color='0.35')
-        ax.legend(fontsize=7, loc='upper center', bbox_to_anchor=(0.5, -0.16),
-                  ncol=4)
+        ax.legend(fontsize=6, loc='upper right', ncol=2)
+        ax = axes[1, k]
+        trade = result['tradeoff']
+        periods = sorted(p for p, d in trade if d == 0)
+        for delay, marker in ((0, 'o-'), (1, 's-')):
+            ax.plot(periods, [trade[p, delay] for p in periods], marker,
+                    label='no delay' if delay == 0 else
+                    'one sample of computation delay')
+        ax.axhline(result['continuous'], color='k', lw=0.8,
+                   label='continuous loop')
+        ax.axvline(result['ten_times'], color='0.6', lw=0.8, ls='--',
+                   label='10 x the fastest pole')
+        ax.set(xscale='log', yscale='log', xlabel='sample period dt (s)',
+               ylabel='max |X - Xn| over the run',
+               title=f"{TITLES[name]}: the cost of sampling "
+                     f"(gamma = {paper:g})")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
@@ -166,27 +264,66 @@ def figure(results, path=None):
     return fig
 
 
+def run_example(name, tfinal=None, periods=None, gammas=None):
+    """The maps of both weight steps, their bounds and the trade-off."""
+    periods_ = STUDIES[name]['periods'] if periods is None else periods
+    maps = {step: study(name, periods, gammas, tfinal, step)
+            for step in nac.sampled.WEIGHT_STEPS}
+    trade = tradeoff(name, periods, tfinal)
+    return dict(maps=maps, bounds=bounds(name, periods_),
+                tradeoff={k: v for k, v in trade.items()
+                          if isinstance(k, tuple)},
+                continuous=trade['continuous'], ten_times=trade['ten_times'])
+
+
+def save(results, path):
+    """`results` as JSON (tuples of keys flattened), for the docs."""
+    def keyed(mapping):
+        return [[*k, v] if isinstance(k, tuple) else [k, v]
+                for k, v in mapping.items()]
+    json.dump({name: dict(
+        maps={step: keyed(table) for step, table in r['maps'].items()},
+        bounds={step: keyed(b) for step, b in r['bounds'].items()},
+        tradeoff=keyed(r['tradeoff']), continuous=r['continuous'],
+        ten_times=r['ten_times']) for name, r in results.items()},
+        open(path, 'w'), indent=1)
+
+
+def load(path):
+    """`save`'s results back."""
+    raw = json.load(open(path))
+    return {name: dict(
+        maps={step: {(dt, g): c for dt, g, c in rows}
+              for step, rows in r['maps'].items()},
+        bounds={step: {dt: b for dt, b in rows}
+                for step, rows in r['bounds'].items()},
+        tradeoff={(dt, d): e for dt, d, e in r['tradeoff']},
+        continuous=r['continuous'], ten_times=r['ten_times'])
+        for name, r in raw.items()}
+
+
 def main(outdir='figures', examples=tuple(STUDIES), tfinal=None,
          periods=None, gammas=None):
-    """Run the study of each example, print it, draw ``sample_rate.png``.
-
-    Returns ``{name: (table, boundary rows)}``.
-    """
+    """Run the study of each example, print it, draw ``sample_rate.png``
+    and write ``sample_rate.json``.  Returns ``{name: run_example's}``."""
     outdir = pathlib.Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     start = time.time()
-    results, report = {}, {}
+    results = {}
     for name in examples:
-        table = study(name, periods, gammas, tfinal)
-        rows = boundary(table)
-        print_table(name, table, rows,
-                    STUDIES[name]['tfinal'] if tfinal is None else tfinal)
-        results[name], report[name] = table, (table, rows)
+        result = results[name] = run_example(name, tfinal, periods, gammas)
+        for step, table in result['maps'].items():
+            print_table(f"{name} ({step} weight step)", table,
+                        boundary(table),
+                        STUDIES[name]['tfinal'] if tfinal is None else tfinal)
+        print_tradeoff(name, dict(result['tradeoff'],
+                                  continuous=result['continuous'],
+                                  ten_times=result['ten_times']))
     path = outdir / 'sample_rate.png'
     figure(results, path)
-    print(f"({sum(len(t) for t in results.values())} runs in "
-          f"{time.time() - start:.0f} s; figure {path})")
-    return report
+    save(results, outdir / 'sample_rate.json')
+    print(f"({time.time() - start:.0f} s; figure {path})")
+    return results
 
 
 if __name__ == '__main__':

@@ -604,6 +604,30 @@ def weight_rates(x, V, W, error, gamma, sigma, emod, dead_zone, bound,
 
 
 @kernel
+def law_rates(W, inputs, n, nv, enable, freeze, gamma, sigma, emod,
+              dead_zone, bound, tolerance, layout, tables, objects):
+    """The adaptive law's block: the weight rates from its inputs
+    ``[x, xa, V]`` (`nv` entries of ``V``), then ``adapt`` at index
+    `enable` and ``solver_status`` at `freeze` (-1: no such input).
+
+    Returns ``(rates, valid)``: `valid` is False when ``adapt`` is outside
+    [0, 1] (the caller names it).  ``adapt = 0`` and a failed solve
+    (a non-zero status) give zero rates; ``adapt`` in between scales them.
+    """
+    adapt = inputs[enable] if enable >= 0 else 1.0
+    valid = 0.0 <= adapt <= 1.0
+    if not valid or adapt == 0.0 or (freeze >= 0 and inputs[freeze] != 0.0):
+        return np.zeros(W.size), valid
+    x = inputs[:n]
+    rates = weight_rates(x, inputs[2 * n:2 * n + nv], W, x - inputs[n:2 * n],
+                         gamma, sigma, emod, dead_zone, bound, tolerance,
+                         layout, tables, objects)
+    if adapt != 1.0:
+        rates *= adapt
+    return rates, valid
+
+
+@kernel
 def mrac_control(x, r, phi, gains, m):
     """``u = Kx^T x + Kr^T r - Theta^T Phi(x)`` (see `create_mrac_controller`).
 

@@ -183,21 +183,15 @@ class _WeightUpdate:
                 f"u, us{'' if self.enable is None else ', adapt'}"
                 f"{'' if self.freeze is None else ', solver_status'}), got "
                 f"{W.size} and {inputs.size}")
-        if self.freeze is not None and inputs[self.freeze] != 0.0:
-            return np.zeros(nw)     # a failed solve teaches nothing
-        if self.enable is not None:
-            adapt = inputs[self.enable]
-            if not 0.0 <= adapt <= 1.0:
-                raise ct.ControlArgument(
-                    f"{self.name}: input 'adapt' must be in [0, 1] (0 "
-                    f"freezes the weights, 1 learns), got {adapt!r} at t = "
-                    f"{t:g}")
-            if adapt == 0.0:
-                return np.zeros(nw)
         gamma, sigma = self.gains(params)
-        x = inputs[self.ix]
-        rates = self.kernels.weight_rates(
-            x, inputs[self.iv], W, x - inputs[self.ixa], gamma, sigma,
+        rates, valid = self.kernels.law_rates(
+            W, inputs, self.ix.stop, self.iv.stop - self.iv.start,
+            -1 if self.enable is None else self.enable,
+            -1 if self.freeze is None else self.freeze, gamma, sigma,
             *self.options, self.layout, self.tables, self.objects)
-        return rates * adapt if self.enable is not None and adapt != 1.0 \
-            else rates
+        if not valid:
+            raise ct.ControlArgument(
+                f"{self.name}: input 'adapt' must be in [0, 1] (0 freezes "
+                f"the weights, 1 learns), got {inputs[self.enable]!r} at "
+                f"t = {t:g}")
+        return rates

@@ -415,8 +415,8 @@ def _register_blocks():
     @_rule(_WeightUpdate)
     def _weight_update(fun, what):
         _check_kernels(fun)
-        n, ni = fun.ix.stop, fun.iv.stop
-        enable = fun.enable is not None
+        n = fun.ix.stop
+        enable = fun.enable if fun.enable is not None else -1
         freeze = fun.freeze if fun.freeze is not None else -1
 
         def pack(params):
@@ -426,18 +426,15 @@ def _register_blocks():
             def {name}(t, W, inputs, data, fault):
                 gamma, sigma, options = data
                 emod, dead_zone, bound, tolerance = options
-                adapt = inputs[{ni}] if {enable} else 1.0
-                if not 0.0 <= adapt <= 1.0:
+                rates, valid = kernels.law_rates(
+                    W, inputs, {n}, {nv}, {enable}, {freeze}, gamma, sigma,
+                    emod, dead_zone, bound, tolerance, {layout}, {tables},
+                    None)
+                if not valid:
                     fault[0] = 1.0          # the Python path raises
-                if adapt == 0.0 or ({freeze} >= 0 and inputs[{freeze}] != 0.0):
-                    return np.zeros(W.size)
-                x = inputs[:{n}]
-                dW = kernels.weight_rates(
-                    x, inputs[{n2}:{ni}], W, x - inputs[{n}:{n2}], gamma,
-                    sigma, emod, dead_zone, bound, tolerance, {layout},
-                    {tables}, None)
-                return dW * adapt if adapt != 1.0 else dW
-            ''', n=n, n2=2 * n, ni=ni, enable=enable, freeze=freeze),
+                return rates
+            ''', n=n, nv=fun.iv.stop - fun.iv.start, enable=enable,
+            freeze=freeze),
             faults=True,
             constants={'layout': fun.layout, 'tables': fun.tables})
 

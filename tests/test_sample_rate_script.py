@@ -9,16 +9,33 @@ EXAMPLES = pathlib.Path(__file__).parents[1] / 'examples'
 
 def test_sample_rate_script_runs_and_writes_its_figure(tmp_path, capsys):
     module = runpy.run_path(str(EXAMPLES / 'sample_rate.py'), run_name='test')
-    report = module['main'](tmp_path, examples=('van_der_pol',), tfinal=3.0,
-                            periods=(0.02, 0.1), gammas=(10, 1000))
+    results = module['main'](tmp_path, examples=('van_der_pol',), tfinal=3.0,
+                             periods=(0.02, 0.1), gammas=(10, 3000))
     out = capsys.readouterr().out
     assert 'holds up to' in out and 'diverges from' in out
-    table, rows = report['van_der_pol']
-    assert set(table) == {(0.02, 10), (0.02, 1000), (0.1, 10), (0.1, 1000)}
-    # the paper's gamma = 10 does not diverge at 50 Hz; gamma = 1000 does
-    assert table[0.02, 10] != 'diverged' and table[0.02, 1000] == 'diverged'
-    assert rows[0.02] == (10, 1000)
+    result = results['van_der_pol']
+    for step in ('semi-implicit', 'euler'):
+        table = result['maps'][step]
+        assert set(table) == {(0.02, 10), (0.02, 3000), (0.1, 10),
+                              (0.1, 3000)}
+        # the paper's gamma = 10 does not diverge at 50 Hz; gamma = 3000
+        # does, beyond both bounds
+        assert table[0.02, 10] != 'diverged'
+        assert table[0.02, 3000] == 'diverged'
+        assert result['bounds'][step][0.02] < 3000
+    # the semi-implicit step's bound is the larger, by 2 (2 - Ka h) / (Ka h)
+    assert result['bounds']['semi-implicit'][0.02] > \
+        10 * result['bounds']['euler'][0.02]
+    # the trade-off has each period with and without the delay, and the
+    # period of ten times the fastest pole
+    ten = result['ten_times']
+    assert {(0.02, 0), (0.02, 1), (ten, 0), (ten, 1)} <= set(
+        result['tradeoff'])
     assert (tmp_path / 'sample_rate.png').stat().st_size > 10000
+    # the docs read the JSON back as it was
+    loaded = module['load'](tmp_path / 'sample_rate.json')['van_der_pol']
+    assert loaded['maps'] == result['maps']
+    assert loaded['tradeoff'] == result['tradeoff']
 
 
 def test_boundary_brackets_the_first_divergence():
