@@ -879,8 +879,13 @@ def create_adaptive_loop(
                     (reference, 'reference'), (sensor, 'sensor'),
                     (actuator, 'actuator'), (controller, 'controller')))
         approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
-        check_learning_rate(networks, m, ns, law.params['nac_gamma'], Ka, dt,
-                            weight_step)
+        if not ns or virtual_slack:
+            # the bound is of an approximate system that carries the whole
+            # learned term; with C Us in it, only the part the control
+            # cancels couples (the paper's Van der Pol holds 20 to 40
+            # times past it)
+            check_learning_rate(networks, m, ns, law.params['nac_gamma'], Ka,
+                                dt, weight_step)
         law = sampled_law(law, dt, weight_step, n)
     integrator, commands = _plant_integrator(plant_integral, given[1],
                                              given_controller, dt)

@@ -156,6 +156,39 @@ def test_the_learning_rate_check_holds_at_its_bound():
     assert error < 1e-3 * error_euler
 
 
+def test_the_bound_holds_on_van_der_pol_with_the_slack_out_of_the_approximate_system():
+    # |Phi|^2 = 8 (three trig factors), Ka = 1, h = 0.02: the semi-implicit
+    # step's bound is 2 (2 - 0.02) / (8 * 0.02^2) = 1237.5
+    h = 0.02
+    loop = vdp.paper_example(dt=h, virtual_slack=True).loop
+    assert nac.learning_rate_bounds(loop.networks, 1, 1, 1.0, h) == \
+        pytest.approx([1237.5, 1237.5], rel=1e-12)
+    t = h * np.arange(501)
+    outcomes = {}
+    for gamma in (1100.0, 1400.0):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            ex = vdp.paper_example(dt=h, virtual_slack=True, gamma=gamma)
+        warned = any('beyond the stable learning rate 1.24e+03' in
+                     str(w.message) for w in caught)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')
+                resp = ct.input_output_response(ex.adaptive.sys, t, 0,
+                                                ex.adaptive.X0)
+            diverged = bool(np.any(nac.signal(resp, 'solver_status') != 0))
+        except nac.ControlSolveError:
+            diverged = True
+        outcomes[gamma] = (warned, diverged)
+    assert outcomes == {1100.0: (False, False), 1400.0: (True, True)}
+    # the paper's form, C Us in the approximate system: no check (its
+    # coupling is the part the control cancels; it holds past the bound)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        vdp.paper_example(dt=h, gamma=1400.0)
+    assert not any('gamma:' in str(w.message) for w in caught)
+
+
 def test_a_computation_delay_applies_the_last_samples_control():
     # x' = -x + u + 0.5, u held over the sample: x+ = e^-h x + (1 - e^-h)
     # (u + 0.5), with u the control computed one sample earlier (zero at
