@@ -19,9 +19,10 @@ forward Euler, each run is classed
   the safe control, which would hide it).
 
 Per period the boundary is bracketed by the largest gamma that did not
-diverge and the smallest that did; both are printed and drawn, beside the
-bound of the linearised learning (`nac.sampled.stable_learning_rate`, with
-``|Phi|^2`` at X = 0).  gamma is swept through the ``nac_gamma``
+diverge and the smallest that did; both are printed and drawn.  (The
+paper's loops keep ``C Us`` in the approximate system, where
+`nac.stable_learning_rate`'s bound is not exact; they hold past it.)
+gamma is swept through the ``nac_gamma``
 parameter, one loop per period.  A run that survives its horizon may still
 diverge later: the boundary is the one within the horizon.
 
@@ -191,20 +192,9 @@ def print_tradeoff(name, out):
               f"{e1:>12.3g}{e1 / out['continuous']:>8.2f}")
 
 
-def bounds(name, periods):
-    """``{weight step: {dt: the learning-rate bound}}`` of the example's
-    networks (the smallest over channels, ``|Phi|^2`` at X = 0)."""
-    loop = STUDIES[name]['module'].paper_example().loop
-    m, ns = loop.split.ninputs, loop.split.nslack
-    Ka = loop.controller.outfcn.fun.Ka
-    return {step: {dt: float(nac.learning_rate_bounds(
-        loop.networks, m, ns, Ka, dt, step).min()) for dt in periods}
-        for step in nac.sampled.WEIGHT_STEPS}
-
-
 def figure(results, path=None):
     """Per example, the stability map (the semi-implicit step's classes,
-    both steps' measured boundaries and their bounds) over the trade-off
+    both steps' measured boundaries) over the trade-off
     (the following error against the sample period, with and without the
     delay); saved to `path` and closed, or left open (for the docs' plot
     directive).  `results` maps an example's name to `run_example`'s dict.
@@ -228,9 +218,7 @@ def figure(results, path=None):
                     if ok is not None and bad is not None]
             if edge:
                 ax.plot(*zip(*edge), '--', color=line,
-                        label=f"{step}: measured edge")
-            bound = sorted(result['bounds'][step].items())
-            ax.plot(*zip(*bound), ':', color=line, label=f"{step}: bound")
+                        label=f"{step} weight step: its edge")
         paper = STUDIES[name]['paper_gamma']
         ax.axhline(paper, color='0.6', lw=0.8)
         gammas = sorted({g for _, g in table})
@@ -265,13 +253,11 @@ def figure(results, path=None):
 
 
 def run_example(name, tfinal=None, periods=None, gammas=None):
-    """The maps of both weight steps, their bounds and the trade-off."""
-    periods_ = STUDIES[name]['periods'] if periods is None else periods
+    """The maps of both weight steps and the trade-off."""
     maps = {step: study(name, periods, gammas, tfinal, step)
             for step in nac.sampled.WEIGHT_STEPS}
     trade = tradeoff(name, periods, tfinal)
-    return dict(maps=maps, bounds=bounds(name, periods_),
-                tradeoff={k: v for k, v in trade.items()
+    return dict(maps=maps, tradeoff={k: v for k, v in trade.items()
                           if isinstance(k, tuple)},
                 continuous=trade['continuous'], ten_times=trade['ten_times'])
 
@@ -283,7 +269,6 @@ def save(results, path):
                 for k, v in mapping.items()]
     json.dump({name: dict(
         maps={step: keyed(table) for step, table in r['maps'].items()},
-        bounds={step: keyed(b) for step, b in r['bounds'].items()},
         tradeoff=keyed(r['tradeoff']), continuous=r['continuous'],
         ten_times=r['ten_times']) for name, r in results.items()},
         open(path, 'w'), indent=1)
@@ -295,8 +280,6 @@ def load(path):
     return {name: dict(
         maps={step: {(dt, g): c for dt, g, c in rows}
               for step, rows in r['maps'].items()},
-        bounds={step: {dt: b for dt, b in rows}
-                for step, rows in r['bounds'].items()},
         tradeoff={(dt, d): e for dt, d, e in r['tradeoff']},
         continuous=r['continuous'], ten_times=r['ten_times'])
         for name, r in raw.items()}

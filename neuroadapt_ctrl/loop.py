@@ -559,7 +559,7 @@ def create_adaptive_loop(
         on_failure='fallback', compiled=None, sensor=None, allocation=None,
         dt=None, substeps=4, virtual_slack=False, Ka=1.0, safe_gain=None,
         plant_integral=None, following_integral=None,
-        weight_step='semi-implicit', delay=0, name='adaptive_loop'):
+        weight_step='damped', delay=0, name='adaptive_loop'):
     """Wire the model-following neuro-adaptive loop with `ct.interconnect`.
 
     Parameters
@@ -640,12 +640,14 @@ def create_adaptive_loop(
     substeps : int
         With `dt`: RK4 steps per sample that integrate the plant, the
         nominal model and other continuous blocks with states.
-    weight_step : {'semi-implicit', 'euler'}
-        With `dt`: the weights' sample step.  ``'semi-implicit'`` (default)
-        steps with the features of the previous sample and the training
-        error they produced, now: stable for ``gamma |Phi|^2 dt^2 < 2 (2 -
-        Ka dt)``; ``'euler'``, forward Euler on the previous sample alone,
-        only for ``gamma |Phi|^2 dt < Ka`` (see `neuroadapt_ctrl.sampled`).
+    weight_step : {'damped', 'euler'}
+        With `dt`: the weights' sample step.  ``'damped'`` (default) steps
+        with the features of the previous sample and a training error that
+        blends the one they produced, now, with the previous one: stable
+        for ``gamma |Phi|^2 dt^2 < 4 - 2 Ka dt + (Ka dt)^2 / 2``;
+        ``'euler'``, forward Euler on the previous sample alone, only for
+        ``gamma |Phi|^2 dt < Ka`` (see `neuroadapt_ctrl.sampled`,
+        `stable_learning_rate`).  A learning rate beyond the bound warns.
     delay : {0, 1}
         With `dt`: samples of computation delay.  With 1 the controls (and
         slack controls) computed at a sample are applied from the next
@@ -886,7 +888,7 @@ def create_adaptive_loop(
             # times past it)
             check_learning_rate(networks, m, ns, law.params['nac_gamma'], Ka,
                                 dt, weight_step)
-        law = sampled_law(law, dt, weight_step, n)
+        law = sampled_law(law, dt, weight_step, networks, m, ns, Ka)
     integrator, commands = _plant_integrator(plant_integral, given[1],
                                              given_controller, dt)
     following = _following_integrator(following_integral, n, m, dt)

@@ -15,18 +15,22 @@ discrete with period ``h``:
   discretisation: with its inputs held, ``Xa' = q - Xa`` (``q`` the held
   ``f0 + g0 U + C Us + dhat + X``) is linear in ``Xa`` with Jacobian
   ``-I``, so ``Xa+ = Xa + (1 - exp(-h)) Xa'``, one evaluation;
-- the adaptive law takes a semi-implicit step (`ErrorAfterStep`): the
-  weights of sample ``j`` are ``W_j = W_{j-1} + h W'`` with the features of
-  sample ``j - 1`` and the training error they produced, at sample ``j``
-  (forward Euler, ``weight_step='euler'``, takes both at ``j - 1``).  Per
-  direction of the features, the training error ``e`` and the weight error
-  ``w`` obey ``e_j = (1 - Ka h) e_{j-1} - h w_{j-1}`` and the step
-  ``w_j = w_{j-1} + h gamma |Phi|^2 e``: with ``e`` of sample ``j`` the map
-  keeps ``det = 1 - Ka h`` and is stable for ``gamma |Phi|^2 h^2 < 2 (2 -
-  Ka h)``; with ``e_{j-1}`` (Euler) ``det = 1 - Ka h + gamma |Phi|^2 h^2``,
-  stable only for ``gamma |Phi|^2 h < Ka`` (`stable_learning_rate`).  The
-  controller has the error of sample ``j`` before it solves, so the step
-  is causal.
+- the adaptive law steps ``W_j = W_{j-1} + h W'`` with the features of
+  sample ``j - 1`` and a training error that blends the one they produced,
+  at sample ``j``, with that of ``j - 1`` (`DampedWeightStep`; forward
+  Euler, ``weight_step='euler'``, takes the error of ``j - 1`` alone).
+  Per direction of the features, with ``g = gamma |Phi|^2 h^2`` and ``x =
+  Ka h``, the training error and the weight error obey ``e_j = (1 - x)
+  e_{j-1} - h w_{j-1}``, ``w_j = w_{j-1} + (g / h) (theta e_j + (1 -
+  theta) e_{j-1})``: ``det = 1 - x + g (1 - theta)``, ``trace = 2 - x -
+  theta g``.  Euler (``theta = 0``) is stable only for ``g < x``, that is
+  ``gamma |Phi|^2 h < Ka``.  ``theta = max(0, 1 - Ka^2 / (4 gamma
+  |Phi|^2))``, the share of the learning rate beyond the continuous
+  learning's critical damping, keeps ``det = (1 - x / 2)^2``, Euler's at
+  that critical rate, and is stable for ``g < 4 - 2 x + x^2 / 2`` (with
+  ``x < 4``), close to the ``g < 4`` that no blend exceeds
+  (`stable_learning_rate`).  The controller has the error of sample ``j``
+  before it solves, so the step is causal.
 """
 
 import warnings
@@ -41,7 +45,7 @@ from .integrators import rk4_step
 __all__ = ['stable_learning_rate', 'learning_rate_bounds']
 
 #: The adaptive law's sample steps (`sampled_law`)
-WEIGHT_STEPS = ('semi-implicit', 'euler')
+WEIGHT_STEPS = ('damped', 'euler')
 
 
 def check_period(dt):
@@ -83,25 +87,47 @@ class EulerStep:
                                           dtype=float)
 
 
-class ErrorAfterStep:
-    """The adaptive law's semi-implicit sample step.
+class DampedWeightStep:
+    """The adaptive law's sample step, damped.
 
     Its state is the weights ``W_{j-1}`` and the law's inputs of sample
     ``j - 1`` (``x, xa, u, us, ...``).  At sample ``j`` it outputs ``W_j =
     W_{j-1} + h rate(W_{j-1}, inputs)``, `rate` the law's own update
     function on the inputs of sample ``j - 1`` with their ``xa`` moved so
-    that ``x - xa`` is the training error of sample ``j``; it then stores
-    ``W_j`` and the inputs of sample ``j``.
+    that ``x - xa`` is, per channel, ``theta e_j + (1 - theta) e_{j-1}``
+    (``theta = max(0, 1 - Ka^2 / (4 gamma |Phi|^2))``, the features of
+    sample ``j - 1``; see the module's notes); it then stores ``W_j`` and
+    the inputs of sample ``j``.
     """
 
-    def __init__(self, rate, dt, nw, n):
-        self.rate, self.dt, self.nw, self.n = rate, dt, nw, n
+    def __init__(self, rate, dt, networks, m, ns, Ka):
+        self.rate, self.dt, self.networks = rate, dt, networks
+        self.nw, self.n, self.m, self.ns = rate.nw, networks.nstates, m, ns
+        self.Ka = Ka
+
+    def blend(self, inputs, params):
+        """Per channel: ``theta`` at the features of `inputs`."""
+        n, m, ns = self.n, self.m, self.ns
+        gamma, _ = self.rate.gains(params)
+        theta = np.zeros(n)
+        x, V = inputs[:n], inputs[2 * n:2 * n + m + ns]
+        for i, basis in enumerate(self.networks.bases):
+            if basis is not None:
+                phi = basis(x, u=V[:m], us=V[m:])
+                size = float(phi @ phi)
+                if size > 0:
+                    theta[i] = max(0.0, 1.0 - self.Ka ** 2
+                                   / (4.0 * gamma[i] * size))
+        return theta
 
     def output(self, t, state, u, params):
         nw, n = self.nw, self.n
         state, u = np.asarray(state, dtype=float), np.asarray(u, dtype=float)
         W, inputs = state[:nw], state[nw:].copy()
-        inputs[n:2 * n] = inputs[:n] - (u[:n] - u[n:2 * n])
+        theta = self.blend(inputs, params)
+        error = theta * (u[:n] - u[n:2 * n]) + (1 - theta) * (
+            inputs[:n] - inputs[n:2 * n])
+        inputs[n:2 * n] = inputs[:n] - error
         return W + self.dt * np.asarray(
             self.rate(t - self.dt, W, inputs, params), dtype=float)
 
@@ -110,13 +136,12 @@ class ErrorAfterStep:
                                np.asarray(u, dtype=float)])
 
 
-def sampled_law(law, dt, weight_step, n):
-    """The adaptive law `law` of `n` states sampled at `dt`:
-    `ErrorAfterStep` (``weight_step='semi-implicit'``) or forward Euler
-    (``'euler'``)."""
+def sampled_law(law, dt, weight_step, networks, m, ns, Ka):
+    """The adaptive law `law` sampled at `dt`: `DampedWeightStep`
+    (``weight_step='damped'``) or forward Euler (``'euler'``)."""
     if weight_step == 'euler':
         return sampled_euler(law, dt, dt)
-    step = ErrorAfterStep(law.updfcn, dt, law.nstates, n)
+    step = DampedWeightStep(law.updfcn, dt, networks, m, ns, Ka)
     new = ct.nlsys(
         step.update, step.output, inputs=law.input_labels,
         outputs=law.output_labels,
@@ -128,12 +153,16 @@ def sampled_law(law, dt, weight_step, n):
     return new
 
 
-def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
+def stable_learning_rate(dt, Ka, size, weight_step='damped'):
     """The largest stable ``gamma`` of a sampled loop's linearised learning.
 
-    Per direction of the features, with ``|Phi|^2 = size`` and ``h = dt``:
-    ``gamma size h^2 < 2 (2 - Ka h)`` for the semi-implicit weight step,
-    ``gamma size h < Ka`` for forward Euler (see `neuroadapt_ctrl.sampled`).
+    Per direction of the features, with ``|Phi|^2 = size``, ``h = dt`` and
+    ``x = Ka h < 4``: ``gamma size h^2 < 4 - 2 x + x^2 / 2`` for the damped
+    weight step, ``gamma size h < Ka`` for forward Euler (see
+    `neuroadapt_ctrl.sampled`); zero where ``x >= 4`` (no learning rate is
+    stable: the training error outruns the sample).  Exact where the
+    approximate system carries the whole learned term (square and
+    ``virtual_slack`` loops).
 
     Parameters
     ----------
@@ -143,7 +172,7 @@ def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
         The approximate system's gain.
     size : float
         ``|Phi|^2``, the squared norm of a channel's features.
-    weight_step : {'semi-implicit', 'euler'}
+    weight_step : {'damped', 'euler'}
 
     Returns
     -------
@@ -155,7 +184,7 @@ def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
 
     >>> import neuroadapt_ctrl as nac
     >>> round(nac.stable_learning_rate(0.1, 1.0, 2.0), 9)
-    190.0
+    190.25
     >>> round(nac.stable_learning_rate(0.1, 1.0, 2.0, "euler"), 9)
     5.0
     """
@@ -166,12 +195,15 @@ def stable_learning_rate(dt, Ka, size, weight_step='semi-implicit'):
         raise ct.ControlArgument(
             f"weight_step: expected one of {list(WEIGHT_STEPS)}, got "
             f"{weight_step!r}")
+    x = Ka * dt
+    if x >= 4:
+        return 0.0
     if weight_step == 'euler':
         return Ka / (size * dt)
-    return 2.0 * (2.0 - Ka * dt) / (size * dt ** 2)
+    return (4.0 - 2.0 * x + x * x / 2.0) / (size * dt ** 2)
 
 
-def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='semi-implicit'):
+def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
     """`stable_learning_rate` of each channel of `networks`.
 
     ``|Phi|^2`` at ``X = 0``, ``U = 0``, ``Us = 0``; infinite for a channel
@@ -194,7 +226,7 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='semi-implicit'):
     >>> import neuroadapt_ctrl as nac
     >>> nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
     >>> nac.learning_rate_bounds(nets, 1, 0, 1.0, 0.1).round(9)
-    array([190.])
+    array([190.25])
     """
     bounds = np.full(networks.nstates, np.inf)
     for i, basis in enumerate(networks.bases):
@@ -214,9 +246,16 @@ def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
     gamma = np.broadcast_to(np.asarray(gamma, dtype=float),
                             (networks.nstates,))
     bounds = learning_rate_bounds(networks, m, ns, Ka, dt, weight_step)
+    if np.any(gamma > bounds) and Ka * dt >= 4:
+        warnings.warn(
+            f"dt: Ka dt = {Ka * dt:.3g} is 4 or more: the training error "
+            f"moves further in a sample than the held control can correct, "
+            f"and no learning rate is stable; a dt below {4 / Ka:.3g} (or "
+            f"a smaller Ka)", UserWarning, stacklevel=3)
+        return
     for i in np.flatnonzero(gamma > bounds):
         better = "" if weight_step != 'euler' else (
-            f", or weight_step='semi-implicit' (stable up to "
+            f", or weight_step='damped' (stable up to "
             f"{learning_rate_bounds(networks, m, ns, Ka, dt)[i]:.3g})")
         warnings.warn(
             f"gamma: {gamma[i]:.3g} on x[{i}] is beyond the stable learning "

@@ -19,13 +19,9 @@ def test_sample_rate_script_runs_and_writes_its_figure(tmp_path, capsys):
         assert set(table) == {(0.02, 10), (0.02, 3000), (0.1, 10),
                               (0.1, 3000)}
         # the paper's gamma = 10 does not diverge at 50 Hz; gamma = 3000
-        # does, beyond both bounds
+        # does
         assert table[0.02, 10] != 'diverged'
         assert table[0.02, 3000] == 'diverged'
-        assert result['bounds'][step][0.02] < 3000
-    # the semi-implicit step's bound is the larger, by 2 (2 - Ka h) / (Ka h)
-    assert result['bounds']['semi-implicit'][0.02] > \
-        10 * result['bounds']['euler'][0.02]
     # the trade-off has each period with and without the delay, and the
     # period of ten times the fastest pole
     ten = result['ten_times']

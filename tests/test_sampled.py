@@ -78,7 +78,7 @@ def test_adaptive_law_takes_an_euler_step():
     np.testing.assert_array_equal(law.dynamics(0.0, W, [0, -1, 0, 1]), W)
 
 
-def test_adaptive_law_steps_with_the_last_features_and_the_error_now():
+def test_adaptive_law_steps_with_the_last_features_and_a_blended_error():
     h = 0.05
     loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, sigma=0.0,
                                     dt=h)
@@ -86,16 +86,29 @@ def test_adaptive_law_steps_with_the_last_features_and_the_error_now():
     assert law.state_labels[3:] == ['last_x[0]', 'last_xa[0]', 'last_u[0]',
                                     'last_solver_status']
     W = np.array([0.1, 0.2, 0.3])
-    # the last sample: x = 0, xa = 0, u = 0, converged; now x = 0.5,
-    # xa = -0.5 (e = 1): W' = 2 * [1, sin 0, cos 0] * 1, the features of
-    # x = 0, not of 0.5
+    # the last sample: x = 0, xa = 0 (e = 0), u = 0, converged; now x =
+    # 0.5, xa = -0.5 (e = 1).  |Phi(0)|^2 = 2, so theta = 1 - Ka^2 / (4
+    # gamma |Phi|^2) = 1 - 1 / 16, and W' = 2 [1, sin 0, cos 0] theta: the
+    # features of x = 0, not of 0.5
     state = np.concatenate([W, [0.0, 0.0, 0.0, 0.0]])
     now = [0.5, -0.5, 0.25, 0.0]
-    W1 = W + h * 2.0 * np.array([1.0, 0.0, 1.0])
+    W1 = W + h * 2.0 * np.array([1.0, 0.0, 1.0]) * (1 - 1 / 16)
     np.testing.assert_allclose(law.output(0.0, state, now), W1, rtol=1e-14)
     # it keeps the weights it gave and the inputs of this sample
     np.testing.assert_allclose(law.dynamics(0.0, state, now),
                                np.concatenate([W1, now]), rtol=1e-14)
+    # the last error counts for 1 - theta: e = 0.2 then, 1 now
+    last = np.concatenate([W, [0.2, 0.0, 0.0, 0.0]])
+    phi = np.array([1.0, np.sin(0.2), np.cos(0.2)])
+    theta = 1 - 1 / (4 * 2.0 * float(phi @ phi))
+    np.testing.assert_allclose(
+        law.output(0.0, last, now),
+        W + h * 2.0 * phi * (theta * 1.0 + (1 - theta) * 0.2), rtol=1e-13)
+    # below the critical rate (gamma |Phi|^2 <= Ka^2 / 4) it is Euler's
+    slow = nac.create_adaptive_loop(*scalar_blocks(), gamma=0.1, sigma=0.0,
+                                    dt=h).adaptive_law
+    np.testing.assert_allclose(slow.output(0.0, last, now),
+                               W + h * 0.1 * phi * 0.2, rtol=1e-13)
     # the last solve failed: the weights hold
     held = np.concatenate([W, [0.0, 0.0, 0.0, 1.0]])
     np.testing.assert_array_equal(law.output(0.0, held, now), W)
@@ -130,39 +143,42 @@ def edge_loop(gamma, weight_step, h=0.1):
 
 def test_the_learning_rate_check_holds_at_its_bound():
     # trig features on x: |Phi|^2 = 2 at X = 0; Ka = 1, h = 0.1.  The
-    # semi-implicit step is stable for gamma < 2 (2 - Ka h) / (2 h^2) =
-    # 190, Euler for gamma < Ka / (2 h) = 5
+    # damped step is stable for gamma < (4 - 2 Ka h + (Ka h)^2 / 2) / (2
+    # h^2) = 190.25, Euler for gamma < Ka / (2 h) = 5
     h = 0.1
-    assert nac.sampled.stable_learning_rate(h, 1.0, 2.0) == \
-        pytest.approx(190.0, rel=1e-12)
-    assert nac.sampled.stable_learning_rate(h, 1.0, 2.0, 'euler') == \
+    assert nac.stable_learning_rate(h, 1.0, 2.0) == \
+        pytest.approx(190.25, rel=1e-12)
+    assert nac.stable_learning_rate(h, 1.0, 2.0, 'euler') == \
         pytest.approx(5.0, rel=1e-12)
     # within: quiet, and it learns
-    warned, W, error, failed = edge_loop(171.0, 'semi-implicit')
+    warned, W, error, failed = edge_loop(171.0, 'damped')
     assert not warned and failed == 0 and error < 1e-6
     # beyond: the warning gives the bound, and the weights grow
-    warned, W, error, failed = edge_loop(209.0, 'semi-implicit')
+    warned, W, error, failed = edge_loop(209.0, 'damped')
     assert len(warned) == 1 and "gamma: 209 on x[0] is beyond the stable " \
-        "learning rate 190 of the semi-implicit weight step at dt = 0.1" \
+        "learning rate 190 of the damped weight step at dt = 0.1" \
         in warned[0]
     assert W > 1e3 and failed > 0
-    # Euler beyond its bound: the warning offers the semi-implicit step,
-    # which at the same gamma is quiet and learns
+    # Euler beyond its bound: the warning offers the damped step, which at
+    # the same gamma is quiet and learns
     warned, W, error_euler, _ = edge_loop(10.0, 'euler')
-    assert len(warned) == 1 and "weight_step='semi-implicit' (stable up " \
-        "to 190)" in warned[0]
-    warned, W, error, failed = edge_loop(10.0, 'semi-implicit')
+    assert len(warned) == 1 and "weight_step='damped' (stable up to 190)" \
+        in warned[0]
+    warned, W, error, failed = edge_loop(10.0, 'damped')
     assert not warned and failed == 0 and error < 1e-6
     assert error < 1e-3 * error_euler
+    # a sample four times the training error's time constant: no gamma
+    with pytest.warns(UserWarning, match=r"dt: Ka dt = 4 is 4 or more"):
+        nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h)
 
 
 def test_the_bound_holds_on_van_der_pol_with_the_slack_out_of_the_approximate_system():
-    # |Phi|^2 = 8 (three trig factors), Ka = 1, h = 0.02: the semi-implicit
-    # step's bound is 2 (2 - 0.02) / (8 * 0.02^2) = 1237.5
+    # |Phi|^2 = 8 (three trig factors), Ka = 1, h = 0.02: the damped
+    # step's bound is (4 - 0.04 + 0.0002) / (8 * 0.02^2) = 1237.5625
     h = 0.02
     loop = vdp.paper_example(dt=h, virtual_slack=True).loop
     assert nac.learning_rate_bounds(loop.networks, 1, 1, 1.0, h) == \
-        pytest.approx([1237.5, 1237.5], rel=1e-12)
+        pytest.approx([1237.5625, 1237.5625], rel=1e-12)
     t = h * np.arange(501)
     outcomes = {}
     for gamma in (1100.0, 1400.0):
