@@ -43,6 +43,10 @@ SLOW_OWN = 0.1
 #: A mode of the nominal loop sets K when its share in a followed state (in
 #: the region's units) is at least this share of its largest
 PARTICIPATION = 1e-3
+#: Above this many RK4 steps over the span, a mode of the nominal loop is
+#: too fast to integrate with it (a motor's electrical pole), and `augment`
+#: says which state to neglect
+STIFF_STEPS = 1e6
 #: Kronecker products of [1, sin, cos] on up to this many states (3**n
 #: terms per channel), of [1, sin] beyond
 TRIG_STATES = 4
@@ -263,11 +267,13 @@ class _Rates:
     """The nominal closed loop's rates at a few times of its run: per time,
     the fastest ``|Re|`` of the modes that move the followed states (`K`),
     the slowest ``|Re|`` of all (the following integral) and the fastest
-    ``|lambda|`` of all (the step)."""
+    ``|lambda|`` of all (the step), with the model's state that mode moves
+    most (in the region's units) at the time it is fastest."""
 
     fastest: np.ndarray
     slowest: np.ndarray
     largest: np.ndarray
+    largest_state: int = None
 
 
 def _rates(loop, resp, n, follow, scale, params, count=5):
@@ -290,6 +296,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
     fastest, slowest, largest = [], [], []
+    largest_state, top = None, -1.0
     follow = list(follow)
     for values, vectors in modes:
         ok = np.isfinite(values) & (np.abs(values.real) > 0)
@@ -302,10 +309,14 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
         fastest.append(rate[ok & moves].max(initial=0.0))
         slowest.append(rate[ok].min())
         largest.append(np.abs(values[ok]).max())
+        k = int(np.argmax(np.where(ok, np.abs(values), -1.0)))
+        if largest[-1] > top:
+            top, largest_state = largest[-1], int(np.argmax(share[:, k]))
     fastest = np.array(fastest)
     if not fastest.size or not np.all(fastest > 0):
         return None
-    return _Rates(fastest, np.array(slowest), np.array(largest))
+    return _Rates(fastest, np.array(slowest), np.array(largest),
+                  largest_state)
 
 
 def _check_limits(limits, un):
@@ -723,6 +734,21 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                      f"constant of the nominal loop's fastest mode, "
                      f"|lambda| = {fastest_mode:.3g}; nac.simulate(loop.sys, "
                      f"...) takes it unless given another)")
+        span = float(np.ptp(np.asarray(timepts, dtype=float)))
+        if rates is not None and fastest_mode == float(rates.largest.max()) \
+                and span / step > STIFF_STEPS:
+            # a mode far faster than the span: RK4 would run for hours
+            state = rates.largest_state
+            warnings.warn(
+                f"step: the nominal loop's fastest mode (|lambda| = "
+                f"{fastest_mode:.3g}, mostly x[{state}]) sets RK4's step to "
+                f"{step:.3g}: {span / step:.3g} steps over the span of "
+                f"{span:.3g}.  A mode {span * fastest_mode:.2g} times faster "
+                f"than the span is usually one to neglect: in the model and "
+                f"the plant, set x[{state}] to its steady state (as a "
+                f"motor's current, i = (V - K w) / R, its inductance "
+                f"neglected), which lets the step grow to the loop's next "
+                f"fastest mode", UserWarning, stacklevel=2)
     else:
         lines.append(f"step: RK4 steps of at most {step:.3g} "
                      f"(nac.simulate(loop.sys, ...) takes it unless given "

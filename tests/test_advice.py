@@ -633,6 +633,8 @@ ADVICE = {
         'test_augment_with_split_slack_or_create_adaptive_loop_works',
     ('augmentation.py', "takes it unless given another"):
         'test_a_loop_too_fast_for_the_paper_step_runs_at_its_design_step',
+    ('augmentation.py', "to its steady state (as a motor's current"):
+        'test_a_mode_too_fast_for_the_span_is_named_with_the_state_to_neglect',
     ('compiled.py', "make it numba-compilable with nac.compilable"):
         'test_python_blocks_compilable_ones_run_compiled',
     ('compiled.py', "mark it with nac.jitable"):
@@ -645,6 +647,8 @@ ADVICE = {
         'test_lp_allocation_compiled_the_uncompiled_or_a_linear_one_builds',
     ('fused.py', "pass loop.sys, the loop's system"):
         'test_fuse_of_a_loop_its_system_works',
+    ('loop.py', "give dt (the sample period) too"):
+        'test_a_computation_delay_applies_the_last_samples_control',
     ('loop.py', "change C's direction (a sign, say)"):
         'test_loop_slack_pole_warning_a_sign_of_C_removes_it',
     ('loop.py', "give the slack matrix in split, not both"):

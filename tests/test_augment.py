@@ -567,6 +567,61 @@ def test_a_link_behind_a_soft_joint_holds_its_command():
     assert np.all(transient[0] <= 1.1 * transient[1]), transient
 
 
+def dc_servo(inductance=True):
+    """A DC motor position servo (SI units: rad, rad/s, A; V), the model's
+    torque constant 20 % above the plant's, with an integral-action LQR on
+    the angle; with ``inductance=False`` the current is its steady state
+    ``i = (V - Ke w) / R`` in both.  Returns plant, model, controller."""
+    J, b, Ke, R, L = 3.2284e-6, 3.5077e-6, 0.0274, 4.0, 2.75e-6
+
+    def motor(t, x, u, p):
+        if inductance:
+            return np.array([x[1], (p[0] * x[2] - b * x[1]) / J,
+                             (u[0] - R * x[2] - Ke * x[1]) / L])
+        current = (u[0] - Ke * x[1]) / R
+        return np.array([x[1], (p[0] * current - b * x[1]) / J])
+
+    n = 3 if inductance else 2
+
+    def system(Kt, x, u, name):
+        return nac.compilable_system(
+            motor, params=dict(Kt=Kt), states=[f'{x}[{i}]' for i in range(n)],
+            inputs=[f'{u}[0]'], outputs=[f'{x}[{i}]' for i in range(n)],
+            name=name)
+
+    plant = system(0.8 * 0.0274, 'x', 'u', 'plant')
+    model = system(0.0274, 'xn', 'un', 'nominal_model')
+    Ci = np.eye(1, n)
+    Q = np.diag([1e4, 1e-2, 1.0, 1e4][:n] + [1e4])
+    Kg, _, _ = ct.lqr(model.linearize(np.zeros(n), [0.0]), Q,
+                      np.array([[1 / 144]]), integral_action=Ci)
+    controller, _ = ct.create_statefbk_iosystem(model, Kg, integral_action=Ci)
+    return plant, model, controller
+
+
+def test_a_mode_too_fast_for_the_span_is_named_with_the_state_to_neglect():
+    # the motor's electrical pole (|lambda| = 4.6e6 rad/s) sets RK4's step
+    # to 2e-7 s: millions of steps for a second.  The warning names the
+    # current, and the remedy, the current at its steady state, grows the
+    # step fifty-fold and is quiet
+    T = np.linspace(0, 1.0, 1001)
+    U = np.zeros((4, T.size))
+    U[0, T >= 0.05] = 1.0
+    plant, model, controller = dc_servo()
+    with pytest.warns(UserWarning, match=r"step: the nominal loop's fastest "
+                      r"mode \(\|lambda\| = 4\.6e\+06, mostly x\[2\]\) "
+                      r"sets RK4's step to 2\.17e-07: 4\.6e\+06 steps over the "
+                      r"span of 1\..*set x\[2\] to its steady state"):
+        stiff = nac.augment(plant, model, controller, [0.0] * 3, T, U)
+    plant, model, controller = dc_servo(inductance=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        reduced = nac.augment(plant, model, controller, [0.0] * 2, T,
+                              U[[0, 1, 3]])
+    assert reduced.design.step > 30 * stiff.design.step
+    assert T[-1] / reduced.design.step < 1e6
+
+
 def norrbin_ship():
     """A ship's heading (rad, rad/s, rudder rad): Norrbin's model, the
     plant's gain 30 % lower and time constant 40 % longer, with a yaw

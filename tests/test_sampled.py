@@ -168,8 +168,12 @@ def test_the_learning_rate_check_holds_at_its_bound():
     assert not warned and failed == 0 and error < 1e-6
     assert error < 1e-3 * error_euler
     # a sample four times the training error's time constant: no gamma
-    with pytest.warns(UserWarning, match=r"dt: Ka dt = 4 is 4 or more"):
+    with pytest.warns(UserWarning, match=r"dt: Ka dt = 4 is 4 or more.*a "
+                      r"dt below 0\.1"):
         nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h)
+    with warnings.catch_warnings():         # the dt it gives: quiet
+        warnings.simplefilter('error', UserWarning)
+        nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h / 2)
 
 
 def test_the_bound_holds_on_van_der_pol_with_the_slack_out_of_the_approximate_system():
