@@ -49,8 +49,23 @@ class _UserFunction:
         return {**self.defaults, **own}
 
     def __call__(self, t, x, u, params):
-        value = self.fun(t, x, u, params if self.local is None
-                         else self.local(params))
+        try:
+            value = self.fun(t, x, u, params if self.local is None
+                             else self.local(params))
+        except OverflowError as error:      # math.exp of a state run away
+            if not self.check:
+                raise
+            size = max(np.abs(np.asarray(x, dtype=float)).max(initial=0.0),
+                       np.abs(np.asarray(u, dtype=float)).max(initial=0.0))
+            raise ControlSolveError(
+                f"at t = {t:.6g}, X = {_short(x)}: {self.name}'s {self.what} "
+                f"function raised OverflowError ({error}) at values of "
+                f"{size:.3g}" + (
+                    "; the loop has diverged: an unstable design or a gain "
+                    "too high, not a bad block" if size > _DIVERGED else
+                    f": its arithmetic overflows there (math.exp of a large "
+                    f"argument, say); where such values are not physical, "
+                    f"the loop diverged to reach them")) from None
         if not self.check:
             return value
         result = np.asarray(value, dtype=float)

@@ -1255,3 +1255,23 @@ def test_a_controller_given_as_the_model_is_named(call, name, controller):
                              r"f\(X, U\), got '.*', a static .* with no "
                              r"states"):
         call(controller())
+
+
+def test_a_user_function_that_overflows_is_named_with_the_values():
+    # math.exp of a run-away state raises OverflowError (numpy would give
+    # inf): named as the block's, with the state, not python's bare error
+    import math
+    from neuroadapt_ctrl._user_blocks import _user_block
+    plant = ct.nlsys(lambda t, x, u, p: [math.exp(x[0]) + u[0]], None,
+                     states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+                     name='plant')
+    wrapped = _user_block(plant)
+    assert wrapped.updfcn(0.0, np.array([1.0]), np.array([0.0]), {}) == \
+        pytest.approx([math.e])
+    with pytest.raises(nac.ControlSolveError, match=r"at t = 0, X = \[800\.?\]"
+                       r".*plant's update function raised OverflowError "
+                       r"\(math range error\) at values of 800: its arithmetic "
+                       r"overflows there"):
+        wrapped.updfcn(0.0, np.array([800.0]), np.array([0.0]), {})
+    with pytest.raises(nac.ControlSolveError, match=r"the loop has diverged"):
+        wrapped.updfcn(0.0, np.array([1e200]), np.array([0.0]), {})
