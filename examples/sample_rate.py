@@ -7,7 +7,7 @@ solved once per sample and held, the plant integrated over each sample with
 the control held.
 
 The stability map: on a coarse grid of sample periods ``h`` and learning
-rates ``gamma``, for the semi-implicit weight step (the default) and
+rates ``gamma``, for the damped weight step (the default) and
 forward Euler, each run is classed
 
 - ``follows``: the following error ``max |X - Xn|`` over the last window
@@ -86,7 +86,7 @@ def classify(case, dt, gamma, tfinal, window):
 
 
 def study(name, periods=None, gammas=None, tfinal=None,
-          weight_step='semi-implicit'):
+          weight_step='damped'):
     """The class of every (period, gamma) of example `name`."""
     spec = STUDIES[name]
     periods = spec['periods'] if periods is None else periods
@@ -193,7 +193,7 @@ def print_tradeoff(name, out):
 
 
 def figure(results, path=None):
-    """Per example, the stability map (the semi-implicit step's classes,
+    """Per example, the stability map (the damped step's classes,
     both steps' measured boundaries) over the trade-off
     (the following error against the sample period, with and without the
     delay); saved to `path` and closed, or left open (for the docs' plot
@@ -205,14 +205,14 @@ def figure(results, path=None):
              'diverged': ('x', 'tab:red')}
     for k, (name, result) in enumerate(results.items()):
         ax = axes[0, k]
-        table = result['maps']['semi-implicit']
+        table = result['maps']['damped']
         for cls in CLASSES:
             pts = [(dt, g) for (dt, g), c in table.items() if c == cls]
             if pts:
                 marker, color = style[cls]
                 ax.scatter(*zip(*pts), marker=marker, color=color,
-                           label=f"{cls} (semi-implicit)")
-        for step, line in (('semi-implicit', 'k'), ('euler', 'tab:purple')):
+                           label=f"{cls} (damped step)")
+        for step, line in (('damped', 'k'), ('euler', 'tab:purple')):
             edge = [(dt, np.sqrt(ok * bad)) for dt, (ok, bad) in
                     boundary(result['maps'][step]).items()
                     if ok is not None and bad is not None]
@@ -302,9 +302,9 @@ def main(outdir='figures', examples=tuple(STUDIES), tfinal=None,
         print_tradeoff(name, dict(result['tradeoff'],
                                   continuous=result['continuous'],
                                   ten_times=result['ten_times']))
+    save(results, outdir / 'sample_rate.json')
     path = outdir / 'sample_rate.png'
     figure(results, path)
-    save(results, outdir / 'sample_rate.json')
     print(f"({time.time() - start:.0f} s; figure {path})")
     return results
 

@@ -14,7 +14,7 @@ def test_sample_rate_script_runs_and_writes_its_figure(tmp_path, capsys):
     out = capsys.readouterr().out
     assert 'holds up to' in out and 'diverges from' in out
     result = results['van_der_pol']
-    for step in ('semi-implicit', 'euler'):
+    for step in ('damped', 'euler'):
         table = result['maps'][step]
         assert set(table) == {(0.02, 10), (0.02, 3000), (0.1, 10),
                               (0.1, 3000)}
