@@ -63,9 +63,9 @@ class _UserFunction:
                 f"{size:.3g}" + (
                     "; the loop has diverged: an unstable design or a gain "
                     "too high, not a bad block" if size > _DIVERGED else
-                    f": its arithmetic overflows there (math.exp of a large "
-                    f"argument, say); where such values are not physical, "
-                    f"the loop diverged to reach them")) from None
+                    ": its arithmetic overflows there (math.exp of a large "
+                    "argument, say); where such values are not physical, "
+                    "the loop diverged to reach them")) from None
         if not self.check:
             return value
         result = np.asarray(value, dtype=float)

@@ -22,7 +22,7 @@ import scipy.linalg
 
 from ._validation import as_finite_array, instance_of, positive_float
 from .basis import KroneckerBasis, SineFactor, TrigFactor
-from .loop import (command_inputs, controller_linearisation,
+from .loop import (controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
 from .model import known_model, split_model
 from .networks import ChannelNetworks
@@ -232,11 +232,11 @@ def _following_gains(A, B, C, K, follow, settle=0.0):
     plant settles as fast as the model), else the one whose loop decays
     fastest."""
     n, k = A.shape[0], len(follow)
-    l = scipy.linalg.null_space(C.T)
-    lB = l.T @ B
+    held = scipy.linalg.null_space(C.T)     # l: what the solve holds
+    lB = held.T @ B
     if np.linalg.cond(lB) > 1e8:
         return "[g0 C] is singular at the region's centre"
-    loop = A - B @ np.linalg.solve(lB, l.T @ (K * np.eye(n) + A))
+    loop = A - B @ np.linalg.solve(lB, held.T @ (K * np.eye(n) + A))
     own = np.linalg.eigvals(loop)
     if np.max(own.real) >= 0:
         return (f"the following error's linearisation is not stable "
@@ -438,8 +438,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       gain is the smallest with which the following error's linearisation
       (the networks converged) still settles at the nominal loop's slowest
       rate (the plant settles as fast as the model), else the one with
-      which it settles fastest; the model and its command are untouched.  ``loop.design.following_integral``
-      holds the gains.
+      which it settles fastest; the model and its command are untouched.
+      ``loop.design.following_integral`` holds the gains.
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
       ``g0`` invertible on their rows and the others' zero dynamics

@@ -469,11 +469,18 @@ def test_the_controllers_command_inputs_are_found():
     ) == {i: f'r[{i}]' for i in range(4)}
 
 
-def test_a_plant_integral_needs_a_command_and_a_rate():
+def joint_blocks():
+    """The soft joint's plant, model, controller and a network on x[0],
+    and a designed split: a loop to give bad integrals to."""
     plant, model, controller = flexible_joint()
     split = nac.split_model(model, slack=nac.design_slack(model).C)
-    build = (plant, model, controller, nac.ChannelNetworks(
-        nac.KroneckerBasis(x={0: 'trig'}), nstates=4))
+    return (plant, model, controller, nac.ChannelNetworks(
+        nac.KroneckerBasis(x={0: 'trig'}), nstates=4)), split
+
+
+def test_a_plant_integral_needs_a_command_and_a_rate():
+    build, split = joint_blocks()
+    plant, model = build[:2]
     with pytest.raises(ct.ControlArgument, match=r"plant_integral: expected "
                        r"state indices in \[0, 4\), got 4"):
         nac.create_adaptive_loop(*build, split=split, plant_integral={4: 1.0})
@@ -694,10 +701,7 @@ def test_a_plant_integral_given_holds_the_link_on_its_command():
 
 
 def test_a_following_integral_is_checked_when_given():
-    plant, model, controller = flexible_joint()
-    split = nac.split_model(model, slack=nac.design_slack(model).C)
-    build = (plant, model, controller, nac.ChannelNetworks(
-        nac.KroneckerBasis(x={0: 'trig'}), nstates=4))
+    build, split = joint_blocks()
     with pytest.raises(ct.ControlArgument, match=r"following_integral: "
                        r"expected state indices in \[0, 4\), got 4"):
         nac.create_adaptive_loop(*build, split=split,
