@@ -701,14 +701,16 @@ def create_adaptive_loop(
     nominal model and any continuous user block with states are integrated
     over the sample with their inputs held (`substeps` RK4 steps; a
     `StateSpace` nominal controller, reference or sensor takes its exact
-    hold, `ct.c2d`); the approximate system takes its exact
-    hold step ``Xa+ = Xa + (1 - exp(-dt)) Xa'`` (its Jacobian in ``Xa`` is
-    ``-I`` with the inputs held); the adaptive law forward Euler ``W+ = W +
-    dt W'`` (its exact hold step differs by a factor ``(1 - exp(-a dt)) /
-    (a dt)``, ``a = gamma sigma``, and has none under projection).  The
+    hold, `ct.c2d`); the approximate system takes its exact hold step
+    ``Xa+ = Xa + (1 - exp(-Ka dt)) Xa' / Ka`` (its Jacobian in ``Xa`` is
+    ``-Ka I`` with the inputs held); the adaptive law the damped weight
+    step (`weight_step`), its learning rate checked against
+    `stable_learning_rate`.  With ``delay=1`` the controls reach the plant
+    a sample after they are computed.  The
     zero-order hold makes the loop first order in `dt`: the sampled
     Van der Pol example's state error against the continuous loop falls by
-    2.8 to 2.2 per halving of `dt` from 0.04 to 0.0025 s, towards 2.
+    2.18, 2.09 and 2.05 per halving of `dt` from 0.04 to 0.005 s (0.078 to
+    0.0083).
 
     A failed solve: a real controller cannot stop, so by default the
     controller falls back to the safe control, the nominal controller's law

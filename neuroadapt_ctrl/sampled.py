@@ -12,9 +12,9 @@ discrete with period ``h``:
   a zero-order hold, to the integrator's accuracy; a linear (`StateSpace`)
   nominal controller, reference or sensor takes its exact hold (`ct.c2d`);
 - the approximate system is updated by its exact zero-order-hold
-  discretisation: with its inputs held, ``Xa' = q - Xa`` (``q`` the held
-  ``f0 + g0 U + C Us + dhat + X``) is linear in ``Xa`` with Jacobian
-  ``-I``, so ``Xa+ = Xa + (1 - exp(-h)) Xa'``, one evaluation;
+  discretisation: with its inputs held, ``Xa' = q - Ka Xa`` (``q`` the held
+  ``f0 + g0 U + C Us + dhat + Ka X``) is linear in ``Xa`` with Jacobian
+  ``-Ka I``, so ``Xa+ = Xa + (1 - exp(-Ka h)) Xa' / Ka``, one evaluation;
 - the adaptive law steps ``W_j = W_{j-1} + h W'`` with the features of
   sample ``j - 1`` and a training error that blends the one they produced,
   at sample ``j``, with that of ``j - 1`` (`DampedWeightStep`; forward

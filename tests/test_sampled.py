@@ -264,10 +264,11 @@ def sampled_errors(periods):
 
 
 def test_sampled_loop_converges_to_the_continuous_one_at_first_order():
-    # A zero-order hold is first order in dt; measured (this file's setup):
-    # 0.336, 0.119, 0.0426, 0.0178 at dt = 0.04 ... 0.005, observed orders
-    # log2(e(2h)/e(h)) = 1.50, 1.48, 1.26, falling towards 1 (0.0025 gives
-    # 0.0082, order 1.13): the coarse periods carry a higher-order part.
+    # A zero-order hold is first order in dt; measured (this file's setup,
+    # the damped weight step): 0.078, 0.036, 0.017, 0.0083 at dt = 0.04 ...
+    # 0.005, error ratios per halving 2.18, 2.09, 2.05 (forward Euler's
+    # were 0.336, 0.119, 0.0426, 0.0178: a higher-order part at the coarse
+    # periods).
     periods = [0.04, 0.02, 0.01, 0.005]
     errors = sampled_errors(periods)
     orders = np.log2(errors[:-1] / errors[1:])
