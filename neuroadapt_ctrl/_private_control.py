@@ -24,8 +24,9 @@ PRIVATE_USES = (
      "a block's outputs at its current params, as _rhs"),
     ('NonlinearIOSystem._update_params(params)',
      'fused.py, simulate.py, _signals.py',
-     "set the params a run uses once, as input_output_response does before "
-     "it integrates (FusedSystem extends it to its blocks)"),
+     "the params of a run, given once before it integrates, as "
+     "input_output_response gives them (FusedSystem extends it to its "
+     "blocks)"),
     ('NonlinearIOSystem._current_params',
      'compiled.py',
      "the params a block was last given, packed into the compiled loop's "

@@ -218,7 +218,7 @@ def _follow_slack(A, B, follow):
     return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
 
 
-def _following_gains(A, B, C, K, follow, settle=0.0):
+def _following_gains(A, B, C, K, follow):
     """``(gains (m, k), poles, rate)`` of an integral of the following
     error on the `follow` states, ``zf' = e_f``, its ``-gains zf`` added to
     the control the solve inverts, or the reason there is none (a str).
@@ -226,11 +226,11 @@ def _following_gains(A, B, C, K, follow, settle=0.0):
     Linearised with the networks converged, the solve holds ``l^T e' =
     -K l^T e`` (``l`` spanning ``null(C^T)``): ``u = -(l^T B)^-1 l^T (K +
     A) e + w`` on ``e' = A e + B u``.  At rest ``e_f = c w``, so the gains
-    ``c^+ r`` set ``zf``'s rate to about ``r``.  The ``r`` taken is the
-    smallest on a grid up to that loop's slowest rate whose loop with the
-    integral decays at `settle` (the nominal loop's slowest rate: the
-    plant settles as fast as the model), else the one whose loop decays
-    fastest."""
+    ``c^+ r`` set ``zf``'s rate to about ``r``.  The ``r`` taken, on a grid
+    up to that loop's slowest rate, is the one whose loop with the integral
+    decays fastest: the following error, offset included, settles as fast
+    as an integral lets it (a slower one leaves a slow tail on every
+    transient)."""
     n, k = A.shape[0], len(follow)
     held = scipy.linalg.null_space(C.T)     # l: what the solve holds
     lB = held.T @ B
@@ -253,8 +253,6 @@ def _following_gains(A, B, C, K, follow, settle=0.0):
         poles = np.linalg.eigvals(np.block([[loop, -B @ gains],
                                             [E, np.zeros((k, k))]]))
         decay = -float(np.max(poles.real))
-        if decay >= settle > 0:
-            return gains, poles, rate
         if best is None or decay > best[0]:
             best = (decay, gains, poles, rate)
     if best[0] <= 0:
@@ -265,13 +263,12 @@ def _following_gains(A, B, C, K, follow, settle=0.0):
 @dataclass(frozen=True)
 class _Rates:
     """The nominal closed loop's rates at a few times of its run: per time,
-    the fastest ``|Re|`` of the modes that move the followed states (`K`),
-    the slowest ``|Re|`` of all (the following integral) and the fastest
-    ``|lambda|`` of all (the step), with the model's state that mode moves
-    most (in the region's units) at the time it is fastest."""
+    the fastest ``|Re|`` of the modes that move the followed states (`K`)
+    and the fastest ``|lambda|`` of all (the step), with the model's state
+    that mode moves most (in the region's units) at the time it is
+    fastest."""
 
     fastest: np.ndarray
-    slowest: np.ndarray
     largest: np.ndarray
     largest_state: int = None
 
@@ -295,7 +292,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
-    fastest, slowest, largest = [], [], []
+    fastest, largest = [], []
     largest_state, top = None, -1.0
     follow = list(follow)
     for values, vectors in modes:
@@ -307,7 +304,6 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
             PARTICIPATION * np.maximum(share.max(axis=0), 1e-300)
         rate = np.abs(values.real)
         fastest.append(rate[ok & moves].max(initial=0.0))
-        slowest.append(rate[ok].min())
         largest.append(np.abs(values[ok]).max())
         k = int(np.argmax(np.where(ok, np.abs(values), -1.0)))
         if largest[-1] > top:
@@ -315,8 +311,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     fastest = np.array(fastest)
     if not fastest.size or not np.all(fastest > 0):
         return None
-    return _Rates(fastest, np.array(slowest), np.array(largest),
-                  largest_state)
+    return _Rates(fastest, np.array(largest), largest_state)
 
 
 def _check_limits(limits, un):
@@ -435,10 +430,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       ``C``, so a mismatch no network learns (a softer joint) leaves the
       plant off the model there.  ``zf' = x_i - xn_i``, its ``-gain zf``
       added to the control the solve inverts, holds it on the model.  Its
-      gain is the smallest with which the following error's linearisation
-      (the networks converged) still settles at the nominal loop's slowest
-      rate (the plant settles as fast as the model), else the one with
-      which it settles fastest; the model and its command are untouched.
+      gain is the one with which the following error's linearisation (the
+      networks converged) settles fastest, so that no slow tail is left on
+      a transient; the model and its command are untouched.
       ``loop.design.following_integral`` holds the gains.
     - Slack (fewer controls than states), kept out of the approximate
       system (``virtual_slack``): with as many followed states as controls,
@@ -762,13 +756,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         # model there, and the plant can rest off it (a flexible joint's
         # link: 0.028 rad), since at rest the loop holds only l^T e = 0
         # with l orthogonal to C
-        settle = 0.0 if rates is None else float(np.median(rates.slowest))
         held = _following_gains(
             np.asarray(nominal_model.linearize(region.x_centre, u0,
                                                params=p).A),
             np.asarray(g0(0.0, region.x_centre, p), dtype=float),
             np.asarray(split.G(0.0, region.x_centre, p),
-                       dtype=float)[:, m:], K, follow, settle)
+                       dtype=float)[:, m:], K, follow)
         if isinstance(held, str):
             lines.append(f"following integral: none ({held})")
             held = None
@@ -785,11 +778,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 f"{_named(follow)} directly, so without it the plant may "
                 f"rest off the model there.  The following error then "
                 f"settles at rate {decay:.3g} (poles "
-                f"{np.array2string(np.sort(poles.real), precision=3)}), "
-                + (f"the smallest gain for the nominal loop's slowest rate "
-                   f"{settle:.3g}" if decay >= settle else
-                   f"the fastest any gain gives (the nominal loop's slowest "
-                   f"rate is {settle:.3g})"))
+                f"{np.array2string(np.sort(poles.real), precision=3)}), the "
+                f"fastest any such gain gives (per unit of the model's time)")
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,

@@ -514,20 +514,17 @@ def test_the_following_integral_of_a_double_integrator_by_hand():
         return -np.roots([1.0, 2 + K, 2 * K, 2 * K * r]).real.max()
 
     for K in (0.5, 1.0, 8.0):
-        for settle in (0.05, 0.2):
-            gains, poles, rate = _following_gains(A, B, C, K, (0,), settle)
-            assert gains[0, 0] == pytest.approx(2 * K * rate, rel=1e-9)
-            np.testing.assert_allclose(
-                np.sort_complex(poles), np.sort_complex(
-                    np.roots([1.0, 2 + K, 2 * K, 2 * K * rate])), rtol=1e-9)
-            # the smallest rate of the grid (a ratio of 100^(1/40)) that
-            # settles at `settle`
-            assert decay(K, rate) >= settle > decay(K, rate / 100 ** 0.025)
-    # too fast a settling asked: the fastest the integral allows
-    gains, poles, rate = _following_gains(A, B, C, 1.0, (0,), 10.0)
-    rates = np.geomspace(0.01, 1, 41)
-    assert decay(1.0, rate) == pytest.approx(
-        max(decay(1.0, r) for r in rates), rel=1e-9)
+        gains, poles, rate = _following_gains(A, B, C, K, (0,))
+        assert gains[0, 0] == pytest.approx(2 * K * rate, rel=1e-9)
+        np.testing.assert_allclose(
+            np.sort_complex(poles), np.sort_complex(
+                np.roots([1.0, 2 + K, 2 * K, 2 * K * rate])), rtol=1e-9)
+        # the rate of the grid (up to the loop's slowest, min(K, 2)) whose
+        # loop decays fastest, and faster than at either end of the grid
+        grid = min(K, 2.0) * np.geomspace(0.01, 1, 41)
+        assert decay(K, rate) == pytest.approx(
+            max(decay(K, r) for r in grid), rel=1e-9)
+        assert decay(K, rate) > max(decay(K, grid[0]), decay(K, grid[-1]))
     # a slack that leaves the control no grip at rest: the reason, named
     assert "singular" in _following_gains(A, B, np.array([[0.0], [1.0]]),
                                           1.0, (0,))
