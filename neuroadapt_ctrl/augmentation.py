@@ -634,11 +634,20 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
                      f"{among}(median along its run)" if rates is not None
                      else "K = 1: the nominal loop has no linearisation")
+    else:
+        lines.append(f"K = {positive_float(K, 'K'):.3g}: as given")
     K = positive_float(K, 'K')
     if Ka is None:
         Ka = 4 * K
         lines.append(f"Ka = {Ka:.3g} = 4 K: the training error's rate")
+    else:
+        lines.append(f"Ka = {positive_float(Ka, 'Ka'):.3g}: as given")
     Ka = positive_float(Ka, 'Ka')
+    if gamma is not None:
+        given = np.asarray(gamma, dtype=float)
+        lines.append(f"gamma = {float(given):.3g}: as given" if given.ndim == 0
+                     else f"gamma = {np.array2string(given, precision=3)}: "
+                     f"as given")
     if gamma is None:
         phi = networks.bases[on[0]](region.x_centre,
                                     u=region.u_centre if m else None)
@@ -722,6 +731,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     if slack_poles is not None:     # the following error's own rates
         fastest_mode = max(fastest_mode or 0.0,
                            float(np.max(np.abs(slack_poles))))
+    if options.get('dt') is not None:
+        lines.append(
+            f"sampled at dt = {options['dt']:.3g}"
+            + (" with a sample of computation delay" if options.get('delay')
+               else "") + f": the design is the continuous one, its weight "
+            f"step {options.get('weight_step', 'damped')!r} (its learning-rate "
+            f"bound: nac.learning_rate_bounds; a gamma beyond it warns); "
+            f"simulate it with ct.input_output_response on multiples of dt")
     if fastest_mode and 1.0 / fastest_mode < step:
         step = 1.0 / fastest_mode
         lines.append(f"step: RK4 steps of at most {step:.3g} (one time "
@@ -747,6 +764,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"step: RK4 steps of at most {step:.3g} "
                      f"(nac.simulate(loop.sys, ...) takes it unless given "
                      f"another)")
+    if options.get('dt') is not None:   # a sampled loop: its own steps
+        lines = [line for line in lines if not line.startswith("step: ")]
     split = split_model(nominal_model, slack=C, u0=u0)
     held = None
     if integrated and n > m and shaped is None and not (

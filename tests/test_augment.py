@@ -571,6 +571,27 @@ def test_a_link_behind_a_soft_joint_holds_its_command():
     assert np.all(transient[0] <= 1.1 * transient[1]), transient
 
 
+def test_a_sampled_augment_loop_says_so_and_runs_through_python_control():
+    # dt passes to create_adaptive_loop; the design says the loop is
+    # sampled, and how to run it: ct.input_output_response on multiples of
+    # dt, which does, and the plant follows
+    nominal = vdp.create_nominal_model()
+    T = np.linspace(0, 15, 151)
+    loop = nac.augment(vdp.create_plant(), nominal,
+                       vdp.create_nominal_controller(nominal), [1.0, 1.0], T,
+                       dt=0.05, gamma=5.0)
+    report = str(loop.design)
+    assert "sampled at dt = 0.05: the design is the continuous one" in report
+    assert "gamma = 5: as given" in report
+    assert not any(line.startswith("step: ") for line in report.splitlines())
+    t = 0.05 * np.arange(301)
+    resp = ct.input_output_response(loop.sys, t, 0,
+                                    loop.initial_state([1.0, 1.0]))
+    late = t >= 10
+    error = np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))[:, late]
+    assert error.max() < 1e-3
+
+
 def dc_servo(inductance=True):
     """A DC motor position servo (SI units: rad, rad/s, A; V), the model's
     torque constant 20 % above the plant's, with an integral-action LQR on

@@ -118,7 +118,7 @@ def test_adaptive_law_steps_with_the_last_features_and_a_blended_error():
     np.testing.assert_array_equal(start, [0, 0, 0, 0.3, 0.3, 0, 0])
 
 
-def edge_loop(gamma, weight_step, h=0.1):
+def edge_loop(gamma, weight_step, h=0.1, delay=0):
     """The scalar loop with gamma, sampled at h: warnings of its
     construction, the largest |W| and the following error of its last 5 s
     and the count of failed solves over 30 s."""
@@ -126,7 +126,7 @@ def edge_loop(gamma, weight_step, h=0.1):
         warnings.simplefilter('always')
         loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=gamma,
                                         sigma=0.0, dt=h,
-                                        weight_step=weight_step)
+                                        weight_step=weight_step, delay=delay)
     t = h * np.arange(round(30 / h) + 1)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', nac.FallbackWarning)
@@ -174,6 +174,17 @@ def test_the_learning_rate_check_holds_at_its_bound():
     with warnings.catch_warnings():         # the dt it gives: quiet
         warnings.simplefilter('error', UserWarning)
         nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h / 2)
+
+
+def test_a_computation_delay_leaves_the_learning_bound_where_it_was():
+    # the approximate system is driven by the control as applied, as the
+    # plant is, so the training error does not see the delay: with it the
+    # scalar loop still learns at 150 (more slowly: 3e-6 over the last 5 s
+    # of 30, against 4e-8 without) and diverges past the bound 190.25
+    warned, W, error, failed = edge_loop(150.0, 'damped', delay=1)
+    assert not warned and failed == 0 and error < 1e-4 and W < 10
+    warned, W, error, failed = edge_loop(209.0, 'damped', delay=1)
+    assert len(warned) == 1 and W > 1e3 and failed > 0
 
 
 def test_the_bound_holds_on_van_der_pol_with_the_slack_out_of_the_approximate_system():
