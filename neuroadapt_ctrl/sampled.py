@@ -38,6 +38,7 @@ import warnings
 import numpy as np
 import control as ct
 
+from ._memo import once_per_input
 from ._signals import no_states
 from ._validation import _short, positive_float, positive_int
 from .integrators import rk4_step
@@ -104,6 +105,9 @@ class DampedWeightStep:
         self.rate, self.dt, self.networks = rate, dt, networks
         self.nw, self.n, self.m, self.ns = rate.nw, networks.nstates, m, ns
         self.Ka = Ka
+        # python-control reads the outputs several times per sample and the
+        # update once more: the step is computed once
+        self.output = once_per_input(self.step)
 
     def blend(self, inputs, params):
         """Per channel: ``theta`` at the features of `inputs`."""
@@ -120,7 +124,8 @@ class DampedWeightStep:
                                    / (4.0 * gamma[i] * size))
         return theta
 
-    def output(self, t, state, u, params):
+    def step(self, t, state, u, params):
+        """``W_j``, the law's output at sample ``j``."""
         nw, n = self.nw, self.n
         state, u = np.asarray(state, dtype=float), np.asarray(u, dtype=float)
         W, inputs = state[:nw], state[nw:].copy()
