@@ -237,7 +237,7 @@ adaptive_law : NonlinearIOSystem
 
 def _law_state(law, W0, x0, xa0):
     """The adaptive law's initial state: the weights, and for a sampled
-    law that keeps the inputs of the last sample (`ErrorAfterStep`) those
+    law that keeps the inputs of the last sample (`DampedWeightStep`) those
     inputs, ``x`` and ``xa`` at their initial values, the others zero."""
     if law.nstates == W0.size:
         return W0
@@ -507,12 +507,11 @@ def _following_integrator(following_integral, n, m, dt):
             raise ct.ControlArgument(
                 f"following_integral: expected state indices in [0, {n}), "
                 f"got {i!r}")
-        gain = as_finite_array(gain, f"following_integral[{i}]")
-        if gain.size == 1 and m > 1:    # one gain for every control
-            gain = np.full(m, float(gain.flat[0]))
-        gains.append(as_finite_array(gain.ravel() if gain.size == m
-                                     else gain, f"following_integral[{i}]",
-                                     (m,)))
+        what = f"following_integral[{i}]"
+        gain = as_finite_array(gain, what).ravel()
+        if gain.size == 1:      # one gain for every control
+            gain = np.full(m, gain[0])
+        gains.append(as_finite_array(gain, what, (m,)))
         held.append(int(i))
     k = len(held)
     block = ct.ss(np.zeros((k, k)), np.hstack([np.eye(k), -np.eye(k)]),
@@ -886,8 +885,8 @@ def create_adaptive_loop(
         if not ns or virtual_slack:
             # the bound is of an approximate system that carries the whole
             # learned term; with C Us in it, only the part the control
-            # cancels couples (the paper's Van der Pol holds 20 to 40
-            # times past it)
+            # cancels couples (the paper's Van der Pol, with Euler at 200
+            # Hz, learns at 20 times its bound)
             check_learning_rate(networks, m, ns, law.params['nac_gamma'], Ka,
                                 dt, weight_step)
         law = sampled_law(law, dt, weight_step, networks, m, ns, Ka)

@@ -147,15 +147,8 @@ def sampled_law(law, dt, weight_step, networks, m, ns, Ka):
     if weight_step == 'euler':
         return sampled_euler(law, dt, dt)
     step = DampedWeightStep(law.updfcn, dt, networks, m, ns, Ka)
-    new = ct.nlsys(
-        step.update, step.output, inputs=law.input_labels,
-        outputs=law.output_labels,
-        states=list(law.state_labels)
-        + [f"last_{label}" for label in law.input_labels],
-        name=law.name, dt=dt, params=law.params)
-    for key, value in vars(law).items():
-        vars(new).setdefault(key, value)
-    return new
+    return _rebuilt(law, step.update, dt, step.output,
+                    [f"last_{label}" for label in law.input_labels])
 
 
 def stable_learning_rate(dt, Ka, size, weight_step='damped'):
@@ -270,10 +263,12 @@ def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
             f"gamma below {bounds[i]:.3g}{better}", UserWarning, stacklevel=3)
 
 
-def _rebuilt(sys, update, dt):
-    """`sys` as a discrete nlsys with `update`, its labels, params, name."""
+def _rebuilt(sys, update, dt, output=None, states=()):
+    """`sys` as a discrete nlsys with `update`, its labels, params, name;
+    `output` instead of its own, and `states` after its own."""
     new = ct.nlsys(
-        update, sys.outfcn, states=sys.state_labels or None,
+        update, output or sys.outfcn,
+        states=list(sys.state_labels) + list(states) or None,
         inputs=sys.input_labels,
         outputs=sys.output_labels, name=sys.name, dt=dt, params=sys.params)
     if sys.nstates == 0:
