@@ -16,6 +16,7 @@ deficit), and the nominal model asks no more of the plant than it can do.
 import numpy as np
 import control as ct
 
+from . import _kernels
 from ._signals import labels, no_states, static_system
 from ._validation import _short, as_finite_array, callable_of, flag
 
@@ -51,10 +52,16 @@ def _limits(value, name, m):
 
 
 class _Actuator:
-    """The actuator's output: ``[ua, u - ua, h]``."""
+    """The actuator's output: ``[ua, u - ua, h]`` (`actuator_outputs`).
 
-    def __init__(self, limits, m, n, known):
-        self.limits, self.m, self.n, self.known = limits, m, n, known
+    `gain` is the hedge's ``g0`` (`_HedgeGain`) when the known part is
+    affine, `known` the known model when it keeps its non-affine residual
+    (the hedge is then two evaluations of it); neither: no hedge.
+    """
+
+    def __init__(self, limits, m, n, gain=None, known=None):
+        self.limits, self.m, self.n = limits, m, n
+        self.gain, self.known = gain, known
 
     def bounds(self, t, x, params):
         if not callable(self.limits):
@@ -78,30 +85,30 @@ class _Actuator:
         return lower, upper
 
     def __call__(self, t, states, inputs, params):
-        m = self.m
+        m, n = self.m, self.n
+        inputs = np.asarray(inputs, dtype=float)
         u, x = inputs[:m], inputs[m:]
         lower, upper = self.bounds(t, x, params)
-        ua = np.minimum(np.maximum(u, lower), upper)
-        out = [ua, u - ua]
-        if self.known is not None:
-            if np.array_equal(ua, u):
-                out.append(np.zeros(self.n))
-            else:
-                out.append(np.asarray(self.known(t, x, u, params), float)
-                           - np.asarray(self.known(t, x, ua, params), float))
-        return np.concatenate(out)
+        out = _kernels.plain.actuator_outputs(
+            self.gain, t, x, u, lower, upper,
+            n if self.gain is not None else 0, params)
+        if self.known is None:
+            return out
+        ua = out[:m]
+        hedge = np.zeros(n) if np.array_equal(ua, u) else (
+            np.asarray(self.known(t, x, u, params), float)
+            - np.asarray(self.known(t, x, ua, params), float))
+        return np.concatenate([out, hedge])
 
 
-class _AffinePart:
-    """``f0(X) + g0(X) U``: the approximate system's known part."""
+class _HedgeGain:
+    """``g0(X)`` of the split, as an array: the hedge's gain."""
 
     def __init__(self, split):
         self.split = split
 
-    def __call__(self, t, x, u, params):
-        split = self.split
-        return split.f0(t, x, params) + \
-            np.asarray(split.g0(t, x, params), dtype=float) @ u
+    def __call__(self, t, x, params):
+        return np.asarray(self.split.g0(t, x, params), dtype=float)
 
 
 def create_actuator(input_limits, ninputs, nstates, split=None,
@@ -142,13 +149,16 @@ def create_actuator(input_limits, ninputs, nstates, split=None,
     m, n = int(ninputs), int(nstates)
     limits = _limits(input_limits, 'input_limits', m)
     flag(keep_residual, 'keep_residual')
-    known = None
+    gain = known = None
     outputs = labels('ua', m) + labels('u_excess', m)
     if split is not None:
-        known = split.f if keep_residual else _AffinePart(split)
+        if keep_residual:
+            known = split.f
+        else:
+            gain = _HedgeGain(split)
         outputs += labels('hedge', n)
     return static_system(
-        _Actuator(limits, m, n, known), inputs=labels('u', m)
+        _Actuator(limits, m, n, gain, known), inputs=labels('u', m)
         + labels('x', n), outputs=outputs, name=name)
 
 
@@ -159,8 +169,11 @@ class _Hedged:
         self.updfcn, self.m = updfcn, m
 
     def __call__(self, t, x, u, params):
-        return np.asarray(self.updfcn(t, x, u[:self.m], params),
-                          dtype=float) - u[self.m:]
+        return _kernels.plain.hedged_rates(self.model, t, x, np.asarray(
+            u, dtype=float), self.m, params)
+
+    def model(self, t, x, u, params):
+        return np.asarray(self.updfcn(t, x, u, params), dtype=float)
 
 
 def hedged_model(nominal_model):

@@ -328,6 +328,7 @@ def _check_kernels(fun):
 
 
 def _register_blocks():
+    from .actuator import _Actuator, _Hedged
     from .adaptive_law import _WeightUpdate
     from .approximate import _ApproximateUpdate
     from .controller import _Solve
@@ -437,6 +438,39 @@ def _register_blocks():
             freeze=freeze),
             faults=True,
             constants={'layout': fun.layout, 'tables': fun.tables})
+
+    @_rule(_Actuator)
+    def _actuator(fun, what):
+        if callable(fun.limits):
+            raise NotCompilable("its input_limits is a function "
+                                "input_limits(t, x, params), called in Python")
+        if fun.known is not None:
+            raise NotCompilable("keep_residual=True hedges with the full "
+                                "known model")
+        lower, upper = (np.ascontiguousarray(b, dtype=float)
+                        for b in fun.limits)
+        hedged = fun.gain is not None
+        gain = form(fun.gain.split.g0, 'g0') if hedged else Form(
+            lambda params: np.zeros((0, fun.m)), template=_CONSTANT)
+        outputs = Form(None, template=specialised('actuator_outputs', 'g0'),
+                       calls={'g0': gain})
+        return Form(lambda params: (lower, upper, gain.pack(params)),
+                    template=_template('''
+            def {name}(t, _, inputs, data):
+                return {outputs}(t, inputs[{m}:], inputs[:{m}], data[0],
+                                 data[1], {nhedge}, data[2])
+            ''', m=fun.m, nhedge=fun.n if hedged else 0),
+            calls={'outputs': outputs})
+
+    @_rule(_Hedged)
+    def _hedged(fun, what):
+        model = form(fun.updfcn, what)
+        rates = Form(None, template=specialised('hedged_rates', 'model'),
+                     calls={'model': model})
+        return Form(model.pack, template=_template('''
+            def {name}(t, x, u, data):
+                return {rates}(t, x, u, {m}, data)
+            ''', m=fun.m), calls={'rates': rates})
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):

@@ -424,11 +424,24 @@ def test_python_controls_state_feedback_compiles_and_takes_its_inputs():
     assert_same(resp, ref)
 
 
-def test_a_library_block_without_a_compiled_form_says_so():
-    ex = van_der_pol.paper_example(tfinal=0.5, npoints=51,
-                                   input_limits=(-1.2, 1.2))
-    expected = (r"block 'actuator': its output function \(_Actuator\) is "
-                r"a block of the library that has no compiled form yet"
+def test_limits_that_are_a_function_of_the_state_say_why_the_loop_is_not_compiled():
+    ex = van_der_pol.paper_example(
+        tfinal=0.5, npoints=51,
+        input_limits=lambda t, x, params: (-1.2, 1.2))
+    expected = (r"block 'actuator': its input_limits is a function"
                 if _kernels.available() else r"numba is not installed")
     with pytest.warns(compiled.CompiledPathWarning, match=expected):
         nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0)
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="needs numba")
+@pytest.mark.parametrize('hedging', [True, False])
+def test_a_loop_with_limits_runs_compiled_as_the_block_diagram(hedging):
+    ex = van_der_pol.paper_example(tfinal=6.0, npoints=601,
+                                   input_limits=([-1.2], [1.2]),
+                                   hedging=hedging)
+    resp = nac.simulate(ex.loop.sys, ex.timepts, 0, ex.adaptive.X0,
+                        compiled=True, return_states=True)
+    ref = block_diagram(ex.loop.diagram, ex.timepts, ex.adaptive.X0)
+    assert np.mean(nac.signal(ref, 'u_excess[0]') != 0) > 0.1   # it clips
+    assert_same(resp, ref)
