@@ -427,7 +427,9 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         notes.append("xn is the nominal model under a command the plant "
                      "integral moves, not the nominal loop's own run: the "
                      "plant can follow xn closely and the nominal run less")
-    if 'hedge[0]' in _loop(loop).nominal_model.input_labels:
+    if 'hedge[0]' in _loop(loop).nominal_model.input_labels and (
+            'u_excess[0]' not in resp.output_labels
+            or np.any(signals(resp, 'u_excess') != 0)):
         notes.append("xn is the hedged nominal model (input_limits): held "
                      "back by what the clip took off, not the nominal "
                      "loop's own run")

@@ -146,3 +146,12 @@ def test_the_report_says_when_xn_is_the_hedged_model(limited):
     resp = plain.adaptive.simulate(plain.timepts)
     assert not any(note.startswith("xn is") for note in
                    nac.following_report(resp, plain.loop, warn=False).notes)
+
+
+def test_the_report_is_silent_on_hedging_when_nothing_was_clipped():
+    # limits the run never reaches: xn is the nominal run itself
+    ex = vdp.paper_example(tfinal=2.0, input_limits=([-50.0], [50.0]))
+    resp = ex.adaptive.simulate(ex.timepts)
+    assert not np.any(nac.signal(resp, 'u_excess[0]'))
+    assert not any(note.startswith("xn is") for note in
+                   nac.following_report(resp, ex.loop, warn=False).notes)
