@@ -4,7 +4,8 @@
 a module: each block's *compiled form*, ``evaluate(t, x, u, data,
 fault)`` calling them in that order, ``rates`` and a fixed-step RK4 driver
 (`simulate`).  The module is written to a cache directory under the hash
-of its text and of every source file it calls, and imported, so numba
+of its text, of the library's files it calls and of what numba compiles
+of the user's functions (`fingerprint`), and imported, so numba
 caches its compiled code on disk: a second process (a sweep's worker, the
 next session) loads it instead of compiling.
 
@@ -611,6 +612,81 @@ def inline_uncached(fun):
     return numba.njit(inline='always')(fun) if numba is not None else fun
 
 
+def fingerprint(fun):
+    """A digest of what numba compiles of a user's function: its code
+    (without its line numbers) and every global and closure value it reads,
+    helpers' code recursively; None where one of those is an object this
+    cannot digest (the caller then keys by the function's file)."""
+    digest, seen = hashlib.sha256(), set()
+
+    def code(obj):
+        digest.update(obj.co_code)
+        digest.update(repr((obj.co_names, obj.co_varnames, obj.co_freevars,
+                            obj.co_argcount, obj.co_flags)).encode())
+        for const in obj.co_consts:
+            if inspect.iscode(const):
+                code(const)
+            else:
+                digest.update(repr(const).encode())
+
+    def names(obj):
+        found = set(obj.co_names)
+        for const in obj.co_consts:
+            if inspect.iscode(const):
+                found |= names(const)
+        return found
+
+    def value(obj):
+        obj = getattr(obj, 'py_func', obj)      # a numba dispatcher
+        if isinstance(obj, (bool, int, float, complex, str, bytes,
+                            type(None))):
+            digest.update(repr(obj).encode())
+        elif isinstance(obj, tuple):
+            return all(value(item) for item in obj)
+        elif isinstance(obj, np.ndarray) and obj.dtype.kind in 'biufc':
+            digest.update(repr((obj.dtype.str, obj.shape)).encode())
+            digest.update(np.ascontiguousarray(obj).tobytes())
+        elif isinstance(obj, type(sys)):
+            digest.update(obj.__name__.encode())
+        elif inspect.isfunction(obj):
+            return function(obj)
+        else:
+            return False
+        return True
+
+    def function(obj):
+        if obj in seen:
+            return True
+        seen.add(obj)
+        if obj.__module__ in ('numpy', 'math') or obj.__module__.startswith(
+                ('numpy.', 'numba.')):
+            digest.update(f"{obj.__module__}.{obj.__qualname__}".encode())
+            return True
+        code(obj.__code__)
+        if not value(obj.__defaults__):
+            return False
+        for cell in obj.__closure__ or ():
+            if not value(cell.cell_contents):
+                return False
+        scope = obj.__globals__
+        builtins = scope.get('__builtins__', {})
+        for name in sorted(names(obj.__code__)):
+            digest.update(name.encode())
+            if name in scope:
+                if not value(scope[name]):
+                    return False
+            elif name not in (builtins if isinstance(builtins, dict)
+                              else vars(builtins)):
+                # an attribute name (np.sin's 'sin'): its module is read
+                continue
+        return True
+
+    try:
+        return digest.hexdigest() if function(fun) else None
+    except (TypeError, ValueError, AttributeError):
+        return None
+
+
 class _Module:
     """The source of a loop's module, form by form."""
 
@@ -620,6 +696,7 @@ class _Module:
                        "from neuroadapt_ctrl.compilable import jit as user_jit"]
         self.lines, self.names, self.namespace = [], {}, {}
         self.files = {_kernels.__file__, drivers.__file__, __file__}
+        self.fingerprints = []      # of the user's functions (`fingerprint`)
         self.cacheable = True
         self.functions = []         # the user's, for naming a refusal
         self.constants = {}         # source of a constant -> its name
@@ -651,7 +728,13 @@ class _Module:
                 getattr(module, fun.__name__, None) is fun:
             self.header.append(
                 f"from {fun.__module__} import {fun.__name__} as _{name}")
-            self.files.add(source)
+            # keyed by what numba compiles of it, not by its file: an edit
+            # elsewhere in the user's script compiles nothing again
+            digest = fingerprint(fun)
+            if digest is None:
+                self.files.add(source)
+            else:
+                self.fingerprints.append(digest)
         else:                       # a lambda or a closure: from memory
             self.namespace[f"_{name}"] = fun
             self.cacheable = False
@@ -840,6 +923,8 @@ def load_module(text, module):
     digest = hashlib.sha256(text.encode())
     for path in sorted(module.files):
         digest.update(_file_hash(path).encode())
+    for value in module.fingerprints:
+        digest.update(value.encode())
     digest.update(str(getattr(numba, '__version__', None)).encode())
     for value in module.namespace.values():
         # run from memory: these very functions (the module keeps them

@@ -445,3 +445,45 @@ def test_a_loop_with_limits_runs_compiled_as_the_block_diagram(hedging):
     ref = block_diagram(ex.loop.diagram, ex.timepts, ex.adaptive.X0)
     assert np.mean(nac.signal(ref, 'u_excess[0]') != 0) > 0.1   # it clips
     assert_same(resp, ref)
+
+
+def _module_of(path, name, text):
+    import importlib.util
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_user_function_is_keyed_by_what_numba_compiles_of_it(tmp_path):
+    body = '''
+import numpy as np
+import neuroadapt_ctrl as nac
+GAIN = {gain}
+
+
+@nac.jitable
+def spring(x):
+    return -GAIN * x
+
+
+def rhs(t, x, u, p):
+    return spring(x) + p[0] * np.sin(u)
+'''
+    first = _module_of(tmp_path / "a.py", "user_a", body.format(gain=2.0))
+    # the same function further down a file with other code above it
+    moved = _module_of(tmp_path / "b.py", "user_b", "import math\n\n\n"
+                       "def other():\n    return math.pi\n"
+                       + body.format(gain=2.0))
+    # a constant it reads (through its helper) changed
+    stiffer = _module_of(tmp_path / "c.py", "user_c", body.format(gain=3.0))
+    digest = compiled.fingerprint(first.rhs)
+    assert digest is not None
+    assert compiled.fingerprint(moved.rhs) == digest
+    assert compiled.fingerprint(stiffer.rhs) != digest
+    # a global it reads that is no number, array or function: not digested
+    odd = _module_of(tmp_path / "d.py", "user_d",
+                     "TABLE = {'k': 1.0}\n\n\ndef rhs(t, x, u, p):\n"
+                     "    return TABLE['k'] * x\n")
+    assert compiled.fingerprint(odd.rhs) is None
