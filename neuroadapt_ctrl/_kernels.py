@@ -604,6 +604,53 @@ def weight_rates(x, V, W, error, gamma, sigma, emod, dead_zone, bound,
 
 
 @kernel
+def feature_sizes(x, V, nstates, layout, tables, objects):
+    """``|Phi_i(X, V)|^2`` per channel, zero where a channel has no network:
+    a Kronecker product's, ``|Phi_x|^2 |Phi_v|^2``."""
+    channel, offset, group = layout
+    size = tables[4]
+    out = np.zeros(nstates)
+    length = scratch_length(tables)
+    phi, values = np.empty(length), np.empty(length)
+    for r in range(channel.size):
+        features_into(phi, values, x, 0, r, tables, objects)
+        state_part = dot(phi[:size[0, r]], phi[:size[0, r]])
+        features_into(phi, values, V, 1, r, tables, objects)
+        out[channel[r]] = state_part * dot(phi[:size[1, r]],
+                                           phi[:size[1, r]])
+    return out
+
+
+@kernel
+def blended_law_inputs(state, inputs, nw, n, nv, Ka, gamma, layout, tables,
+                       objects):
+    """The damped weight step's law inputs (see `neuroadapt_ctrl.sampled`):
+    those of sample ``j - 1`` (``state[nw:]``, ``[x, xa, V, ...]``) with
+    ``xa`` moved so that ``x - xa`` is, per channel, ``theta e_j + (1 -
+    theta) e_{j-1}``, ``e_j`` from the `inputs` of sample ``j`` and
+    ``theta = max(0, 1 - Ka^2 / (4 gamma |Phi|^2))`` at the features of
+    sample ``j - 1``."""
+    last = state[nw:].copy()
+    size = feature_sizes(last[:n], last[2 * n:2 * n + nv], n, layout,
+                         tables, objects)
+    for i in range(n):
+        theta = 0.0
+        if size[i] > 0.0:
+            theta = max(0.0, 1.0 - Ka * Ka / (4.0 * gamma[i] * size[i]))
+        error = theta * (inputs[i] - inputs[n + i]) + (1.0 - theta) * (
+            last[i] - last[n + i])
+        last[n + i] = last[i] - error
+    return last
+
+
+@kernel
+def euler_update(x, h, rate):
+    """``x + h rate``: a sampled block's step (forward Euler, or an exact
+    hold's with its own `h`)."""
+    return x + h * rate
+
+
+@kernel
 def law_rates(W, inputs, n, nv, enable, freeze, gamma, sigma, emod,
               dead_zone, bound, tolerance, layout, tables, objects):
     """The adaptive law's block: the weight rates from its inputs

@@ -190,10 +190,12 @@ def _written_in(fun, argument, others=()):
 
 
 def specialised(kernel, argument):
-    """The source of a kernel taking a function `argument`, as a template
-    in which that argument is the call ``{<argument>}``: numba cannot cache
-    code that is handed a function, so the function is written in."""
-    fun, unparse = _written_in(_kernels._SOURCES[kernel], argument)
+    """The source of a kernel (a name in `_kernels`, or a function) taking
+    a function `argument`, as a template in which that argument is the
+    call ``{<argument>}``: numba cannot cache code that is handed a
+    function, so the function is written in."""
+    source = _kernels._SOURCES[kernel] if isinstance(kernel, str) else kernel
+    fun, unparse = _written_in(source, argument)
     fun.name = '__name__'
     for node in ast.walk(fun):
         if isinstance(node, ast.Name) and node.id == argument:
@@ -207,7 +209,7 @@ def specialised(kernel, argument):
 def _drivers():
     """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
     ``rates`` written in, compiled."""
-    names = ('sample', 'run_rk4', 'initial_step', 'run_dopri')
+    names = ('sample', 'run_rk4', 'initial_step', 'run_dopri', 'run_sampled')
     texts = []
     for name in names:
         node, unparse = _written_in(getattr(drivers, name), 'rates', names)
@@ -335,6 +337,8 @@ def _register_blocks():
     from .controller import _Solve
     from .nominal import INPUT_MAPS, _DynamicInversion, _StateFeedback
     from .reference import _Reference, _Sinusoid
+    from .sampled import (DampedWeightStep, DampedWeightUpdate, EulerStep,
+                          HeldRK4)
 
     @_rule(_Solve)
     def _solve(fun, what):
@@ -472,6 +476,65 @@ def _register_blocks():
             def {name}(t, x, u, data):
                 return {rates}(t, x, u, {m}, data)
             ''', m=fun.m), calls={'rates': rates})
+
+    @_rule(HeldRK4)
+    def _held_rk4(fun, what):
+        rate = form(fun.fun, what)
+        if rate.faults:
+            raise NotCompilable("its rate has faults to report, which a "
+                                "sample's RK4 does not pass on")
+        step = Form(None, template=specialised(drivers.held_rk4, 'rate'),
+                    calls={'rate': rate})
+        return Form(rate.pack, template=_template('''
+            def {name}(t, x, u, data):
+                return {step}(t, x, u, data, {dt}, {substeps})
+            ''', dt=float(fun.dt), substeps=int(fun.substeps)),
+            calls={'step': step})
+
+    @_rule(EulerStep)
+    def _euler_step(fun, what):
+        rate = form(fun.fun, what)
+        fault = ", fault" if rate.faults else ""
+        return Form(rate.pack, template=_template('''
+            def {name}(t, x, u, data%s):
+                return kernels.euler_update(x, {step},
+                                            {rate}(t, x, u, data%s))
+            ''' % (fault, fault), step=float(fun.step)),
+            calls={'rate': rate}, faults=rate.faults)
+
+    @_rule(DampedWeightStep)
+    def _damped_weight_step(fun, what):
+        law = fun.rate
+        _check_kernels(law)
+        rate = form(law, what)
+
+        def pack(params):
+            gamma, _ = law.gains(params)
+            return rate.pack(params), np.asarray(gamma, dtype=float)
+        return Form(pack, template=_template('''
+            def {name}(t, state, u, data, fault):
+                inputs = kernels.blended_law_inputs(
+                    state, u, {nw}, {n}, {nv}, {Ka}, data[1], {layout},
+                    {tables}, None)
+                return kernels.euler_update(
+                    state[:{nw}], {dt},
+                    {rate}(t - {dt}, state[:{nw}], inputs, data[0], fault))
+            ''', nw=int(fun.nw), n=int(fun.n), nv=int(fun.m + fun.ns),
+            Ka=float(fun.Ka), dt=float(fun.dt)),
+            calls={'rate': rate}, faults=True,
+            constants={'layout': law.layout, 'tables': law.tables})
+
+    @_rule(DampedWeightUpdate)
+    def _damped_weight_update(fun, what):
+        step = form(fun.step, what)
+        nw = int(fun.step.nw)
+        return Form(step.pack, template=_template('''
+            def {name}(t, state, u, data, fault):
+                out = np.empty(state.size)
+                out[:{nw}] = {step}(t, state, u, data, fault)
+                out[{nw}:] = u
+                return out
+            ''', nw=nw), calls={'step': step}, faults=True)
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):
@@ -968,7 +1031,7 @@ class CompiledLoop:
 
     Attributes
     ----------
-    rates, run_rk4 : numba dispatchers
+    rates, run_rk4, run_dopri, run_sampled : numba dispatchers
         ``rates(t, x, u, data, fault, updates) -> (dx, y)`` (``dx`` zero
         unless `updates`: outputs only) and the RK4 driver (see its
         docstring in the module's source).
@@ -985,6 +1048,7 @@ class CompiledLoop:
         self.rates = loaded.rates
         self.run_rk4 = loaded.run_rk4
         self.run_dopri = loaded.run_dopri
+        self.run_sampled = loaded.run_sampled
 
     def pack(self):
         """Every form's data, from its block's current parameters."""

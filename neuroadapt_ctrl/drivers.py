@@ -96,6 +96,54 @@ def hermite(y_old, f_old, y_new, f_new, h, s):
     return y_old * h00 + h * (f_old * h10) + y_new * h01 + h * (f_new * h11)
 
 
+def held_rk4(rate, t, x, u, params, dt, substeps):
+    """One sample of ``x' = rate(t, x, u, params)`` with `u` held: `substeps`
+    classical RK4 steps (`rk4_stage`, `rk4_combine`); NaN where a stage or
+    a step is not finite (the loop's blocks then name the divergence)."""
+    h = dt / substeps
+    y = x.copy()
+    for k in range(substeps):
+        tk = t + k * h
+        f = rate(tk, y, u, params)
+        stage = np.empty(y.size)
+        if not rk4_stage(stage, y, h / 2, f):
+            return np.full(y.size, np.nan)
+        k2 = rate(tk + h / 2, stage, u, params)
+        stage = np.empty(y.size)
+        if not rk4_stage(stage, y, h / 2, k2):
+            return np.full(y.size, np.nan)
+        k3 = rate(tk + h / 2, stage, u, params)
+        stage = np.empty(y.size)
+        if not rk4_stage(stage, y, h, k3):
+            return np.full(y.size, np.nan)
+        y = rk4_combine(y, h, f, k2, k3, rate(tk + h, stage, u, params))
+        if not finite(y):
+            return np.full(y.size, np.nan)
+    return y
+
+
+def run_sampled(rates, T, U, x0, data, fault):
+    """A sampled loop as python-control steps it: at each time of `T` (a
+    grid of its period) the outputs and the next state from the inputs
+    there, ``U[:, k]``; the same return as `run_rk4` (code 1: a fault or
+    a non-finite next state at ``T[k]``, the state there)."""
+    n, nt = x0.size, T.size
+    full = nt >= 0              # not a literal: one compilation of rates
+    states = np.zeros((n, nt))
+    x = x0.copy()
+    x_next, out = rates(T[0], x, U[:, 0].copy(), data, fault, full)
+    outputs = np.zeros((out.size, nt))
+    for k in range(nt):
+        if k:
+            x_next, out = rates(T[k], x, U[:, k].copy(), data, fault, full)
+        states[:, k] = x
+        outputs[:, k] = out
+        if fault[0] != 0.0 or not finite(x_next):
+            return states, outputs, k, 1, T[k], x
+        x = x_next
+    return states, outputs, nt, 0, T[-1], x
+
+
 def sample(rates, T, U, states, outputs, i, t, x, data, fault, only):
     """Sample `i` of a run: the state `x` at `t` and the outputs there."""
     states[:, i] = x

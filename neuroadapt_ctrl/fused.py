@@ -33,6 +33,12 @@ def _has_feedthrough(sys):
     return True
 
 
+def _output_rows(sys, rows):
+    """The rows of a block's connection map that its output reads."""
+    reads = getattr(sys, 'output_reads', None)
+    return rows if reads is None else rows[reads]
+
+
 def _is_state_output(sys):
     """Whether the block's output is its state (no output function)."""
     return isinstance(sys, ct.NonlinearIOSystem) and sys.outfcn is None \
@@ -45,10 +51,11 @@ def fuse(sys, name=None, compiled=None):
     Parameters
     ----------
     sys : InterconnectedSystem
-        A continuous-time interconnection (for example ``loop.diagram`` of
-        `create_adaptive_loop`, whose ``loop.sys`` is it fused; or a fused
-        system, fused again with another `compiled`) whose static and
-        feedthrough blocks form no algebraic loop.
+        An interconnection, continuous-time or sampled (for example
+        ``loop.diagram`` of `create_adaptive_loop`, whose ``loop.sys`` is it
+        fused; or a fused system, fused again with another `compiled`)
+        whose static and feedthrough blocks form no algebraic loop.  A
+        sampled one's update is its next state, as python-control's.
     name : str, optional
         Name of the fused system; default ``sys.name + '_fused'``.
     compiled : bool, optional
@@ -93,14 +100,12 @@ def fuse(sys, name=None, compiled=None):
     >>> type(loop.sys).__name__             # the loop's own system is fused
     'FusedSystem'
     """
-    if not isinstance(sys, ct.InterconnectedSystem) or not sys.isctime():
+    if not isinstance(sys, ct.InterconnectedSystem):
         hint = " (pass loop.sys, the loop's system)" if hasattr(
-            sys, 'sys') else f" (a sampled system, dt = {sys.dt}: python-" \
-            f"control evaluates it step by step, with nothing to fuse)" \
-            if isinstance(sys, ct.InterconnectedSystem) else ""
+            sys, 'sys') else ""
         raise ct.ControlArgument(
-            f"sys: expected a continuous-time InterconnectedSystem{hint}, "
-            f"got {type(sys).__name__} {getattr(sys, 'name', '')!r}")
+            f"sys: expected an InterconnectedSystem{hint}, got "
+            f"{type(sys).__name__} {getattr(sys, 'name', '')!r}")
     system_name(name)
     _check_compiled(compiled)
     # the same interconnection (blocks, maps, signals, params), evaluated by
@@ -132,8 +137,11 @@ def _evaluate_by_plan(sys, compiled):
     # Groups of feedthrough blocks that read each other (strongly connected
     # components), each after the groups it reads: a group of one block is
     # evaluated once, a larger one settled as interconnect settles signals
+    # (a block's `output_reads`, where it has one, lists the inputs its
+    # output depends on: a sampled law's output reads x and xa only)
     reads = np.array([[feeds[i] and feeds[j] and bool(np.any(
-        connect[nin[j]:nin[j + 1], nout[i]:nout[i + 1]]))
+        _output_rows(blocks[j], connect[nin[j]:nin[j + 1]])[
+            :, nout[i]:nout[i + 1]]))
         for i in range(len(blocks))] for j in range(len(blocks))])
     _, label = scipy.sparse.csgraph.connected_components(
         scipy.sparse.csr_array(reads), directed=True, connection='strong')
@@ -208,12 +216,6 @@ class FusedSystem(ct.InterconnectedSystem):
     def __init__(self, syslist, *args, compiled=None, **kwargs):
         _check_compiled(compiled)
         super().__init__(syslist, *args, **kwargs)
-        if not self.isctime():
-            raise ct.ControlArgument(
-                f"syslist: expected continuous-time blocks, got an "
-                f"interconnection with dt = {self.dt} (python-control "
-                f"evaluates a sampled system step by step, with nothing to "
-                f"fuse)")
         _evaluate_by_plan(self, compiled)
 
     def _fast(self, t, x, u):

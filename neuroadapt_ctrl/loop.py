@@ -1097,8 +1097,7 @@ def create_adaptive_loop(
     # python-control evaluates every output several times per right-hand
     # side; fused, each once (the Python path: compiling is nac.simulate's
     # or nac.fuse's, not a side effect of ct.input_output_response)
-    sys = closed if dt is not None else fuse(closed, name=name,
-                                             compiled=False)
+    sys = fuse(closed, name=name, compiled=False)
     return AdaptiveLoop(sys, plant, nominal_model, nominal_controller,
                         controller, approximate, law, split, networks,
                         reference, bool(keep_residual), tuple(blocks),

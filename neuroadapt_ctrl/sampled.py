@@ -8,7 +8,7 @@ discrete with period ``h``:
   nominal controller) are evaluated once per sample and held;
 - the plant, the nominal model and any other continuous block with states
   are integrated over one sample with their inputs held, by ``substeps``
-  steps of RK4 (`rk4_step`, the formula `RK4` steps with): the plant under
+  steps of RK4 (`drivers.held_rk4`, with the stages `RK4` steps with): the plant under
   a zero-order hold, to the integrator's accuracy; a linear (`StateSpace`)
   nominal controller, reference or sensor takes its exact hold (`ct.c2d`);
 - the approximate system is updated by its exact zero-order-hold
@@ -41,7 +41,8 @@ import control as ct
 from ._memo import once_per_input
 from ._signals import no_states
 from ._validation import _short, positive_float, positive_int
-from .integrators import rk4_step
+from . import _kernels
+from .drivers import held_rk4
 
 __all__ = ['stable_learning_rate', 'learning_rate_bounds']
 
@@ -56,25 +57,18 @@ def check_period(dt):
 
 
 class HeldRK4:
-    """One sample of ``x' = f(t, x, u)`` with ``u`` held: RK4 substeps."""
+    """One sample of ``x' = f(t, x, u)`` with ``u`` held: RK4 substeps
+    (`drivers.held_rk4`)."""
 
     def __init__(self, fun, dt, substeps):
         self.fun, self.dt, self.substeps = fun, dt, substeps
 
+    def rate(self, t, x, u, params):
+        return np.asarray(self.fun(t, x, u, params), dtype=float)
+
     def __call__(self, t, x, u, params):
-        fun, h = self.fun, self.dt / self.substeps
-
-        def rate(tau, state):
-            return np.asarray(fun(tau, state, u, params), dtype=float)
-
-        x = np.asarray(x, dtype=float)
-        for k in range(self.substeps):
-            tk = t + k * h
-            x_new = rk4_step(rate, tk, x, rate(tk, x), h)
-            if x_new is None:   # diverged within the sample: go on with NaN,
-                return np.full(x.shape, np.nan)  # the blocks name it
-            x = x_new
-        return x
+        return held_rk4(self.rate, t, np.asarray(x, dtype=float), u, params,
+                        self.dt, self.substeps)
 
 
 class EulerStep:
@@ -84,59 +78,52 @@ class EulerStep:
         self.fun, self.step = fun, step
 
     def __call__(self, t, x, u, params):
-        return x + self.step * np.asarray(self.fun(t, x, u, params),
-                                          dtype=float)
+        return _kernels.plain.euler_update(
+            np.asarray(x, dtype=float), self.step,
+            np.asarray(self.fun(t, x, u, params), dtype=float))
 
 
 class DampedWeightStep:
-    """The adaptive law's sample step, damped.
+    """The adaptive law's sample step, damped: the law block's output.
 
     Its state is the weights ``W_{j-1}`` and the law's inputs of sample
     ``j - 1`` (``x, xa, u, us, ...``).  At sample ``j`` it outputs ``W_j =
     W_{j-1} + h rate(W_{j-1}, inputs)``, `rate` the law's own update
     function on the inputs of sample ``j - 1`` with their ``xa`` moved so
     that ``x - xa`` is, per channel, ``theta e_j + (1 - theta) e_{j-1}``
-    (``theta = max(0, 1 - Ka^2 / (4 gamma |Phi|^2))``, the features of
-    sample ``j - 1``; see the module's notes); it then stores ``W_j`` and
-    the inputs of sample ``j``.
+    (`blended_law_inputs`; ``theta = max(0, 1 - Ka^2 / (4 gamma
+    |Phi|^2))``, the features of sample ``j - 1``; see the module's
+    notes).  `DampedWeightUpdate` then stores ``W_j`` and the inputs of
+    sample ``j``.  The output reads only ``x`` and ``xa`` of its inputs
+    (`OUTPUT_READS`).
     """
 
     def __init__(self, rate, dt, networks, m, ns, Ka):
         self.rate, self.dt, self.networks = rate, dt, networks
         self.nw, self.n, self.m, self.ns = rate.nw, networks.nstates, m, ns
         self.Ka = Ka
-        # python-control reads the outputs several times per sample and the
-        # update once more: the step is computed once
-        self.output = once_per_input(self.step)
 
-    def blend(self, inputs, params):
-        """Per channel: ``theta`` at the features of `inputs`."""
-        n, m, ns = self.n, self.m, self.ns
-        gamma, _ = self.rate.gains(params)
-        theta = np.zeros(n)
-        x, V = inputs[:n], inputs[2 * n:2 * n + m + ns]
-        for i, basis in enumerate(self.networks.bases):
-            if basis is not None:
-                phi = basis(x, u=V[:m], us=V[m:])
-                size = float(phi @ phi)
-                if size > 0:
-                    theta[i] = max(0.0, 1.0 - self.Ka ** 2
-                                   / (4.0 * gamma[i] * size))
-        return theta
-
-    def step(self, t, state, u, params):
+    def __call__(self, t, state, u, params):
         """``W_j``, the law's output at sample ``j``."""
-        nw, n = self.nw, self.n
+        nw, n, law = self.nw, self.n, self.rate
         state, u = np.asarray(state, dtype=float), np.asarray(u, dtype=float)
-        W, inputs = state[:nw], state[nw:].copy()
-        theta = self.blend(inputs, params)
-        error = theta * (u[:n] - u[n:2 * n]) + (1 - theta) * (
-            inputs[:n] - inputs[n:2 * n])
-        inputs[n:2 * n] = inputs[:n] - error
-        return W + self.dt * np.asarray(
-            self.rate(t - self.dt, W, inputs, params), dtype=float)
+        gamma, _ = law.gains(params)
+        inputs = law.kernels.blended_law_inputs(
+            state, u, nw, n, self.m + self.ns, self.Ka,
+            np.asarray(gamma, dtype=float), law.layout, law.tables,
+            law.objects)
+        W = state[:nw]
+        return law.kernels.euler_update(W, self.dt, np.asarray(
+            law(t - self.dt, W, inputs, params), dtype=float))
 
-    def update(self, t, state, u, params):
+
+class DampedWeightUpdate:
+    """The damped law's update: ``[W_j, inputs of sample j]``."""
+
+    def __init__(self, step, output):
+        self.step, self.output = step, output
+
+    def __call__(self, t, state, u, params):
         return np.concatenate([self.output(t, state, u, params),
                                np.asarray(u, dtype=float)])
 
@@ -147,8 +134,14 @@ def sampled_law(law, dt, weight_step, networks, m, ns, Ka):
     if weight_step == 'euler':
         return sampled_euler(law, dt, dt)
     step = DampedWeightStep(law.updfcn, dt, networks, m, ns, Ka)
-    return _rebuilt(law, step.update, dt, step.output,
-                    [f"last_{label}" for label in law.input_labels])
+    # python-control reads the outputs several times per sample and the
+    # update once more: the step is computed once
+    output = once_per_input(step)
+    block = _rebuilt(law, DampedWeightUpdate(step, output), dt, output,
+                     [f"last_{label}" for label in law.input_labels])
+    n = networks.nstates
+    block.output_reads = np.arange(2 * n)       # x and xa of sample j
+    return block
 
 
 def stable_learning_rate(dt, Ka, size, weight_step='damped'):

@@ -192,10 +192,11 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             evaluation_times=evaluation_times, return_states=return_states,
             squeeze=squeeze, transpose=transpose, ignore_errors=ignore_errors,
             solve_ivp_kwargs=solve_ivp_kwargs) for each in sys])
-    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
+    if not isinstance(sys, ct.NonlinearIOSystem) or not (
+            sys.isctime() or sys.isdtime(strict=True)):
         raise ct.ControlArgument(
-            f"sys: expected a continuous-time NonlinearIOSystem (loop.sys, a "
-            f"fused loop), got {_short(sys)}")
+            f"sys: expected a NonlinearIOSystem (loop.sys, a fused loop), "
+            f"got {_short(sys)}")
     run = sys
     if compiled is not None and not isinstance(compiled, (bool, np.bool_)):
         raise ct.ControlArgument(
@@ -222,6 +223,9 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             step = min(float(sys.design_step), T[-1] - T[0])
         step = _step(step, solve_ivp_kwargs, T)
 
+    if sys.isdtime(strict=True):
+        return _sampled(run, sys, T, U, X0, t_eval, params, compiled,
+                        return_states, squeeze, transpose)
     inputs = _Interpolation(T, U)
     run._update_params(params)
     if not isinstance(run, FusedSystem) and sys.nstates:
@@ -289,6 +293,55 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
         title="Input/output response for " + sys.name,
         transpose=transpose, return_x=return_states, squeeze=squeeze,
         success=message is None, message=message)
+
+
+def _sampled(run, sys, T, U, X0, t_eval, params, compiled, return_states,
+             squeeze, transpose):
+    """A sampled system as python-control steps it (its outputs and next
+    state at each time of `T`, a grid of its period): the fused loop's
+    compiled driver (`drivers.run_sampled`) where it has one, else its
+    plan, else the system's own functions."""
+    if t_eval is not T:
+        raise ct.ControlArgument(
+            "evaluation_times: a sampled system is evaluated at the times T "
+            "(multiples of its period); leave evaluation_times='T'")
+    if T.size > 1 and (not np.allclose(np.diff(T), T[1] - T[0]) or (
+            sys.dt is not True and not np.isclose(T[1] - T[0], sys.dt))):
+        raise ct.ControlArgument(
+            f"T: a sampled system (dt = {sys.dt}) steps on a grid of its "
+            f"period; expected T equally spaced by {sys.dt}, got steps from "
+            f"{np.diff(T).min():.6g} to {np.diff(T).max():.6g}")
+    run._update_params(params)
+    states = outputs = None
+    fast = compiled_rates(run, compiled, notice='simulate') if isinstance(
+        run, FusedSystem) and sys.nstates else None
+    if fast is not None and fast.check(T[0], X0, U[:, 0], compiled):
+        fault = np.zeros(1)
+        found, y, count, code, t, x = fast.loop.run_sampled(
+            T, np.ascontiguousarray(U, dtype=float), X0, fast.packed(), fault)
+        if code == 0:
+            states, outputs = found, y
+        else:       # the Python path at the point says what it says of it
+            run._plan.update(t, x, U[:, count])
+    if states is None:
+        states = np.zeros((sys.nstates, T.size))
+        outputs = np.zeros((sys.noutputs, T.size))
+        x = X0
+        for k, t in enumerate(T):
+            states[:, k] = x
+            if isinstance(run, FusedSystem):
+                x_next, y = run._plan.rates(t, x, U[:, k])
+                outputs[:, k] = run._plan.output_map(y)
+            else:
+                outputs[:, k] = np.reshape(run._out(t, x, U[:, k]), -1)
+                x_next = run._rhs(t, x, U[:, k])
+            x = np.asarray(x_next, dtype=float)
+    return TimeResponseData(
+        T, outputs, states, U, params=params, issiso=sys.issiso(),
+        output_labels=sys.output_labels, input_labels=sys.input_labels,
+        state_labels=sys.state_labels, sysname=sys.name,
+        title="Input/output response for " + sys.name,
+        transpose=transpose, return_x=return_states, squeeze=squeeze)
 
 
 def _times(T):

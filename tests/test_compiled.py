@@ -487,3 +487,40 @@ def rhs(t, x, u, p):
                      "TABLE = {'k': 1.0}\n\n\ndef rhs(t, x, u, p):\n"
                      "    return TABLE['k'] * x\n")
     assert compiled.fingerprint(odd.rhs) is None
+
+
+SAMPLED = [
+    (van_der_pol, 0.02, {}),
+    (van_der_pol, 0.02, {'weight_step': 'euler'}),
+    (van_der_pol, 0.02, {'delay': 1, 'input_limits': ([-1.2], [1.2])}),
+    (double_pendulum, 0.01, {}),
+]
+
+
+@pytest.mark.parametrize('example, dt, options', SAMPLED)
+def test_a_sampled_loop_runs_as_python_control_steps_it(example, dt,
+                                                        options):
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)    # gamma's bound
+        ex = example.paper_example(dt=dt, **options)
+    T = dt * np.arange(round(3.0 / dt) + 1)
+    X0 = ex.adaptive.X0
+    ref = ct.input_output_response(ex.loop.diagram, T, 0, X0, return_x=True)
+    for choice in ([False, True] if _kernels.available() else [False]):
+        resp = nac.simulate(ex.loop.sys, T, 0, X0, compiled=choice,
+                            return_states=True)
+        assert_same(resp, ref)
+    # and through python-control, fused
+    assert_same(ct.input_output_response(ex.loop.sys, T, 0, X0,
+                                         return_x=True), ref)
+
+
+def test_a_sampled_loop_is_simulated_on_its_own_grid():
+    ex = van_der_pol.paper_example(dt=0.02)
+    with pytest.raises(ct.ControlArgument,
+                       match=r"T: a sampled system \(dt = 0.02\) steps on a "
+                             r"grid of its period"):
+        nac.simulate(ex.loop.sys, np.linspace(0, 1, 11), 0, ex.adaptive.X0)
+    with pytest.raises(ct.ControlArgument, match="evaluation_times"):
+        nac.simulate(ex.loop.sys, 0.02 * np.arange(11), 0, ex.adaptive.X0,
+                     evaluation_times=[0.0, 0.1])
