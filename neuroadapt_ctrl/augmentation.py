@@ -384,7 +384,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     The rules:
 
     - Region: the box of the nominal run's ``xn`` and ``un``, each signal
-      scaled by its half-range (at least a tenth of its size).
+      scaled by its half-range (at least a hundredth of its size).
     - Split: at the operating input, the centre of the region's controls
       (`split_model` with ``u0``): where the plant works, and where a model
       that clips at ``U = 0`` is differentiable.
@@ -738,7 +738,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                else "") + f": the design is the continuous one, its weight "
             f"step {options.get('weight_step', 'damped')!r} (its learning-rate "
             f"bound: nac.learning_rate_bounds; a gamma beyond it warns); "
-            f"simulate it with ct.input_output_response on multiples of dt")
+            f"simulate it on multiples of dt (nac.simulate, compiled, or "
+            f"ct.input_output_response)")
     if fastest_mode and 1.0 / fastest_mode < step:
         step = 1.0 / fastest_mode
         lines.append(f"step: RK4 steps of at most {step:.3g} (one time "

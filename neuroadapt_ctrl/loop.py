@@ -634,8 +634,9 @@ def create_adaptive_loop(
     dt : float, optional
         Sample period (s) of a sampled-data loop; None (default): the
         continuous loop.  With `dt` every block is discrete-time with
-        period `dt` and the loop is simulated by `ct.input_output_response`
-        on a grid of multiples of `dt` (see Notes).
+        period `dt` and the loop is simulated on a grid of multiples of
+        `dt`, by `nac.simulate` (compiled) or `ct.input_output_response`
+        (see Notes).
     substeps : int
         With `dt`: RK4 steps per sample that integrate the plant, the
         nominal model and other continuous blocks with states.

@@ -17,7 +17,10 @@ from ._validation import as_finite_array
 __all__ = ['OperatingRegion', 'nominal_region']
 
 #: A signal that barely moves is scaled by this share of its size at least
-SIZE_SHARE = 0.1
+#: (a tenth hid a reactor's 5 K excursion about 350 K inside a 35 K scale:
+#: the features barely varied over the run, and the learning's tail was
+#: seventeen times longer)
+SIZE_SHARE = 0.01
 
 
 @dataclass(frozen=True)
@@ -38,8 +41,11 @@ class OperatingRegion:
     >>> import neuroadapt_ctrl as nac
     >>> region = nac.OperatingRegion.from_bounds(
     ...     x=([340.0, 0.0], [360.0, 2.0]), u=([0.0], [10.0]))
-    >>> region.x_centre, region.x_scale      # at least a tenth of 350 K
-    (array([350.,   1.]), array([35.,  1.]))
+    >>> region.x_centre, region.x_scale      # at least a hundredth of 350 K
+    (array([350.,   1.]), array([10.,  1.]))
+    >>> nac.OperatingRegion.from_bounds(x=([349.0], [351.0]),
+    ...                                 u=([0.0], [10.0])).x_scale
+    array([3.5])
     """
 
     x_centre: np.ndarray
@@ -146,7 +152,8 @@ def nominal_region(nominal_model, nominal_controller, x0, timepts, U=0.0,
     -------
     OperatingRegion
         The box of the run's ``xn`` and ``un``; a signal that moves less
-        than a tenth of its size is scaled by that tenth (`SIZE_SHARE`).
+        than a hundredth of its size is scaled by that hundredth
+        (`SIZE_SHARE`).
 
     Examples
     --------

@@ -63,8 +63,11 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     ----------
     sys : NonlinearIOSystem or list of NonlinearIOSystem
         A continuous-time system: ``loop.sys``, a fused loop or any
-        `NonlinearIOSystem`.  A list gives a `TimeResponseList`, one
-        response per system.
+        `NonlinearIOSystem`; or a sampled one (``create_adaptive_loop(...,
+        dt=h)``), stepped as python-control steps it, on `T` a grid of its
+        period (its outputs and next state at each time; `method`, `step`
+        and the tolerances do not apply).  A list gives a
+        `TimeResponseList`, one response per system.
     T : array_like
         Strictly increasing times at which `U` is given (at least two); the
         response is evaluated at these times.

@@ -633,8 +633,8 @@ ADVICE = {
         'test_augment_with_split_slack_or_create_adaptive_loop_works',
     ('augmentation.py', "takes it unless given another"):
         'test_a_loop_too_fast_for_the_paper_step_runs_at_its_design_step',
-    ('augmentation.py', "simulate it with ct.input_output_response on multiples"):
-        'test_a_sampled_augment_loop_says_so_and_runs_through_python_control',
+    ('augmentation.py', "simulate it on multiples of dt (nac.simulate"):
+        'test_a_sampled_augment_loop_says_so_and_runs_as_it_says',
     ('augmentation.py', "to its steady state (as a motor's current"):
         'test_a_mode_too_fast_for_the_span_is_named_with_the_state_to_neglect',
     ('compiled.py', "make it numba-compilable with nac.compilable"):

@@ -571,10 +571,10 @@ def test_a_link_behind_a_soft_joint_holds_its_command():
     assert np.all(transient[0] <= 1.1 * transient[1]), transient
 
 
-def test_a_sampled_augment_loop_says_so_and_runs_through_python_control():
+def test_a_sampled_augment_loop_says_so_and_runs_as_it_says():
     # dt passes to create_adaptive_loop; the design says the loop is
-    # sampled, and how to run it: ct.input_output_response on multiples of
-    # dt, which does, and the plant follows
+    # sampled, and how to run it: on multiples of dt, by nac.simulate or
+    # ct.input_output_response, which agree, and the plant follows
     nominal = vdp.create_nominal_model()
     T = np.linspace(0, 15, 151)
     loop = nac.augment(vdp.create_plant(), nominal,
@@ -590,6 +590,8 @@ def test_a_sampled_augment_loop_says_so_and_runs_through_python_control():
     late = t >= 10
     error = np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))[:, late]
     assert error.max() < 1e-3
+    fast = nac.simulate(loop.sys, t, 0, loop.initial_state([1.0, 1.0]))
+    np.testing.assert_allclose(fast.outputs, resp.outputs, rtol=0, atol=1e-9)
 
 
 def dc_servo(inductance=True):
