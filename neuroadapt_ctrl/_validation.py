@@ -231,6 +231,9 @@ def per_channel(value, name, size, *, positive=False, nonnegative=False,
 
     With `infinite`, ``+inf`` entries are allowed ("none", for a bound).
     """
+    if isinstance(value, (bool, np.bool_)):
+        raise ct.ControlArgument(
+            f"{name}: expected a number or one per channel, got {value!r}")
     unbounded = False
     if infinite and _nested_shape(value) is not None:
         try:
@@ -504,3 +507,39 @@ def all_finite(y):
     """
     flat = y.ravel()
     return math.isfinite(flat.dot(flat)) or bool(np.isfinite(flat).all())
+
+
+def time_points(T, name):
+    """Time points: finite, strictly increasing, at least two."""
+    T = as_finite_array(T, name)
+    if T.ndim != 1 or T.size < 2:
+        raise ct.ControlDimension(
+            f"{name}: expected a vector of at least two times, got shape "
+            f"{T.shape}")
+    if np.any(np.diff(T) <= 0):
+        raise ct.ControlArgument(
+            f"{name}: expected strictly increasing times, got {_short(T)}")
+    return T
+
+
+def state_indices(value, n, name):
+    """Distinct state indices in ``[0, n)``, at least one, as a tuple of
+    ints (an int, or a sequence of them; not bool, float or text)."""
+    items = list(value) if isinstance(value, (list, tuple, range,
+                                               np.ndarray)) else [value]
+    found = []
+    for item in items:
+        if isinstance(item, (bool, np.bool_)):
+            found = None
+            break
+        try:
+            found.append(operator.index(item))
+        except TypeError:
+            found = None
+            break
+    if not found or any(not 0 <= i < n for i in found) or \
+            len(set(found)) != len(found):
+        raise ct.ControlArgument(
+            f"{name}: expected distinct state indices in [0, {n}) (an int or "
+            f"a list of ints, at least one), got {value!r}")
+    return tuple(found)

@@ -20,7 +20,8 @@ import numpy as np
 import control as ct
 import scipy.linalg
 
-from ._validation import as_finite_array, instance_of, positive_float
+from ._validation import (as_finite_array, instance_of, positive_float,
+                          per_channel, state_indices)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import (controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
@@ -273,6 +274,26 @@ class _Rates:
     largest_state: int = None
 
 
+#: A Jacobian's difference step, in units of each state's scale
+JACOBIAN_STEP = 1e-6
+
+
+def state_jacobian(sys, x, u, params, scale):
+    """``df/dx`` of a system's update at ``(x, u)``: central differences,
+    state ``i`` stepped by `JACOBIAN_STEP` times its `scale` (python-
+    control's absolute 1e-6 is a million times a state in micrometres)."""
+    x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    A = np.empty((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = JACOBIAN_STEP * scale[i]
+        A[:, i] = (np.asarray(sys.dynamics(0.0, x + e, u, params=params),
+                              dtype=float)
+                   - np.asarray(sys.dynamics(0.0, x - e, u, params=params),
+                                dtype=float)) / (2 * e[i])
+    return A
+
+
 def _rates(loop, resp, n, follow, scale, params, count=5):
     """`_Rates` of the nominal `loop` at `count` times of its run `resp`,
     where its state and inputs are consistent (at a state of the region
@@ -287,8 +308,11 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
         states = np.atleast_2d(resp.states)
         inputs = np.atleast_2d(resp.inputs) if loop.ninputs else \
             np.zeros((0, states.shape[1]))
-        modes = [np.linalg.eig(loop.linearize(
-            states[:, k], inputs[:, k], params=p).A)
+        steps = OperatingRegion.from_trajectory(
+            states, inputs if inputs.size else np.zeros((1, states.shape[1]))
+        ).x_scale
+        modes = [np.linalg.eig(state_jacobian(
+            loop, states[:, k], inputs[:, k], p, steps))
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
@@ -538,12 +562,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         follow = follow or tuple(range(n))
     else:
         integrated = False
-        follow = tuple(int(i) for i in np.atleast_1d(follow))
-        if any(not 0 <= i < n for i in follow) or \
-                len(set(follow)) != len(follow):
-            raise ct.ControlArgument(
-                f"follow: expected distinct state indices in [0, {n}), got "
-                f"{follow}")
+        follow = state_indices(follow, n, 'follow')
         lines.append(f"follow: {_named(follow)}, as given")
 
     # which channels the control reaches, and where it is affine in it
@@ -569,8 +588,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     # so the control serves the followed ones alone
     shaped = None
     if n > m and slack is None and len(follow) == m:
-        A = np.asarray(nominal_model.linearize(
-            region.x_centre, u0, params=p).A)
+        A = state_jacobian(nominal_model, region.x_centre, u0, p,
+                           region.x_scale)
         shaped = _follow_slack(A, np.asarray(g0(0.0, region.x_centre, p),
                                              dtype=float), follow)
         if shaped is None:
@@ -644,7 +663,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"Ka = {positive_float(Ka, 'Ka'):.3g}: as given")
     Ka = positive_float(Ka, 'Ka')
     if gamma is not None:
-        given = np.asarray(gamma, dtype=float)
+        given = per_channel(gamma, 'gamma', n, positive=True) if np.ndim(
+            gamma) else per_channel(gamma, 'gamma', 1, positive=True)[0]
         lines.append(f"gamma = {float(given):.3g}: as given" if given.ndim == 0
                      else f"gamma = {np.array2string(given, precision=3)}: "
                      f"as given")
@@ -669,8 +689,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                      f"zero-dynamics poles "
                      f"{np.array2string(slack_poles.real, precision=3)})")
     elif n > m:
-        A = np.asarray(nominal_model.linearize(
-            region.x_centre, u0, params=p).A)
+        A = state_jacobian(nominal_model, region.x_centre, u0, p,
+                           region.x_scale)
         B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
         N = scipy.linalg.null_space(B.T)
         own = np.linalg.eigvals(N.T @ A @ N)
@@ -777,8 +797,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         # link: 0.028 rad), since at rest the loop holds only l^T e = 0
         # with l orthogonal to C
         held = _following_gains(
-            np.asarray(nominal_model.linearize(region.x_centre, u0,
-                                               params=p).A),
+            state_jacobian(nominal_model, region.x_centre, u0, p,
+                           region.x_scale),
             np.asarray(g0(0.0, region.x_centre, p), dtype=float),
             np.asarray(split.G(0.0, region.x_centre, p),
                        dtype=float)[:, m:], K, follow)

@@ -465,7 +465,8 @@ def _plant_integrator(plant_integral, nominal_model, nominal_controller,
     commands = command_inputs(nominal_model, nominal_controller)
     held = []
     for i, rate in plant_integral.items():
-        if not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(
+                i, (int, np.integer)) or not 0 <= i < n:
             raise ct.ControlArgument(
                 f"plant_integral: expected state indices in [0, {n}), got "
                 f"{i!r}")

@@ -12,7 +12,7 @@ import numpy as np
 import control as ct
 
 from ._signals import labels
-from ._validation import as_finite_array
+from ._validation import as_finite_array, time_points
 
 __all__ = ['OperatingRegion', 'nominal_region']
 
@@ -180,6 +180,14 @@ def nominal_region(nominal_model, nominal_controller, x0, timepts, U=0.0,
 STIFF_SPAN = 1e4
 
 
+#: The nominal run is seen at this many points at least (and at timepts)
+DENSE_RUN = 2001
+
+#: The nominal run's relative tolerance (its absolute one, a thousandth of
+#: that times the size of x0 and U)
+RUN_RTOL = 1e-6
+
+
 def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
                 params=None):
     """The nominal loop (`nominal_loop`) and its run from `x0` over
@@ -190,7 +198,12 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
     n = nominal_model.nstates
     x0 = as_finite_array(x0, 'x0', (n,))
     X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
-    timepts = np.asarray(timepts, dtype=float)
+    timepts = time_points(timepts, 'timepts')
+    if not isinstance(U, (list, tuple)):    # python-control stacks a list
+        as_finite_array(U, 'U')
+    if params is not None and not isinstance(params, dict):
+        raise ct.ControlArgument(
+            f"params: expected a dict of parameter values, got {params!r}")
     p = params or {}
     method = 'RK45'
     try:
@@ -203,8 +216,27 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
             method = 'LSODA'
     except Exception:   # noqa: BLE001 - no linearisation: the default method
         pass
-    resp = ct.input_output_response(loop, timepts, U, X0, params=p,
-                                    return_x=True, solve_ivp_method=method)
+    # tolerances in the signals' own size: solve_ivp's absolute 1e-6 would
+    # be a thousand times a state in nanometres
+    size = max(np.abs(x0).max(initial=0.0),
+               np.abs(np.asarray(U, dtype=float)).max(initial=0.0))
+    # the region is the box of the run: seen at DENSE_RUN points at least,
+    # not only at the times given (two would miss every transient)
+    dense = np.union1d(timepts, np.linspace(timepts[0], timepts[-1],
+                                            DENSE_RUN))
+    try:
+        resp = ct.input_output_response(
+            loop, timepts, U, X0, params=p, return_x=True, t_eval=dense,
+            solve_ivp_method=method,
+            solve_ivp_kwargs=dict(rtol=RUN_RTOL,
+                                  atol=RUN_RTOL * 1e-3 * (size or 1.0)))
+    except RuntimeError as error:   # solve_ivp's, or a NaN's "algebraic loop"
+        raise ct.ControlArgument(
+            f"nominal_controller: the nominal loop (the controller on the "
+            f"nominal model) cannot be run from x0 over timepts "
+            f"({str(error)[:120]}): it diverges, or the model or the "
+            f"controller gives no finite value along it; it must stabilise "
+            f"the nominal model before it can be augmented") from None
     if not np.all(np.isfinite(np.atleast_2d(resp.outputs))):
         raise ct.ControlArgument(
             "nominal_controller: the nominal loop (the controller on the "

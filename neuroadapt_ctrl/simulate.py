@@ -19,7 +19,7 @@ import control as ct
 from control.timeresp import TimeResponseData, TimeResponseList
 
 from ._validation import (_short, all_finite, as_finite_array, flag,
-                          known_keys, positive_float)
+                          known_keys, positive_float, time_points)
 from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .drivers import interpolate
@@ -208,7 +208,9 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             sys, FusedSystem):
         run = fuse(sys, compiled=compiled)
 
-    T = _times(T)
+    if T is None:
+        raise TypeError("simulate() missing the time points T")
+    T = time_points(T, 'T')
     U = _inputs(U, T, sys.ninputs)
     X0 = _initial_state(X0, sys.nstates)
     t_eval = T if isinstance(evaluation_times, str) and \
@@ -345,20 +347,6 @@ def _sampled(run, sys, T, U, X0, t_eval, params, compiled, return_states,
         state_labels=sys.state_labels, sysname=sys.name,
         title="Input/output response for " + sys.name,
         transpose=transpose, return_x=return_states, squeeze=squeeze)
-
-
-def _times(T):
-    """The time points: finite, strictly increasing, at least two."""
-    if T is None:
-        raise TypeError("simulate() missing the time points T")
-    T = as_finite_array(T, 'T')
-    if T.ndim != 1 or T.size < 2:
-        raise ct.ControlDimension(
-            f"T: expected a vector of at least two times, got shape {T.shape}")
-    if np.any(np.diff(T) <= 0):
-        raise ct.ControlArgument(
-            f"T: expected strictly increasing times, got {_short(T)}")
-    return T
 
 
 def _evaluation_times(value, T):

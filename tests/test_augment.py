@@ -155,8 +155,13 @@ def test_follow_is_checked_and_reaches_the_report():
             vdp.create_nominal_controller(nominal), [1.0, 1.0], T)
     with pytest.raises(ct.ControlArgument, match=r"follow: expected distinct state "):
         nac.augment(*args, follow=[2])
-    with pytest.raises(ct.ControlArgument, match=r"got \(1, 1\)"):
+    with pytest.raises(ct.ControlArgument, match=r"got \[1, 1\]"):
         nac.augment(*args, follow=[1, 1])
+    # none, a float, a bool, text: not state indices
+    for bad in ([], [0.5], [True], 'x[0]', [[0]]):
+        with pytest.raises(ct.ControlArgument,
+                           match=r"follow: expected distinct state indices"):
+            nac.augment(*args, follow=bad)
     loop = nac.augment(*args, follow=[1])
     assert loop.design.follow == (1,)
     resp = run(loop, [1.0, 1.0], T, 0, 0.01)
@@ -767,3 +772,38 @@ def test_a_nominal_loop_beyond_the_input_limits_is_named():
     with warnings.catch_warnings():
         warnings.simplefilter('error', UserWarning)
         nac.augment(*args, input_limits=([-5.0], [5.0]))
+
+
+def _in_units(sys, c, x, u):
+    """`sys` with its states and inputs in units c times smaller (each value
+    c times its own): ``x' = c f(x / c, u / c)``."""
+    def rates(t, state, inputs, params):
+        return c * np.asarray(sys.updfcn(t, np.asarray(state) / c,
+                                         np.asarray(inputs) / c,
+                                         {**sys.params, **params}))
+    n = sys.nstates
+    return ct.nlsys(rates, None, states=[f"{x}[{i}]" for i in range(n)],
+                    inputs=[f"{u}[0]"], outputs=[f"{x}[{i}]" for i in range(n)],
+                    name=sys.name)
+
+
+@pytest.mark.parametrize('c', [1e-9, 1e-3, 1e3, 1e9])
+def test_the_design_is_the_same_in_any_units(c):
+    # Van der Pol with its states and control in nanometres or gigametres,
+    # say: the same loop in other units, so the same gains, learning rate
+    # (in the region's units), slack poles and step
+    nominal, plant = vdp.create_nominal_model(), vdp.create_plant()
+    T = np.linspace(0, 15, 1501)
+
+    def design(c):
+        model = _in_units(nominal, c, 'xn', 'un')
+        lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)  # u/x: c/c
+        return nac.augment(_in_units(plant, c, 'x', 'u'), model, lqr,
+                           [c, c], T).design
+    ours, base = design(c), design(1.0)
+    for name in ('K', 'Ka', 'gamma', 'step'):
+        assert getattr(ours, name) == pytest.approx(getattr(base, name),
+                                                    rel=1e-6), name
+    np.testing.assert_allclose(np.sort_complex(np.ravel(ours.slack_poles)),
+                               np.sort_complex(np.ravel(base.slack_poles)),
+                               rtol=1e-6)

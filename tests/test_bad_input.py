@@ -1275,3 +1275,47 @@ def test_a_user_function_that_overflows_is_named_with_the_values():
         wrapped.updfcn(0.0, np.array([800.0]), np.array([0.0]), {})
     with pytest.raises(nac.ControlSolveError, match=r"the loop has diverged"):
         wrapped.updfcn(0.0, np.array([1e200]), np.array([0.0]), {})
+
+
+def test_augment_names_its_time_points_inputs_and_a_nominal_loop_that_diverges():
+    from neuroadapt_ctrl.systems import van_der_pol as vdp
+    nominal = vdp.create_nominal_model()
+    args = (vdp.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0), [1.0, 1.0])
+    T = np.linspace(0, 5, 501)
+    for bad, kind, match in (
+            (T[::-1], ct.ControlArgument, "timepts: expected strictly "
+                                          "increasing"),
+            ([0.0], ct.ControlDimension, "timepts: expected a vector of at "
+                                         "least two"),
+            (np.r_[T[:5], np.nan], ct.ControlArgument,
+             "timepts: expected finite")):
+        with pytest.raises(kind, match=match):
+            nac.augment(*args, bad)
+    with pytest.raises(ct.ControlArgument, match="U: expected finite"):
+        nac.augment(*args, T, np.nan)
+    # a controller of the wrong sign: the nominal loop diverges
+    wrong = ct.ss([], [], [], [[5.0, 5.0]], inputs=['xn[0]', 'xn[1]'],
+                  outputs=['un[0]'], name='wrong')
+    with pytest.raises(ct.ControlArgument,
+                       match=r"nominal_controller: the nominal loop .* cannot "
+                             r"be run from x0 over timepts .* it must "
+                             r"stabilise the nominal model"):
+        nac.augment(args[0], nominal, wrong, [1.0, 1.0], T)
+    # gamma: a number, not text or a bool
+    for bad in ('fast', True):
+        with pytest.raises(ct.ControlArgument, match="gamma: expected"):
+            nac.augment(*args, T, gamma=bad)
+
+
+def test_a_coarse_time_grid_gives_the_design_of_a_fine_one():
+    # the region and the rates come from the nominal run seen densely, not
+    # from the two times given
+    from neuroadapt_ctrl.systems import van_der_pol as vdp
+    nominal = vdp.create_nominal_model()
+    args = (vdp.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0), [1.0, 1.0])
+    coarse = nac.augment(*args, [0.0, 15.0]).design
+    fine = nac.augment(*args, np.linspace(0, 15, 1501)).design
+    assert coarse.K == pytest.approx(fine.K, rel=1e-3)
+    assert coarse.gamma == pytest.approx(fine.gamma, rel=1e-2)

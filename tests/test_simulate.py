@@ -332,12 +332,24 @@ def test_initial_state_in_parts_is_stacked():
     assert np.abs(whole.states[:, -1] - whole.states[:, 0]).max() > 1e-3
 
 
-def test_not_a_continuous_time_system():
-    with pytest.raises(ct.ControlArgument, match="sys: expected a continuous"):
+def test_not_a_system_is_named():
+    with pytest.raises(ct.ControlArgument,
+                       match=r"sys: expected a NonlinearIOSystem \(loop.sys"):
         nac.simulate(vdp.paper_example().loop, np.linspace(0, 1, 11))
-    discrete = ct.nlsys(lambda t, x, u, p: x, None, states=1, inputs=0, dt=0.1)
-    with pytest.raises(ct.ControlArgument, match="sys: expected a continuous"):
-        nac.simulate(discrete, np.linspace(0, 1, 11))
+
+
+def test_a_discrete_system_steps_as_python_control_steps_it():
+    # x+ = 0.5 x + u, y = 2 x: exact at every sample
+    halving = ct.nlsys(lambda t, x, u, p: 0.5 * x + u,
+                       lambda t, x, u, p: 2 * x, states=1, inputs=1,
+                       outputs=1, dt=0.1)
+    T = 0.1 * np.arange(11)
+    resp = nac.simulate(halving, T, 1.0, 4.0, return_states=True)
+    # x_k = 2 + 2 (0.5)^k from x0 = 4 with u = 1
+    np.testing.assert_allclose(resp.states[0], 2 + 2 * 0.5 ** np.arange(11),
+                               rtol=1e-15)
+    ref = ct.input_output_response(halving, T, 1.0, 4.0, return_x=True)
+    np.testing.assert_array_equal(resp.outputs, ref.outputs)
 
 
 def test_options_rk4_ignores_are_warned_as_scipy_warns():
