@@ -194,7 +194,8 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             each, T, U, X0, params, method, step, rtol, atol,
             evaluation_times=evaluation_times, return_states=return_states,
             squeeze=squeeze, transpose=transpose, ignore_errors=ignore_errors,
-            solve_ivp_kwargs=solve_ivp_kwargs) for each in sys])
+            solve_ivp_kwargs=solve_ivp_kwargs, compiled=compiled)
+            for each in sys])
     if not isinstance(sys, ct.NonlinearIOSystem) or not (
             sys.isctime() or sys.isdtime(strict=True)):
         raise ct.ControlArgument(

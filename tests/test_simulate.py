@@ -386,3 +386,20 @@ def test_an_update_function_of_the_wrong_size_is_named(update, shape):
                        + shape + r"\) at t = 0, X0 = \[1\. 2\.\]; expected 2 "
                        r"numbers, one per state"):
         nac.simulate(sys, [0, 0.5, 1], 0, [1, 2], compiled=False)
+
+
+def test_a_list_of_systems_keeps_compiled():
+    # compiled=True reaches each system: a loop with a Python plant raises
+    # as it would alone
+    model = ct.nlsys(lambda t, x, u, p: -x + u, None, states=['xn[0]'],
+                     inputs=['un[0]'], outputs=['xn[0]'], name='nominal_model')
+    plant = ct.nlsys(lambda t, x, u, p: -x + u + 0.5, None, states=['x[0]'],
+                     inputs=['u[0]'], outputs=['x[0]'], name='plant')
+    loop = nac.create_adaptive_loop(
+        plant, model, nac.create_lqr_controller(model, Q=1, R=1),
+        nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})]))
+    T, X0 = np.linspace(0, 1, 11), loop.initial_state([1.0])
+    for sys in (loop.sys, [loop.sys]):
+        with pytest.raises(ct.ControlArgument,
+                           match="compiled: .* has no compiled path"):
+            nac.simulate(sys, T, 0, X0, compiled=True)
