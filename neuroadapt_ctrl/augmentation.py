@@ -836,6 +836,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                                 networks, split=split, K=K, Ka=Ka,
                                 gamma=gamma, **options)
     loop.sys.design_step = step         # nac.simulate's default step
+    loop.sys.design_K = K               # what the slack and integral assume
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,
                                        gamma, slack_poles, tuple(lines),
                                        step, held))

@@ -10,6 +10,7 @@ same dynamics, in one pass.
 """
 
 import copy
+import warnings
 
 import numpy as np
 import scipy.sparse
@@ -257,6 +258,22 @@ class FusedSystem(ct.InterconnectedSystem):
         return self._plan.output(t, x, u)
 
     def _update_params(self, params):
+        design = self.__dict__.get('design_K')
+        given = (params or {}).get('nac_K')
+        if design is not None and given is not None:
+            try:
+                differs = not np.allclose(np.asarray(given, dtype=float),
+                                          design, rtol=1e-9, atol=0)
+            except (TypeError, ValueError):
+                differs = False     # the controller names a bad value
+            if differs:
+                warnings.warn(
+                    f"params: nac_K = {given!r} is not the gain K = "
+                    f"{design:.6g} of the design (loop.design): its slack "
+                    f"poles, following integral, Ka and step were made for "
+                    f"that K, and with this one the loop is another, "
+                    f"undesigned one; nac.augment(..., K=...) designs for a "
+                    f"gain", UserWarning, stacklevel=3)
         super()._update_params(params)
         fast = self.__dict__.get('_fast_rates')
         if fast is not None and not isinstance(fast, Exception):

@@ -807,3 +807,74 @@ def test_the_design_is_the_same_in_any_units(c):
     np.testing.assert_allclose(np.sort_complex(np.ravel(ours.slack_poles)),
                                np.sort_complex(np.ravel(base.slack_poles)),
                                rtol=1e-6)
+
+
+def jacketed_cstr():
+    """An exothermic CSTR with a cooling jacket (Seborg, Henson): C_A
+    (mol/L), T (K), T_j (K); coolant inlet temperature (K); minutes.  The
+    plant's kinetics 20 % faster, its jacket fouled (UA 25 % lower), its
+    heat of reaction 10 % larger; an integral LQR on T.  Returns plant,
+    model, controller, x0 and the loop inputs of a +5 K step at 1 min
+    over T."""
+    def model(k0, UA, dH):
+        def f(t, x, u, p):
+            r = k0 * np.exp(-8750.0 / x[1]) * x[0]
+            return np.array([
+                (1.0 - x[0]) - r,
+                (350.0 - x[1]) + dH / 239.0 * r + UA / 23900.0 * (x[2] - x[1]),
+                2.5 * (u[0] - x[2]) + UA / 4780.0 * (x[1] - x[2])])
+        return f
+    names = lambda x: [f"{x}[{i}]" for i in range(3)]     # noqa: E731
+    plant = ct.nlsys(model(1.2 * 7.2e10, 0.75 * 5e4, 1.1 * 5e4), None,
+                     states=names('x'), inputs=['u[0]'], outputs=names('x'),
+                     name='plant')
+    nominal = ct.nlsys(model(7.2e10, 5e4, 5e4), None, states=names('xn'),
+                       inputs=['un[0]'], outputs=names('xn'),
+                       name='nominal_model')
+
+    def rest(temperature):
+        z = scipy.optimize.fsolve(lambda z: nominal.updfcn(
+            0, [z[0], temperature, z[1]], [z[2]], {}), [0.5, 300.0, 100.0],
+            xtol=1e-12)
+        return np.array([z[0], temperature, z[1]]), z[2]
+    x0, u0 = rest(350.0)
+    x1, u1 = rest(355.0)
+    C = np.array([[0.0, 1.0, 0.0]])
+    gain, _, _ = ct.lqr(nominal.linearize(x0, [u0]),
+                        np.diag([100.0, 1.0, 0.01, 1.0]), 1 / 400.0,
+                        integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain, integral_action=C)
+    T = np.linspace(0, 10, 1001)
+    on = T >= 1.0
+    U = [np.where(on, x1[i], x0[i]) for i in range(3)] + [
+        np.where(on, u1, u0)]
+    return plant, nominal, ctrl, x0, T, U
+
+
+def test_a_gain_given_at_simulation_time_is_named_as_another_design():
+    # half the design's K, given as a parameter, runs a loop no rule
+    # designed (its slack poles, following integral and step are K's):
+    # the jacketed reactor diverges; augment with that K designs for it
+    plant, nominal, ctrl, x0, T, U = jacketed_cstr()
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+        half = 0.5 * loop.design.K
+        with pytest.warns(UserWarning, match=r"params: nac_K = .* is not the "
+                          r"gain K = .* of the design"), \
+                pytest.raises(nac.ControlSolveError, match="diverged"):
+            nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                         params={'nac_K': half})
+        redesigned = nac.augment(plant, nominal, ctrl, x0, T, U, K=half)
+        resp = nac.simulate(redesigned.sys, T, U,
+                            redesigned.initial_state(x0))
+    # it runs to the end, every solve converged, and T follows the model
+    # better than under the nominal controller alone
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
+    alone = redesigned.nominal_case(x0)
+    base = nac.simulate(alone.sys, T, U, alone.X0,
+                        step=redesigned.design.step)
+    error = np.abs(nac.signal(resp, 'x[1]') - nac.signal(resp, 'xn[1]'))
+    other = np.abs(nac.signal(base, 'x[1]') - nac.signal(resp, 'xn[1]'))
+    assert error.max() < 0.5 * other.max()
+    assert nac.rms(error) < 0.5 * nac.rms(other)

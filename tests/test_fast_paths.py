@@ -80,7 +80,8 @@ def test_fuse_settles_loops_of_feedthrough_blocks_as_interconnect_does():
         loop.output(0.0, [], [])
     with pytest.raises(RuntimeError, match="A', 'B'.*did not settle"):
         nac.fuse(loop).output(0.0, [], [])
-    with pytest.raises(ct.ControlArgument, match="sys: expected a continuous"):
+    with pytest.raises(ct.ControlArgument,
+                       match="sys: expected an InterconnectedSystem"):
         nac.fuse(a)
 
 
