@@ -330,6 +330,20 @@ def _check_kernels(fun):
         raise NotCompilable("it was built with compiled=False")
 
 
+#: The networks' tables in a template: the structure a module constant, the
+#: factors' parameters (offsets, scales, centres: the operating region's)
+#: ``param`` from data, so that another region compiles nothing again
+TABLES = ("({structure}[0], {structure}[1], param, {structure}[2], "
+          "{structure}[3])")
+
+
+def _network_constants(fun):
+    """A block's networks as module constants: the layout, and the tables
+    but their parameters (`TABLES`)."""
+    nfactors, code, _, index, size = fun.tables
+    return {'layout': fun.layout, 'structure': (nfactors, code, index, size)}
+
+
 def _register_blocks():
     from .actuator import _Actuator, _Hedged
     from .adaptive_law import _WeightUpdate
@@ -365,11 +379,12 @@ def _register_blocks():
             p = fun.parse(params)
             return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
                     p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, shape, fun.fallback, fun.Ka, fun.safe_gain)
+                    fun.winv, shape, fun.fallback, fun.Ka, fun.safe_gain,
+                    fun.tables[2])
         return Form(pack, template=_template('''
             def {name}(t, _, u, data):
                 pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback, \
-                    Ka, safe_gain = data
+                    Ka, safe_gain, param = data
                 n, m, nv, newton = shape
                 if not kernels.finite(u):
                     return kernels.unsolved(u, n, m, nv)
@@ -379,11 +394,11 @@ def _register_blocks():
                     u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
                     Ginv, winv, K, Ka, tol, maxiter, newton, fallback,
                     safe_gain, {max_condition},
-                    m, {layout}, {tables}, None, None, None)
-            ''', n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
+                    m, {layout}, %s, None, None, None)
+            ''' % TABLES, n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
             max_condition=MAX_CONDITION),
             calls={'model': fstar, 'drift': f0, 'control_map': G},
-            constants={'layout': fun.layout, 'tables': fun.tables})
+            constants=_network_constants(fun))
 
     @_rule(_ApproximateUpdate)
     def _approximate(fun, what):
@@ -396,10 +411,10 @@ def _register_blocks():
         history = fun.history
         return Form(
             lambda params: (f0.pack(params), G.pack(params),
-                            *history.arrays()),
+                            *history.arrays(), float(fun.Ka)),
             template=_template('''
             def {name}(t, xa, inputs, data, fault):
-                p0, pG, meta, times, states, residuals, first = data
+                p0, pG, meta, times, states, residuals, first, Ka = data
                 x = inputs[:{n}]
                 status = inputs[{status}]
                 if status != {converged}:
@@ -411,9 +426,9 @@ def _register_blocks():
                 return kernels.approximate_rate(
                     {drift}(t, x, p0), {control_map}(t, x, pG)[:, :{applied}],
                     inputs[{n}:{n} + {applied}], inputs[{dhat}:{status}], x,
-                    xa, {Ka})
+                    xa, Ka)
             ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
-                applied=fun.applied, Ka=float(fun.Ka),
+                applied=fun.applied,
                 converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
                 stops=fun.on_failure in ('raise', 'warn')),
             calls={'drift': f0, 'control_map': G}, faults=True)
@@ -427,22 +442,21 @@ def _register_blocks():
 
         def pack(params):
             gamma, sigma = fun.gains(params)
-            return gamma, sigma, tuple(fun.options)
+            return gamma, sigma, tuple(fun.options), fun.tables[2]
         return Form(pack, template=_template('''
             def {name}(t, W, inputs, data, fault):
-                gamma, sigma, options = data
+                gamma, sigma, options, param = data
                 emod, dead_zone, bound, tolerance = options
                 rates, valid = kernels.law_rates(
                     W, inputs, {n}, {nv}, {enable}, {freeze}, gamma, sigma,
-                    emod, dead_zone, bound, tolerance, {layout}, {tables},
+                    emod, dead_zone, bound, tolerance, {layout}, %s,
                     None)
                 if not valid:
                     fault[0] = 1.0          # the Python path raises
                 return rates
-            ''', n=n, nv=fun.iv.stop - fun.iv.start, enable=enable,
+            ''' % TABLES, n=n, nv=fun.iv.stop - fun.iv.start, enable=enable,
             freeze=freeze),
-            faults=True,
-            constants={'layout': fun.layout, 'tables': fun.tables})
+            faults=True, constants=_network_constants(fun))
 
     @_rule(_Actuator)
     def _actuator(fun, what):
@@ -495,12 +509,12 @@ def _register_blocks():
     def _euler_step(fun, what):
         rate = form(fun.fun, what)
         fault = ", fault" if rate.faults else ""
-        return Form(rate.pack, template=_template('''
+        return Form(lambda params: (rate.pack(params), float(fun.step)),
+                    template=_template('''
             def {name}(t, x, u, data%s):
-                return kernels.euler_update(x, {step},
-                                            {rate}(t, x, u, data%s))
-            ''' % (fault, fault), step=float(fun.step)),
-            calls={'rate': rate}, faults=rate.faults)
+                return kernels.euler_update(x, data[1],
+                                            {rate}(t, x, u, data[0]%s))
+            ''' % (fault, fault)), calls={'rate': rate}, faults=rate.faults)
 
     @_rule(DampedWeightStep)
     def _damped_weight_step(fun, what):
@@ -510,19 +524,20 @@ def _register_blocks():
 
         def pack(params):
             gamma, _ = law.gains(params)
-            return rate.pack(params), np.asarray(gamma, dtype=float)
+            return (rate.pack(params), np.asarray(gamma, dtype=float),
+                    law.tables[2], float(fun.Ka))
         return Form(pack, template=_template('''
             def {name}(t, state, u, data, fault):
+                param = data[2]
                 inputs = kernels.blended_law_inputs(
-                    state, u, {nw}, {n}, {nv}, {Ka}, data[1], {layout},
-                    {tables}, None)
+                    state, u, {nw}, {n}, {nv}, data[3], data[1], {layout},
+                    %s, None)
                 return kernels.euler_update(
                     state[:{nw}], {dt},
                     {rate}(t - {dt}, state[:{nw}], inputs, data[0], fault))
-            ''', nw=int(fun.nw), n=int(fun.n), nv=int(fun.m + fun.ns),
-            Ka=float(fun.Ka), dt=float(fun.dt)),
-            calls={'rate': rate}, faults=True,
-            constants={'layout': law.layout, 'tables': law.tables})
+            ''' % TABLES, nw=int(fun.nw), n=int(fun.n), nv=int(fun.m + fun.ns),
+            dt=float(fun.dt)),
+            calls={'rate': rate}, faults=True, constants=_network_constants(law))
 
     @_rule(DampedWeightUpdate)
     def _damped_weight_update(fun, what):

@@ -524,3 +524,24 @@ def test_a_sampled_loop_is_simulated_on_its_own_grid():
     with pytest.raises(ct.ControlArgument, match="evaluation_times"):
         nac.simulate(ex.loop.sys, 0.02 * np.arange(11), 0, ex.adaptive.X0,
                      evaluation_times=[0.0, 0.1])
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="needs numba")
+def test_another_region_or_gain_compiles_nothing_again():
+    # the operating region (the factors' offsets and scales), K and Ka are
+    # data: two designs of one plant share one module
+    nominal = van_der_pol.create_nominal_model()
+    args = (van_der_pol.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0))
+    T = np.linspace(0, 5, 501)
+    first = nac.augment(*args, [1.0, 1.0], T)
+    other = nac.augment(*args, [0.5, -0.8], T, K=2.0)
+    assert not np.allclose(first.design.region.x_scale,
+                           other.design.region.x_scale)
+    assert compiled.compiled_loop(first.sys).source == \
+        compiled.compiled_loop(other.sys).source
+    # and each runs as its block diagram
+    X0 = other.initial_state([0.5, -0.8])
+    assert_same(nac.simulate(other.sys, T, 0, X0, compiled=True, step=0.01,
+                             return_states=True),
+                block_diagram(other.diagram, T, X0))
