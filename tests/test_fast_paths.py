@@ -125,15 +125,20 @@ def test_fused_system_built_as_an_interconnection_is_one():
                                diagram.dynamics(0.3, [0.7], []), rtol=1e-15)
     with pytest.raises(ct.ControlArgument, match="compiled: expected None"):
         nac.FusedSystem([plant, gain], **wiring, compiled='yes')
-    # a sampled interconnection has nothing to fuse: named
+    # a sampled interconnection fuses too: x+ = 0.5 x + u, u = -x, so
+    # x_k = (-0.5)^k, as python-control steps the diagram
     sampled = [ct.nlsys(lambda t, x, u, p: 0.5 * x + u, None, inputs=['u'],
                         outputs=['y'], states=1, name='plant', dt=0.1),
                ct.nlsys(None, lambda t, x, u, p: -u, inputs=['y'],
                         outputs=['u'], name='gain', dt=0.1)]
-    with pytest.raises(ct.ControlArgument, match=r"syslist: expected "
-                       r"continuous-time blocks, got an interconnection "
-                       r"with dt = 0.1"):
-        nac.FusedSystem(sampled, **wiring)
+    fused = nac.FusedSystem(sampled, **wiring)
+    T = 0.1 * np.arange(8)
+    resp = ct.input_output_response(fused, T, 0, [1.0])
+    np.testing.assert_allclose(resp.outputs[0], (-0.5) ** np.arange(8),
+                               rtol=1e-15)
+    np.testing.assert_array_equal(
+        resp.outputs, ct.input_output_response(
+            ct.InterconnectedSystem(sampled, **wiring), T, 0, [1.0]).outputs)
 
 
 def controller_inputs(module, seed):
