@@ -220,9 +220,10 @@ def _follow_slack(A, B, follow):
 
 
 def _following_gains(A, B, C, K, follow):
-    """``(gains (m, k), poles, rate)`` of an integral of the following
-    error on the `follow` states, ``zf' = e_f``, its ``-gains zf`` added to
-    the control the solve inverts, or the reason there is none (a str).
+    """The candidates ``(gains (m, k), poles, rate)`` of an integral of the
+    following error on the `follow` states, ``zf' = e_f``, its ``-gains
+    zf`` added to the control the solve inverts, fastest decay first, or
+    the reason there is none (a str).
 
     Linearised with the networks converged, the solve holds ``l^T e' =
     -K l^T e`` (``l`` spanning ``null(C^T)``): ``u = -(l^T B)^-1 l^T (K +
@@ -231,7 +232,9 @@ def _following_gains(A, B, C, K, follow):
     up to that loop's slowest rate, is the one whose loop with the integral
     decays fastest: the following error, offset included, settles as fast
     as an integral lets it (a slower one leaves a slow tail on every
-    transient)."""
+    transient).  The others follow, by decay, for `augment` to fall back on
+    where the whole loop, which this linearisation leaves out, is not
+    stable with the first."""
     n, k = A.shape[0], len(follow)
     held = scipy.linalg.null_space(C.T)     # l: what the solve holds
     lB = held.T @ B
@@ -248,17 +251,101 @@ def _following_gains(A, B, C, K, follow):
             < k:
         return (f"the controls cannot move {_named(follow)} at rest "
                 f"independently")
-    best = None
+    found = []
     for rate in float(np.min(np.abs(own.real))) * np.geomspace(0.01, 1, 41):
         gains = np.linalg.pinv(c) * rate
         poles = np.linalg.eigvals(np.block([[loop, -B @ gains],
                                             [E, np.zeros((k, k))]]))
         decay = -float(np.max(poles.real))
-        if best is None or decay > best[0]:
-            best = (decay, gains, poles, rate)
-    if best[0] <= 0:
+        if decay > 0:
+            found.append((decay, gains, poles, rate))
+    if not found:
         return "no gain makes it stable"
-    return best[1:]
+    return [candidate[1:] for candidate in sorted(
+        found, key=lambda candidate: -candidate[0])]
+
+
+#: A following integral is kept only where the whole loop's modes are damped
+#: at least this much (or as much as the nominal loop's least damped one)
+ZETA_MIN = 0.1
+
+
+def _loop_damping(loop, x0, U, region, K):
+    """The least damping ratio ``-Re / |lambda|`` of the whole loop's
+    Jacobian at its initial state (weights zero, its inputs at the start),
+    over the modes that move (``|lambda|`` above a thousandth of `K`: the
+    weights' directions with no leak stand still); negative: unstable."""
+    X = loop.initial_state(x0)
+    inputs = np.zeros(loop.sys.ninputs)
+    if loop.sys.ninputs:
+        given = np.asarray(U, dtype=float) if not isinstance(
+            U, (list, tuple)) else np.array([np.ravel(part)[0]
+                                             for part in U])
+        inputs[:] = np.ravel(given)[0] if given.ndim == 0 or given.size == 1 \
+            else (given[:, 0] if given.ndim == 2 else given[:loop.sys.ninputs])
+    scale = np.maximum(np.abs(X), float(np.min(region.x_scale)))
+    values = np.linalg.eigvals(state_jacobian(loop.sys, X, inputs, {}, scale))
+    moving = values[np.abs(values) > 1e-3 * K]
+    return float(np.min(-moving.real / np.abs(moving), initial=1.0))
+
+
+def _nominal_damping(nominal, run, region, params):
+    """The least damping ratio of the nominal loop's modes at its start."""
+    try:
+        x = np.atleast_2d(run.states)[:, 0]
+        u = np.atleast_2d(run.inputs)[:, 0] if nominal.ninputs else \
+            np.zeros(0)
+        scale = np.maximum(np.abs(x), float(np.min(region.x_scale)))
+        values = np.linalg.eigvals(state_jacobian(nominal, x, u, params,
+                                                  scale))
+    except Exception:   # noqa: BLE001 - no Jacobian: no bound from it
+        return 1.0
+    moving = values[np.abs(values) > 0]
+    return float(np.min(-moving.real / np.abs(moving), initial=1.0))
+
+
+def _stable_integral(build, options, candidates, follow, m, x0, U, region,
+                     K, damping):
+    """The loop with the first candidate following integral (fastest
+    decay) whose whole loop is damped at its start (`ZETA_MIN`, or the
+    nominal loop's own `damping` where that is less), its gains and the
+    design's line; after a rejected one, only candidates of at most half
+    its rate are tried; without one, the loop without an integral."""
+    tried, below = 0, np.inf
+    for gains, poles, rate in candidates:
+        if rate > below:
+            continue
+        held = {i: gains[:, k] if m > 1 else float(gains[0, k])
+                for k, i in enumerate(follow)}
+        options['following_integral'] = held
+        loop = build()
+        try:
+            least = _loop_damping(loop, x0, U, region, K)
+        except Exception:   # noqa: BLE001 - no Jacobian: the linear rule
+            least = np.inf
+        if least < min(ZETA_MIN, damping):
+            tried, below = tried + 1, rate / 2
+            continue
+        decay = -float(np.max(poles.real))
+        faster = "" if not tried else (
+            f"; {tried} faster gain(s) left the whole loop a mode damped "
+            f"less than {min(ZETA_MIN, damping):.2g} at its start (its "
+            f"Jacobian: the approximate system and the learning, which "
+            f"this linearisation leaves out, included)")
+        return loop, held, (
+            f"following integral: zf' = x - xn on {_named(follow)}, its "
+            f"-gain zf added to the control the solve inverts (gain "
+            f"{np.array2string(gains, precision=3)}): no control reaches "
+            f"{_named(follow)} directly, so without it the plant may "
+            f"rest off the model there.  The following error then "
+            f"settles at rate {decay:.3g} (poles "
+            f"{np.array2string(np.sort(poles.real), precision=3)}), the "
+            f"fastest such gain gives (per unit of the model's time)"
+            + faster)
+    options.pop('following_integral')
+    return build(), None, (
+        f"following integral: none (every gain tried left the whole loop a "
+        f"mode damped less than {min(ZETA_MIN, damping):.2g} at its start)")
 
 
 @dataclass(frozen=True)
@@ -789,6 +876,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines = [line for line in lines if not line.startswith("step: ")]
     split = split_model(nominal_model, slack=C, u0=u0)
     held = None
+    candidates = None
     if integrated and n > m and shaped is None and not (
             {'plant_integral', 'following_integral'} & set(options)):
         # the control reaches the integrated states only through the
@@ -806,20 +894,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             lines.append(f"following integral: none ({held})")
             held = None
         else:
-            gains, poles, rate = held
-            held = {i: gains[:, k] if m > 1 else float(gains[0, k])
-                    for k, i in enumerate(follow)}
-            options['following_integral'] = held
-            decay = -float(np.max(poles.real))
-            lines.append(
-                f"following integral: zf' = x - xn on {_named(follow)}, its "
-                f"-gain zf added to the control the solve inverts (gain "
-                f"{np.array2string(gains, precision=3)}): no control reaches "
-                f"{_named(follow)} directly, so without it the plant may "
-                f"rest off the model there.  The following error then "
-                f"settles at rate {decay:.3g} (poles "
-                f"{np.array2string(np.sort(poles.real), precision=3)}), the "
-                f"fastest any such gain gives (per unit of the model's time)")
+            candidates, held = held, None
+    if candidates:
+        lines.append(None)      # the following integral's line, below
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,
@@ -832,9 +909,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         options.setdefault('allocation', 'min-norm')
     if n > m:
         options.setdefault('virtual_slack', True)
-    loop = create_adaptive_loop(plant, nominal_model, nominal_controller,
-                                networks, split=split, K=K, Ka=Ka,
-                                gamma=gamma, **options)
+    def build():
+        return create_adaptive_loop(plant, nominal_model, nominal_controller,
+                                    networks, split=split, K=K, Ka=Ka,
+                                    gamma=gamma, **options)
+    if not candidates:
+        loop = build()
+    else:
+        loop, held, line = _stable_integral(
+            build, options, candidates, follow, m, x0, U, region, K,
+            _nominal_damping(nominal, run, region, p))
+        lines[lines.index(None)] = line
     loop.sys.design_step = step         # nac.simulate's default step
     loop.sys.design_K = K               # what the slack and integral assume
     return replace(loop, design=Design(region, on, affine, follow, K, Ka,

@@ -878,3 +878,71 @@ def test_a_gain_given_at_simulation_time_is_named_as_another_design():
     other = np.abs(nac.signal(base, 'x[1]') - nac.signal(resp, 'xn[1]'))
     assert error.max() < 0.5 * other.max()
     assert nac.rms(error) < 0.5 * nac.rms(other)
+
+
+def short_period():
+    """An aircraft's short period with its elevator servo (alpha, q, delta_e;
+    rad, rad/s, s; F-16-like at low speed), the plant's static stability 50
+    % worse, its pitch damping 35 % and its elevator 25 % weaker, and a
+    moment 0.8 alpha |alpha|; an integral LQR on q.  Returns plant, model,
+    controller and the loop inputs of a 0.1 rad/s pitch-rate command from
+    1 to 6 s over 12 s."""
+    def model(t, x, u, p):
+        return np.array([-1.02 * x[0] + 0.905 * x[1] - 0.0022 * x[2],
+                         0.82 * x[0] - 1.08 * x[1] - 0.176 * x[2],
+                         -20.2 * x[2] + 20.2 * u[0]])
+
+    def actual(t, x, u, p):
+        return np.array([-1.02 * x[0] + 0.905 * x[1] - 0.0022 * x[2],
+                         1.23 * x[0] - 0.702 * x[1] - 0.132 * x[2]
+                         + 0.8 * x[0] * abs(x[0]),
+                         -20.2 * x[2] + 20.2 * u[0]])
+    names = lambda x: [f"{x}[{i}]" for i in range(3)]     # noqa: E731
+    plant = nac.compilable_system(actual, states=names('x'), inputs=['u[0]'],
+                                  outputs=names('x'), name='plant')
+    nominal = nac.compilable_system(model, states=names('xn'),
+                                    inputs=['un[0]'], outputs=names('xn'),
+                                    name='nominal_model')
+    Cq = np.array([[0.0, 1.0, 0.0]])
+    A = np.array([[-1.02, 0.905, -0.0022], [0.82, -1.08, -0.176],
+                  [0.0, 0.0, -20.2]])
+    gain, _, _ = ct.lqr(ct.ss(A, [[0.0], [0.0], [20.2]], np.eye(3), 0),
+                        np.diag([10.0, 10.0, 0.0, 10.0]), 1.0,
+                        integral_action=Cq)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain, integral_action=Cq)
+    T = np.linspace(0, 12, 1201)
+    on = (T >= 1) & (T < 6)
+    return plant, nominal, ctrl, T, [0 * T, 0.1 * on, 0 * T, 0 * T]
+
+
+def test_an_integral_gain_that_would_ring_the_whole_loop_is_passed_over():
+    # the fastest-decay gain of the following integral, by the linearisation
+    # without the approximate system and the learning, leaves the whole
+    # loop a 5 Hz mode that grows (the elevator rang at 66 rad of total
+    # variation in 12 s); augment checks the whole loop's Jacobian and takes
+    # a slower gain
+    plant, nominal, ctrl, T, U = short_period()
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U)
+    report = str(loop.design)
+    assert "faster gain(s) left the whole loop a mode damped less than " \
+           "0.1" in report
+    from neuroadapt_ctrl.augmentation import _loop_damping
+    assert _loop_damping(loop, [0.0, 0.0, 0.0], U, loop.design.region,
+                         loop.design.K) >= 0.1
+
+
+@pytest.mark.slow
+def test_the_elevator_does_not_ring_under_the_chosen_integral():
+    plant, nominal, ctrl, T, U = short_period()
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U)
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0.0, 0.0, 0.0]))
+    alone = loop.nominal_case([0.0, 0.0, 0.0])
+    nominal_run = nac.simulate(alone.sys, T, U, alone.X0,
+                               step=loop.design.step)
+    variation = [np.abs(np.diff(nac.signal(r, 'u[0]'))).sum()
+                 for r in (resp, nominal_run)]
+    assert variation[0] < 3 * variation[1], variation
+    # and q follows the model better than under the LQR alone
+    follow = [np.abs(nac.signal(r, 'x[1]') - nac.signal(resp, 'xn[1]')).max()
+              for r in (resp, nominal_run)]
+    assert follow[0] < 0.2 * follow[1], follow
