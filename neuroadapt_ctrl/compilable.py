@@ -124,7 +124,9 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
     ----------
     updfcn, outfcn : callable or None
         ``f(t, x, u, p)`` as for `compilable`; `outfcn` None outputs the
-        state, as for ``ct.nlsys``.
+        state, as for ``ct.nlsys``; `updfcn` None makes a static block (no
+        states: a nominal controller ``u = k(t, x_n, ...)``, say), as for
+        ``ct.nlsys``.
     params : dict, optional
         Parameter defaults, in the order of ``p``.  ``params=`` of a
         simulation changes them as for any python-control system.
@@ -147,6 +149,12 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
     ...                             states=2, inputs=1, outputs=2)
     >>> sys.dynamics(0.0, [1.0, 0.0], [1.0], params={'k': 2.0})
     array([ 0., -1.])
+    >>> def law(t, x, u, p):                 # a static block: no update
+    ...     return np.array([-p[0] * u[0]])
+    >>> gain = nac.compilable_system(None, law, params={'k': 3.0}, inputs=1,
+    ...                              outputs=1)
+    >>> gain.nstates, gain.output(0.0, [], [2.0])
+    (0, array([-6.]))
     """
     for what, fun in (('updfcn', updfcn), ('outfcn', outfcn)):
         fun = getattr(fun, 'py_func', fun)
@@ -159,10 +167,14 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
         raise ct.ControlArgument(
             f"params: expected a dict of parameter defaults, got "
             f"{_short(params)}")
-    update = compilable(updfcn, params)
+    if updfcn is None and outfcn is None:
+        raise ct.ControlArgument(
+            "updfcn, outfcn: expected an update function, an output "
+            "function or both, got neither")
+    update = None if updfcn is None else compilable(updfcn, params)
     output = None if outfcn is None else compilable(outfcn, params)
     sys = ct.nlsys(update, output, params=params, **keywords)
-    update.vector(sys.params)       # the defaults are numbers
+    (update or output).vector(sys.params)   # the defaults are numbers
     return sys
 
 

@@ -545,3 +545,23 @@ def test_another_region_or_gain_compiles_nothing_again():
     assert_same(nac.simulate(other.sys, T, 0, X0, compiled=True, step=0.01,
                              return_states=True),
                 block_diagram(other.diagram, T, X0))
+
+
+def _state_feedback_law(t, x, u, p):
+    return np.array([-p[0] * u[0] - p[1] * u[1]])
+
+
+@pytest.mark.skipif(not _kernels.available(), reason="needs numba")
+def test_a_static_user_controller_made_with_compilable_system_compiles():
+    nominal = van_der_pol.create_nominal_model()
+    law = nac.compilable_system(None, _state_feedback_law,
+                                params={'k0': 1.0, 'k1': 2.4},
+                                inputs=['xn[0]', 'xn[1]'], outputs=['un[0]'],
+                                name='law')
+    loop = nac.create_adaptive_loop(van_der_pol.create_plant(), nominal, law,
+                                    van_der_pol.create_networks(),
+                                    slack=van_der_pol.SLACK)
+    T, X0 = np.linspace(0, 3, 301), loop.initial_state([1.0, 1.0])
+    assert_same(nac.simulate(loop.sys, T, 0, X0, compiled=True,
+                             return_states=True),
+                block_diagram(loop.diagram, T, X0))
