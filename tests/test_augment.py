@@ -519,7 +519,7 @@ def test_the_following_integral_of_a_double_integrator_by_hand():
         return -np.roots([1.0, 2 + K, 2 * K, 2 * K * r]).real.max()
 
     for K in (0.5, 1.0, 8.0):
-        gains, poles, rate = _following_gains(A, B, C, K, (0,))
+        gains, poles, rate = _following_gains(A, B, C, K, (0,))[0]   # fastest
         assert gains[0, 0] == pytest.approx(2 * K * rate, rel=1e-9)
         np.testing.assert_allclose(
             np.sort_complex(poles), np.sort_complex(
@@ -852,32 +852,28 @@ def jacketed_cstr():
 
 
 def test_a_gain_given_at_simulation_time_is_named_as_another_design():
-    # half the design's K, given as a parameter, runs a loop no rule
-    # designed (its slack poles, following integral and step are K's):
-    # the jacketed reactor diverges; augment with that K designs for it
+    # a quarter of the design's K, given as a parameter, runs a loop no rule
+    # designed (its slack poles, following integral and step are K's): the
+    # jacketed reactor's temperature is lost (47 K off, late); augment with
+    # that K designs for it, and it follows
     plant, nominal, ctrl, x0, T, U = jacketed_cstr()
+    late = T > 5
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', nac.CompiledPathWarning)
         loop = nac.augment(plant, nominal, ctrl, x0, T, U)
-        half = 0.5 * loop.design.K
+        quarter = 0.25 * loop.design.K
         with pytest.warns(UserWarning, match=r"params: nac_K = .* is not the "
-                          r"gain K = .* of the design"), \
-                pytest.raises(nac.ControlSolveError, match="diverged"):
-            nac.simulate(loop.sys, T, U, loop.initial_state(x0),
-                         params={'nac_K': half})
-        redesigned = nac.augment(plant, nominal, ctrl, x0, T, U, K=half)
+                          r"gain K = .* of the design"):
+            given = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                                 params={'nac_K': quarter})
+        redesigned = nac.augment(plant, nominal, ctrl, x0, T, U, K=quarter)
         resp = nac.simulate(redesigned.sys, T, U,
                             redesigned.initial_state(x0))
-    # it runs to the end, every solve converged, and T follows the model
-    # better than under the nominal controller alone
+    errors = [np.abs(nac.signal(r, 'x[1]') - nac.signal(r, 'xn[1]'))[late]
+              for r in (given, resp)]
+    assert errors[0].max() > 10.0             # kelvins: lost
+    assert errors[1].max() < 1.0              # redesigned: it follows
     assert np.all(nac.signal(resp, 'solver_status') == 0)
-    alone = redesigned.nominal_case(x0)
-    base = nac.simulate(alone.sys, T, U, alone.X0,
-                        step=redesigned.design.step)
-    error = np.abs(nac.signal(resp, 'x[1]') - nac.signal(resp, 'xn[1]'))
-    other = np.abs(nac.signal(base, 'x[1]') - nac.signal(resp, 'xn[1]'))
-    assert error.max() < 0.5 * other.max()
-    assert nac.rms(error) < 0.5 * nac.rms(other)
 
 
 def short_period():
