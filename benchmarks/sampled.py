@@ -17,7 +17,6 @@ Timings go to stdout only; the tests check the trajectories, not the time.
 """
 
 import argparse
-import statistics
 import time
 import warnings
 
@@ -28,14 +27,7 @@ import neuroadapt_ctrl as nac
 from neuroadapt_ctrl import _kernels
 from neuroadapt_ctrl.systems import double_pendulum, van_der_pol
 
-
-def median_time(fun, repeat):
-    times, result = [], None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        result = fun()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
+from run import median_time     # the benchmarks' one timer
 
 
 def difference(resp, ref):
