@@ -20,6 +20,7 @@ import baseline   # noqa: E402
 import careful    # noqa: E402
 import plain      # noqa: E402
 import run        # noqa: E402
+import sampled    # noqa: E402
 
 RK4 = dict(solve_ivp_method=nac.RK4, solve_ivp_kwargs={'step': 0.01})
 CASES = [(van_der_pol, 'van_der_pol', 1.0), (double_pendulum, 'double_pendulum', 0.3)]
@@ -78,3 +79,15 @@ def test_benchmark_runs_and_checks_agreement(capsys):
     # two scripts and five modes against the block diagram, and compiled
     # RK45 against its Python path
     assert len(differences) == 8 and max(differences) < 1e-10
+
+
+def test_sampled_benchmark_runs_and_agrees(capsys, monkeypatch):
+    # a smoke run, 20 samples: every mode against python-control's diagram
+    monkeypatch.setattr(sys, 'argv', ['sampled.py', '--tfinal', '0.02',
+                                      '--repeat', '1'])
+    sampled.main()
+    lines = [line for line in capsys.readouterr().out.splitlines()
+             if 'max diff' in line]
+    assert len(lines) == 2 * (4 if nac._kernels.available() else 3)
+    assert max(float(line.split('max diff')[1].split()[0])
+               for line in lines) < 1e-9
