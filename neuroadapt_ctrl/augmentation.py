@@ -21,13 +21,14 @@ import control as ct
 import scipy.linalg
 
 from ._validation import (as_finite_array, instance_of, positive_float,
-                          per_channel, state_indices)
+                          per_channel, state_indices, time_points)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import (controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
+from .simulate import _inputs
 from .slack import design_slack
 
 __all__ = ['augment', 'Design']
@@ -270,19 +271,14 @@ def _following_gains(A, B, C, K, follow):
 ZETA_MIN = 0.1
 
 
-def _loop_damping(loop, x0, U, region, K):
+def _loop_damping(loop, x0, U, timepts, region, K):
     """The least damping ratio ``-Re / |lambda|`` of the whole loop's
     Jacobian at its initial state (weights zero, its inputs at the start),
     over the modes that move (``|lambda|`` above a thousandth of `K`: the
     weights' directions with no leak stand still); negative: unstable."""
     X = loop.initial_state(x0)
-    inputs = np.zeros(loop.sys.ninputs)
-    if loop.sys.ninputs:
-        given = np.asarray(U, dtype=float) if not isinstance(
-            U, (list, tuple)) else np.array([np.ravel(part)[0]
-                                             for part in U])
-        inputs[:] = np.ravel(given)[0] if given.ndim == 0 or given.size == 1 \
-            else (given[:, 0] if given.ndim == 2 else given[:loop.sys.ninputs])
+    inputs = _inputs(U, time_points(timepts, 'timepts'),
+                     loop.sys.ninputs)[:, 0]
     scale = np.maximum(np.abs(X), float(np.min(region.x_scale)))
     values = np.linalg.eigvals(state_jacobian(loop.sys, X, inputs, {}, scale))
     moving = values[np.abs(values) > 1e-3 * K]
@@ -304,8 +300,8 @@ def _nominal_damping(nominal, run, region, params):
     return float(np.min(-moving.real / np.abs(moving), initial=1.0))
 
 
-def _stable_integral(build, options, candidates, follow, m, x0, U, region,
-                     K, damping):
+def _stable_integral(build, options, candidates, follow, m, x0, U, timepts,
+                     region, K, damping):
     """The loop with the first candidate following integral (fastest
     decay) whose whole loop is damped at its start (`ZETA_MIN`, or the
     nominal loop's own `damping` where that is less), its gains and the
@@ -320,7 +316,7 @@ def _stable_integral(build, options, candidates, follow, m, x0, U, region,
         options['following_integral'] = held
         loop = build()
         try:
-            least = _loop_damping(loop, x0, U, region, K)
+            least = _loop_damping(loop, x0, U, timepts, region, K)
         except Exception:   # noqa: BLE001 - no Jacobian: the linear rule
             least = np.inf
         if least < min(ZETA_MIN, damping):
@@ -917,7 +913,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         loop = build()
     else:
         loop, held, line = _stable_integral(
-            build, options, candidates, follow, m, x0, U, region, K,
+            build, options, candidates, follow, m, x0, U, timepts, region, K,
             _nominal_damping(nominal, run, region, p))
         lines[lines.index(None)] = line
     loop.sys.design_step = step         # nac.simulate's default step

@@ -923,7 +923,7 @@ def test_an_integral_gain_that_would_ring_the_whole_loop_is_passed_over():
     assert "faster gain(s) left the whole loop a mode damped less than " \
            "0.1" in report
     from neuroadapt_ctrl.augmentation import _loop_damping
-    assert _loop_damping(loop, [0.0, 0.0, 0.0], U, loop.design.region,
+    assert _loop_damping(loop, [0.0, 0.0, 0.0], U, T, loop.design.region,
                          loop.design.K) >= 0.1
 
 
