@@ -18,8 +18,8 @@ __all__ = ['OperatingRegion', 'nominal_region']
 
 #: A signal that barely moves is scaled by this share of its size at least
 #: (a tenth hid a reactor's 5 K excursion about 350 K inside a 35 K scale:
-#: the features barely varied over the run, and the learning's tail was
-#: seventeen times longer)
+#: the features barely varied over the run, and the late following error
+#: was seventeen times larger)
 SIZE_SHARE = 0.01
 
 
