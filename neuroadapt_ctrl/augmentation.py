@@ -20,7 +20,7 @@ import numpy as np
 import control as ct
 import scipy.linalg
 
-from ._validation import (as_finite_array, instance_of, positive_float,
+from ._validation import (_short, as_finite_array, instance_of, positive_float,
                           per_channel, state_indices, time_points)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import (controller_linearisation,
@@ -128,6 +128,25 @@ def _integrator_of(rate, x):
         if c != 0 and np.max(np.abs(rate - c * column)) <= 1e-9 * scale:
             return j, c
     return None
+
+
+def _given_region(region, n, m):
+    """The user's `region`: an `OperatingRegion`, or ``(x_bounds,
+    u_bounds)``, of the nominal model's ``n`` states and ``m`` controls."""
+    if not isinstance(region, OperatingRegion):
+        try:
+            x_bounds, u_bounds = region
+        except (TypeError, ValueError):
+            raise ct.ControlArgument(
+                f"region: expected an OperatingRegion or a pair (x_bounds, "
+                f"u_bounds), got {_short(region)}") from None
+        region = OperatingRegion.from_bounds(x_bounds, u_bounds)
+    if region.x_centre.size != n or region.u_centre.size != m:
+        raise ct.ControlDimension(
+            f"region: expected {n} states and {m} controls (the nominal "
+            f"model's), got {region.x_centre.size} and "
+            f"{region.u_centre.size}")
+    return region
 
 
 def _integrated_states(nominal_model, nominal_controller, region, params):
@@ -606,10 +625,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             np.atleast_2d(run.outputs)[:n], np.atleast_2d(run.outputs)[n:])
         lines.append("region: the nominal loop's run from x0 (centre, "
                      "half-range per signal)")
-    elif not isinstance(region, OperatingRegion):
-        region = OperatingRegion.from_bounds(*region)
-        lines.append("region: as given")
     else:
+        region = _given_region(region, n, m)
         lines.append("region: as given")
     lines += [f"  x[{i}]: {c:.4g} +- {s:.3g}" for i, (c, s) in
               enumerate(zip(region.x_centre, region.x_scale))]

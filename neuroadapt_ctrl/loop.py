@@ -28,8 +28,8 @@ from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
 from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
-from .sampled import (WEIGHT_STEPS, check_learning_rate, check_period,
-                      exact_hold, sampled_block, sampled_euler, sampled_law,
+from .sampled import (WEIGHT_STEPS, check_correction, check_learning_rate,
+                      check_period, exact_hold, sampled_block, sampled_euler, sampled_law,
                       zoh_step)
 from .slack import score_slack
 
@@ -884,7 +884,7 @@ def create_adaptive_loop(
                     (reference, 'reference'), (sensor, 'sensor'),
                     (actuator, 'actuator'), (controller, 'controller')))
         approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
-        if not ns or virtual_slack:
+        if check_correction(Ka, dt) and (not ns or virtual_slack):
             # the bound is of an approximate system that carries the whole
             # learned term; with C Us in it, only the part the control
             # cancels couples (the paper's Van der Pol, with Euler at 200

@@ -54,6 +54,28 @@ class OperatingRegion:
     u_scale: np.ndarray
     notes: tuple = ()
 
+    def __post_init__(self):
+        # one place checks every way of building a region: the classmethods
+        # come here too
+        for centre, scale in (('x_centre', 'x_scale'),
+                              ('u_centre', 'u_scale')):
+            c = as_finite_array(getattr(self, centre), centre).reshape(-1)
+            s = as_finite_array(getattr(self, scale), scale).reshape(-1)
+            if c.shape != s.shape:
+                raise ct.ControlDimension(
+                    f"{scale}: expected one per entry of {centre} "
+                    f"({c.size}), got {s.size}")
+            if np.any(s <= 0):
+                raise ct.ControlArgument(
+                    f"{scale}: expected positive half-ranges, got {s}")
+            object.__setattr__(self, centre, c)
+            object.__setattr__(self, scale, s)
+        if isinstance(self.notes, str) or not all(
+                isinstance(note, str) for note in self.notes):
+            raise ct.ControlArgument(
+                f"notes: expected a tuple of str, got {self.notes!r}")
+        object.__setattr__(self, 'notes', tuple(self.notes))
+
     @classmethod
     def from_bounds(cls, x, u):
         """The region of boxes ``x = (lower, upper)``, ``u = (lower,

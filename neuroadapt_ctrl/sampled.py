@@ -27,9 +27,11 @@ discrete with period ``h``:
   ``gamma |Phi|^2 h < Ka``.  ``theta = max(0, 1 - Ka^2 / (4 gamma
   |Phi|^2))``, the share of the learning rate beyond the continuous
   learning's critical damping, keeps ``det = (1 - x / 2)^2``, Euler's at
-  that critical rate, and is stable for ``g < 4 - 2 x + x^2 / 2`` (with
-  ``x < 4``), close to the ``g < 4`` that no blend exceeds
-  (`stable_learning_rate`).  The controller has the error of sample ``j``
+  that critical rate, and is stable for ``g < 4 - 2 x + x^2 / 2``, close
+  to the ``g < 4`` that no blend exceeds (`stable_learning_rate`), with ``x
+  < 2``: beyond, the error's own mode ``1 - x`` alternates and grows
+  wherever ``g`` is below ``2 x - 4``, as it is where the features barely
+  move.  The controller has the error of sample ``j``
   before it solves, so the step is causal.
 """
 
@@ -40,9 +42,11 @@ import control as ct
 
 from ._memo import once_per_input
 from ._signals import no_states
-from ._validation import _short, positive_float, positive_int
+from ._validation import (_short, instance_of, nonnegative_int,
+                          positive_float, positive_int)
 from . import _kernels
 from .drivers import held_rk4
+from .networks import ChannelNetworks
 
 __all__ = ['stable_learning_rate', 'learning_rate_bounds']
 
@@ -148,10 +152,12 @@ def stable_learning_rate(dt, Ka, size, weight_step='damped'):
     """The largest stable ``gamma`` of a sampled loop's linearised learning.
 
     Per direction of the features, with ``|Phi|^2 = size``, ``h = dt`` and
-    ``x = Ka h < 4``: ``gamma size h^2 < 4 - 2 x + x^2 / 2`` for the damped
+    ``x = Ka h < 2``: ``gamma size h^2 < 4 - 2 x + x^2 / 2`` for the damped
     weight step, ``gamma size h < Ka`` for forward Euler (see
-    `neuroadapt_ctrl.sampled`); zero where ``x >= 4`` (no learning rate is
-    stable: the training error outruns the sample).  Exact where the
+    `neuroadapt_ctrl.sampled`).  Zero where ``x >= 2``: the training error
+    alone, ``e_j = (1 - x) e_{j-1}``, then alternates and grows, and only
+    a learning rate above ``(2 x - 4) / (size h^2)`` holds it, which a
+    direction the features barely excite does not have.  Exact where the
     approximate system carries the whole learned term (square and
     ``virtual_slack`` loops).
 
@@ -187,7 +193,7 @@ def stable_learning_rate(dt, Ka, size, weight_step='damped'):
             f"weight_step: expected one of {list(WEIGHT_STEPS)}, got "
             f"{weight_step!r}")
     x = Ka * dt
-    if x >= 4:
+    if x >= 2:
         return 0.0
     if weight_step == 'euler':
         return Ka / (size * dt)
@@ -219,6 +225,9 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
     >>> nac.learning_rate_bounds(nets, 1, 0, 1.0, 0.1).round(9)
     array([190.25])
     """
+    instance_of(networks, ChannelNetworks, 'networks')
+    m, ns = positive_int(m, 'm'), nonnegative_int(ns, 'ns')
+    stable_learning_rate(dt, Ka, 1.0, weight_step)      # checks them
     bounds = np.full(networks.nstates, np.inf)
     for i, basis in enumerate(networks.bases):
         if basis is None:
@@ -231,19 +240,25 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
     return bounds
 
 
+def check_correction(Ka, dt):
+    """Warn, with the numbers, where ``Ka dt`` is 2 or more; False then."""
+    if Ka * dt < 2:
+        return True
+    warnings.warn(
+        f"dt: Ka dt = {Ka * dt:.3g} is 2 or more: the held control's "
+        f"correction Ka (X - Xa) overshoots, the training error alternates "
+        f"and grows from sample to sample, and no learning rate holds it "
+        f"everywhere; a dt below {2 / Ka:.3g} (or a Ka below {2 / dt:.3g})",
+        UserWarning, stacklevel=3)
+    return False
+
+
 def check_learning_rate(networks, m, ns, gamma, Ka, dt, weight_step):
     """Warn, with the numbers, where a channel's ``gamma`` is beyond its
-    `learning_rate_bounds`."""
+    `learning_rate_bounds` (``Ka dt`` below 2, `check_correction`)."""
     gamma = np.broadcast_to(np.asarray(gamma, dtype=float),
                             (networks.nstates,))
     bounds = learning_rate_bounds(networks, m, ns, Ka, dt, weight_step)
-    if np.any(gamma > bounds) and Ka * dt >= 4:
-        warnings.warn(
-            f"dt: Ka dt = {Ka * dt:.3g} is 4 or more: the training error "
-            f"moves further in a sample than the held control can correct, "
-            f"and no learning rate is stable; a dt below {4 / Ka:.3g} (or "
-            f"a smaller Ka)", UserWarning, stacklevel=3)
-        return
     for i in np.flatnonzero(gamma > bounds):
         better = "" if weight_step != 'euler' else (
             f", or weight_step='damped' (stable up to "

@@ -1319,3 +1319,53 @@ def test_a_coarse_time_grid_gives_the_design_of_a_fine_one():
     fine = nac.augment(*args, np.linspace(0, 15, 1501)).design
     assert coarse.K == pytest.approx(fine.K, rel=1e-3)
     assert coarse.gamma == pytest.approx(fine.gamma, rel=1e-2)
+
+
+@pytest.mark.parametrize("args, error, match", [
+    (('warm', [1.0], [0.0], [1.0]), ct.ControlArgument,
+     "x_centre: expected a numeric array"),
+    (([1.0, 2.0], [1.0], [0.0], [1.0]), ct.ControlDimension,
+     r"x_scale: expected one per entry of x_centre \(2\), got 1"),
+    (([1.0], [0.0], [0.0], [1.0]), ct.ControlArgument,
+     "x_scale: expected positive half-ranges"),
+    (([1.0], [1.0], [0.0], [np.nan]), ct.ControlArgument,
+     "u_scale: expected finite values"),
+    (([1.0], [1.0], [0.0], [1.0], 'a note'), ct.ControlArgument,
+     "notes: expected a tuple of str"),
+])
+def test_an_operating_region_built_directly_is_checked(args, error, match):
+    with pytest.raises(error, match=match):
+        nac.OperatingRegion(*args)
+
+
+def test_augment_names_a_region_of_another_size():
+    nominal = vdp.create_nominal_model()
+    args = (vdp.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0), [1.0, 1.0],
+            np.linspace(0, 5, 501))
+    with pytest.raises(ct.ControlDimension, match=r"region: expected 2 "
+                       r"states and 1 controls \(the nominal model's\), got "
+                       r"3 and 1"):
+        nac.augment(*args, region=nac.OperatingRegion(
+            [0, 0, 0], [1, 1, 1], [0], [1]))
+    with pytest.raises(ct.ControlArgument, match="region: expected an "
+                       "OperatingRegion or a pair"):
+        nac.augment(*args, region=5)
+    # the same region, of the right size, builds
+    region = nac.OperatingRegion([0, 0], [1, 1], [0], [1])
+    assert nac.augment(*args, region=region).design.region == region
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({'networks': 'nets'}, "networks: expected a ChannelNetworks"),
+    ({'m': 1.5}, "m: expected a positive integer"),
+    ({'ns': -1}, "ns: expected a non-negative integer"),
+    ({'Ka': -1.0}, "Ka: expected a positive number"),
+    ({'dt': 'fast'}, "dt: expected a positive sample period"),
+    ({'weight_step': 'rk4'}, "weight_step: expected one of"),
+])
+def test_learning_rate_bounds_names_its_arguments(changes, match):
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    args = {'networks': nets, 'm': 1, 'ns': 0, 'Ka': 1.0, 'dt': 0.1} | changes
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.learning_rate_bounds(**args)

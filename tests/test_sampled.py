@@ -168,12 +168,45 @@ def test_the_learning_rate_check_holds_at_its_bound():
     assert not warned and failed == 0 and error < 1e-6
     assert error < 1e-3 * error_euler
     # a sample four times the training error's time constant: no gamma
-    with pytest.warns(UserWarning, match=r"dt: Ka dt = 4 is 4 or more.*a "
-                      r"dt below 0\.1"):
+    with pytest.warns(UserWarning, match=r"dt: Ka dt = 4 is 2 or more.*a "
+                      r"dt below 0\.05 \(or a Ka below 20\)"):
         nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h)
     with warnings.catch_warnings():         # the dt it gives: quiet
         warnings.simplefilter('error', UserWarning)
-        nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=h / 2)
+        nac.create_adaptive_loop(*scalar_blocks(), Ka=40.0, dt=0.04)
+
+
+def vdp_outcome(dt, Ka):
+    """The paper's Van der Pol loop (C Us in the approximate system)
+    sampled at dt with Ka, over 15 s: the correction warnings and whether
+    the run kept its solve and its plant."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        ex = vdp.paper_example(dt=dt, Ka=Ka, gamma=1.0)
+    t = dt * np.arange(round(15 / dt) + 1)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            resp = ct.input_output_response(ex.adaptive.sys, t, 0,
+                                            ex.adaptive.X0)
+        held = not np.any(nac.signal(resp, 'solver_status')) and \
+            np.abs(nac.signals(resp, 'x')).max() < 2
+    except nac.ControlSolveError:
+        held = False
+    return [str(w.message) for w in caught if 'dt: Ka dt' in str(w.message)], \
+        held
+
+
+def test_a_correction_beyond_the_sample_warns_whatever_the_loops_form():
+    # the paper's form has no learning-rate check, but the held control's
+    # Ka (X - Xa) acts on the plant all the same: at Ka dt = 2.5 the loop
+    # diverges, at the dt the warning gives it holds
+    warned, held = vdp_outcome(0.1, 25.0)
+    assert len(warned) == 1 and "Ka dt = 2.5 is 2 or more" in warned[0] \
+        and "a dt below 0.08 (or a Ka below 20)" in warned[0]
+    assert not held
+    for dt, Ka in ((0.075, 25.0), (0.1, 19.0)):
+        assert vdp_outcome(dt, Ka) == ([], True)
 
 
 def test_a_computation_delay_leaves_the_learning_bound_where_it_was():
