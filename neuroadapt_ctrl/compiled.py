@@ -152,10 +152,10 @@ def form(fun, what):
             return rule(fun, what)
     name = getattr(fun, '__qualname__', type(fun).__qualname__)
     if type(fun).__module__.startswith('neuroadapt_ctrl.'):
-        raise NotCompilable(f"its {what} ({name}) is a block of the library "
+        raise NotCompilable(f"its {what}, {name!r}, is a block of the library "
                             f"that has no compiled form yet")
     raise NotCompilable(
-        f"its {what} {name} is a Python function (make it numba-compilable "
+        f"its {what}, {name!r}, is a Python function (make it numba-compilable "
         f"with nac.compilable / nac.compilable_system)")
 
 

@@ -152,6 +152,56 @@ adaptive_law : NonlinearIOSystem
         return Case(sys, _stacked_states(blocks, given, others,
                                          'nominal_case'))
 
+    def model_case(self, x0, name='model', **others):
+        """The nominal controller on the nominal model: the run the plant
+        is to follow.
+
+        The loop's nominal model, nominal controller and reference, wired
+        as in the loop but with no actuator limits and no hedge: with
+        `input_limits` the loop's ``xn`` is the hedged model, and this is
+        the nominal loop's own run to compare the plant with.  Outputs
+        ``xn[i]``, ``un[j]`` and the reference's; inputs the loop's own
+        (a desired trajectory).
+
+        Parameters
+        ----------
+        x0 : array_like
+            Nominal model state.
+        name : str
+            Name of the system.
+        **others : array_like
+            States of the nominal controller or reference block, by system
+            name; default zero.
+
+        Returns
+        -------
+        Case
+            ``sys`` and ``X0``, for ``nac.simulate(case.sys, T, U,
+            case.X0)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import neuroadapt_ctrl as nac
+        >>> from neuroadapt_ctrl.systems import van_der_pol
+        >>> ex = van_der_pol.paper_example(tfinal=1.0)
+        >>> case = ex.loop.model_case([1.0, 1.0])
+        >>> model = nac.simulate(case.sys, ex.timepts, 0, case.X0)
+        >>> resp = nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0)
+        >>> # no limits: the loop's xn is that run
+        >>> bool(abs(nac.signals(model, 'xn') - nac.signals(resp, 'xn')).max()
+        ...      < 1e-9)
+        True
+        """
+        system_name(name)
+        sys = nominal_loop(self.nominal_model, self.nominal_controller,
+                           self.reference, name, self.split.ninputs)
+        given = {self.nominal_model.name: as_finite_array(
+            x0, 'x0', (self.split.nstates,))}
+        blocks = [self.nominal_model, self.nominal_controller] + (
+            [self.reference] if self.reference is not None else [])
+        return Case(sys, _stacked_states(blocks, given, others, 'model_case'))
+
     def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
         """Initial state of the closed loop, block by block.
 
@@ -350,10 +400,11 @@ def _flat_readers(user_blocks, split, actuator):
     return readers
 
 
-def controls_of(nominal_model, nominal_controller):
-    """The nominal controller's outputs that feed the model's inputs, in
-    order: by name, or all of them when there are exactly as many."""
-    nu = nominal_model.input_labels
+def controls_of(nominal_model, nominal_controller, m=None):
+    """The nominal controller's outputs that feed the model's (first `m`)
+    inputs, in order: by name, or all of them when there are exactly as
+    many."""
+    nu = list(nominal_model.input_labels)[:m]
     cu = nominal_controller.output_labels
     if set(nu) <= set(cu):
         # by name; any other outputs (diagnostics) become loop outputs
@@ -363,6 +414,45 @@ def controls_of(nominal_model, nominal_controller):
     raise ct.ControlDimension(
         f"nominal_controller: expected outputs named {list(nu)} (the "
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
+
+
+def nominal_loop(nominal_model, nominal_controller, reference=None,
+                 name='nominal_loop', m=None):
+    """The nominal controller on the nominal model, wired by name as in
+    `create_adaptive_loop`: outputs ``xn[i]`` and ``un[j]`` (and the
+    reference's), the controller's other inputs as inputs.  The controller
+    drives the model's first `m` inputs (default all; a hedged model's
+    ``hedge[i]`` after them are left at zero)."""
+    nx = nominal_model.output_labels
+    nu = list(nominal_model.input_labels)[:m]
+    cu = controls_of(nominal_model, nominal_controller, m)
+    M, NC = nominal_model.name, nominal_controller.name
+    read = {label: f"{M}.{label}" for label in nx}
+    blocks = [nominal_model, nominal_controller]
+    outlist = [f"{M}.{label}" for label in nx] + \
+        [f"{NC}.{label}" for label in cu]
+    outputs = labels('xn', len(nx)) + labels('un', len(nu))
+    inplist, inputs = [], []
+    if reference is not None:
+        blocks.append(reference)
+        read.update({label: f"{reference.name}.{label}"
+                     for label in reference.output_labels})
+        outlist += [read[label] for label in reference.output_labels]
+        outputs += list(reference.output_labels)
+        inplist += [f"{reference.name}.{label}"
+                    for label in reference.input_labels]
+        inputs += list(reference.input_labels)
+    connections = [[f"{M}.{nu[j]}", f"{NC}.{cu[j]}"] for j in range(len(nu))]
+    for label in nominal_controller.input_labels:
+        if label in read:
+            connections.append([f"{NC}.{label}", read[label]])
+        else:
+            inplist.append(f"{NC}.{label}")
+            inputs.append(label)
+    unfed = [f"{M}.{label}" for label in nominal_model.input_labels[len(nu):]]
+    return ct.interconnect(blocks, connections=connections, inplist=inplist,
+                           inputs=inputs, outlist=outlist, outputs=outputs,
+                           ignore_inputs=unfed, name=name)
 
 
 def controller_linearisation(nominal_model, nominal_controller, x=None,

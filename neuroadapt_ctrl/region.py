@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 import control as ct
 
-from ._signals import labels
 from ._validation import as_finite_array, time_points
 
 __all__ = ['OperatingRegion', 'nominal_region']
@@ -127,30 +126,6 @@ def _centre_and_scale(lower, upper, name):
     return centre, np.where(scale > 0, scale, 1.0), notes
 
 
-def nominal_loop(nominal_model, nominal_controller):
-    """The nominal controller on the nominal model, wired by name as in
-    `create_adaptive_loop`: outputs ``xn[i]`` and ``un[j]``, the controller's
-    other inputs as inputs."""
-    from .loop import controls_of
-    nx, nu = nominal_model.output_labels, nominal_model.input_labels
-    cu = controls_of(nominal_model, nominal_controller)
-    M, NC = nominal_model.name, nominal_controller.name
-    connections = [[f"{M}.{nu[j]}", f"{NC}.{cu[j]}"] for j in range(len(nu))]
-    inputs = []
-    for label in nominal_controller.input_labels:
-        if label in nx:
-            connections.append([f"{NC}.{label}", f"{M}.{label}"])
-        else:
-            inputs.append(label)
-    return ct.interconnect(
-        [nominal_model, nominal_controller], connections=connections,
-        inplist=[f"{NC}.{label}" for label in inputs], inputs=inputs,
-        outlist=[f"{M}.{label}" for label in nx]
-        + [f"{NC}.{label}" for label in cu],
-        outputs=labels('xn', len(nx)) + labels('un', len(nu)),
-        name='nominal_loop')
-
-
 def nominal_region(nominal_model, nominal_controller, x0, timepts, U=0.0,
                    params=None):
     """The region the nominal loop covers: the nominal controller on the
@@ -216,6 +191,7 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
     `timepts` with loop inputs `U`, states kept: python-control's RK45,
     or LSODA where the loop's fastest rate at the start times the span is
     beyond `STIFF_SPAN`."""
+    from .loop import nominal_loop
     loop = nominal_loop(nominal_model, nominal_controller)
     n = nominal_model.nstates
     x0 = as_finite_array(x0, 'x0', (n,))

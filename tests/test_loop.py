@@ -302,6 +302,35 @@ def test_the_nominal_case_is_the_examples_own_baseline(example):
                                atol=1e-12, rtol=0)
 
 
+def test_the_model_case_is_the_nominal_loop_unhedged():
+    # with limits that clip, the loop's xn is the hedged model; the model
+    # case is the nominal controller on the nominal model, as wired by hand
+    nominal = vdp.create_nominal_model()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    ctrl, by_hand = ct.create_statefbk_iosystem(nominal, K)
+    loop = nac.create_adaptive_loop(vdp.create_plant(), nominal, ctrl,
+                                    vdp.create_networks(), slack=vdp.SLACK,
+                                    input_limits=([-0.5], [0.5]))
+    case = loop.model_case([1.0, 1.0])
+    assert case.sys.input_labels == ['xd[0]', 'xd[1]', 'ud[0]']
+    assert case.sys.output_labels == ['xn[0]', 'xn[1]', 'un[0]']
+    T = np.arange(0, 5 + 1e-9, 0.01)
+    U = np.zeros((3, T.size))
+    model = nac.simulate(case.sys, T, U, case.X0)
+    ref = nac.simulate(by_hand, T, U, [1.0, 1.0])
+    np.testing.assert_allclose(nac.signals(model, 'xn'), ref.outputs[:2],
+                               atol=1e-9, rtol=0)
+    assert np.abs(nac.signal(model, 'un[0]')).max() > 1.0   # would clip
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state([1.0, 1.0]),
+                            compiled=False)
+    hedged = np.abs(nac.signals(resp, 'xn') - nac.signals(model, 'xn')).max()
+    assert hedged > 1e-2
+    with pytest.raises(TypeError, match=r"model_case\(\) got an "):
+        loop.model_case([1.0, 1.0], plant=[0.0, 0.0])
+
+
 def test_the_nominal_case_takes_the_loops_inputs_and_keeps_its_params():
     nominal = vdp.create_nominal_model()
     K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
