@@ -738,7 +738,8 @@ def create_adaptive_loop(
         for ``gamma |Phi|^2 dt^2 < 4 - 2 Ka dt + (Ka dt)^2 / 2``;
         ``'euler'``, forward Euler on the previous sample alone, only for
         ``gamma |Phi|^2 dt < Ka`` (see `neuroadapt_ctrl.sampled`,
-        `stable_learning_rate`).  A learning rate beyond the bound warns.
+        `stable_learning_rate`), both with ``Ka dt < 2``.  A learning rate
+        beyond the bound warns, and so does ``Ka dt`` of 2 or more.
     delay : {0, 1}
         With `dt`: samples of computation delay.  With 1 the controls (and
         slack controls) computed at a sample are applied from the next
