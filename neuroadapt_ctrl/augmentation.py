@@ -28,6 +28,7 @@ from .loop import (controller_linearisation,
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
+from .sampled import check_period
 from .simulate import _inputs
 from .slack import design_slack
 
@@ -535,7 +536,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       takes it unless given another.  The nominal run itself goes to LSODA where that mode is
       beyond ten thousand time constants over the span (RK45
       would stall).
-    - ``Ka = 4 K`` and ``gamma = Ka^2 / (4 |Phi|^2)``: with the weights
+    - ``Ka = 4 K`` (in a sampled loop at most ``1 / dt``: from ``Ka dt =
+      2`` the sampled training error alternates and grows) and ``gamma =
+      Ka^2 / (4 |Phi|^2)``: with the weights
       carrying the states' units, the training error and the weight error
       obey ``e'' + Ka e' + gamma |Phi|^2 e = 0`` (``|Phi|^2`` at the
       region's centre), so this is critically damped, at twice the rate of
@@ -756,7 +759,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     else:
         lines.append(f"K = {positive_float(K, 'K'):.3g}: as given")
     K = positive_float(K, 'K')
-    if Ka is None:
+    dt = options.get('dt')
+    if Ka is None and dt is not None and 4 * K * check_period(dt) > 1:
+        # a sample longer than the training error's time constant: its
+        # sampled mode 1 - Ka dt alternates from Ka dt = 1 and grows from 2
+        # (sampled.check_correction); at 1 it is deadbeat
+        Ka = 1 / dt
+        lines.append(f"Ka = {Ka:.3g} = 1 / dt: the training error's rate, "
+                     f"held to the sample (4 K would be Ka dt = "
+                     f"{4 * K * dt:.3g}; from 2 the sampled training error "
+                     f"alternates and grows)")
+    elif Ka is None:
         Ka = 4 * K
         lines.append(f"Ka = {Ka:.3g} = 4 K: the training error's rate")
     else:
@@ -855,7 +868,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(
             f"sampled at dt = {options['dt']:.3g}"
             + (" with a sample of computation delay" if options.get('delay')
-               else "") + f": the design is the continuous one, its weight "
+               else "") + f": the design is the continuous one (Ka at most 1 / dt), its weight "
             f"step {options.get('weight_step', 'damped')!r} (its learning-rate "
             f"bound: nac.learning_rate_bounds; a gamma beyond it warns); "
             f"simulate it on multiples of dt (nac.simulate, compiled, or "

@@ -942,3 +942,51 @@ def test_the_elevator_does_not_ring_under_the_chosen_integral():
     follow = [np.abs(nac.signal(r, 'x[1]') - nac.signal(resp, 'xn[1]')).max()
               for r in (resp, nominal_run)]
     assert follow[0] < 0.2 * follow[1], follow
+
+
+def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
+    # x' = -x + u with an unknown 0.5 + 0.3 sin x, its LQR's pole at
+    # -sqrt(2): K = 1.41 and 4 K = 5.66.  Sampled at 0.5 s that is Ka dt =
+    # 2.83, where the sampled training error alternates and grows; the
+    # design holds Ka to 1 / dt (Ka dt = 1, deadbeat) and says so
+    def model(t, x, u, p):
+        return -x + u
+    plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.5
+                     + 0.3 * np.sin(x), None, states=['x[0]'],
+                     inputs=['u[0]'], outputs=['x[0]'], name='plant')
+    nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+                       outputs=['xn[0]'], name='nominal_model')
+    K, _, _ = ct.lqr(nominal.linearize([0.0], [0.0]), 1.0, 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+
+    def run(dt, **options):
+        t = dt * np.arange(round(30 / dt) + 1)
+        U = [np.ones_like(t), np.ones_like(t)]         # xd = 1, its trim
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            loop = nac.augment(plant, nominal, ctrl, [0.0], t, U, dt=dt,
+                               **options)
+            resp = nac.simulate(loop.sys, t, U, loop.initial_state([0.0]),
+                                compiled=False)
+        error = np.abs(nac.signal(resp, 'x[0]') - nac.signal(resp, 'xn[0]'))
+        warned = [str(w.message) for w in caught if 'Ka dt' in str(w.message)]
+        return loop.design, warned, error.max(), error[t > 20].max()
+
+    design, warned, largest, late = run(0.5)
+    assert design.Ka == pytest.approx(2.0, rel=1e-12)
+    assert any(line.startswith("Ka = 2 = 1 / dt: the training error's rate, "
+                               "held to the sample (4 K would be Ka dt = 2.83")
+               for line in str(design).splitlines())
+    assert not warned and largest < 0.4 and late < 1e-5
+    # 4 K at that sample: warned, and about ten times further off the
+    # model (3.19 against 0.32)
+    _, warned, largest_4K, _ = run(0.5, Ka=4 * design.K)
+    assert len(warned) == 1 and largest_4K > 8 * largest
+    # at 0.8 s, 4 K (Ka dt = 4.5) diverges; the design's Ka holds
+    _, warned, largest, late = run(0.8)
+    assert not warned and largest < 1.0 and late < 1e-3
+    _, warned, largest, _ = run(0.8, Ka=4 * design.K)
+    assert warned and largest > 1e3
+    # a fast sample keeps 4 K
+    design, warned, _, _ = run(0.05)
+    assert design.Ka == pytest.approx(4 * design.K, rel=1e-12) and not warned
