@@ -153,8 +153,10 @@ class _ApproximateUpdate:
             if inputs.size > i + 2 else (float('nan'), 0.0)
         singular = self.split.singular_reason(t, x, params) \
             if status == SINGULAR else None
+        nonfinite = self.split.nonfinite_reason(t, x, params) \
+            if status == NONFINITE else None
         return failure_message(status, t, x, rate, residual, self.history,
-                               singular, self.ns, self.solver)
+                               singular, self.ns, self.solver, nonfinite)
 
     def __call__(self, t, xa, inputs, params):
         split, on_failure = self.split, self.on_failure

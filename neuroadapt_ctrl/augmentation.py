@@ -13,6 +13,7 @@ leave open, each by a rule it reports:
 - the gains from the nominal loop's own rates, in the region's units.
 """
 
+import inspect
 import warnings
 from dataclasses import dataclass, replace
 
@@ -30,7 +31,7 @@ from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
 from .sampled import check_period
 from .simulate import _inputs
-from .slack import design_slack
+from .slack import design_slack, score_slack
 
 __all__ = ['augment', 'Design']
 
@@ -207,6 +208,12 @@ def _slack_keeping(model, x0, u0, params, poles, behind, margin):
     first ``n - m - q`` of `poles` placed, scaled up by 1, 2, 4, ... 16, the
     scale whose slack poles are all faster than `margin` and least spread
     (largest over smallest ``|Re|``).  None when no scale makes them so."""
+    if behind.shape[1] == poles.size:
+        # as many directions behind the chain as slack controls: C is
+        # them, with no pole left to place
+        found = score_slack(model, behind, x0=x0, u0=u0,
+                            params=params).slack_poles[0]
+        return None if np.max(found.real) >= -margin else (behind, found)
     best = None
     for factor in 2.0 ** np.arange(5):
         placed = factor * poles[:poles.size - behind.shape[1]]
@@ -618,6 +625,19 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             "own, or build the loop with create_adaptive_loop(..., "
             "split=...)")
     n, m = nominal_model.nstates, nominal_model.ninputs
+    for count, what in (('nstates', 'states'), ('ninputs', 'inputs')):
+        if getattr(plant, count) != getattr(nominal_model, count):
+            raise ct.ControlDimension(
+                f"nominal_model: expected as many {what} as the plant "
+                f"({getattr(plant, count)}), got {getattr(nominal_model, count)}")
+    known = inspect.signature(create_adaptive_loop).parameters
+    for key in options:
+        if key not in known or key in ('plant', 'nominal_model',
+                                       'nominal_controller', 'networks'):
+            raise TypeError(
+                f"augment() got an unexpected keyword {key!r}: it takes its "
+                f"own and create_adaptive_loop's options (K, Ka, gamma, "
+                f"input_limits, dt, ...; see help(nac.augment))")
     x0 = as_finite_array(x0, 'x0', (n,))
     lines = []
     nominal, run = nominal_run(nominal_model, nominal_controller, x0,
@@ -667,6 +687,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         integrated = False
         follow = state_indices(follow, n, 'follow')
         lines.append(f"follow: {_named(follow)}, as given")
+    given_follow = not integrated and len(follow) < n
 
     # which channels the control reaches, and where it is affine in it
     points = region.samples()
@@ -854,6 +875,29 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                     f"(the directions no control acts on do not settle by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")
+                off = [] if behind is None else [
+                    i for i in range(n) if np.abs(behind[1][i]).max() > 1e-9]
+                if off and len(off) <= m:
+                    # a steady mismatch can rest behind the chain, and the
+                    # plant does not settle near the model there with the
+                    # chain held (a converter's voltage under a load the
+                    # model lacks): hold those states with the following
+                    # integral, the chain going where the physics puts it
+                    follow, integrated = tuple(off), True
+                    at = next(k for k, line in enumerate(lines)
+                              if line.startswith("follow: "))
+                    lines[at] = (
+                        f"follow: {_named(follow)}, behind the control's "
+                        f"chain {_named(behind[0])}: held there by a "
+                        f"following integral (the nominal controller "
+                        f"integrates none; with the chain held on the model, "
+                        f"{_named(follow)} would settle no faster than "
+                        f"{SLOW_OWN:g} K, if at all); the chain goes where "
+                        f"the plant's physics puts it")
+                    if 'sigma' not in options:
+                        options['sigma'] = 0.0
+                        lines.append("sigma = 0: no leak of the weights, so "
+                                     "the held states' zero offset holds")
     # a tenth of the fastest time constant the design sets (1 / Ka), in the
     # model's unit of time: the loop's nonlinear rates run beyond Ka (Van der
     # Pol's diverges at a step of 1 / Ka); and no longer than the time
@@ -903,8 +947,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     split = split_model(nominal_model, slack=C, u0=u0)
     held = None
     candidates = None
-    if integrated and n > m and shaped is None and not (
-            {'plant_integral', 'following_integral'} & set(options)):
+    if (integrated or given_follow) and len(follow) < n and n > m and \
+            shaped is None and not (
+                {'plant_integral', 'following_integral'} & set(options)):
         # the control reaches the integrated states only through the
         # plant's dynamics: the nominal controller's integrator holds the
         # model there, and the plant can rest off it (a flexible joint's
@@ -921,6 +966,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             held = None
         else:
             candidates, held = held, None
+            if given_follow and 'sigma' not in options:
+                options['sigma'] = 0.0
+                lines.append("sigma = 0: no leak of the weights, so the "
+                             "followed states' zero offset holds")
     if candidates:
         lines.append(None)      # the following integral's line, below
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \

@@ -416,6 +416,29 @@ def controls_of(nominal_model, nominal_controller, m=None):
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
 
 
+def _check_reads(nominal_model, nominal_controller, reference):
+    """Warn where the nominal controller reads none of the model's outputs
+    (its inputs would become the loop's, the nominal loop open), or reads
+    none of the reference's."""
+    reads = set(nominal_controller.input_labels)
+    if nominal_controller.ninputs and not reads & set(
+            nominal_model.output_labels):
+        warnings.warn(
+            f"nominal_controller: none of its inputs "
+            f"{list(nominal_controller.input_labels)} is an output of the "
+            f"nominal model {list(nominal_model.output_labels)}: they become "
+            f"the loop's inputs and the nominal loop runs open; name the "
+            f"inputs it reads the model by after the model's outputs",
+            UserWarning, stacklevel=3)
+    if reference is not None and reference.noutputs and not reads & set(
+            reference.output_labels):
+        warnings.warn(
+            f"reference: none of its outputs "
+            f"{list(reference.output_labels)} is an input of the nominal "
+            f"controller {list(nominal_controller.input_labels)}: nothing "
+            f"reads it", UserWarning, stacklevel=3)
+
+
 def nominal_loop(nominal_model, nominal_controller, reference=None,
                  name='nominal_loop', m=None):
     """The nominal controller on the nominal model, wired by name as in
@@ -886,12 +909,24 @@ def create_adaptive_loop(
         dt = check_period(dt)
     substeps = positive_int(substeps, 'substeps')
     choice(weight_step, 'weight_step', WEIGHT_STEPS)
+    for value, default, option in ((substeps, 4, 'substeps'),
+                                   (weight_step, 'damped', 'weight_step')):
+        if dt is None and value != default:
+            raise ct.ControlArgument(
+                f"{option}: it is of a sampled loop; give dt (the sample "
+                f"period), or leave {option} out for a continuous-time loop")
     if dt is not None:
         # linear user blocks that only compute take their exact hold
         nominal_controller, reference, sensor = (
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
                                             sensor))
     model_with_states(nominal_model, 'nominal_model')
+    instance_of(plant, ct.InputOutputSystem, 'plant')
+    for count, what in (('nstates', 'states'), ('ninputs', 'inputs')):
+        if getattr(plant, count) != getattr(nominal_model, count):
+            raise ct.ControlDimension(
+                f"nominal_model: expected as many {what} as the plant "
+                f"({getattr(plant, count)}), got {getattr(nominal_model, count)}")
     # f*, f0 and g0 come from the nominal model's params-only view
     nominal_view = _user_block(nominal_model, check=False)
     given = plant, nominal_model    # checked as given: no t = 0 in a probe
@@ -906,6 +941,12 @@ def create_adaptive_loop(
         raise ct.ControlArgument(
             "slack: give the slack matrix in split, not both")
     instance_of(split, ModelSplit, 'split')
+    if (split.nstates, split.ninputs) != (nominal_model.nstates,
+                                          nominal_model.ninputs):
+        raise ct.ControlDimension(
+            f"split: a split of a model with {split.nstates} states and "
+            f"{split.ninputs} inputs; nominal_model has "
+            f"{nominal_model.nstates} and {nominal_model.ninputs}")
     if given_split and nominal_model.params:
         # the split is the nominal model's: it reads that block's params
         split = split.reading(once_per_params(
@@ -929,6 +970,7 @@ def create_adaptive_loop(
         raise ct.ControlArgument(
             f"reference: expected an InputOutputSystem with no inputs, got "
             f"{reference!r}")
+    _check_reads(nominal_model, nominal_controller, reference)
     allocation = parse_allocation(allocation, n, m, input_limits)
     choice(on_failure, 'on_failure', FAILURE_POLICIES)
     fallback = on_failure in ('fallback', 'warn')
@@ -1154,19 +1196,29 @@ def create_adaptive_loop(
     nominal_connections = [[f"{NC}.{label}", read[label]]
                            for label in nominal_controller.input_labels
                            if label in read]
-    if actuator is None:
-        nominal_connections += [[f"{P}.{pu[j]}", f"{NC}.{control_outputs[j]}"]
+    # the controls as the nominal controller sends them: through the loop's
+    # computation delay too, as the same computer would
+    nominal_sent = [f"{NC}.{label}" for label in control_outputs]
+    if delayed is not None:
+        late = _computation_delay(1, m, 0, dt)
+        nominal_blocks.append(late)
+        nominal_connections += [[f"{late.name}.u[{j}]", nominal_sent[j]]
                                 for j in range(m)]
-        nominal_applied = [f"{NC}.{label}" for label in control_outputs]
+        nominal_sent = [f"{late.name}.u[{j}]" for j in range(m)]
+    if actuator is None:
+        nominal_connections += [[f"{P}.{pu[j]}", nominal_sent[j]]
+                                for j in range(m)]
+        nominal_applied = nominal_sent
     else:
         # the loop's actuator limits on the baseline too: the comparison is
         # of two controllers on one plant with one actuator
         clip = create_actuator(input_limits, m, n, name=actuator.name)
+        if dt is not None:
+            clip = sampled_block(clip, dt, substeps, 'actuator')
         nominal_blocks.append(clip)
         nominal_applied = [f"{clip.name}.ua[{j}]" for j in range(m)]
         nominal_connections += [
-            [f"{clip.name}.u[{j}]", f"{NC}.{control_outputs[j]}"]
-            for j in range(m)]
+            [f"{clip.name}.u[{j}]", nominal_sent[j]] for j in range(m)]
         nominal_connections += [[f"{clip.name}.x[{i}]", measured[i]]
                                 for i in range(n)]
         nominal_connections += [[f"{P}.{pu[j]}", nominal_applied[j]]

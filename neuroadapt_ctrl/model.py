@@ -11,7 +11,7 @@ import copy
 import numpy as np
 import control as ct
 
-from ._validation import (as_finite_array, callable_of, instance_of,
+from ._validation import (_short, as_finite_array, callable_of, instance_of,
                           model_with_states, positive_float, positive_int)
 from ._memo import once_per_params
 from . import _kernels
@@ -157,6 +157,24 @@ class ModelSplit:
         return (np.asarray(self.f(t, x, u, params), dtype=float)
                 - np.asarray(self.f0(t, x, params), dtype=float)
                 - np.asarray(self.g0(t, x, params), dtype=float) @ u)
+
+    def nonfinite_reason(self, t, x, params):
+        """Which of the split's functions gives a non-finite value at a
+        finite state `x` (None where none does, or `x` is not finite)."""
+        x = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(x)):
+            return None
+        parts = [('f0(t, x, params)', self.f0),
+                 ('g0(t, x, params)', self.g0)]
+        if self.nslack:
+            parts.append(('slack C(t, x, params)', self.slack))
+        for name, fun in parts:
+            value = np.asarray(fun(t, x, params), dtype=float)
+            if not np.all(np.isfinite(value)):
+                return (f"the model split's {name} returned non-finite "
+                        f"values there ({_short(value)}): the cause is that "
+                        f"function, not the loop")
+        return None
 
     def singular_reason(self, t, x, params, G=None):
         """Why ``G = [g0(X) C(X)]`` is singular at `x`: a zero column of

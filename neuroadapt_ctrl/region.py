@@ -12,6 +12,7 @@ import numpy as np
 import control as ct
 
 from ._validation import as_finite_array, time_points
+from .simulate import _inputs
 
 __all__ = ['OperatingRegion', 'nominal_region']
 
@@ -197,17 +198,14 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
     x0 = as_finite_array(x0, 'x0', (n,))
     X0 = np.concatenate([x0, np.zeros(loop.nstates - n)])
     timepts = time_points(timepts, 'timepts')
-    if not isinstance(U, (list, tuple)):    # python-control stacks a list
-        as_finite_array(U, 'U')
+    U = _inputs(U, timepts, loop.ninputs)   # as python-control reads it
     if params is not None and not isinstance(params, dict):
         raise ct.ControlArgument(
             f"params: expected a dict of parameter values, got {params!r}")
     p = params or {}
     method = 'RK45'
     try:
-        u0 = np.asarray(U, dtype=float)
-        u0 = np.full(loop.ninputs, float(u0)) if u0.ndim == 0 else \
-            u0 if u0.shape == (loop.ninputs,) else np.atleast_2d(u0)[:, 0]
+        u0 = U[:, 0]
         rate = np.abs(np.linalg.eigvals(loop.linearize(
             X0, u0, params=p).A)).max(initial=0.0)
         if rate * (timepts[-1] - timepts[0]) > STIFF_SPAN:
@@ -216,8 +214,7 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
         pass
     # tolerances in the signals' own size: solve_ivp's absolute 1e-6 would
     # be a thousand times a state in nanometres
-    size = max(np.abs(x0).max(initial=0.0),
-               np.abs(np.asarray(U, dtype=float)).max(initial=0.0))
+    size = max(np.abs(x0).max(initial=0.0), np.abs(U).max(initial=0.0))
     # the region is the box of the run: seen at DENSE_RUN points at least,
     # not only at the times given (two would miss every transient)
     dense = np.union1d(timepts, np.linspace(timepts[0], timepts[-1],

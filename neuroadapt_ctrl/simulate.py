@@ -221,6 +221,18 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             f"params: expected a dict of parameter values, got {_short(params)}")
     ignore_errors = flag(ignore_errors, 'ignore_errors')
     transpose = flag(transpose, 'transpose')
+    if sys.isdtime(strict=True):
+        # a sampled loop steps at its period; its integrators are its own
+        for value, default, name in (
+                (method, 'RK4', 'method'), (step, None, 'step'),
+                (rtol, 1e-3, 'rtol'), (atol, 1e-6, 'atol'),
+                (solve_ivp_kwargs, None, 'solve_ivp_kwargs')):
+            if value is not default and value != default:
+                raise ct.ControlArgument(
+                    f"{name}: a discrete-time system (dt = {sys.dt:g}) is "
+                    f"stepped at its period, not integrated; its continuous "
+                    f"blocks take their substeps when it is built "
+                    f"(create_adaptive_loop(..., substeps=))")
     options = _options(method, step, rtol, atol, solve_ivp_kwargs, sys.nstates)
     if options is None:
         if step is None and 'step' not in (solve_ivp_kwargs or {}) and \
@@ -368,10 +380,16 @@ def _inputs(U, T, ninputs):
     """U as an array ``(ninputs, len(T))``, read as python-control reads it:
     a list of other than ``len(T)`` parts is stacked, each part broadcast
     along T; a scalar is every input at every time."""
+    read_as = ""
     if isinstance(U, (list, tuple)) and len(U) != T.size:
         parts = []
         for i, part in enumerate(U):
             part = as_finite_array(part, f'U[{i}]')
+            if part.ndim == 1 and part.size not in (1, T.size) \
+                    and not read_as:
+                read_as = (f"; U[{i}] has {part.size} values where T has "
+                           f"{T.size} times, so it reads as {part.size} "
+                           f"constant inputs")
             if part.ndim == 0 or (part.ndim == 1 and part.size != T.size):
                 part = np.outer(part, np.ones(T.size))
             elif part.ndim > 2 or part.shape[-1] != T.size:
@@ -388,7 +406,7 @@ def _inputs(U, T, ninputs):
         return U.reshape(ninputs, T.size)
     raise ct.ControlDimension(
         f"U: expected a scalar or shape {(ninputs, T.size)} ({ninputs} "
-        f"inputs at the {T.size} times of T), got shape {U.shape}")
+        f"inputs at the {T.size} times of T), got shape {U.shape}{read_as}")
 
 
 def _initial_state(X0, nstates):

@@ -320,7 +320,7 @@ def growth(history, t, x, residual):
 
 def failure_message(status, t, x, rate=0.0, residual=float('nan'),
                     history=None, singular=None, nslack=0,
-                    solver='fixed-point'):
+                    solver='fixed-point', nonfinite=None):
     """Text of a failed solve: the time, the state, the cause and the remedy.
 
     An iteration limit (status 1) is told apart by its cause, in the words
@@ -331,8 +331,10 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
     steps stopped lowering the residual.  With slack controls (`nslack`)
     the slack poles are named as a cause too.  A singular ``G`` (status 2)
     gives `singular`, the split's reason (`ModelSplit.singular_reason`),
-    when known.  A remedy is named only where the tests show it helps, and
-    never the solver already in use.
+    when known; a non-finite value (status 3), `nonfinite`, the split's
+    function that gave it (`ModelSplit.nonfinite_reason`), when known.  A
+    remedy is named only where the tests show it helps, and never the
+    solver already in use.
     """
     status = SolverStatus(status)
     where = (f"at t = {t:.6g}, X = "
@@ -396,6 +398,8 @@ def failure_message(status, t, x, rate=0.0, residual=float('nan'),
         text = ("G became ill-conditioned along the trajectory: " + (
             singular if singular is not None else
             "G = [g0(X) C(X)] is singular or badly conditioned"))
+    elif nonfinite is not None:
+        text = f"a non-finite value reached the controller: {nonfinite}"
     else:
         text = ("a non-finite value reached the controller (the loop has "
                 "diverged)")

@@ -297,9 +297,9 @@ def _check_picklable(executor, build, what):
 
 def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet, U=0.0):
     """The run's response: `simulate` (compiled where the loop can be) with
-    python-control's default integrator unless one is given, or
-    python-control itself for a sampled (discrete-time) loop; with the
-    case's `params` (None: the system's own)."""
+    python-control's default integrator unless one is given (a sampled
+    loop steps at its period); with the case's `params` (None: the
+    system's own)."""
     from .compiled import CompiledPathWarning
     from .simulate import simulate
     given = simulate_kwargs.get('params')
@@ -314,11 +314,12 @@ def _simulation(sys, timepts, X0, params, simulate_kwargs, quiet, U=0.0):
     if params is not None:      # the case's, over any in simulate_kwargs
         simulate_kwargs = dict(simulate_kwargs, params={
             **(given or {}), **params})
-    if not (isinstance(sys, ct.NonlinearIOSystem) and sys.isctime()):
+    if not isinstance(sys, ct.NonlinearIOSystem):
         return ct.input_output_response(sys, timepts, U, X0,
                                         **simulate_kwargs)
     options = dict(simulate_kwargs)
-    if 'solve_ivp_method' not in options and 'method' not in options:
+    if sys.isctime() and 'solve_ivp_method' not in options and \
+            'method' not in options:
         options['method'] = 'RK45'      # python-control's default
     with warnings.catch_warnings():
         if quiet:       # the first run, in the caller's process, said it

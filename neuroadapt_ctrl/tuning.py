@@ -228,6 +228,13 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             raise ct.ControlArgument(
                 f"plants[{k}]: expected an InputOutputSystem, got "
                 f"{_short(plant)}")
+        if isinstance(nominal_model, ct.InputOutputSystem) and (
+                plant.nstates, plant.ninputs) != (nominal_model.nstates,
+                                                  nominal_model.ninputs):
+            raise ct.ControlDimension(
+                f"plants[{k}]: expected {nominal_model.nstates} states and "
+                f"{nominal_model.ninputs} inputs (the nominal model's), got "
+                f"{plant.nstates} and {plant.ninputs}")
     factors = {}
     for name, values in (('K', K), ('gamma', gamma)):
         values = np.atleast_1d(np.asarray(values, dtype=float))
@@ -246,15 +253,17 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                    timepts, U, **options).design
     build = _Candidate(plants, nominal_model, nominal_controller, x0,
                        timepts, U, rule.K, rule.gamma, options)
-    # one RK4 step for every run: the design's step at the fastest K
-    step = rule.step / max(factors['K'])
+    # one RK4 step for every run: the design's step at the fastest K (a
+    # sampled loop steps at its period)
+    simulate_kwargs = {} if options.get('dt') is not None else {
+        'method': 'RK4', 'step': rule.step / max(factors['K'])}
     result = sweep(build, {'K_factor': factors['K'],
                            'gamma_factor': factors['gamma'],
                            'plant': list(range(len(plants)))},
                    {'following': _following, 'activity': _activity,
                     'fallback': _fallback}, timepts, seed=seed,
                    executor=executor, progress=progress,
-                   simulate_kwargs={'method': 'RK4', 'step': step})
+                   simulate_kwargs=simulate_kwargs)
     table = result.table
     rows = []
     for kf in factors['K']:
@@ -276,12 +285,17 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     feasible = [r for r in rows if r['feasible']]
     if not feasible:
         calm = min(rows, key=lambda r: r['activity'])
+        failed = np.asarray(table['status']) == 'failed'
+        why = "" if not failed.any() else (
+            f"; {int(failed.sum())} of {failed.size} runs failed, the first "
+            f"(plant {int(np.asarray(table['plant'])[failed][0])}): "
+            f"{np.asarray(table['reason'])[failed][0]}")
         raise ct.ControlArgument(
             f"activity: no candidate is feasible (each failed, fell back "
             f"or left the controls' region by more than {activity:g} "
             f"half-ranges); the least active, K x {calm['K_factor']:g} and "
             f"gamma x {calm['gamma_factor']:g}, reached {calm['activity']:.3g}"
-            f" with a worst following error of {calm['following']:.3g}")
+            f" with a worst following error of {calm['following']:.3g}{why}")
     # the smallest worst-case error; among equals, the nearest the rule
     best = min(feasible, key=lambda r: (
         r['following'], abs(np.log(r['K_factor'])) +

@@ -990,3 +990,70 @@ def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
     # a fast sample keeps 4 K
     design, warned, _, _ = run(0.05)
     assert design.Ka == pytest.approx(4 * design.K, rel=1e-12) and not warned
+
+
+def buck(t, x, u, p):
+    """An averaged buck converter: x = [iL (A), vC (V)], u = [duty]; p =
+    [Vin, L, C, rL, R, P], P a constant-power load."""
+    diL = (u[0] * p[0] - x[1] - p[3] * x[0]) / p[1]
+    dvC = (x[0] - x[1] / p[4] - p[5] / x[1]) / p[2]
+    return np.array([diL, dvC])
+
+
+def buck_trial(**options):
+    """The converter at 20 kHz with a sample of delay and its duty in [0,
+    1], augmenting an LQR designed at 12 V; the model lacks a 20 W load
+    (and has other parts wrong).  ``(design, late |x - xn| of the loop,
+    of the LQR alone, final vC - 12 of both)``."""
+    nominal_p = {'Vin': 24.0, 'L': 100e-6, 'C': 470e-6, 'rL': 0.05,
+                 'R': 10.0, 'P': 0.0}
+    true_p = dict(nominal_p, L=80e-6, C=400e-6, rL=0.1, P=20.0)
+    plant = ct.nlsys(lambda t, x, u, p: buck(t, x, u, list(true_p.values())),
+                     None, states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                     outputs=['x[0]', 'x[1]'], name='plant')
+    nominal = ct.nlsys(
+        lambda t, x, u, p: buck(t, x, u, list(nominal_p.values())), None,
+        states=['xn[0]', 'xn[1]'], inputs=['un[0]'],
+        outputs=['xn[0]', 'xn[1]'], name='nominal_model')
+    trim = np.array([1.2, 12.0]), np.array([(12.0 + 0.05 * 1.2) / 24.0])
+    K, _, _ = ct.lqr(nominal.linearize(*trim), np.diag([1 / 25, 1.0]), 400.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    h = 50e-6
+    T = h * np.arange(401)
+    U = [np.full_like(T, v) for v in (*trim[0], *trim[1])]
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        loop = nac.augment(plant, nominal, ctrl, [1.0, 10.0], T, U, dt=h,
+                           delay=1, input_limits=([0.0], [1.0]), **options)
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state([1.0, 10.0]),
+                            compiled=False)
+        case = loop.nominal_case([1.0, 10.0])
+        alone = nac.simulate(case.sys, T, U, case.X0, compiled=False)
+    xn = nac.signals(resp, 'xn')
+    late = T >= T[-1] * 2 / 3
+    errors = [np.abs(nac.signals(run, 'x') - xn)[:, late].max(axis=1)
+              for run in (resp, alone)]
+    return loop.design, errors[0], errors[1], \
+        nac.signal(resp, 'x[1]')[-1] - 12, nac.signal(alone, 'x[1]')[-1] - 12
+
+
+def test_a_state_behind_the_chain_with_a_load_the_model_lacks_is_held():
+    # the duty reaches the current; the voltage sits behind it, where the
+    # load the model lacks rests.  Holding the current on the model would
+    # leave the voltage to a load it cannot carry (1.47 V low, worse than
+    # the LQR alone's 0.69): the design holds the voltage with a following
+    # integral and the current goes where the load needs it
+    design, adaptive, alone, offset, offset_alone = buck_trial()
+    assert design.follow == (1,)
+    assert design.following_integral is not None
+    lines = str(design).splitlines()
+    assert any(line.startswith("follow: x[1], behind the control's chain "
+                               "x[0]: held there by a following integral")
+               for line in lines)
+    assert abs(offset) < 1e-4 and abs(offset_alone) > 0.5
+    assert adaptive[1] < 0.01 * alone[1]
+    assert adaptive[0] <= 1.01 * alone[0]   # the current: as the load needs
+    # asked for, the same
+    design, given, _, offset, _ = buck_trial(follow=[1])
+    assert design.following_integral is not None and abs(offset) < 1e-4
+    np.testing.assert_allclose(given, adaptive, rtol=1e-6)

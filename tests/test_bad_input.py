@@ -7,6 +7,7 @@ any simulation.  The rows of ``docs/failure_modes.rst`` point here.
 """
 
 from concurrent.futures import ProcessPoolExecutor
+import warnings
 import types
 
 import numpy as np
@@ -1369,3 +1370,110 @@ def test_learning_rate_bounds_names_its_arguments(changes, match):
     args = {'networks': nets, 'm': 1, 'ns': 0, 'Ka': 1.0, 'dt': 0.1} | changes
     with pytest.raises(ct.ControlArgument, match=match):
         nac.learning_rate_bounds(**args)
+
+
+def vdp_blocks():
+    nominal = vdp.create_nominal_model()
+    return (vdp.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0),
+            vdp.create_networks())
+
+
+def test_a_controller_that_reads_nothing_of_the_model_warns():
+    plant, nominal, lqr, nets = vdp_blocks()
+    gain = -np.ones((1, 2))
+    misnamed = ct.ss(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                     gain, inputs=['x_n[0]', 'x_n[1]'], outputs=['un[0]'])
+    with pytest.warns(UserWarning, match=r"nominal_controller: none of its "
+                      r"inputs \['x_n\[0\]', 'x_n\[1\]'\] is an output of the "
+                      r"nominal model \['xn\[0\]', 'xn\[1\]'\].*runs open"):
+        loop = nac.create_adaptive_loop(plant, nominal, misnamed, nets,
+                                        slack=vdp.SLACK)
+    assert loop.sys.input_labels == ['x_n[0]', 'x_n[1]']
+    with pytest.warns(UserWarning, match=r"reference: none of its outputs "
+                      r"\['r\[0\]'.*nothing reads it"):
+        nac.create_adaptive_loop(
+            plant, nominal, lqr, nets, slack=vdp.SLACK,
+            reference=nac.create_sinusoid_reference(1.0, size=2))
+    with warnings.catch_warnings():         # named after the model: quiet
+        warnings.simplefilter('error', UserWarning)
+        nac.create_adaptive_loop(plant, nominal, lqr, nets, slack=vdp.SLACK)
+
+
+def test_a_model_or_split_of_another_size_is_named():
+    plant, nominal, lqr, nets = vdp_blocks()
+    three = ct.nlsys(lambda t, x, u, p: -x, None, states=3, inputs=1,
+                     outputs=3, name='nominal_model')
+    match = r"nominal_model: expected as many states as the plant \(2\), got 3"
+    with pytest.raises(ct.ControlDimension, match=match):
+        nac.create_adaptive_loop(plant, three, lqr, nets, slack=vdp.SLACK)
+    with pytest.raises(ct.ControlDimension, match=match):
+        nac.augment(plant, three, lqr, [1.0, 1.0], TIMEPTS)
+    with pytest.raises(ct.ControlDimension, match=r"split: a split of a "
+                       r"model with 4 states and 2 inputs; nominal_model "
+                       r"has 2 and 1"):
+        nac.create_adaptive_loop(plant, nominal, lqr, nets, split=dp.create_split(
+            dp.create_nominal_model()))
+
+
+@pytest.mark.parametrize("option", [{'substeps': 8}, {'weight_step': 'euler'}])
+def test_sampling_options_without_dt_are_named(option):
+    key = next(iter(option))
+    with pytest.raises(ct.ControlArgument, match=rf"{key}: it is of a "
+                       rf"sampled loop; give dt"):
+        nac.create_adaptive_loop(*vdp_blocks(), slack=vdp.SLACK, **option)
+    # with dt, the same option builds
+    nac.create_adaptive_loop(*vdp_blocks(), slack=vdp.SLACK, dt=0.05,
+                             **option)
+
+
+def test_augment_names_a_misspelt_keyword_before_designing():
+    plant, nominal, lqr, _ = vdp_blocks()
+    with pytest.raises(TypeError, match=r"augment\(\) got an unexpected "
+                       r"keyword 'gama'"):
+        nac.augment(plant, nominal, lqr, [1.0, 1.0], TIMEPTS, gama=3.0)
+
+
+@pytest.mark.parametrize("option", [
+    {'step': 0.001}, {'method': 'RK45'}, {'rtol': 1e-9},
+    {'solve_ivp_kwargs': {'step': 0.01}}])
+def test_integrator_options_on_a_sampled_loop_are_named(option):
+    ex = vdp.paper_example(dt=0.03)
+    t = 0.03 * np.arange(11)
+    key = next(iter(option))
+    with pytest.raises(ct.ControlArgument, match=rf"{key}: a discrete-time "
+                       rf"system \(dt = 0.03\) is stepped at its period"):
+        nac.simulate(ex.adaptive.sys, t, 0, ex.adaptive.X0, compiled=False,
+                     **option)
+
+
+def test_augment_reads_u_row_by_row_and_names_the_row():
+    plant, nominal, _, _ = vdp_blocks()
+    K, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    T = np.linspace(0, 2, 201)
+    gap = np.zeros_like(T)
+    gap[100] = np.nan
+    with pytest.raises(ct.ControlArgument, match=r"U\[2\]: expected finite"):
+        nac.augment(plant, nominal, ctrl, [0, 0.25], T,
+                    [np.sin(T), np.cos(T), gap])
+    with pytest.raises(ct.ControlDimension, match=r"U: expected a scalar or "
+                       r"shape \(3, 201\).*got shape \(2, 201\)"):
+        nac.augment(plant, nominal, ctrl, [0, 0.25], T, [np.sin(T), np.cos(T)])
+    with pytest.raises(ct.ControlDimension, match=r"U\[0\] has 100 values "
+                       r"where T has 201 times, so it reads as 100 constant "
+                       r"inputs"):
+        nac.augment(plant, nominal, ctrl, [0, 0.25], T,
+                    [np.sin(T)[:100], np.cos(T)[:100], gap[:100]])
+
+
+def test_a_split_function_that_gives_nan_mid_run_is_named():
+    plant, nominal, lqr, nets = vdp_blocks()
+    split = nac.split_model(nominal, slack=vdp.SLACK, g0=lambda t, x, p: (
+        np.array([[0.0], [1.0]]) if x[0] > 0.7 else np.full((2, 1), np.nan)))
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, nets, split=split)
+    with pytest.raises(nac.ControlSolveError, match=r"the model split's "
+                       r"g0\(t, x, params\) returned non-finite values there "
+                       r".*the cause is that function"):
+        nac.simulate(loop.sys, np.linspace(0, 5, 501), 0,
+                     loop.initial_state([1.0, 1.0]), compiled=False)
