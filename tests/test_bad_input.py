@@ -1477,3 +1477,25 @@ def test_a_split_function_that_gives_nan_mid_run_is_named():
                        r".*the cause is that function"):
         nac.simulate(loop.sys, np.linspace(0, 5, 501), 0,
                      loop.initial_state([1.0, 1.0]), compiled=False)
+
+
+def test_tune_names_a_plant_of_another_size_and_a_failed_run():
+    nominal = vdp.create_nominal_model()
+    lqr = vdp.create_nominal_controller(nominal)
+    T = np.linspace(0, 2, 201)
+    three = ct.nlsys(lambda t, x, u, p: -x, None, states=3, inputs=1,
+                     outputs=3, name='plant')
+    with pytest.raises(ct.ControlDimension, match=r"plants\[1\]: expected 2 "
+                       r"states and 1 inputs \(the nominal model's\), got 3"):
+        nac.tune([vdp.create_plant(), three], nominal, lqr, [1.0, 1.0], T,
+                 K=(1.0,), gamma=(1.0,))
+    broken = ct.nlsys(lambda t, x, u, p: np.array([x[1], np.nan]), None,
+                      states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                      outputs=['x[0]', 'x[1]'], name='plant')
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        with pytest.raises(ct.ControlArgument, match=r"no candidate is "
+                           r"feasible.*2 of 2 runs failed, the first \(plant "
+                           r"0\): .*the cause is in plant"):
+            nac.tune([broken, broken], nominal, lqr, [1.0, 1.0], T,
+                     K=(1.0,), gamma=(1.0,))
