@@ -158,7 +158,11 @@ def compilable_system(updfcn, outfcn=None, params=None, **keywords):
     """
     for what, fun in (('updfcn', updfcn), ('outfcn', outfcn)):
         fun = getattr(fun, 'py_func', fun)
-        if fun is not None and callable(fun) and 4 not in _arities(fun):
+        if fun is not None and not callable(fun):
+            raise ct.ControlArgument(
+                f"{what}: expected a function {what}(t, x, u, p) or None, "
+                f"got {_short(fun)}")
+        if fun is not None and 4 not in _arities(fun):
             raise ct.ControlArgument(
                 f"{what}: expected a function {what}(t, x, u, p) (p: the "
                 f"params vector), got {_described(fun)}")

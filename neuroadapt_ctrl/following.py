@@ -15,7 +15,7 @@ import numpy as np
 import control as ct
 
 from ._validation import _short, flag, positive_float
-from .analysis import _loop, _params, signals
+from .analysis import _loop, _params, _signals_of, signals
 from .slack import _poles, score_slack
 
 __all__ = ['following_error', 'slack_effort', 'uncertainty_split',
@@ -44,7 +44,7 @@ def _of_loop(resp, split, base):
     many as the loop has (a response of another loop is named, not a
     matrix product's mismatch) and finite (a diverged run kept with
     ``ignore_errors`` cannot be analysed)."""
-    rows = signals(resp, base)
+    rows = _signals_of(resp, base, 'a report of the loop')
     size = {'u': split.ninputs, 'us': split.nslack}.get(base, split.nstates)
     if rows.shape[0] != size:
         raise ct.ControlDimension(
@@ -80,7 +80,8 @@ def following_error(resp):
     >>> e.shape, bool(np.all(e[:, 0] == 0))      # Xn(0) = X(0)
     ((2, 11), True)
     """
-    return signals(resp, 'x') - signals(resp, 'xn')
+    return _signals_of(resp, 'x', 'following_error') - _signals_of(
+        resp, 'xn', 'following_error')
 
 
 def slack_effort(resp, loop, params=None):

@@ -1499,3 +1499,24 @@ def test_tune_names_a_plant_of_another_size_and_a_failed_run():
                            r"0\): .*the cause is in plant"):
             nac.tune([broken, broken], nominal, lqr, [1.0, 1.0], T,
                      K=(1.0,), gamma=(1.0,))
+
+
+def test_a_report_of_a_run_without_the_models_states_names_resp():
+    ex = vdp.paper_example(tfinal=0.5, npoints=51)
+    case = ex.loop.nominal_case([1.0, 1.0])
+    alone = nac.simulate(case.sys, ex.timepts, 0, case.X0, compiled=False)
+    for report in (lambda: nac.following_report(alone, ex.loop),
+                   lambda: nac.following_error(alone)):
+        with pytest.raises(ct.ControlArgument, match=r"resp: no signals "
+                           r"xn\[i\] in the response, which .* needs; "
+                           r"expected a simulation of an adaptive loop"):
+            report()
+
+
+def test_compilable_system_names_a_callback_that_is_no_function():
+    with pytest.raises(ct.ControlArgument, match=r"updfcn: expected a "
+                       r"function updfcn\(t, x, u, p\) or None, got 3"):
+        nac.compilable_system(3)
+    with pytest.raises(ct.ControlArgument, match=r"outfcn: expected a "
+                       r"function outfcn\(t, x, u, p\) or None"):
+        nac.compilable_system(None, 'y')
