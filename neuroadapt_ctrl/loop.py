@@ -970,7 +970,6 @@ def create_adaptive_loop(
         raise ct.ControlArgument(
             f"reference: expected an InputOutputSystem with no inputs, got "
             f"{reference!r}")
-    _check_reads(nominal_model, nominal_controller, reference)
     allocation = parse_allocation(allocation, n, m, input_limits)
     choice(on_failure, 'on_failure', FAILURE_POLICIES)
     fallback = on_failure in ('fallback', 'warn')
@@ -1150,6 +1149,7 @@ def create_adaptive_loop(
             f"controller reads the nominal model (build it on "
             f"nominal_model, as ct.create_statefbk_iosystem(nominal_model, "
             f"K)), and its other inputs become the loop's")
+    _check_reads(nominal_model, nominal_controller, reference)
 
     outlist = [f"{P}.{label}" for label in px] \
         + [f"{C}.u[{j}]" for j in range(m)] \

@@ -617,6 +617,8 @@ def test_tune_given_a_gain_its_factors_search_it():
 
 
 ADVICE = {
+    ('loop.py', "give dt (the sample period), or leave"):
+        'test_sampling_options_without_dt_are_named',
     ('actuator.py', "simulate a loop built with input_limits"):
         'test_saturation_report_a_loop_with_input_limits_has_one',
     ('allocation.py', "choose an allocation"):
