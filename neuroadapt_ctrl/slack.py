@@ -35,9 +35,9 @@ from .solver import invert_control_map
 
 __all__ = ['design_slack', 'score_slack', 'default_poles', 'SlackDesign']
 
-#: Slack poles slower than this fail the score: the actuated directions
-#: settle at rate 1 (the approximate system's ``X - Xa`` term), and a slack
-#: direction ten times slower leaves the states no control acts on behind
+#: Slack poles slower than this share of the model's slowest own rate
+#: (`model_rate`) fail the score: a slack direction ten times slower than
+#: the model itself moves leaves the states no control acts on behind
 SLOW_POLE = -0.1
 
 #: Grid points per axis of a region (a Halton set beyond `MAX_GRID` points)
@@ -220,8 +220,9 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
     poles : array_like, optional
         The ``n - m`` slack poles, negative real parts (complex ones in
         conjugate pairs).  Default `default_poles`: ``-r``, ``-1.25 r``,
-        ``-1.5 r``, ... with ``r`` the larger of 1 (the rate of the actuated
-        directions) and the fastest open-loop instability ``max Re eig(A)``.
+        ``-1.5 r``, ... with ``r`` the model's own rate at `x0`, the
+        spectral radius of its linearisation ``A`` (1 where ``A`` has no
+        nonzero eigenvalue): the same design in seconds as in hours.
     region : (array_like, array_like), optional
         Lower and upper state bounds of the operating region; the design is
         scored over a grid of it (`score_slack`).
@@ -302,11 +303,24 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
     return _score(known, C, x0, u0, region)
 
 
+def model_rate(A, slowest=False):
+    """The model's own rate at a point: the spectral radius of its
+    linearisation ``A`` (at least its fastest instability), or with
+    `slowest` the smallest nonzero ``|eigenvalue|``; 1 in its unit of time
+    where ``A`` has no nonzero eigenvalue (a chain of integrators)."""
+    sizes = np.abs(np.linalg.eigvals(A))
+    sizes = sizes[sizes > 1e-9 * max(float(sizes.max(initial=0.0)), 1e-300)]
+    if not sizes.size:
+        return 1.0
+    return float(sizes.min() if slowest else sizes.max())
+
+
 def default_poles(A, count):
     """The default slack poles: ``-r (1, 1.25, 1.5, ...)``.
 
-    ``r = max(1, max Re eig(A))``: at least the rate of the actuated
-    directions (1), and fast enough to outrun the open-loop instability.
+    ``r = model_rate(A)``, the spectral radius of ``A``: the model's own
+    time scale, whatever its unit of time (a converter's LC resonance, a
+    heater's hour), and fast enough to outrun the open-loop instability.
     Distinct, 25 % apart: pole placement with several inputs handles a
     repeated pole poorly, and with one input not at all.
 
@@ -329,8 +343,7 @@ def default_poles(A, count):
     >>> nac.default_poles(A, count=3)
     array([-2. , -2.5, -3. ])
     """
-    rate = max(1.0, float(np.max(np.linalg.eigvals(A).real)))
-    return -rate * (1.0 + 0.25 * np.arange(count))
+    return -model_rate(A) * (1.0 + 0.25 * np.arange(count))
 
 
 def score_slack(model, C=None, x0=0.0, u0=0.0, region=None, g0=None,
@@ -338,7 +351,8 @@ def score_slack(model, C=None, x0=0.0, u0=0.0, region=None, g0=None,
     """Score a slack matrix on the criteria of `design_slack`, as a report.
 
     At the operating point and over the region, the slack poles (real
-    parts below `SLOW_POLE` = -0.1, else the following error decays late,
+    parts below `SLOW_POLE` = -0.1 times the model's slowest own rate at
+    `x0`, `model_rate`, else the following error decays late,
     or not at all, along the slack directions) and the conditioning of
     ``G = [g0 C]`` (nonsingular) decide ``.ok``; the slack gain ``||C S||``
     and ``||G^-1||`` are reported.  Whether ``C`` is large enough shows in
@@ -415,12 +429,14 @@ def _score(known, slack, x0, u0, region):
     poles, condition, gain, inverse, unmatched = (np.array(col)
                                                   for col in zip(*rows))
     C0 = np.asarray(slack(0.0, x0, known.params), dtype=float)
+    rate = model_rate(known.linear(x0, u0)[0], slowest=True)
     return SlackDesign(C0, points, poles, condition, gain, inverse, unmatched,
-                       tuple(_problems(points, poles, condition)))
+                       tuple(_problems(points, poles, condition, rate)))
 
 
-def _problems(points, poles, condition):
-    """The failed criteria, each with where, the numbers and a remedy."""
+def _problems(points, poles, condition, rate):
+    """The failed criteria, each with where, the numbers and a remedy
+    (`rate`, the model's slowest own, `model_rate`, sets what is slow)."""
     problems = []
     singular = ~np.isfinite(condition)
     if singular.any():
@@ -439,13 +455,14 @@ def _problems(points, poles, condition):
             f"{'grows' if fast[k] > 0 else 'does not decay'} along the slack "
             f"directions; change the direction of C (for example a sign), or "
             f"use design_slack")
-    elif np.any(fast > SLOW_POLE):
+    elif np.any(fast > SLOW_POLE * rate):
         k = int(np.argmax(fast))
         problems.append(
             f"slack pole {_poles(poles[k])} at X = {_short(points[k].round(4))}"
-            f" is slow (time constant {-1 / fast[k]:.3g} s, against 1 s along "
-            f"range(g0)): the states no control acts on follow late; place "
-            f"the slack poles faster (design_slack)")
+            f" is slow (time constant {-1 / fast[k]:.3g}, against the model's "
+            f"own {1 / rate:.3g}, in its unit of time): the states no control "
+            f"acts on follow late; place the slack poles faster "
+            f"(design_slack)")
     return problems
 
 

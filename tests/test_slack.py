@@ -397,3 +397,29 @@ def test_following_report_of_another_loop_or_a_diverged_run_is_named():
     with pytest.raises(ct.ControlArgument, match=r"resp: x is not finite "
                        r"from t = .*ignore_errors"):
         nac.following_report(resp, loop)
+
+
+def test_the_default_slack_poles_are_in_the_models_own_time_scale():
+    # a buck converter (iL, vC; duty), in seconds and in milliseconds: the
+    # default poles are the model's own rate (its LC resonance, about 4.6e3
+    # rad/s), so the design is the same in either unit of time, and the
+    # same slack matrix scores the same
+    def model(per):
+        def buck(t, x, u, p):
+            return per * np.array([(24.0 * u[0] - x[1] - 0.05 * x[0]) / 100e-6,
+                                   (x[0] - x[1] / 10.0) / 470e-6])
+        return ct.nlsys(buck, None, states=2, inputs=1, outputs=2,
+                        name='nominal_model')
+    trim = dict(x0=[1.2, 12.0], u0=[0.5025])
+    seconds = nac.design_slack(model(1.0), **trim)
+    millis = nac.design_slack(model(1e-3), **trim)
+    assert abs(seconds.slack_poles[0][0]) == pytest.approx(4613, rel=0.01)
+    np.testing.assert_allclose(millis.slack_poles[0], 1e-3 *
+                               seconds.slack_poles[0], rtol=1e-6)
+    direction = [(d.C / np.linalg.norm(d.C)).ravel() for d in (seconds, millis)]
+    np.testing.assert_allclose(direction[0], direction[1], atol=1e-9)
+    assert seconds.ok and millis.ok
+    # a slack pole at -1 rad/s is slow for this model (it was the default)
+    slow = nac.design_slack(model(1.0), poles=[-1.0], **trim)
+    assert not slow.ok and "is slow (time constant 1, against the model's " \
+        "own 0.00021" in slow.problems[0]
