@@ -625,11 +625,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             "own, or build the loop with create_adaptive_loop(..., "
             "split=...)")
     n, m = nominal_model.nstates, nominal_model.ninputs
-    for count, what in (('nstates', 'states'), ('ninputs', 'inputs')):
-        if getattr(plant, count) != getattr(nominal_model, count):
-            raise ct.ControlDimension(
-                f"nominal_model: expected as many {what} as the plant "
-                f"({getattr(plant, count)}), got {getattr(nominal_model, count)}")
+    if (plant.nstates, plant.ninputs) != (n, m):
+        raise ct.ControlDimension(
+            f"plant: expected {n} states and {m} inputs (the nominal "
+            f"model's), got {plant.nstates} and {plant.ninputs}")
     known = inspect.signature(create_adaptive_loop).parameters
     for key in options:
         if key not in known or key in ('plant', 'nominal_model',

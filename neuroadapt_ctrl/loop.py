@@ -147,8 +147,10 @@ adaptive_law : NonlinearIOSystem
                            inplist=list(inplist), inputs=list(inputs),
                            outlist=list(outlist), outputs=list(outputs),
                            name=name)
-        given = {self.plant.name: as_finite_array(
-            x0, 'x0', (self.split.nstates,))}
+        x0 = as_finite_array(x0, 'x0', (self.split.nstates,))
+        given = {self.plant.name: x0}
+        if 'delay' not in others:
+            given.update(_in_flight(blocks, self.split, x0, self.sys.params))
         return Case(sys, _stacked_states(blocks, given, others,
                                          'nominal_case'))
 
@@ -243,6 +245,9 @@ adaptive_law : NonlinearIOSystem
                     W0, 'W0', (self.networks.nweights,)),
                 x0, x0 if xa0 is None else xa0),
         }
+        if 'delay' not in others:
+            given.update(_in_flight(self._blocks, self.split, x0,
+                                    self.sys.params))
         return _stacked_states(self._blocks, given, others, 'initial_state')
 
     def with_weights(self, state, W=None):
@@ -295,6 +300,22 @@ def _law_state(law, W0, x0, xa0):
     last = np.zeros(law.ninputs)
     last[:n], last[n:2 * n] = x0, xa0
     return np.concatenate([W0, last])
+
+
+def _in_flight(blocks, split, x0, params):
+    """The controls in flight at the start, for a loop's computation delay
+    (the block ``delay``, its states the controls then any slack
+    controls): those that hold the model's reached channels at rest at
+    `x0`, ``-g0^+ f0`` (the trim when the plant starts at rest on it), and
+    zero slack; {} for a loop without the delay."""
+    late = next((b for b in blocks if b.name == 'delay'), None)
+    if late is None:
+        return {}
+    B = np.asarray(split.g0(0.0, x0, params), dtype=float)
+    rest = np.linalg.lstsq(B, -np.asarray(split.f0(0.0, x0, params),
+                                          dtype=float), rcond=None)[0]
+    return {late.name: np.concatenate([rest, np.zeros(late.nstates
+                                                      - rest.size)])}
 
 
 def _stacked_states(blocks, given, others, caller):
@@ -767,7 +788,9 @@ def create_adaptive_loop(
         With `dt`: samples of computation delay.  With 1 the controls (and
         slack controls) computed at a sample are applied from the next
         one, as on a controller that computes during the sample (a block
-        ``delay``, states the controls in flight, zero at the start unless
+        ``delay``, states the controls in flight; at the start those that
+        hold the model's reached channels at rest at ``x0``, ``-g0^+ f0``,
+        the trim when the plant starts at rest, and zero slack, unless
         ``initial_state(..., delay=...)`` gives them); the plant, the
         approximate system and the adaptive law see them as applied, the
         loop's ``u`` outputs are the controls as computed.
@@ -921,12 +944,10 @@ def create_adaptive_loop(
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
                                             sensor))
     model_with_states(nominal_model, 'nominal_model')
-    instance_of(plant, ct.InputOutputSystem, 'plant')
-    for count, what in (('nstates', 'states'), ('ninputs', 'inputs')):
-        if getattr(plant, count) != getattr(nominal_model, count):
-            raise ct.ControlDimension(
-                f"nominal_model: expected as many {what} as the plant "
-                f"({getattr(plant, count)}), got {getattr(nominal_model, count)}")
+    # the plant against the model the design is built on, before the split
+    # of that model reads anything of another size
+    check_state_output(plant, 'plant', nominal_model.nstates,
+                       nominal_model.ninputs)
     # f*, f0 and g0 come from the nominal model's params-only view
     nominal_view = _user_block(nominal_model, check=False)
     given = plant, nominal_model    # checked as given: no t = 0 in a probe

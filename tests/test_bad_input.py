@@ -1404,10 +1404,11 @@ def test_a_model_or_split_of_another_size_is_named():
     plant, nominal, lqr, nets = vdp_blocks()
     three = ct.nlsys(lambda t, x, u, p: -x, None, states=3, inputs=1,
                      outputs=3, name='nominal_model')
-    match = r"nominal_model: expected as many states as the plant \(2\), got 3"
-    with pytest.raises(ct.ControlDimension, match=match):
+    with pytest.raises(ct.ControlDimension, match=r"plant: expected 3 "
+                       r"states, 1 inputs and 3 outputs"):
         nac.create_adaptive_loop(plant, three, lqr, nets, slack=vdp.SLACK)
-    with pytest.raises(ct.ControlDimension, match=match):
+    with pytest.raises(ct.ControlDimension, match=r"plant: expected 3 states "
+                       r"and 1 inputs \(the nominal model's\), got 2 and 1"):
         nac.augment(plant, three, lqr, [1.0, 1.0], TIMEPTS)
     with pytest.raises(ct.ControlDimension, match=r"split: a split of a "
                        r"model with 4 states and 2 inputs; nominal_model "

@@ -255,18 +255,21 @@ def test_the_bound_holds_on_van_der_pol_with_the_slack_out_of_the_approximate_sy
 
 def test_a_computation_delay_applies_the_last_samples_control():
     # x' = -x + u + 0.5, u held over the sample: x+ = e^-h x + (1 - e^-h)
-    # (u + 0.5), with u the control computed one sample earlier (zero at
-    # the first); without the delay, the control of the same sample
+    # (u + 0.5), with u the control computed one sample earlier; at the
+    # first, the control that holds the model x' = -x + u at rest at x0 = 1
+    # (u = 1), or the one given; without the delay, the control of the same
+    # sample
     h = 0.1
     a = np.exp(-h)
-    for delay in (0, 1):
+    for delay, first, others in ((0, None, {}), (1, 1.0, {}),
+                                 (1, 0.25, {'delay': [0.25]})):
         loop = nac.create_adaptive_loop(*scalar_blocks(), gamma=2.0, dt=h,
                                         delay=delay)
         t = h * np.arange(51)
         resp = ct.input_output_response(loop.sys, t, 0,
-                                        loop.initial_state([1.0]))
+                                        loop.initial_state([1.0], **others))
         x, u = nac.signal(resp, 'x[0]'), nac.signal(resp, 'u[0]')
-        applied = np.concatenate([[0.0], u[:-1]]) if delay else u
+        applied = np.concatenate([[first], u[:-1]]) if delay else u
         np.testing.assert_allclose(
             x[1:], a * x[:-1] + (1 - a) * (applied[:-1] + 0.5), rtol=0,
             atol=1e-8)
