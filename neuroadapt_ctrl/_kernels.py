@@ -758,23 +758,61 @@ def condition_number(G, Ginv):
 
 
 @kernel
-def invert(G, max_condition):
-    """Inverse of `G` by Gauss-Jordan with partial pivoting.
+def equilibration(G):
+    """Powers of two ``(rows, columns)`` that scale the rows of `G`, then
+    its columns, to a largest entry in [1, 2) (exact); empty where a row
+    or a column is zero."""
+    n, m = G.shape
+    rows, columns = np.empty(n), np.empty(m)
+    for i in range(n):
+        big = 0.0
+        for j in range(m):
+            big = max(big, abs(G[i, j]))
+        if big == 0.0:
+            return np.zeros(0), np.zeros(0)
+        rows[i] = 2.0 ** -np.floor(np.log2(big))
+    for j in range(m):
+        big = 0.0
+        for i in range(n):
+            big = max(big, abs(rows[i] * G[i, j]))
+        if big == 0.0:
+            return np.zeros(0), np.zeros(0)
+        columns[j] = 2.0 ** -np.floor(np.log2(big))
+    return rows, columns
 
-    Empty (shape (0, 0)) when `G` is not finite, singular, or its 1-norm
-    condition number is not below `max_condition`: the one test of a
-    singular G in the package.
+
+@kernel
+def invert(G, max_condition):
+    """Inverse of `G` by Gauss-Jordan with partial pivoting, on `G`
+    equilibrated (`equilibration`).
+
+    The inverse and the test are then those of `G` in any units of the
+    states (its rows) and the controls (its columns): a plant in pascals
+    and metres is judged as one in megapascals and millimetres.  Empty
+    (shape (0, 0)) when `G` is not finite, singular (a zero row or column
+    among them), or the equilibrated 1-norm condition number is not below
+    `max_condition`: the one test of a singular G in the package.
     """
     n = G.shape[0]
     if not finite(G):
         return np.zeros((0, 0))
-    M = G.copy()
+    rows, columns = equilibration(G)
+    if rows.size < n:
+        return np.zeros((0, 0))
+    M = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = rows[i] * G[i, j] * columns[j]
+    scaled = M.copy()
     inv = np.eye(n)
     for c in range(n):
         if not eliminate_column(M, inv, c):
             return np.zeros((0, 0))
-    if not condition_number(G, inv) < max_condition:
+    if not condition_number(scaled, inv) < max_condition:
         return np.zeros((0, 0))
+    for i in range(n):
+        for j in range(n):
+            inv[i, j] = columns[i] * inv[i, j] * rows[j]
     return inv
 
 

@@ -203,7 +203,8 @@ def _behind_the_chain(A, B, reached, kinematic, networks_on):
     return (sorted(chain), behind) if behind.shape[1] else None
 
 
-def _slack_keeping(model, x0, u0, params, poles, behind, margin):
+def _slack_keeping(model, x0, u0, params, poles, behind, margin,
+                   state_scale):
     """``(C, slack poles)`` of `design_slack` with `behind` in ``C``: the
     first ``n - m - q`` of `poles` placed, scaled up by 1, 2, 4, ... 16, the
     scale whose slack poles are all faster than `margin` and least spread
@@ -219,7 +220,8 @@ def _slack_keeping(model, x0, u0, params, poles, behind, margin):
         placed = factor * poles[:poles.size - behind.shape[1]]
         try:
             design = design_slack(model, x0=x0, u0=u0, poles=placed,
-                                  params=params, free=behind)
+                                  params=params, free=behind,
+                                  state_scale=state_scale)
         except ct.ControlArgument:
             continue
         found = design.slack_poles[0]
@@ -845,7 +847,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 if m == 1 and len(follow) == n else None
             kept = None if behind is None else _slack_keeping(
                 nominal_model, region.x_centre, u0, p, poles, behind[1],
-                SLOW_OWN * K)
+                SLOW_OWN * K, region.x_scale)
             if kept is not None:
                 C, slack_poles = kept
                 chain, behind = behind
@@ -866,7 +868,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                     f"{np.array2string(slack_poles.real, precision=3)}")
             else:
                 design = design_slack(nominal_model, x0=region.x_centre,
-                                      u0=u0, poles=poles, params=p)
+                                      u0=u0, poles=poles, params=p,
+                                      state_scale=region.x_scale)
                 slack_poles, C = design.slack_poles[0], design.C
                 lines.append(
                     f"slack: {n - m} slack pole(s) placed at "

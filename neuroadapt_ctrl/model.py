@@ -201,12 +201,18 @@ class ModelSplit:
             return (f"g0: column {zero[0]} of g0(X) (input u[{zero[0]}]) is "
                     f"zero {where}, so G = [g0(X) C(X)] is singular whatever "
                     f"the slack matrix; {made}")
-        cond = np.linalg.cond(G, 1) if np.all(np.isfinite(G)) else np.inf
+        rows, columns = _kernels.plain.equilibration(G) \
+            if np.all(np.isfinite(G)) else (np.zeros(0), np.zeros(0))
+        # the condition number invert judges: of G in its rows' and
+        # columns' own scales
+        cond = np.linalg.cond(rows[:, None] * G * columns, 1) \
+            if rows.size == G.shape[0] else np.inf
         what = "choose C so that G is nonsingular" if self.nslack else \
             "g0(X) must be invertible (square system, no slack)"
         return (f"{'slack' if self.nslack else 'g0'}: G = [g0(X) C(X)] is "
                 f"singular or badly conditioned {where} (1-norm condition "
-                f"number {cond:.3g}, at least {MAX_CONDITION:.0e}); {what}")
+                f"number {cond:.3g}, rows and columns equilibrated, at least "
+                f"{MAX_CONDITION:.0e}); {what}")
 
     def check(self, t, x, params):
         """Check sizes, finiteness and conditioning of the split at a state.

@@ -191,7 +191,8 @@ class _Known:
 
 
 def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
-                 params=None, eps=1e-6, scale=10.0, free=None):
+                 params=None, eps=1e-6, scale=10.0, free=None,
+                 state_scale=None):
     """Propose a constant slack matrix ``C`` by pole placement.
 
     At the operating point ``(x0, u0)``: ``A = df/dX``, ``B = g0(x0)``,
@@ -247,6 +248,12 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
         ``n - m - q`` entries, the poles placed; the other ``q`` land where
         the constraint puts them (``slack_poles`` of the result gives them
         all).
+    state_scale : array_like, shape (n,), optional
+        A positive size per state (an operating region's half-ranges): the
+        design is made for the states divided by it and ``C`` scaled back,
+        so that a model in pascals and metres gets the design it gets in
+        megapascals and millimetres (the slack poles do not depend on
+        it).  Default 1 for every state: the model's own units.
 
     Returns
     -------
@@ -284,22 +291,32 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
             f"model: g0(x0) has rank {rank} < {m} at x0 = {_short(x0)}: some "
             f"control has no effect there; choose another operating point "
             f"x0, or check g0")
+    D = np.ones(n) if state_scale is None else \
+        as_finite_array(state_scale, 'state_scale', (n,))
+    if np.any(D <= 0):
+        raise ct.ControlArgument(
+            f"state_scale: expected positive sizes, got {_short(D)}")
+    # the design in the scaled states z = x / D: A_z = D^-1 A D, B_z = D^-1 B
+    A, B = A * D[None, :] / D[:, None], B / D[:, None]
     N, Bo = scipy.linalg.null_space(B.T), scipy.linalg.orth(B)
     A11, A12 = N.T @ A @ N, N.T @ A @ Bo
+    if free is not None:
+        free = _free_argument(free, n, ns, m)
+        if state_scale is not None:
+            free = scipy.linalg.orth(free / D[:, None])
     if free is None:
         if poles is None:
             poles = default_poles(A, ns)
         F = _place(A11, A12, _poles_argument(poles, ns), x0)
     else:
-        free = _free_argument(free, n, ns, m)
         if poles is None:
             poles = default_poles(A, ns - free.shape[1])
         poles = _poles_argument(poles, ns - free.shape[1])
         F = _place_keeping(A11, A12, N.T @ free, Bo.T @ free, poles, x0)
     C0 = N + Bo @ F
-    C = C0 * (positive_float(scale, 'scale')
-              * np.linalg.svd(B, compute_uv=False)[-1]
-              / np.linalg.svd(C0, compute_uv=False)[-1])
+    C = D[:, None] * C0 * (positive_float(scale, 'scale')
+                           * np.linalg.svd(B, compute_uv=False)[-1]
+                           / np.linalg.svd(C0, compute_uv=False)[-1])
     return _score(known, C, x0, u0, region)
 
 

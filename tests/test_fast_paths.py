@@ -283,14 +283,16 @@ def test_compiled_needs_numba_or_a_supported_design():
 @pytest.mark.parametrize("compiled", [None, False])
 @pytest.mark.parametrize("x0, expected", [
     (1.0, nac.SolverStatus.CONVERGED), (0.0, nac.SolverStatus.SINGULAR),
-    (1e-13, nac.SolverStatus.SINGULAR),
-    # invertible, but G^-1 ~ 1e9 makes the map expand: status only, the
-    # iterates of an expanding map are not compared
-    (1e-9, nac.SolverStatus.NOT_CONVERGED)])
+    # invertible (its rows equilibrated, G is as well conditioned as at 1:
+    # x[0] in a unit 1e9 or 1e13 times smaller), but G^-1 ~ 1 / x0 makes
+    # the map expand: status only, the iterates of an expanding map are
+    # not compared
+    (1e-9, nac.SolverStatus.NOT_CONVERGED),
+    (1e-13, nac.SolverStatus.NOT_CONVERGED)])
 def test_singular_state_dependent_G_is_announced_alike(x0, expected,
                                                        compiled):
-    # G = [g0 C(x)] = [[0, x0], [1, 0]]: singular at x0 = 0, 1-norm
-    # condition number 1 / |x0| (above MAX_CONDITION = 1e12 for 1e-13)
+    # G = [g0 C(x)] = [[0, x0], [1, 0]]: singular at x0 = 0 (a zero row);
+    # elsewhere its equilibrated condition number is 1
     split = nac.ModelSplit(lambda t, x, p: np.zeros(2), [[0.0], [1.0]], 2, 1,
                            slack=lambda t, x, p: np.array([[x[0]], [0.0]]))
     nominal = ct.nlsys(lambda t, x, u, p: np.array([0.0, u[0]]), None,

@@ -281,8 +281,8 @@ def test_g_becoming_ill_conditioned_is_named(fused):
                        match=r"at t = 1\.\d+, X = \[ ?0\.4\d+ .*\]: G became "
                        r"ill-conditioned along the trajectory: slack: G = "
                        r"\[g0\(X\) C\(X\)\] is singular or badly conditioned "
-                       r".*\(1-norm condition number inf, at least 1e\+12\); "
-                       r"choose C"):
+                       r".*\(1-norm condition number inf, rows and columns "
+                       r"equilibrated, at least 1e\+12\); choose C"):
         simulate(loop, fused, [1.0, 0.0], 5.0)
 
 
