@@ -205,17 +205,21 @@ def _behind_the_chain(A, B, reached, kinematic, networks_on):
 
 def _slack_keeping(model, x0, u0, params, poles, behind, margin,
                    state_scale):
-    """``(C, slack poles)`` of `design_slack` with `behind` in ``C``: the
-    first ``n - m - q`` of `poles` placed, scaled up by 1, 2, 4, ... 16, the
-    scale whose slack poles are all faster than `margin` and least spread
-    (largest over smallest ``|Re|``).  None when no scale makes them so."""
+    """``((C, slack poles), settles)``: the `design_slack` with `behind` in
+    ``C``, the first ``n - m - q`` of `poles` placed, scaled up by 1, 2, 4,
+    ... 16, the scale whose slack poles are all faster than `margin` and
+    least spread (largest over smallest ``|Re|``), or None when no scale
+    makes them so; `settles`, whether some scale made them stable at all
+    (the states behind the chain settle with it held, if slowly)."""
     if behind.shape[1] == poles.size:
         # as many directions behind the chain as slack controls: C is
         # them, with no pole left to place
         found = score_slack(model, behind, x0=x0, u0=u0,
                             params=params).slack_poles[0]
-        return None if np.max(found.real) >= -margin else (behind, found)
-    best = None
+        settles = bool(np.max(found.real) < 0)
+        return (None if np.max(found.real) >= -margin else (behind, found)), \
+            settles
+    best, settles = None, False
     for factor in 2.0 ** np.arange(5):
         placed = factor * poles[:poles.size - behind.shape[1]]
         try:
@@ -225,12 +229,13 @@ def _slack_keeping(model, x0, u0, params, poles, behind, margin,
         except ct.ControlArgument:
             continue
         found = design.slack_poles[0]
+        settles = settles or bool(np.max(found.real) < 0)
         if np.max(found.real) >= -margin:
             continue
         spread = float(np.max(np.abs(found)) / np.min(np.abs(found.real)))
         if best is None or spread < best[0]:
             best = (spread, design.C, found)
-    return None if best is None else best[1:]
+    return (None if best is None else best[1:]), settles
 
 
 def _follow_slack(A, B, follow):
@@ -845,9 +850,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             poles = -rate * (1 + 0.25 * np.arange(n - m))
             behind = _behind_the_chain(A, B, reached, kinematic, on) \
                 if m == 1 and len(follow) == n else None
-            kept = None if behind is None else _slack_keeping(
-                nominal_model, region.x_centre, u0, p, poles, behind[1],
-                SLOW_OWN * K, region.x_scale)
+            kept, settles = (None, False) if behind is None else \
+                _slack_keeping(nominal_model, region.x_centre, u0, p, poles,
+                               behind[1], SLOW_OWN * K, region.x_scale)
             if kept is not None:
                 C, slack_poles = kept
                 chain, behind = behind
@@ -877,14 +882,16 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                     f"(the directions no control acts on do not settle by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")
-                off = [] if behind is None else [
+                off = [] if not settles else [
                     i for i in range(n) if np.abs(behind[1][i]).max() > 1e-9]
                 if off and len(off) <= m:
-                    # a steady mismatch can rest behind the chain, and the
-                    # plant does not settle near the model there with the
-                    # chain held (a converter's voltage under a load the
-                    # model lacks): hold those states with the following
-                    # integral, the chain going where the physics puts it
+                    # a steady mismatch can rest behind the chain, where
+                    # the states settle with the chain held, but slower
+                    # than the loop moves (a converter's voltage: under a
+                    # load the model lacks, far off the model): hold them
+                    # with the following integral, the chain going where
+                    # the physics puts it.  Where they would not settle at
+                    # all (a ball on a beam), the coupled design follows
                     follow, integrated = tuple(off), True
                     at = next(k for k, line in enumerate(lines)
                               if line.startswith("follow: "))
@@ -893,9 +900,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                         f"chain {_named(behind[0])}: held there by a "
                         f"following integral (the nominal controller "
                         f"integrates none; with the chain held on the model, "
-                        f"{_named(follow)} would settle no faster than "
-                        f"{SLOW_OWN:g} K, if at all); the chain goes where "
-                        f"the plant's physics puts it")
+                        f"{_named(follow)} would settle slower than "
+                        f"{SLOW_OWN:g} K); the chain goes where the plant's "
+                        f"physics puts it")
                     if 'sigma' not in options:
                         options['sigma'] = 0.0
                         lines.append("sigma = 0: no leak of the weights, so "

@@ -422,7 +422,8 @@ def test_the_states_behind_the_chain_are_the_link():
     np.testing.assert_allclose(np.abs(behind.ravel()), [1, 0, 0, 0],
                                atol=1e-12)
     # a ball on a beam: its position is behind the chain but free (no force
-    # at rest depends on it), so no slack leaves it and settles
+    # at rest depends on it), so no slack leaves it and settles, and the
+    # ball is not held by an integral either (the coupled design follows)
     from neuroadapt_ctrl.augmentation import _slack_keeping
     beam = ct.nlsys(lambda t, x, u, p: [x[1], -7.0 * x[2], x[3], u[0]],
                     None, states=4, inputs=1)
@@ -431,7 +432,8 @@ def test_the_states_behind_the_chain_are_the_link():
     np.testing.assert_allclose(np.abs(behind.ravel()), [1, 0, 0, 0],
                                atol=1e-12)
     assert _slack_keeping(beam, np.zeros(4), np.zeros(1), {},
-                          -np.array([1.0, 1.25, 1.5]), behind, 0.1) is None
+                          -np.array([1.0, 1.25, 1.5]), behind, 0.1,
+                          np.ones(4)) == (None, False)
 
 
 @pytest.mark.slow
