@@ -469,12 +469,19 @@ def _check_limits(limits, un):
     for j in range(un.shape[0]):
         low, high = float(un[j].min()), float(un[j].max())
         if low < lower[j] or high > upper[j]:
+            last = float(un[j, -1])
+            # where the run ends outside the limits, no transient is to
+            # blame: the command itself needs more than the actuator has
+            held = "" if lower[j] <= last <= upper[j] else (
+                f"; at the end of the run it still asks for {last:.4g}: "
+                f"the command held there needs more than the limits allow, "
+                f"so no controller holds it within them")
             warnings.warn(
                 f"input_limits: the nominal loop on its own model asks for "
                 f"u[{j}] from {low:.4g} to {high:.4g}, beyond the limits "
                 f"[{lower[j]:.4g}, {upper[j]:.4g}]: the plant will be "
                 f"clipped where the nominal model is not (the hedged model "
-                f"then sets xn)", UserWarning, stacklevel=3)
+                f"then sets xn){held}", UserWarning, stacklevel=3)
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,

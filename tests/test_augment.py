@@ -1059,3 +1059,31 @@ def test_a_state_behind_the_chain_with_a_load_the_model_lacks_is_held():
     design, given, _, offset, _ = buck_trial(follow=[1])
     assert design.following_integral is not None and abs(offset) < 1e-4
     np.testing.assert_allclose(given, adaptive, rtol=1e-6)
+
+
+def test_the_limits_warning_says_when_the_held_command_needs_more():
+    # x' = -x + u held at xd = 2 needs u = 2: beyond limits of 1.5 the
+    # command itself cannot be held, which the warning says; with limits
+    # of 3 only the LQR's first kick passes them, and it says no more
+    def model(t, x, u, p):
+        return -x + u
+    plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + 0.1, None,
+                     states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+                     name='plant')
+    nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+                       outputs=['xn[0]'], name='nominal_model')
+    K, _, _ = ct.lqr(nominal.linearize([0.0], [0.0]), 100.0, 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, K)
+    T = np.linspace(0, 10, 1001)
+    U = [2 * np.ones_like(T), 2 * np.ones_like(T)]      # xd, its trim ud
+    for limit, held in ((1.5, True), (3.0, False)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            nac.augment(plant, nominal, ctrl, [0.0], T, U,
+                        input_limits=([-limit], [limit]))
+        said = [str(w.message) for w in caught
+                if str(w.message).startswith('input_limits:')]
+        assert len(said) == 1
+        assert ("at the end of the run it still asks for 2: the command "
+                "held there needs more than the limits allow" in said[0]) \
+            == held
