@@ -910,10 +910,6 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                         f"{_named(follow)} would settle slower than "
                         f"{SLOW_OWN:g} K); the chain goes where the plant's "
                         f"physics puts it")
-                    if 'sigma' not in options:
-                        options['sigma'] = 0.0
-                        lines.append("sigma = 0: no leak of the weights, so "
-                                     "the held states' zero offset holds")
     # a tenth of the fastest time constant the design sets (1 / Ka), in the
     # model's unit of time: the loop's nonlinear rates run beyond Ka (Van der
     # Pol's diverges at a step of 1 / Ka); and no longer than the time
@@ -982,7 +978,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             held = None
         else:
             candidates, held = held, None
-            if given_follow and 'sigma' not in options:
+            if 'sigma' not in options:      # an integrating controller set it
                 options['sigma'] = 0.0
                 lines.append("sigma = 0: no leak of the weights, so the "
                              "followed states' zero offset holds")

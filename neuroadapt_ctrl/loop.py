@@ -975,7 +975,6 @@ def create_adaptive_loop(
     n, m, ns = split.nstates, split.ninputs, split.nslack
     if ns and not given_split:      # a split of one's own was designed
         _check_slack_poles(split)
-    check_state_output(given[0], 'plant', n, m)
     check_state_output(given[1], 'nominal_model', n, m)
     if not isinstance(nominal_controller, ct.InputOutputSystem):
         raise ct.ControlArgument(

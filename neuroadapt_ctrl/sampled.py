@@ -53,6 +53,10 @@ __all__ = ['stable_learning_rate', 'learning_rate_bounds']
 #: The adaptive law's sample steps (`sampled_law`)
 WEIGHT_STEPS = ('damped', 'euler')
 
+#: From this ``Ka dt`` the sampled training error's own mode ``1 - Ka dt``
+#: alternates and grows (`stable_learning_rate`, `check_correction`)
+MAX_KA_DT = 2.0
+
 
 def check_period(dt):
     """The sample period, a positive finite number (not text, not bool)."""
@@ -193,7 +197,7 @@ def stable_learning_rate(dt, Ka, size, weight_step='damped'):
             f"weight_step: expected one of {list(WEIGHT_STEPS)}, got "
             f"{weight_step!r}")
     x = Ka * dt
-    if x >= 2:
+    if x >= MAX_KA_DT:
         return 0.0
     if weight_step == 'euler':
         return Ka / (size * dt)
@@ -242,14 +246,14 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
 
 def check_correction(Ka, dt):
     """Warn, with the numbers, where ``Ka dt`` is 2 or more; False then."""
-    if Ka * dt < 2:
+    if Ka * dt < MAX_KA_DT:
         return True
     warnings.warn(
-        f"dt: Ka dt = {Ka * dt:.3g} is 2 or more: the held control's "
-        f"correction Ka (X - Xa) overshoots, the training error alternates "
-        f"and grows from sample to sample, and no learning rate holds it "
-        f"everywhere; a dt below {2 / Ka:.3g} (or a Ka below {2 / dt:.3g})",
-        UserWarning, stacklevel=3)
+        f"dt: Ka dt = {Ka * dt:.3g} is {MAX_KA_DT:g} or more: the held "
+        f"control's correction Ka (X - Xa) overshoots, the training error "
+        f"alternates and grows from sample to sample, and no learning rate "
+        f"holds it everywhere; a dt below {MAX_KA_DT / Ka:.3g} (or a Ka below "
+        f"{MAX_KA_DT / dt:.3g})", UserWarning, stacklevel=3)
     return False
 
 
