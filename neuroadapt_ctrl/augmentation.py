@@ -313,7 +313,11 @@ def _loop_damping(loop, x0, U, timepts, region, K):
     X = loop.initial_state(x0)
     inputs = _inputs(U, time_points(timepts, 'timepts'),
                      loop.sys.ninputs)[:, 0]
-    scale = np.maximum(np.abs(X), float(np.min(region.x_scale)))
+    # each state stepped in its own size: one step for all, the smallest
+    # state's, stepped a servo's pressure in pascals by 3e-8 Pa, and its
+    # Jacobian had a spurious mode at +1.3e6 that rejected every gain
+    scale = np.maximum(np.abs(X), loop.state_scale(
+        region.x_scale, np.min(region.x_scale)))
     values = np.linalg.eigvals(state_jacobian(loop.sys, X, inputs, {}, scale))
     moving = values[np.abs(values) > 1e-3 * K]
     return float(np.min(-moving.real / np.abs(moving), initial=1.0))
@@ -325,7 +329,9 @@ def _nominal_damping(nominal, run, region, params):
         x = np.atleast_2d(run.states)[:, 0]
         u = np.atleast_2d(run.inputs)[:, 0] if nominal.ninputs else \
             np.zeros(0)
-        scale = np.maximum(np.abs(x), float(np.min(region.x_scale)))
+        rest = np.full(x.size - region.x_scale.size,
+                       float(np.min(region.x_scale)))
+        scale = np.maximum(np.abs(x), np.r_[region.x_scale, rest])
         values = np.linalg.eigvals(state_jacobian(nominal, x, u, params,
                                                   scale))
     except Exception:   # noqa: BLE001 - no Jacobian: no bound from it

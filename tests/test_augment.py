@@ -946,6 +946,69 @@ def test_the_elevator_does_not_ring_under_the_chosen_integral():
     assert follow[0] < 0.2 * follow[1], follow
 
 
+def hydraulic_servo():
+    """A valve-controlled cylinder in m, m/s and Pa (Merritt's model: 21 MPa
+    supply, flow ``Kv u sqrt(Ps - sign(u) P)``, not affine in the valve
+    ``u``); the plant 50 % heavier, twice the friction and the leakage, and
+    a 2 kN load the model lacks; an integral LQR on the position.  Returns
+    plant, model, controller and the loop inputs of a 5 cm step at 0.1 s
+    over 1.5 s."""
+    Ps, area, volume, bulk = 21e6, 1e-3, 4e-4, 1.4e9
+    Kv = 0.61 * 0.025 * 1e-3 / np.sqrt(850.0)
+
+    def servo(mass, friction, load, leak):
+        def f(t, x, u, p):
+            flow = Kv * u[0] * np.sqrt(max(Ps - np.sign(u[0]) * x[2], 0.0))
+            return np.array([x[1], (area * x[2] - friction * x[1] - load)
+                             / mass, 4 * bulk / volume * (
+                                 flow - area * x[1] - leak * x[2])])
+        return f
+    names = lambda x: [f"{x}[{i}]" for i in range(3)]     # noqa: E731
+    plant = ct.nlsys(servo(30.0, 2000.0, 2000.0, 3e-12), None,
+                     states=names('x'), inputs=['u[0]'], outputs=names('x'),
+                     name='plant')
+    nominal = ct.nlsys(servo(20.0, 1000.0, 0.0, 1e-12), None,
+                       states=names('xn'), inputs=['un[0]'],
+                       outputs=names('xn'), name='nominal_model')
+    C = np.array([[1.0, 0.0, 0.0]])
+    gain, _, _ = ct.lqr(nominal.linearize([0, 0, 0], [0]),
+                        np.diag([1e4, 1e2, 1e-12, 1e6]), 1.0,
+                        integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain, integral_action=C)
+    T = np.linspace(0, 1.5, 1501)
+    return plant, nominal, ctrl, T, [np.where(T < 0.1, 0.0, 0.05), 0 * T,
+                                     0 * T, 0 * T]
+
+
+def test_a_servo_in_pascals_keeps_its_following_integral():
+    # the whole loop's Jacobian, each state stepped by the smallest state's
+    # size (3e-8 Pa for the pressure), had a spurious mode at +1.3e6 that
+    # rejected every gain: the position then rested 3.5e-4 m off its command,
+    # against 8e-5 under the integral LQR alone at the end of a 1 s run.
+    # Stepped in each state's own size, the fastest gain is well damped
+    plant, nominal, ctrl, T, U = hydraulic_servo()
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U)
+    assert set(loop.design.following_integral) == {0}
+    assert "faster gain" not in str(loop.design)
+    from neuroadapt_ctrl.augmentation import _loop_damping
+    assert _loop_damping(loop, [0.0, 0.0, 0.0], U, T, loop.design.region,
+                         loop.design.K) >= 0.5
+
+
+@pytest.mark.slow
+def test_a_servo_in_pascals_holds_its_position_under_a_load():
+    plant, nominal, ctrl, T, U = hydraulic_servo()
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U)
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0.0, 0.0, 0.0]))
+    case = loop.nominal_case([0.0, 0.0, 0.0])
+    alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    offsets = [abs(nac.signal(r, 'x[0]')[-1] - 0.05) for r in (resp, alone)]
+    # the integral LQR alone has settled to 1e-6 of the 5 cm step
+    assert offsets[1] < 1e-5
+    assert offsets[0] <= offsets[1], offsets
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
+
+
 def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
     # x' = -x + u with an unknown 0.5 + 0.3 sin x, its LQR's pole at
     # -sqrt(2): K = 1.41 and 4 K = 5.66.  Sampled at 0.5 s that is Ka dt =
