@@ -77,9 +77,9 @@ class CompiledPathWarning(UserWarning):
     simulation").
 
     Given once per system by `simulate` (and by the first evaluation of a
-    fused loop numba refuses) when ``compiled=None``: the block named has
-    no compiled form, a function of it does not compile, or numba is not
-    installed.
+    fused loop numba refuses) when ``compiled=None``: the blocks named have
+    no compiled form (each of them is named), a function of one does not
+    compile, or numba is not installed.
 
     Parameters
     ----------
@@ -144,6 +144,11 @@ def _rule(*types):
     return register
 
 
+#: The remedy for a block function in plain Python
+MAKE_COMPILABLE = ("make it numba-compilable with nac.compilable / "
+                   "nac.compilable_system")
+
+
 def form(fun, what):
     """The compiled form of a block function, or `NotCompilable`."""
     for kind in type(fun).__mro__:
@@ -154,9 +159,8 @@ def form(fun, what):
     if type(fun).__module__.startswith('neuroadapt_ctrl.'):
         raise NotCompilable(f"its {what}, {name!r}, is a block of the library "
                             f"that has no compiled form yet")
-    raise NotCompilable(
-        f"its {what}, {name!r}, is a Python function (make it numba-compilable "
-        f"with nac.compilable / nac.compilable_system)")
+    raise NotCompilable(f"its {what}, {name!r}, is a Python function "
+                        f"({MAKE_COMPILABLE})")
 
 
 def _then(pack, mapping):
@@ -1042,7 +1046,7 @@ class CompiledLoop:
     ----------
     fused : FusedSystem
         The loop; every block must have a compiled form, else
-        `NotCompilable` names the first that has none.
+        `NotCompilable` names each that has none.
 
     Attributes
     ----------
@@ -1056,7 +1060,12 @@ class CompiledLoop:
 
     def __init__(self, fused):
         module = _Module()
-        glue, self.forms = _glue(fused._plan, module)
+        try:
+            glue, self.forms = _glue(fused._plan, module)
+        except NotCompilable:
+            # name every block without a compiled form, not only the first:
+            # a plant and a model in Python would take two runs to learn
+            raise NotCompilable(_refusals(fused.syslist)) from None
         self.source = module.text(glue)
         loaded = load_module(self.source, module)
         self.functions = module.functions
@@ -1069,6 +1078,23 @@ class CompiledLoop:
         """Every form's data, from its block's current parameters."""
         return tuple(found.pack(block._current_params)
                      for found, block in self.forms)
+
+
+def _refusals(blocks):
+    """``"block 'name': why; ..."`` for each of `blocks` with no compiled
+    form, the remedy for Python functions said once, at the end."""
+    found, remedy = [], f" ({MAKE_COMPILABLE})"
+    for block in blocks:
+        try:
+            block_forms(block)
+        except NotCompilable as reason:
+            found.append(f"block {block.name!r}: {reason}")
+    python = [text.endswith(remedy) for text in found]
+    if sum(python) < 2:
+        return "; ".join(found)
+    found = [text[:-len(remedy)] if is_python else text
+             for text, is_python in zip(found, python)]
+    return "; ".join(found) + remedy.replace("make it", "make each")
 
 
 def compiled_loop(fused):

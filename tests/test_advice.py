@@ -568,7 +568,7 @@ def test_python_blocks_compilable_ones_run_compiled():
     helper = lambda x: -x       # noqa: E731
     blocks = dict(states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'])
     python = nac.create_adaptive_loop(*scalar_blocks())
-    with pytest.warns(compiled.CompiledPathWarning, match=r"make it "
+    with pytest.warns(compiled.CompiledPathWarning, match=r"make (it|each) "
                       r"numba-compilable with nac.compilable / "
                       r"nac.compilable_system"):
         nac.simulate(python.sys, T_SHORT, 0, python.initial_state([1.0]))

@@ -168,11 +168,15 @@ def python_plant_loop():
     return nac.create_adaptive_loop(plant, nominal, lqr, nets)
 
 
-def test_a_block_without_a_compiled_form_is_named():
+def test_every_block_without_a_compiled_form_is_named():
+    # the plant and the model both in Python: one notice names both (and
+    # the blocks that carry the model), the remedy once
     loop = python_plant_loop()
     T = np.linspace(0, 1, 11)
-    expected = (r"block '\w+': its .* is a Python function \(make it "
-                r"numba-compilable with nac.compilable" if _kernels.available() else
+    expected = (r"block 'plant': its update function, '.*<lambda>', is a "
+                r"Python function; block 'nominal_model': .*; block "
+                r"'controller': .* \(make each numba-compilable with "
+                r"nac.compilable" if _kernels.available() else
                 r"numba is not installed")
     with pytest.warns(compiled.CompiledPathWarning,
                       match=r"simulate: adaptive_loop runs on the "
