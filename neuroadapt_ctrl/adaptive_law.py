@@ -36,9 +36,33 @@ def projection_bound(bound, size):
     return values
 
 
+#: The projection's boundary layer where none is given
+PROJECTION_TOLERANCE = 0.1
+
+
+def projection(bound, tolerance, size):
+    """``(bound, tolerance)`` per channel of a weight projection:
+    `projection_bound`, and the boundary layer's width in (0, 1] (default
+    `PROJECTION_TOLERANCE`), which only a bound has."""
+    if tolerance is None:
+        tolerance = PROJECTION_TOLERANCE
+    elif bound is None:
+        raise ct.ControlArgument(
+            f"projection_tolerance: {_short(tolerance)} is the width of the "
+            f"projection onto the ball of radius bound, but bound is not "
+            f"given (no projection)")
+    widths = per_channel(tolerance, 'projection_tolerance', size,
+                         positive=True)
+    if np.any(widths > 1):
+        raise ct.ControlArgument(
+            f"projection_tolerance: expected values in (0, 1], got "
+            f"{_short(tolerance)}")
+    return projection_bound(bound, size), widths
+
+
 def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
                         emod=0.0, dead_zone=0.0, bound=None,
-                        projection_tolerance=0.1, enable_input=False,
+                        projection_tolerance=None, enable_input=False,
                         freeze_input=False, compiled=None,
                         name='adaptive_law'):
     """Create the adaptive law block, whose states are the weights.
@@ -72,9 +96,10 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
         must resolve the boundary, so a bound far below what one step of
         learning moves the weights (about ``dt gamma |e| |Phi|``) makes the
         projection stiff, and the run fails.
-    projection_tolerance : float or array_like
+    projection_tolerance : float or array_like, optional
         Width of the projection's boundary layer, ``eps`` in (0, 1]: the
         update starts to bend at ``||W_i|| = bound_i / sqrt(1 + eps)``.
+        Default 0.1; only with `bound`.
     enable_input : bool
         Add an input ``adapt`` in [0, 1] that scales every rate: 0 freezes
         the weights, 1 learns (the "enable adaptation" port of MATLAB's
@@ -119,13 +144,7 @@ def create_adaptive_law(networks, ninputs, nslack=0, gamma=10.0, sigma=1e-6,
                 'nac_sigma': per_channel(sigma, 'sigma', n, nonnegative=True)}
     options = (per_channel(emod, 'emod', n, nonnegative=True),
                per_channel(dead_zone, 'dead_zone', n, nonnegative=True),
-               projection_bound(bound, n),
-               per_channel(projection_tolerance, 'projection_tolerance', n,
-                           positive=True))
-    if np.any(options[3] > 1):
-        raise ct.ControlArgument(
-            f"projection_tolerance: expected values in (0, 1], got "
-            f"{projection_tolerance!r}")
+               *projection(bound, projection_tolerance, n))
     enable_input = flag(enable_input, 'enable_input')
     freeze_input = flag(freeze_input, 'freeze_input')
     layout, tables, objects = networks.kernel_data(m)

@@ -701,7 +701,7 @@ def outputs_of_blocks(blocks):
 def create_adaptive_loop(
         plant, nominal_model, nominal_controller, networks, split=None,
         slack=None, reference=None, K=1.0, gamma=10.0, sigma=1e-6,
-        emod=0.0, dead_zone=0.0, bound=None, projection_tolerance=0.1,
+        emod=0.0, dead_zone=0.0, bound=None, projection_tolerance=None,
         adaptation_input=False, input_limits=None, hedging=True, tol=1e-10,
         maxiter=100, solver='fixed-point', keep_residual=False,
         on_failure='fallback', compiled=None, sensor=None, allocation=None,

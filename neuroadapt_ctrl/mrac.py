@@ -27,7 +27,7 @@ from ._signals import interconnect, labels, static_system
 from ._validation import (_short, as_finite_array, check_nac_params,
                           check_state_output, gain_matrix, per_channel,
                           positive_int)
-from .adaptive_law import projection_bound
+from .adaptive_law import projection
 from .basis import KroneckerBasis
 from .networks import ChannelNetworks
 
@@ -318,7 +318,7 @@ class _Laws:
 
 def create_mrac_law(Am, B, nref=None, features=None, Q=None, gamma=1.0,
                     sigma=0.0, emod=0.0, dead_zone=0.0, bound=None,
-                    projection_tolerance=0.1, compiled=None,
+                    projection_tolerance=None, compiled=None,
                     name='mrac_law'):
     """The direct MRAC adaptive laws, whose states are the gains.
 
@@ -353,8 +353,9 @@ def create_mrac_law(Am, B, nref=None, features=None, Q=None, gamma=1.0,
         Projection bound on the norm of each column (one per control) of
         ``Kx``, ``Kr``, ``Theta``: scalar or per block, inf or None for
         none.
-    projection_tolerance : float or array_like
-        Boundary layer ``eps`` in (0, 1] of the projection, per block.
+    projection_tolerance : float or array_like, optional
+        Boundary layer ``eps`` in (0, 1] of the projection, per block;
+        default 0.1, only with `bound`.
     compiled : bool, optional
         See `create_mrac_controller`.
     name : str
@@ -405,13 +406,7 @@ def create_mrac_law(Am, B, nref=None, features=None, Q=None, gamma=1.0,
                                           nonnegative=True)}
     width = per_channel(dead_zone, 'dead_zone', 1, nonnegative=True)[0]
     options = (per_channel(emod, 'emod', 3, nonnegative=True), width,
-               projection_bound(bound, 3),
-               per_channel(projection_tolerance, 'projection_tolerance', 3,
-                           positive=True))
-    if np.any(options[3] > 1):
-        raise ct.ControlArgument(
-            f"projection_tolerance: expected values in (0, 1], got "
-            f"{_short(projection_tolerance)}")
+               *projection(bound, projection_tolerance, 3))
     kernels = _kernels.select(compiled, features.python, 'MRAC law')
     gains = once_per_params(_MRACGains(defaults))
     update = _Laws(name, n, q, np.ascontiguousarray(P @ B), features, gains,
@@ -503,7 +498,7 @@ class MRACLoop:
 
 def create_mrac_loop(plant, Am, Bm, B, features=None, Q=None, gamma=1.0,
                      sigma=0.0, emod=0.0, dead_zone=0.0, bound=None,
-                     projection_tolerance=0.1, compiled=None,
+                     projection_tolerance=None, compiled=None,
                      name='mrac_loop'):
     """Wire plant, reference model, MRAC controller and laws.
 

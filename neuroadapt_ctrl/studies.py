@@ -87,6 +87,12 @@ def _cases(parameters, runs, seed):
             f"runs: expected the number of random draws for "
             f"{sorted(random)}, got None")
     draws = 1 if runs is None else positive_int(runs, 'runs')
+    if runs is not None and not random:
+        # the same grid point run `runs` times over: never what was meant
+        raise ct.ControlArgument(
+            f"runs: {draws} random draws per grid point, but no parameter "
+            f"is random ({sorted(grid)} are grids of values, each point run "
+            f"once)")
     combos = list(itertools.product(*grid.values())) if grid else [()]
     seeds = np.random.SeedSequence(seed).spawn(len(combos) * draws)
     cases = []

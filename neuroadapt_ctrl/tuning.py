@@ -218,6 +218,11 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         rngs = [np.random.default_rng(s) for s in
                 np.random.SeedSequence(seed).spawn(draws)]
         plants = [plants(rng) for rng in rngs]
+    elif runs is not None:
+        raise ct.ControlArgument(
+            f"runs: {_short(runs)} draws, but plants is not a callable "
+            f"plants(rng) to draw from (a sequence of plants: each run "
+            f"once)")
     if isinstance(plants, ct.InputOutputSystem) or not len(plants):
         raise ct.ControlArgument(
             f"plants: expected a non-empty sequence of plants or a callable "

@@ -141,6 +141,8 @@ def build_a(a):
     (dict(parameters={'k': lambda: 1.0}, runs=2),
      r"parameters\['k'\]: drawing a value failed \(TypeError"),
     (dict(parameters={'k': lambda rng: rng.normal()}), "runs: expected the number of random"),
+    (dict(runs=3), r"runs: 3 random draws per grid point, but no parameter "
+     r"is random \(\['k'\] are grids of values"),
     (dict(runs=0), "runs: expected a positive integer, got 0"),
     (dict(runs=2.0), "runs: expected a positive integer, got 2.0"),
     (dict(runs='2'), "runs: expected a positive integer, got '2'"),
@@ -1500,6 +1502,15 @@ def test_tune_names_a_plant_of_another_size_and_a_failed_run():
                            r"0\): .*the cause is in plant"):
             nac.tune([broken, broken], nominal, lqr, [1.0, 1.0], T,
                      K=(1.0,), gamma=(1.0,))
+
+
+def test_tune_refuses_draws_from_a_list_of_plants():
+    nominal = vdp.create_nominal_model()
+    lqr = vdp.create_nominal_controller(nominal)
+    with pytest.raises(ct.ControlArgument, match=r"runs: 4 draws, but plants "
+                       r"is not a callable plants\(rng\)"):
+        nac.tune([vdp.create_plant()], nominal, lqr, [1.0, 1.0],
+                 np.linspace(0, 2, 201), runs=4)
 
 
 def test_a_report_of_a_run_without_the_models_states_names_resp():

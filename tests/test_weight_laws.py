@@ -169,7 +169,11 @@ def test_with_weights_resets_mid_run():
     (dict(dead_zone=[0.1, 0.2]), "dead_zone: expected a scalar or a vector"),
     (dict(bound=0.0), "bound: expected positive"),
     (dict(bound=np.nan), "bound"),
-    (dict(projection_tolerance=2.0), r"projection_tolerance: expected values in \(0, 1\]"),
+    (dict(bound=10.0, projection_tolerance=2.0),
+     r"projection_tolerance: expected values in \(0, 1\]"),
+    (dict(projection_tolerance=0.2),
+     r"projection_tolerance: 0.2 is the width of the projection onto the "
+     r"ball of radius bound, but bound is not given"),
     (dict(enable_input='yes'), "enable_input: expected True or False"),
 ])
 def test_weight_law_bad_input(kwargs, match):
