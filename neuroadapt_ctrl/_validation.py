@@ -347,8 +347,9 @@ def model_with_states(sys, name):
 def instance_of(value, cls, name, what=None):
     """Check ``isinstance(value, cls)``, naming the argument."""
     if not isinstance(value, cls):
+        article = 'an ' if cls.__name__[0] in 'AEIOU' else 'a '
         raise ct.ControlArgument(
-            f"{name}: expected {what or 'a ' + cls.__name__}, got "
+            f"{name}: expected {what or article + cls.__name__}, got "
             f"{_short(value)}")
     return value
 
@@ -446,6 +447,17 @@ def _probes(size, signs):
                                for sign in signs]
 
 
+def continuous_system(sys, name):
+    """A plant or model: a continuous-time `NonlinearIOSystem` (``ct.nlsys``,
+    ``ct.ss``, `compilable_system`), not a transfer function, which has no
+    states to follow."""
+    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
+        raise ct.ControlArgument(
+            f"{name}: expected a continuous-time NonlinearIOSystem, got "
+            f"{_short(sys)}")
+    return sys
+
+
 def check_state_output(sys, name, n, m):
     """A plant or nominal model: continuous time, n states, m inputs, y = x.
 
@@ -455,10 +467,7 @@ def check_state_output(sys, name, n, m):
     block and the probe where it differs.  Build time only: 9 output and
     3 update evaluations.
     """
-    if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
-        raise ct.ControlArgument(
-            f"{name}: expected a continuous-time NonlinearIOSystem, got "
-            f"{_short(sys)}")
+    continuous_system(sys, name)
     if (sys.nstates, sys.ninputs, sys.noutputs) != (n, m, n):
         raise ct.ControlDimension(
             f"{name}: expected {n} states, {m} inputs and {n} outputs (the "

@@ -21,7 +21,8 @@ import numpy as np
 import control as ct
 import scipy.linalg
 
-from ._validation import (_short, as_finite_array, instance_of, positive_float,
+from ._validation import (_short, as_finite_array, continuous_system,
+                          instance_of, positive_float,
                           per_channel, state_indices, time_points)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import (controller_linearisation,
@@ -142,7 +143,10 @@ def _given_region(region, n, m):
             raise ct.ControlArgument(
                 f"region: expected an OperatingRegion or a pair (x_bounds, "
                 f"u_bounds), got {_short(region)}") from None
-        region = OperatingRegion.from_bounds(x_bounds, u_bounds)
+        try:
+            region = OperatingRegion.from_bounds(x_bounds, u_bounds)
+        except (ct.ControlArgument, ct.ControlDimension) as error:
+            raise type(error)(f"region: {error}") from None
     if region.x_centre.size != n or region.u_centre.size != m:
         raise ct.ControlDimension(
             f"region: expected {n} states and {m} controls (the nominal "
@@ -638,6 +642,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     for sys, name in ((plant, 'plant'), (nominal_model, 'nominal_model'),
                       (nominal_controller, 'nominal_controller')):
         instance_of(sys, ct.InputOutputSystem, name)
+    for sys, name in ((plant, 'plant'), (nominal_model, 'nominal_model')):
+        continuous_system(sys, name)
     if 'split' in options:
         raise ct.ControlArgument(
             "split: augment splits the model itself, at the operating input "

@@ -1354,6 +1354,10 @@ def test_augment_names_a_region_of_another_size():
     with pytest.raises(ct.ControlArgument, match="region: expected an "
                        "OperatingRegion or a pair"):
         nac.augment(*args, region=5)
+    # a pair that is no pair of bounds: named as the region
+    with pytest.raises(ct.ControlArgument, match=r"region: x: expected a "
+                       r"pair \(lower, upper\)"):
+        nac.augment(*args, region=(0, 1))
     # the same region, of the right size, builds
     region = nac.OperatingRegion([0, 0], [1, 1], [0], [1])
     assert nac.augment(*args, region=region).design.region == region
@@ -1428,6 +1432,22 @@ def test_sampling_options_without_dt_are_named(option):
     # with dt, the same option builds
     nac.create_adaptive_loop(*vdp_blocks(), slack=vdp.SLACK, dt=0.05,
                              **option)
+
+
+def test_augment_names_a_model_that_has_no_states():
+    # a transfer function has no state to follow: named as the model, not
+    # as a plant of "None states"
+    nominal = vdp.create_nominal_model()
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    T = np.linspace(0, 2, 201)
+    with pytest.raises(ct.ControlArgument, match=r"nominal_model: expected "
+                       r"a continuous-time NonlinearIOSystem, got "
+                       r"TransferFunction"):
+        nac.augment(vdp.create_plant(), ct.tf([1], [1, 1]), lqr, [1.0, 1.0],
+                    T)
+    with pytest.raises(ct.ControlArgument, match=r"plant: expected an "
+                       r"InputOutputSystem, got 'plant'"):
+        nac.augment('plant', nominal, lqr, [1.0, 1.0], T)
 
 
 def test_augment_names_a_misspelt_keyword_before_designing():
