@@ -57,6 +57,11 @@ CONVERGED, NOT_CONVERGED, SINGULAR, NONFINITE = 0, 1, 2, 3
 
 #: Halvings of a Newton step that does not lower the residual (damping)
 NEWTON_HALVINGS = 8
+#: An iterate that moves by at most this much relative to its size has
+#: stopped: a fixed point to rounding (the residual left is the rounding of
+#: the model's own terms, which a split at the operating input can make
+#: far larger than the equation's: a servo's pressure row, 1e-9 Pa/s)
+STALLED = 4 * np.finfo(float).eps
 
 #: What a non-finite output value is reported as (see `pack_outputs`)
 HUGE = np.finfo(float).max
@@ -224,6 +229,24 @@ def _residual_size_loops(G, V, d, H, unmet):
 def residual_size(G, V, d, H, unmet):
     """``max |G V + d - H - unmet|`` (`equation_residual`'s size)."""
     return max_abs(G @ V + d - H - unmet)
+
+
+def _equation_size_loops(G, V, d, H):
+    out = 0.0
+    for i in range(H.size):
+        acc = 0.0
+        for j in range(V.size):
+            acc += G[i, j] * V[j]
+        out = max(out, abs(acc), abs(d[i]), abs(H[i]))
+    return out
+
+
+@primitive(_equation_size_loops)
+def equation_size(G, V, d, H):
+    """``max(|G V|, |d|, |H|)``: the size of the equation's own terms, in
+    the states' rates, against which a residual is judged (rounding leaves
+    a residual of a few ulps of it, whatever the units)."""
+    return max(max_abs(G @ V), max_abs(d), max_abs(H))
 
 
 def _map_step_loops(A, H, d, out):
@@ -859,20 +882,24 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     linear map `Ginv` (``G^-1``, or a right inverse of a wide ``G``), or
     ``V <- allocator.allocate(H - dhat(V))`` when an allocator is given.
     Newton: ``V <- V - (G + dhat'(V))^-1 F``.  One stopping rule for all:
-    ``||F||_inf <= tol max(1, ||H||_inf)``, ``F = G V + dhat(V) - H - e``,
+    ``||F||_inf <= tol max(||G V||_inf, ||dhat||_inf, ||H||_inf)``
+    (`equation_size`: relative to the equation's own terms, so the same in
+    any units; a floor of 1 had asked a pressure row in Pa/s at rest for
+    less than its rounding), ``F = G V + dhat(V) - H - e``,
     where ``e = G V - r`` is what the last allocation left unmet of its
     demand ``r`` (zero for a linear map, where ``G A = I``, and for
     Newton); so with an allocator that cannot meet a demand (bounds) the
     rule stops at the fixed point ``V = allocate(H - dhat(V))``, and with
-    one that can, where ``G V + dhat(V) = H``.  An allocator's first
-    iterate is always allocated (``V0`` is not tested).
+    one that can, where ``G V + dhat(V) = H``.  An iterate that no longer
+    moves (`STALLED`) is a fixed point to rounding and counts as converged.
+    An allocator's first iterate is always allocated (``V0`` is not
+    tested).
     `newton` is None for the fixed point (numba prunes the Newton branch
     then: a fixed-point loop compiles without it), True for Newton.
     Returns ``V``, the network part of ``dhat``, the iteration count, the
     residual, the status and the ratio of the last two step lengths.
     """
     n = H.size
-    scale = tol * max(1.0, max_abs(H))
     V = V0.copy()
     V_new = np.empty(V0.size)      # the linear map's step writes here
     network = np.zeros(n)
@@ -887,7 +914,8 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
         size = residual_size(G, V, d, H, unmet)
         if not np.isfinite(size):
             return V, network, k, size, NONFINITE, rate
-        if size <= scale and (allocator is None or k > 0):
+        if size <= tol * equation_size(G, V, d, H) and (
+                allocator is None or k > 0):
             return V, network, k, size, CONVERGED, rate
         if k == maxiter:
             break
@@ -922,6 +950,10 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
         V, V_new = V_new, V
         network_into(network, phi, values, V, folded, layout, tables, objects)
         d = network if known is None else network + known.value(V)
+        if length <= STALLED * max_abs(V) and (allocator is None or k > 0):
+            # the iterate no longer moves: more iterations change nothing
+            return (V, network, k + 1, residual_size(G, V, d, H, unmet),
+                    CONVERGED, rate)
     return V, network, maxiter, size, NOT_CONVERGED, rate
 
 

@@ -9,8 +9,10 @@ from ._signals import no_states
 from ._validation import _short, all_finite
 from .solver import ControlSolveError
 
-#: A state or input beyond this has blown up: no physical signal gets here
-_DIVERGED = 1e100
+#: A state or input beyond this has blown up: no physical signal gets here,
+#: in any unit (an aircraft's hedged model reached 1e78 before its rates
+#: overflowed, and was blamed as a bad block)
+_DIVERGED = 1e50
 
 
 class _UserFunction:

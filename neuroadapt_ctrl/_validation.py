@@ -413,12 +413,13 @@ MIN_TOLERANCE = 1e-15
 
 
 def relative_tolerance(value, name):
-    """A solve's tolerance, relative to ``max(1, ||H||)``: in
-    [`MIN_TOLERANCE`, 1), where rounding can reach it and it still asks
-    for something."""
+    """A solve's tolerance, relative to the size of the equation's terms
+    (``max(|G V|, |dhat|, |H|)``): in [`MIN_TOLERANCE`, 1), where rounding
+    can reach it and it still asks for something."""
     what = (f"a relative tolerance in [{MIN_TOLERANCE:g}, 1) (the residual "
-            f"is relative to max(1, |H|): rounding cannot reach less, and 1 "
-            f"or more accepts any iterate)")
+            f"is relative to the size of the equation's terms, max(|G V|, "
+            f"|dhat|, |H|): rounding cannot reach less, and 1 or more "
+            f"accepts any iterate)")
     val = positive_float(value, name, what)
     if not MIN_TOLERANCE <= val < 1:
         raise ct.ControlArgument(f"{name}: expected {what}, got "

@@ -19,6 +19,7 @@ import control as ct
 from . import _kernels
 from ._signals import labels, no_states, static_system
 from ._validation import _short, as_finite_array, callable_of, flag
+from .solver import ControlSolveError
 
 __all__ = ['create_actuator', 'saturation_report', 'SaturationReport']
 
@@ -169,8 +170,17 @@ class _Hedged:
         self.updfcn, self.m = updfcn, m
 
     def __call__(self, t, x, u, params):
-        return _kernels.plain.hedged_rates(self.model, t, x, np.asarray(
-            u, dtype=float), self.m, params)
+        try:
+            return _kernels.plain.hedged_rates(self.model, t, x, np.asarray(
+                u, dtype=float), self.m, params)
+        except ControlSolveError as error:
+            # the function is the user's model, but what diverged is the
+            # loop under the limits (an aircraft's: its integrators wound up)
+            raise ControlSolveError(
+                f"{error} (the block is the hedged nominal model: the "
+                f"model's rates less what input_limits took off the "
+                f"controls, so what diverged is the loop under the limits, "
+                f"not the model function)") from None
 
     def model(self, t, x, u, params):
         return np.asarray(self.updfcn(t, x, u, params), dtype=float)

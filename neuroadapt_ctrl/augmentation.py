@@ -317,11 +317,14 @@ def _loop_damping(loop, x0, U, timepts, region, K):
     X = loop.initial_state(x0)
     inputs = _inputs(U, time_points(timepts, 'timepts'),
                      loop.sys.ninputs)[:, 0]
-    # each state stepped in its own size: one step for all, the smallest
-    # state's, stepped a servo's pressure in pascals by 3e-8 Pa, and its
-    # Jacobian had a spurious mode at +1.3e6 that rejected every gain
-    scale = np.maximum(np.abs(X), loop.state_scale(
-        region.x_scale, np.min(region.x_scale)))
+    # each state stepped in its own size, the region's half-range: one step
+    # for all, the smallest state's, stepped a servo's pressure in pascals
+    # by 3e-8 Pa, and its Jacobian had a spurious mode at +1.3e6 that
+    # rejected every gain; a step in the state's own magnitude, an
+    # aircraft's altitude at 1000 m by 1 mm, moved its thrust by 2 kN,
+    # across its limit, and the clip's corner read as a mode at +8.8
+    scale = loop.state_scale(region.x_scale, np.maximum(
+        np.abs(X), np.min(region.x_scale)))
     values = np.linalg.eigvals(state_jacobian(loop.sys, X, inputs, {}, scale))
     moving = values[np.abs(values) > 1e-3 * K]
     return float(np.min(-moving.real / np.abs(moving), initial=1.0))
@@ -333,9 +336,9 @@ def _nominal_damping(nominal, run, region, params):
         x = np.atleast_2d(run.states)[:, 0]
         u = np.atleast_2d(run.inputs)[:, 0] if nominal.ninputs else \
             np.zeros(0)
-        rest = np.full(x.size - region.x_scale.size,
-                       float(np.min(region.x_scale)))
-        scale = np.maximum(np.abs(x), np.r_[region.x_scale, rest])
+        n = region.x_scale.size     # the model's states, then the rest
+        scale = np.r_[region.x_scale, np.maximum(
+            np.abs(x[n:]), float(np.min(region.x_scale)))]
         values = np.linalg.eigvals(state_jacobian(nominal, x, u, params,
                                                   scale))
     except Exception:   # noqa: BLE001 - no Jacobian: no bound from it
@@ -743,9 +746,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                                              dtype=float), follow)
         if shaped is None:
             lines.append(f"slack: not the unit directions of the states "
-                         f"not followed: no control acts directly on the "
-                         f"followed {_named(follow)} (g0 is singular on "
-                         f"their rows)")
+                         f"not followed: the controls cannot move the "
+                         f"followed {_named(follow)} independently (g0 is "
+                         f"singular on their rows)")
         elif np.max(shaped[1].real) >= 0:
             lines.append(f"slack: not the unit directions of the states "
                          f"not followed: with {_named(follow)} held on the "
@@ -996,6 +999,12 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                              "followed states' zero offset holds")
     if candidates:
         lines.append(None)      # the following integral's line, below
+    elif isinstance(options.get('following_integral'), dict):
+        held = options['following_integral']
+        lines.append(f"following integral: as given, on "
+                     f"{_named(sorted(held))}")
+    elif 'following_integral' in options:
+        lines.append("following integral: none (as given)")
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \
             'safe_gain' not in options:
         options['safe_gain'] = nominal_law_gain(nominal_model,

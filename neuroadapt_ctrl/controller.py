@@ -81,7 +81,8 @@ def create_model_following_controller(
         Positive definite gain (scalar, diagonal or matrix), usually
         ``diag(1/tau_i)``.  Parameter ``nac_K`` overrides it.
     tol : float
-        Residual tolerance of the solve, relative to ``max(1, ||H||_inf)``.
+        Residual tolerance of the solve, relative to the size of the
+        equation's terms, ``max(||G V||, ||dhat||, ||H||)`` (inf-norms).
         Parameter ``nac_tol`` overrides it.
     maxiter : int
         Iteration limit.  Parameter ``nac_maxiter`` overrides it.

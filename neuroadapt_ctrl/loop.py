@@ -253,16 +253,23 @@ adaptive_law : NonlinearIOSystem
     def state_scale(self, x_scale, rest):
         """A size per state of ``sys``, in its order: `x_scale` (one per
         model state) for the plant's, the nominal model's and the
-        approximate system's states, `rest` for the others (the weights,
-        the controller's and the integrals' states).  A difference step in
+        approximate system's states, `rest` (a number, or one per state of
+        ``sys``, its entries taken) for the others (the weights, the
+        controller's and the integrals' states).  A difference step in
         these sizes suits a plant whose states differ by many decades (a
         pressure in pascals beside a position in metres)."""
         x_scale = as_finite_array(x_scale, 'x_scale', (self.split.nstates,))
+        rest = np.broadcast_to(np.asarray(rest, dtype=float),
+                               (self.sys.nstates,))
         mirrored = {self.plant.name, self.nominal_model.name,
                     self.approximate.name}
-        return np.concatenate([
-            x_scale if block.name in mirrored else
-            np.full(block.nstates, float(rest)) for block in self._blocks])
+        parts, start = [], 0
+        for block in self._blocks:
+            stop = start + block.nstates
+            parts.append(x_scale if block.name in mirrored else
+                         rest[start:stop])
+            start = stop
+        return np.concatenate(parts)
 
     def with_weights(self, state, W=None):
         """A copy of a loop state with the weights replaced (reset).

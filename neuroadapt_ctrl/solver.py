@@ -176,7 +176,8 @@ def solve_fixed_point(Ginv, G, H, dhat, V0, tol, maxiter, iterative=True):
     V0 : (n,) ndarray
         First iterate.
     tol : float
-        Stop when ``||G V + dhat(V) - H||_inf <= tol * max(1, ||H||_inf)``.
+        Stop when ``||G V + dhat(V) - H||_inf <= tol * max(||G V||_inf,
+        ||dhat(V)||_inf, ||H||_inf)``.
     maxiter : int
         Iteration limit.
     iterative : bool

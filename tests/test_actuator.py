@@ -32,6 +32,19 @@ def test_hedge_is_what_the_clipped_control_would_have_done():
     np.testing.assert_array_equal(inside, [0.3, 0.0, 0.0, 0.0])
 
 
+def test_a_hedged_model_that_diverges_says_what_it_is():
+    # in a loop with input_limits the model block is the hedged model: its
+    # divergence is the loop's under the limits, not the model function's
+    ex = vdp.paper_example(input_limits=([-1.2], [1.2]))
+    model = next(s for s in ex.loop.diagram.syslist
+                 if s.name == 'nominal_model')
+    with pytest.raises(nac.ControlSolveError, match=r"the loop has diverged "
+                       r".*\(the block is the hedged nominal model: the "
+                       r"model's rates less what input_limits took off the "
+                       r"controls"):
+        model.dynamics(0.0, [1e200, 1e200], [0.0, 0.0, 0.0])
+
+
 def test_state_dependent_limits_are_read_at_the_plant_state():
     def limits(t, x, params):
         return -abs(x[0]), abs(x[0])

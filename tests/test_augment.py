@@ -1009,6 +1009,77 @@ def test_a_servo_in_pascals_holds_its_position_under_a_load():
     assert np.all(nac.signal(resp, 'solver_status') == 0)
 
 
+def light_aircraft():
+    """A light aircraft's longitudinal flight (V, gamma, q, theta, h in m/s,
+    rad, rad/s, rad, m; thrust in N, elevator in rad; Cessna 172-like), the
+    plant's drag 30 % higher, its static stability 40 % and its elevator 20
+    % weaker; an integral LQR on V and h about level flight at 60 m/s and
+    1000 m.  Returns plant, model, controller, the trim and the loop inputs
+    of a 50 m climb at 5 s over 60 s."""
+    def aircraft(drag, stability, elevator):
+        def f(t, x, u, p):
+            V, gam, q, th, h = x
+            al = th - gam
+            qbar = 0.5 * 1.225 * V ** 2
+            CL = 0.31 + 5.14 * al
+            L, D = qbar * 16.2 * CL, qbar * 16.2 * (drag + 0.054 * CL ** 2)
+            M = qbar * 16.2 * 1.49 * (-0.015 + stability * al - 12.4 * q
+                                      * 1.49 / (2 * V) + elevator * u[1])
+            return np.array([
+                (u[0] * np.cos(al) - D - 1043.0 * 9.81 * np.sin(gam)) / 1043.0,
+                (u[0] * np.sin(al) + L - 1043.0 * 9.81 * np.cos(gam))
+                / (1043.0 * V), M / 1825.0, q, V * np.sin(gam)])
+        return f
+    names = lambda x: [f"{x}[{i}]" for i in range(5)]     # noqa: E731
+    plant = ct.nlsys(aircraft(1.3 * 0.031, 0.6 * -0.89, 0.8 * -1.28), None,
+                     states=names('x'), inputs=['u[0]', 'u[1]'],
+                     outputs=names('x'), name='plant')
+    model = aircraft(0.031, -0.89, -1.28)
+    nominal = ct.nlsys(model, None, states=names('xn'),
+                       inputs=['un[0]', 'un[1]'], outputs=names('xn'),
+                       name='nominal_model')
+    theta, thrust, elevator = scipy.optimize.fsolve(
+        lambda z: model(0, [60.0, 0, 0, z[0], 1000.0], z[1:], None)[:3],
+        [0.0, 1300.0, 0.0], xtol=1e-14)
+    x0, u0 = np.array([60.0, 0, 0, theta, 1000.0]), np.array([thrust,
+                                                              elevator])
+    C = np.array([[1.0, 0, 0, 0, 0], [0, 0, 0, 0, 1.0]])
+    Q = np.diag(1 / np.array([2.0, 0.1, 1.0, 0.2, 100.0, 50.0, 400.0]) ** 2)
+    R = np.diag(1 / np.array([500.0, 0.2]) ** 2)
+    gain, _, _ = ct.lqr(nominal.linearize(x0, u0), Q, R, integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain, integral_action=C)
+    T = np.linspace(0, 60, 6001)
+    h = np.where(T < 5, 1000.0, 1050.0)
+    U = [60.0 + 0 * T, 0 * T, 0 * T, theta + 0 * T, h, thrust + 0 * T,
+         elevator + 0 * T]
+    return plant, nominal, ctrl, x0, T, U
+
+
+def test_an_aircraft_with_thrust_limits_keeps_its_following_integral():
+    # the whole loop's Jacobian stepped the altitude, at 1000 m, by a
+    # millionth of that: 1 mm, which moved the solve's thrust by 2 kN,
+    # across its limit, and the clip's corner read as a mode at +8.8 that
+    # rejected every gain; the speed then rested 5.4e-3 m/s off the model.
+    # Stepped in the region's half-range (30 m), the fastest gain holds
+    plant, nominal, ctrl, x0, T, U = light_aircraft()
+    loop = nac.augment(plant, nominal, ctrl, x0, T, U,
+                       input_limits=([0.0, -0.4], [2500.0, 0.4]))
+    assert set(loop.design.following_integral) == {0, 4}
+    assert "faster gain" not in str(loop.design)
+
+
+def test_a_following_integral_given_to_augment_is_in_its_design():
+    plant, nominal, ctrl, T, U = hydraulic_servo()
+    held = {0: 1000.0}
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U,
+                       following_integral=held)
+    assert loop.design.following_integral == held
+    assert "following integral: as given, on x[0]" in str(loop.design)
+    loop = nac.augment(plant, nominal, ctrl, [0.0, 0.0, 0.0], T, U,
+                       following_integral=None)
+    assert "following integral: none (as given)" in str(loop.design)
+
+
 def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
     # x' = -x + u with an unknown 0.5 + 0.3 sin x, its LQR's pole at
     # -sqrt(2): K = 1.41 and 4 K = 5.66.  Sampled at 0.5 s that is Ka dt =

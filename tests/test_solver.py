@@ -87,6 +87,23 @@ def test_square_non_affine_matches_scalar_root():
     assert status == SolverStatus.CONVERGED and residual < 1e-12
 
 
+def test_the_tolerance_is_the_same_in_any_units():
+    # the equation above in micro-units (states and rates 1e-6 of it): the
+    # same u to the same relative accuracy.  A tolerance floored at 1 rate
+    # unit accepted the first iterate that came within 1e-10 absolute, a
+    # ten-thousandth of the terms' size
+    split = nac.ModelSplit(zero_drift(1), [[2e-6]], 1, 1)
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(u={0: 'sin'})])
+    ctrl = nac.create_model_following_controller(integrator(1), split, nets,
+                                                 K=4.0, tol=1e-13)
+    V, _, _, residual, status = run(ctrl, [0.2e-6], [0.1e-6], [0.0],
+                                    [1.5e-6], [0.0, 0.5e-6])
+    u = scipy.optimize.brentq(lambda v: 2 * v + 0.5 * np.sin(v) - 1.0, -5, 5,
+                              xtol=1e-15)
+    np.testing.assert_allclose(V, [u], rtol=1e-11)
+    assert status == SolverStatus.CONVERGED and residual < 1e-18
+
+
 def test_non_square_non_affine_matches_scipy_root():
     # Basis in u and us; the state part is empty (Phi_x = [1])
     split = nac.ModelSplit(zero_drift(2), [[0.0], [1.0]], 2, 1,
