@@ -668,9 +668,16 @@ def blended_law_inputs(state, inputs, nw, n, nv, Ka, gamma, layout, tables,
 
 @kernel
 def euler_update(x, h, rate):
-    """``x + h rate``: a sampled block's step (forward Euler, or an exact
-    hold's with its own `h`)."""
+    """``x + h rate``: a sampled block's forward Euler step."""
     return x + h * rate
+
+
+@kernel
+def predicted_state(flow, x, xa, decay):
+    """``Phi(X) - decay (X - Xa)``, ``decay = 1 - Ka h``: the approximate
+    system's sample, `flow` the learned model's ``Phi(X)``
+    (`sampled.PredictedStep`)."""
+    return flow - decay * (x - xa)
 
 
 @kernel

@@ -184,6 +184,13 @@ class _ApproximateUpdate:
                         stacklevel=2)
         elif t != self.history.last_t:
             self.history.record(t, x, inputs[self.istatus + 1])
+        return self.rate(t, xa, inputs, params)
+
+    def rate(self, t, xa, inputs, params):
+        """``Xa'``, without the failure policy."""
+        split = self.split
+        x, u, us = inputs[self.ix], inputs[self.iu], inputs[self.ius]
+        dhat = inputs[self.idhat]
         if not self.keep_residual:
             applied = self.applied
             return _kernels.plain.approximate_rate(

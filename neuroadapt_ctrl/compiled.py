@@ -356,7 +356,7 @@ def _register_blocks():
     from .nominal import INPUT_MAPS, _DynamicInversion, _StateFeedback
     from .reference import _Reference, _Sinusoid
     from .sampled import (DampedWeightStep, DampedWeightUpdate, EulerStep,
-                          HeldRK4)
+                          HeldRK4, KnownFlow, PredictedStep)
 
     @_rule(_Solve)
     def _solve(fun, what):
@@ -508,6 +508,41 @@ def _register_blocks():
                 return {step}(t, x, u, data, {dt}, {substeps})
             ''', dt=float(fun.dt), substeps=int(fun.substeps)),
             calls={'step': step})
+
+    @_rule(KnownFlow)
+    def _known_flow(fun, what):
+        update = fun.update
+        if update.keep_residual:
+            raise NotCompilable("keep_residual=True evaluates the full "
+                                "known model")
+        split = update.split
+        f0, G = form(split.f0, 'drift f0'), control_map_form(split)
+        n, m, ns = split.nstates, split.ninputs, split.nslack
+        return Form(
+            lambda params: (f0.pack(params), G.pack(params)),
+            template=_template('''
+            def {name}(t, y, inputs, data):
+                p0, pG = data
+                return kernels.approximate_rate(
+                    {drift}(t, y, p0), {control_map}(t, y, pG)[:, :{applied}],
+                    inputs[{n}:{n} + {applied}], inputs[{dhat}:{dhat} + {n}],
+                    y, y, 0.0)
+            ''', n=n, dhat=n + m + ns, applied=update.applied),
+            calls={'drift': f0, 'control_map': G})
+
+    @_rule(PredictedStep)
+    def _predicted_step(fun, what):
+        update, flow = form(fun.update, what), form(fun.flow, what)
+        return Form(
+            lambda params: (update.pack(params), flow.pack(params)),
+            template=_template('''
+            def {name}(t, xa, inputs, data, fault):
+                {update}(t, xa, inputs, data[0], fault)
+                x = inputs[:{n}]
+                return kernels.predicted_state({flow}(t, x, inputs, data[1]),
+                                               x, xa, {decay})
+            ''', n=fun.update.split.nstates, decay=fun.decay),
+            calls={'update': update, 'flow': flow}, faults=True)
 
     @_rule(EulerStep)
     def _euler_step(fun, what):

@@ -29,8 +29,8 @@ from .fused import fuse
 from .model import ModelSplit, split_model
 from .networks import ChannelNetworks
 from .sampled import (WEIGHT_STEPS, check_correction, check_learning_rate,
-                      check_period, exact_hold, sampled_block, sampled_euler, sampled_law,
-                      zoh_step)
+                      check_period, exact_hold, sampled_approximate,
+                      sampled_block, sampled_law)
 from .slack import score_slack
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
@@ -860,16 +860,18 @@ def create_adaptive_loop(
     nominal model and any continuous user block with states are integrated
     over the sample with their inputs held (`substeps` RK4 steps; a
     `StateSpace` nominal controller, reference or sensor takes its exact
-    hold, `ct.c2d`); the approximate system takes its exact hold step
-    ``Xa+ = Xa + (1 - exp(-Ka dt)) Xa' / Ka`` (its Jacobian in ``Xa`` is
-    ``-Ka I`` with the inputs held); the adaptive law the damped weight
+    hold, `ct.c2d`); the approximate system predicts the plant's sample,
+    ``Xa+ = Phi(X) - (1 - Ka dt) (X - Xa)``, ``Phi`` its learned model
+    integrated over the sample from the plant's ``X`` (`substeps` RK4
+    steps), so that the networks learn what the plant did over the sample
+    that the model did not, and not the hold; the adaptive law the damped weight
     step (`weight_step`), its learning rate checked against
     `stable_learning_rate`.  With ``delay=1`` the controls reach the plant
     a sample after they are computed.  The
     zero-order hold makes the loop first order in `dt`: the sampled
     Van der Pol example's state error against the continuous loop falls by
-    2.18, 2.09 and 2.05 per halving of `dt` from 0.04 to 0.005 s (0.078 to
-    0.0083).
+    2.13, 2.06 and 2.03 per halving of `dt` from 0.04 to 0.005 s (0.067 to
+    0.0075).
 
     A failed solve: a real controller cannot stop, so by default the
     controller falls back to the safe control, the nominal controller's law
@@ -1056,7 +1058,7 @@ def create_adaptive_loop(
                     (nominal_controller, 'nominal_controller'),
                     (reference, 'reference'), (sensor, 'sensor'),
                     (actuator, 'actuator'), (controller, 'controller')))
-        approximate = sampled_euler(approximate, dt, zoh_step(dt, Ka))
+        approximate = sampled_approximate(approximate, dt, substeps)
         if check_correction(Ka, dt) and (not ns or virtual_slack):
             # the bound is of an approximate system that carries the whole
             # learned term; with C Us in it, only the part the control

@@ -11,10 +11,11 @@ discrete with period ``h``:
   steps of RK4 (`drivers.held_rk4`, with the stages `RK4` steps with): the plant under
   a zero-order hold, to the integrator's accuracy; a linear (`StateSpace`)
   nominal controller, reference or sensor takes its exact hold (`ct.c2d`);
-- the approximate system is updated by its exact zero-order-hold
-  discretisation: with its inputs held, ``Xa' = q - Ka Xa`` (``q`` the held
-  ``f0 + g0 U + C Us + dhat + Ka X``) is linear in ``Xa`` with Jacobian
-  ``-Ka I``, so ``Xa+ = Xa + (1 - exp(-Ka h)) Xa' / Ka``, one evaluation;
+- the approximate system predicts the plant's sample (`PredictedStep`):
+  ``Xa+ = Phi(X) - (1 - Ka h) (X - Xa)``, ``Phi`` the learned model ``f0 +
+  g0 U + C Us + dhat`` integrated over the sample from the plant's ``X``
+  with its inputs held (the plant's RK4 substeps), so that the training
+  error is what the plant did over the sample that the model did not;
 - the adaptive law steps ``W_j = W_{j-1} + h W'`` with the features of
   sample ``j - 1`` and a training error that blends the one they produced,
   at sample ``j``, with that of ``j - 1`` (`DampedWeightStep`; forward
@@ -89,6 +90,52 @@ class EulerStep:
         return _kernels.plain.euler_update(
             np.asarray(x, dtype=float), self.step,
             np.asarray(self.fun(t, x, u, params), dtype=float))
+
+
+class KnownFlow:
+    """``x' = f0(x) + G(x) V + dhat`` with ``V`` and ``dhat`` held: the
+    approximate system's rate where ``Xa = X = x`` (`PredictedStep`)."""
+
+    def __init__(self, update):
+        self.update = update
+
+    def __call__(self, t, y, inputs, params):
+        held = np.array(inputs, dtype=float)
+        held[self.update.ix] = y
+        return self.update.rate(t, y, held, params)
+
+
+class PredictedStep:
+    """The approximate system's sample: the learned model's prediction of
+    the plant's.
+
+    ``Xa_{k+1} = Phi(X_k) - (1 - Ka h) (X_k - Xa_k)``: forward Euler of
+    ``Xa' = f0 + G V + dhat + Ka (X - Xa)``, but for its model part,
+    ``Phi`` the flow over the sample of ``x' = f0(x) + G(x) V + dhat``
+    (`KnownFlow`) from the plant's ``X_k`` with ``V`` and ``dhat`` held, by
+    the plant's RK4 substeps.  The training error is then ``e_{k+1} = (1 -
+    Ka h) e_k + X_{k+1} - Phi(X_k)``: what the plant did over the sample
+    that the learned model did not, and nothing of the hold itself.  A
+    model rate held from the sample's start lags the plant by half a
+    sample of its change, which the networks learn as an uncertainty that
+    is not there: on the paper's pendulum at 20 Hz their weights grew until
+    the loop diverged.  The correction keeps Euler's ``Ka h``, the step the
+    controller's ``Ka (X - Xa)`` assumes.  The approximate system's own
+    update runs first, for its failure policy and its solve history.
+    """
+
+    def __init__(self, update, dt, substeps):
+        self.update, self.dt = update, dt
+        self.flow = HeldRK4(KnownFlow(update), dt, substeps)
+        self.decay = 1.0 - update.Ka * dt
+
+    def __call__(self, t, xa, inputs, params):
+        inputs = np.asarray(inputs, dtype=float)
+        self.update(t, xa, inputs, params)
+        x = inputs[self.update.ix]
+        return _kernels.plain.predicted_state(
+            self.flow(t, x, inputs, params), x, np.asarray(xa, dtype=float),
+            self.decay)
 
 
 class DampedWeightStep:
@@ -331,7 +378,6 @@ def sampled_euler(sys, dt, step):
     return _rebuilt(sys, EulerStep(sys.updfcn, step), dt)
 
 
-def zoh_step(dt, rate=1.0):
-    """The exact hold step of ``x' = q - rate x``: ``(1 - exp(-rate dt)) /
-    rate``."""
-    return -np.expm1(-rate * dt) / rate
+def sampled_approximate(sys, dt, substeps):
+    """The approximate system sampled at `dt` (`PredictedStep`)."""
+    return _rebuilt(sys, PredictedStep(sys.updfcn, dt, substeps), dt)

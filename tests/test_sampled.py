@@ -9,7 +9,7 @@ import control as ct
 
 import neuroadapt_ctrl as nac
 from neuroadapt_ctrl.sampled import HeldRK4, sampled_block
-from neuroadapt_ctrl.systems import van_der_pol as vdp
+from neuroadapt_ctrl.systems import double_pendulum, van_der_pol as vdp
 
 TFINAL = 3.0
 FINE = 0.005            # the continuous reference is sampled on this grid
@@ -51,16 +51,33 @@ def test_held_rk4_is_fourth_order_in_the_substep():
     assert 14 < errors[0] / errors[1] < 18      # 2**4 = 16
 
 
-def test_approximate_system_takes_its_exact_hold_step():
-    # with the inputs held, xa' = q - xa: xa+ = q + (xa - q) e^-h exactly
-    h = 0.2
-    loop = nac.create_adaptive_loop(*scalar_blocks(), dt=h)
-    x, u, xa = 0.3, 0.7, -0.4
-    inputs = [x, u, 0.0, 0.0, 0.0, 0.0]    # x, u, dhat, status, residual, rate
-    q = -x + u + x          # f0 + g0 u + dhat + x
+def test_approximate_system_predicts_the_plants_sample():
+    # x' = -x^3 + u + c: with the inputs held, the approximate system's
+    # sample is the learned model's flow from the plant's x (dhat = c: the
+    # plant's own sample), less (1 - Ka h) of the training error.  A rate
+    # held from the sample's start (Euler, or the exact hold of Xa' = q -
+    # Ka Xa) misses the flow by about h^2 / 2 of its change: 2e-3 here.
+    def model(t, x, u, p):
+        return -x ** 3 + u
+    h, Ka, c = 0.2, 0.5, 0.3
+    nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+                       outputs=['xn[0]'], name='nominal_model')
+    plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) + c, None,
+                     states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+                     name='plant')
+    nets = nac.ChannelNetworks([nac.KroneckerBasis(x={0: 'trig'})])
+    loop = nac.create_adaptive_loop(
+        plant, nominal, nac.create_lqr_controller(nominal, Q=1, R=1), nets,
+        Ka=Ka, dt=h)
+    x, u, xa = 0.8, 0.7, -0.4
+    # x, u, dhat, status, residual, rate
+    sample = loop.approximate.dynamics(0.0, [xa], [x, u, c, 0.0, 0.0, 0.0])
+    plant_sample = loop.plant.dynamics(0.0, [x], [u])
     # split_model's g0 is a finite difference, good to about 1e-11
-    np.testing.assert_allclose(loop.approximate.dynamics(0.0, [xa], inputs),
-                               [q + (xa - q) * np.exp(-h)], atol=1e-10)
+    np.testing.assert_allclose(sample, plant_sample - (1 - Ka * h) * (x - xa),
+                               rtol=0, atol=1e-9)
+    held = x + h * (model(0, x, u, None) + c) - (1 - Ka * h) * (x - xa)
+    assert abs(held - sample[0]) > 1e-3
 
 
 def test_adaptive_law_takes_an_euler_step():
@@ -312,8 +329,8 @@ def sampled_errors(periods):
 
 def test_sampled_loop_converges_to_the_continuous_one_at_first_order():
     # A zero-order hold is first order in dt; measured (this file's setup,
-    # the damped weight step): 0.078, 0.036, 0.017, 0.0083 at dt = 0.04 ...
-    # 0.005, error ratios per halving 2.18, 2.09, 2.05 (forward Euler's
+    # the damped weight step): 0.067, 0.032, 0.015, 0.0075 at dt = 0.04 ...
+    # 0.005, error ratios per halving 2.13, 2.06, 2.03 (forward Euler's
     # were 0.336, 0.119, 0.0426, 0.0178: a higher-order part at the coarse
     # periods).
     periods = [0.04, 0.02, 0.01, 0.005]
@@ -324,6 +341,33 @@ def test_sampled_loop_converges_to_the_continuous_one_at_first_order():
     assert np.all((orders > 0.9) & (orders < 2.0)), orders
     # first order at the finest pair: not yet in a second-order regime
     assert abs(orders[-1] - 1) < 0.5, orders
+
+
+def late_following_error(case, t, **options):
+    """``max |X - Xn|`` of `case` over the last third of `t`."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(case.sys, t, 0, case.X0, **options)
+    late = t >= 2 * t[-1] / 3
+    return np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))[:, late].max()
+
+
+@pytest.mark.slow
+def test_the_pendulum_sampled_at_20_hz_follows_to_the_end():
+    # the paper's 30 s: with the learned model's rate held over the sample
+    # (not its flow), the networks learned the hold's lag, their weights
+    # grew and from 23 s the loop left (0.62 off over the last third); it
+    # now follows as the continuous loop does (measured 0.0174 against
+    # 0.0165)
+    h, tfinal = 0.05, double_pendulum.TFINAL
+    sampled = late_following_error(
+        double_pendulum.paper_example(dt=h).adaptive,
+        h * np.arange(round(tfinal / h) + 1))
+    fine = 0.001
+    continuous = late_following_error(
+        double_pendulum.paper_example().adaptive,
+        fine * np.arange(round(tfinal / fine) + 1), step=fine)
+    assert sampled < 1.5 * continuous
 
 
 @pytest.mark.parametrize("dt", [0, 0.0, -0.01, 'fast', '0.01', True,
