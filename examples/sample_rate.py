@@ -57,7 +57,7 @@ STUDIES = {
         window=2.0, paper_gamma=10.0),
     'double_pendulum': dict(
         module=double_pendulum, periods=(0.005, 0.01, 0.02, 0.05, 0.1),
-        gammas=(2, 5, 10, 20, 50, 100, 200), tfinal=20.0, window=10.0,
+        gammas=(2, 5, 10, 20, 50, 100, 200), tfinal=30.0, window=10.0,
         paper_gamma=20.0),
 }
 CLASSES = ('follows', 'bounded', 'diverged')
