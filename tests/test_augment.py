@@ -1106,9 +1106,10 @@ def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
                                 compiled=False)
         error = np.abs(nac.signal(resp, 'x[0]') - nac.signal(resp, 'xn[0]'))
         warned = [str(w.message) for w in caught if 'Ka dt' in str(w.message)]
-        return loop.design, warned, error.max(), error[t > 20].max()
+        return loop.design, warned, error.max(), error[t > 20].max(), \
+            error[(t > 15) & (t <= 20)].max() / error[t > 25].max()
 
-    design, warned, largest, late = run(0.5)
+    design, warned, largest, late, _ = run(0.5)
     assert design.Ka == pytest.approx(2.0, rel=1e-12)
     assert any(line.startswith("Ka = 2 = 1 / dt: the training error's rate, "
                                "held to the sample (4 K would be Ka dt = 2.83")
@@ -1116,15 +1117,18 @@ def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
     assert not warned and largest < 0.4 and late < 1e-5
     # 4 K at that sample: warned, and about ten times further off the
     # model (3.19 against 0.32)
-    _, warned, largest_4K, _ = run(0.5, Ka=4 * design.K)
+    _, warned, largest_4K, _, _ = run(0.5, Ka=4 * design.K)
     assert len(warned) == 1 and largest_4K > 8 * largest
-    # at 0.8 s, 4 K (Ka dt = 4.5) diverges; the design's Ka holds
-    _, warned, largest, late = run(0.8)
-    assert not warned and largest < 1.0 and late < 1e-3
-    _, warned, largest, _ = run(0.8, Ka=4 * design.K)
+    # at 0.8 s, 4 K (Ka dt = 4.5) diverges; the design's Ka holds and its
+    # error falls (0.55 at most, 0.023, 0.0082, 0.0025 over 15-20, 20-25,
+    # 25-30 s: the learning at gamma = 0.2 takes its time at one sample per
+    # 0.8 s; the same gains in continuous time give 0.0035, 0.0006, 1e-4)
+    _, warned, largest, late, falls = run(0.8)
+    assert not warned and largest < 1.0 and late < 1e-2 and falls > 4
+    _, warned, largest, _, _ = run(0.8, Ka=4 * design.K)
     assert warned and largest > 1e3
     # a fast sample keeps 4 K
-    design, warned, _, _ = run(0.05)
+    design, warned, _, _, _ = run(0.05)
     assert design.Ka == pytest.approx(4 * design.K, rel=1e-12) and not warned
 
 
