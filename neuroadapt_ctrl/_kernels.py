@@ -231,22 +231,28 @@ def residual_size(G, V, d, H, unmet):
     return max_abs(G @ V + d - H - unmet)
 
 
-def _equation_size_loops(G, V, d, H):
-    out = 0.0
+def _residual_and_scale_loops(G, V, d, H, unmet):
+    out = scale = 0.0
     for i in range(H.size):
         acc = 0.0
         for j in range(V.size):
             acc += G[i, j] * V[j]
-        out = max(out, abs(acc), abs(d[i]), abs(H[i]))
-    return out
+        a = abs(acc + d[i] - H[i] - unmet[i])
+        if not a <= out:        # NaN wins, as in numpy's max
+            out = a
+        scale = max(scale, abs(acc), abs(d[i]), abs(H[i]))
+    return out, scale
 
 
-@primitive(_equation_size_loops)
-def equation_size(G, V, d, H):
-    """``max(|G V|, |d|, |H|)``: the size of the equation's own terms, in
-    the states' rates, against which a residual is judged (rounding leaves
-    a residual of a few ulps of it, whatever the units)."""
-    return max(max_abs(G @ V), max_abs(d), max_abs(H))
+@primitive(_residual_and_scale_loops)
+def residual_and_scale(G, V, d, H, unmet):
+    """`residual_size` and ``max(|G V|, |d|, |H|)``, the size of the
+    equation's own terms in the states' rates, against which a residual is
+    judged (rounding leaves a residual of a few ulps of it, whatever the
+    units): one product ``G V`` for both."""
+    GV = G @ V
+    return max_abs(GV + d - H - unmet), max(max_abs(GV), max_abs(d),
+                                            max_abs(H))
 
 
 def _map_step_loops(A, H, d, out):
@@ -890,7 +896,7 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     ``V <- allocator.allocate(H - dhat(V))`` when an allocator is given.
     Newton: ``V <- V - (G + dhat'(V))^-1 F``.  One stopping rule for all:
     ``||F||_inf <= tol max(||G V||_inf, ||dhat||_inf, ||H||_inf)``
-    (`equation_size`: relative to the equation's own terms, so the same in
+    (`residual_and_scale`: relative to the equation's own terms, so the same in
     any units; a floor of 1 had asked a pressure row in Pa/s at rest for
     less than its rounding), ``F = G V + dhat(V) - H - e``,
     where ``e = G V - r`` is what the last allocation left unmet of its
@@ -918,10 +924,10 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
     size = np.inf
     unmet = np.zeros(n)
     for k in range(maxiter + 1):
-        size = residual_size(G, V, d, H, unmet)
+        size, scale = residual_and_scale(G, V, d, H, unmet)
         if not np.isfinite(size):
             return V, network, k, size, NONFINITE, rate
-        if size <= tol * equation_size(G, V, d, H) and (
+        if size <= tol * scale and (
                 allocator is None or k > 0):
             return V, network, k, size, CONVERGED, rate
         if k == maxiter:

@@ -159,9 +159,8 @@ class _ApproximateUpdate:
                                singular, self.ns, self.solver, nonfinite)
 
     def __call__(self, t, xa, inputs, params):
-        split, on_failure = self.split, self.on_failure
-        x, u, us = inputs[self.ix], inputs[self.iu], inputs[self.ius]
-        dhat = inputs[self.idhat]
+        on_failure = self.on_failure
+        x = inputs[self.ix]
         status = inputs[self.istatus]
         if status != CONVERGED:
             # a diverged loop cannot go on, whatever the policy
