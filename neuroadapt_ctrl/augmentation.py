@@ -30,7 +30,7 @@ from .loop import (controller_linearisation,
 from .model import known_model, split_model
 from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
-from .sampled import check_period
+from .sampled import check_period, following_rate_bound
 from .simulate import _inputs
 from .slack import design_slack, score_slack
 
@@ -326,6 +326,11 @@ def _loop_damping(loop, x0, U, timepts, region, K):
     scale = loop.state_scale(region.x_scale, np.maximum(
         np.abs(X), np.min(region.x_scale)))
     values = np.linalg.eigvals(state_jacobian(loop.sys, X, inputs, {}, scale))
+    if loop.dt is not None:
+        # a sampled loop's Jacobian is its map over a sample: z = exp(l dt)
+        # (read as rates, a stable z near 1 had rejected every gain)
+        values = values[values != 0]        # deadbeat: gone in one sample
+        values = np.log(values.astype(complex)) / loop.dt
     moving = values[np.abs(values) > 1e-3 * K]
     return float(np.min(-moving.real / np.abs(moving), initial=1.0))
 
@@ -563,7 +568,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       linearisation): the plant is pulled onto the model as fast as the
       model's followed states move (a slower pull lets the plant lag it),
       whatever the unit of time; a mode they do not show (a motor's
-      electrical pole under its angle) does not set it.
+      electrical pole under its angle) does not set it.  In a sampled loop
+      at most ``1 / dt``, or ``1 / (4 dt)`` with a delay: beyond, the
+      sampled following error rings (`sampled.following_rate_bound`).
     - The step: a tenth of ``1 / Ka``, and at most one time constant of the
       nominal loop's fastest mode (its ``|lambda|``), which the plant has
       too, and of the fastest slack pole; ``nac.simulate(loop.sys, ...)``
@@ -805,6 +812,19 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
                      f"{among}(median along its run)" if rates is not None
                      else "K = 1: the nominal loop has no linearisation")
+        dt, delayed = options.get('dt'), options.get('delay') == 1
+        if dt is not None and K > following_rate_bound(check_period(dt),
+                                                       delayed):
+            # a held control answers a rate faster than the sample by
+            # overshooting it: a DC motor's electrical pole (923 1/s) at
+            # 500 Hz with a delay diverged
+            bound = following_rate_bound(dt, delayed)
+            lines[-1] = (
+                f"K = {bound:.3g}: held to the sample (the nominal loop's "
+                f"fastest pole rate would be K dt = {K * dt:.3g}); beyond K "
+                f"dt = " + ("1/4, with the delay," if delayed else "1")
+                + " the sampled following error rings")
+            K = bound
     else:
         lines.append(f"K = {positive_float(K, 'K'):.3g}: as given")
     K = positive_float(K, 'K')

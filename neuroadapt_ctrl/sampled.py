@@ -291,6 +291,15 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
     return bounds
 
 
+def following_rate_bound(dt, delay=0):
+    """The largest ``K`` whose sampled following error does not ring: ``K
+    dt = 1`` (``e_{k+1} = (1 - K dt) e_k``, deadbeat there, alternating
+    beyond), or ``1/4`` with a sample of computation delay (``e_{k+1} = e_k
+    - K dt e_{k-1}``: a double root at 1/2 there, ringing beyond, growing
+    from 1)."""
+    return (0.25 if delay else 1.0) / dt
+
+
 def check_correction(Ka, dt):
     """Warn, with the numbers, where ``Ka dt`` is 2 or more; False then."""
     if Ka * dt < MAX_KA_DT:

@@ -1080,6 +1080,85 @@ def test_a_following_integral_given_to_augment_is_in_its_design():
     assert "following integral: none (as given)" in str(loop.design)
 
 
+def motor_arm(dt=0.002):
+    """A link driven by a DC motor through a 50:1 gearbox (Spong's form,
+    its 1 mH armature kept: angle, rate, current in rad, rad/s, A; volts
+    in), the plant's payload 40 % heavier and a joint friction the model
+    lacks; an integral LQR on the angle about 0.5 rad whose fastest pole
+    is the electrical one, -923 1/s.  Returns plant, model, controller and
+    the loop inputs of held steps to 0.5 rad at 1 s and 0.2 rad at 6 s
+    over 10 s, sampled at `dt`."""
+    def arm(payload, viscous, coulomb):
+        inertia = 0.5 * 0.09 / 3 + payload * 0.09 + 2500 * 1e-5
+        weight = (0.5 * 0.15 + payload * 0.3) * 9.81
+
+        def f(t, x, u, p):
+            friction = viscous * x[1] + coulomb * np.tanh(x[1] / 0.05)
+            return np.array([
+                x[1], (2.5 * x[2] - 0.025 * x[1] - weight * np.sin(x[0])
+                       - friction) / inertia,
+                (u[0] - x[2] - 2.5 * x[1]) / 1e-3])
+        return f, weight
+    names = lambda x: [f"{x}[{i}]" for i in range(3)]     # noqa: E731
+    plant = ct.nlsys(arm(0.7, 0.2, 0.3)[0], None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    model, weight = arm(0.5, 0.0, 0.0)
+    nominal = ct.nlsys(model, None, states=names('xn'), inputs=['un[0]'],
+                       outputs=names('xn'), name='nominal_model')
+    i0 = weight * np.sin(0.5) / 2.5
+    C = np.array([[1.0, 0.0, 0.0]])
+    gain, _, _ = ct.lqr(nominal.linearize([0.5, 0.0, i0], [i0]),
+                        np.diag([100.0, 0.01, 0.001, 2000.0]),
+                        100.0 / 24 ** 2, integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain, integral_action=C)
+    T = dt * np.arange(round(10 / dt) + 1)
+    qd = np.where(T < 1.0, 0.0, np.where(T < 6.0, 0.5, 0.2))
+    current = weight * np.sin(qd) / 2.5
+    return plant, nominal, ctrl, T, [qd, 0 * T, current, current]
+
+
+def test_a_sampled_design_holds_k_to_the_sample_and_keeps_its_integral():
+    # at 500 Hz with a sample of delay the nominal loop's fastest rate, the
+    # armature's 923 1/s, is K dt = 1.85: the held control overshot and the
+    # loop diverged at 1.6 s.  And the whole loop's check read the sampled
+    # Jacobian's z (near 1) as rates, rejecting every integral gain
+    plant, nominal, ctrl, T, U = motor_arm()
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        loop = nac.augment(plant, nominal, ctrl, [0.0] * 3, T, U, dt=0.002,
+                           delay=1, input_limits=([-24.0], [24.0]))
+    design = loop.design
+    assert design.K == pytest.approx(0.25 / 0.002, rel=1e-12)
+    assert "K = 125: held to the sample (the nominal loop's fastest pole " \
+        "rate would be K dt = 1.85)" in str(design)
+    assert set(design.following_integral) == {0}
+    # without the delay, K dt = 1
+    loop = nac.augment(plant, nominal, ctrl, [0.0] * 3, T, U, dt=0.002)
+    assert loop.design.K == pytest.approx(1 / 0.002, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_a_sampled_motor_arm_follows_with_a_delay():
+    # measured: over the last third 2.2e-5 rad off the nominal loop against
+    # 3.0e-3 under the integral LQR alone; resting 3e-12 rad off the 0.2 rad
+    # command against 1e-7
+    plant, nominal, ctrl, T, U = motor_arm()
+    loop = nac.augment(plant, nominal, ctrl, [0.0] * 3, T, U, dt=0.002,
+                       delay=1, input_limits=([-24.0], [24.0]))
+    model = loop.model_case([0.0] * 3)
+    xn = nac.signal(nac.simulate(model.sys, T, U, model.X0), 'xn[0]')
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0.0] * 3))
+    case = loop.nominal_case([0.0] * 3)
+    alone = nac.simulate(case.sys, T, U, case.X0)
+    late = T >= 20 / 3
+    errors = [np.abs(nac.signal(r, 'x[0]') - xn)[late].max()
+              for r in (resp, alone)]
+    assert errors[0] < 0.1 * errors[1], errors
+    offsets = [abs(nac.signal(r, 'x[0]')[-1] - 0.2) for r in (resp, alone)]
+    assert offsets[0] <= offsets[1], offsets
+    assert np.all(nac.signal(resp, 'solver_status') == 0)
+
+
 def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
     # x' = -x + u with an unknown 0.5 + 0.3 sin x, its LQR's pole at
     # -sqrt(2): K = 1.41 and 4 K = 5.66.  Sampled at 0.5 s that is Ka dt =
@@ -1115,17 +1194,17 @@ def test_a_sample_longer_than_the_training_errors_time_constant_holds_ka():
                                "held to the sample (4 K would be Ka dt = 2.83")
                for line in str(design).splitlines())
     assert not warned and largest < 0.4 and late < 1e-5
-    # 4 K at that sample: warned, and about ten times further off the
-    # model (3.19 against 0.32)
-    _, warned, largest_4K, _, _ = run(0.5, Ka=4 * design.K)
+    # 4 K of the nominal loop's rate at that sample: warned, and it
+    # diverges (1.5e9 off the model at 30 s, against 0.35 at worst)
+    _, warned, largest_4K, _, _ = run(0.5, Ka=4 * np.sqrt(2))
     assert len(warned) == 1 and largest_4K > 8 * largest
     # at 0.8 s, 4 K (Ka dt = 4.5) diverges; the design's Ka holds and its
-    # error falls (0.55 at most, 0.023, 0.0082, 0.0025 over 15-20, 20-25,
+    # error falls (0.56 at most, 0.025, 0.0079, 0.0029 over 15-20, 20-25,
     # 25-30 s: the learning at gamma = 0.2 takes its time at one sample per
-    # 0.8 s; the same gains in continuous time give 0.0035, 0.0006, 1e-4)
+    # 0.8 s, K and Ka both held to 1.25)
     _, warned, largest, late, falls = run(0.8)
     assert not warned and largest < 1.0 and late < 1e-2 and falls > 4
-    _, warned, largest, _, _ = run(0.8, Ka=4 * design.K)
+    _, warned, largest, _, _ = run(0.8, Ka=4 * np.sqrt(2))
     assert warned and largest > 1e3
     # a fast sample keeps 4 K
     design, warned, _, _, _ = run(0.05)
