@@ -70,7 +70,17 @@ class _UserFunction:
                     "the loop diverged to reach them")) from None
         if not self.check:
             return value
-        result = np.asarray(value, dtype=float)
+        try:
+            if np.iscomplexobj(value):
+                raise TypeError("complex")
+            # flat: a column of values, shape (n, 1), is one per state too
+            result = np.asarray(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ct.ControlArgument(
+                f"{self.name}: its {self.what} function returned "
+                f"{_short(value)} at t = {t:.6g}, X = {_short(x)}; expected "
+                f"real numbers, one per "
+                f"{'state' if self.what == 'update' else 'output'}") from None
         if result.size != self.size and self.size is not None:
             raise ct.ControlDimension(
                 f"{self.name}: its {self.what} function returned "
@@ -79,10 +89,10 @@ class _UserFunction:
                 f"{_short(u)}; expected {self.size}, one per "
                 f"{'state' if self.what == 'update' else 'output'}")
         if all_finite(result):
-            return value
+            return result
         x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
         if not (all_finite(x) and all_finite(u)):
-            return value        # the cause is upstream, and named there
+            return result       # the cause is upstream, and named there
         size = max(np.abs(x).max(initial=0.0), np.abs(u).max(initial=0.0))
         if size > _DIVERGED:
             raise ControlSolveError(

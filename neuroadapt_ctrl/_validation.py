@@ -69,10 +69,12 @@ def as_finite_array(value, name, shape=None):
     if raw.dtype.kind == 'c':
         raise ct.ControlArgument(
             f"{name}: expected real values, got {_short(value)}")
-    if raw.dtype.kind not in 'biufO' or (
+    if raw.dtype.kind not in 'iufO' or (
             raw.dtype.kind == 'O' and any(
-                item is None or isinstance(item, (str, bytes, complex))
+                item is None or isinstance(item, (str, bytes, complex, bool,
+                                                  np.bool_))
                 for item in raw.flat)):
+        # True is not a number here: K=True would read as a gain of 1
         raise ct.ControlArgument(
             f"{name}: expected a numeric array, got {_short(value)}")
     try:

@@ -146,7 +146,7 @@ class _ApproximateUpdate:
         self.history = SolveHistory(n)
         self.warned = None      # the run whose first failure was announced
 
-    def message(self, status, t, x, inputs, params):
+    def message(self, status, t, x, inputs, params, xa=None):
         """The failure's text, with its cause (read on a failure only)."""
         i = self.istatus
         residual, rate = (float(inputs[i + 1]), float(inputs[i + 2])) \
@@ -155,8 +155,25 @@ class _ApproximateUpdate:
             if status == SINGULAR else None
         nonfinite = self.split.nonfinite_reason(t, x, params) \
             if status == NONFINITE else None
+        if status == NONFINITE and nonfinite is None and xa is not None:
+            nonfinite = self.nonfinite_source(inputs, xa)
         return failure_message(status, t, x, rate, residual, self.history,
                                singular, self.ns, self.solver, nonfinite)
+
+    def nonfinite_source(self, inputs, xa):
+        """Where a non-finite value came from when the plant's and this
+        block's states are finite (None where either has diverged)."""
+        x, dhat = inputs[self.ix], inputs[self.idhat]
+        states = np.concatenate([x, np.asarray(xa, dtype=float)])
+        if not np.all(np.isfinite(states)) or \
+                np.abs(states).max(initial=0.0) > 1e50:
+            return None
+        if not np.all(np.isfinite(dhat)):
+            return ("the networks' output dhat is not finite at a finite "
+                    "plant state: the weights have diverged")
+        return ("the plant's and the approximate system's states and the "
+                "networks' output are finite, so a loop input (the commands, "
+                "U), the nominal loop or another block is not finite there")
 
     def __call__(self, t, xa, inputs, params):
         on_failure = self.on_failure
@@ -166,7 +183,7 @@ class _ApproximateUpdate:
             # a diverged loop cannot go on, whatever the policy
             if status == NONFINITE or on_failure == 'raise':
                 raise ControlSolveError(
-                    self.message(int(status), t, x, inputs, params))
+                    self.message(int(status), t, x, inputs, params, xa))
             if on_failure == 'warn':
                 warnings.warn(self.message(int(status), t, x, inputs, params),
                               RuntimeWarning, stacklevel=2)

@@ -143,7 +143,7 @@ class _CodedFactor(Factor):
     """A family the kernels evaluate by its `code`: one source for both."""
 
     def _evaluate(self, z, slope):
-        z = np.asarray(z, dtype=float)
+        z = as_finite_array(z, 'z')
         if z.ndim == 0:
             return _kernels.factor_values(self.code, self.kernel_param(),
                                           float(z),

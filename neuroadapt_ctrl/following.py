@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import control as ct
 
-from ._validation import _short, flag, positive_float
+from ._validation import _short, flag, positive_float, state_indices
 from .analysis import _loop, _params, _signals_of, signals
 from .slack import _poles, score_slack
 
@@ -350,12 +350,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         design = getattr(loop, 'design', None)
         follow = range(split.nstates) if design is None else design.follow
     judged = np.zeros(split.nstates, dtype=bool)
-    try:
-        judged[np.asarray(list(follow), dtype=int)] = True
-    except (TypeError, ValueError, IndexError):
-        raise ct.ControlArgument(
-            f"follow: expected state indices in [0, {split.nstates}), got "
-            f"{_short(follow)}") from None
+    judged[list(state_indices(follow, split.nstates, 'follow'))] = True
     followed = final <= rtol * scale
     effort = slack_effort(resp, loop, params)
     unmatched = uncertainty_split(resp, loop, params)[1]

@@ -15,7 +15,8 @@ from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._user_blocks import _UserFunction, _user_block
 from ._validation import (as_finite_array,
-                          block_params, check_state_output, choice, flag,
+                          block_params, check_state_output, choice,
+                          continuous_system, flag,
                           instance_of, model_with_states, positive_float,
                           positive_int,
                           system_name)
@@ -950,6 +951,11 @@ def create_adaptive_loop(
     (0.1, True)
     """
     instance_of(networks, ChannelNetworks, 'networks')
+    if networks.nweights == 0:
+        raise ct.ControlArgument(
+            "networks: no channel has a network (every basis is None), so "
+            "there is nothing to learn; give a KroneckerBasis on at least "
+            "one channel")
     system_name(name)
     if dt is not None:
         dt = check_period(dt)
@@ -966,7 +972,8 @@ def create_adaptive_loop(
         nominal_controller, reference, sensor = (
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
                                             sensor))
-    model_with_states(nominal_model, 'nominal_model')
+    model_with_states(continuous_system(nominal_model, 'nominal_model'),
+                      'nominal_model')
     # the plant against the model the design is built on, before the split
     # of that model reads anything of another size
     check_state_output(plant, 'plant', nominal_model.nstates,

@@ -226,7 +226,13 @@ class ModelSplit:
         check_one_sided = getattr(self.g0, 'check_one_sided', None)
         if check_one_sided is not None:      # split_model's differences
             check_one_sided(t, x, params)
-        G = as_finite_array(self.G(t, x, params), 'G = [g0 C]',
+        G = np.asarray(self.G(t, x, params), dtype=float)
+        if not np.all(np.isfinite(G)):      # name the function that gave it
+            reason = self.nonfinite_reason(t, x, params)
+            if reason is not None:
+                raise ct.ControlArgument(
+                    f"at X = {_short(x)}: {reason}")
+        G = as_finite_array(G, 'G = [g0 C]',
                             (self.nstates, max(self.nstates, self.ninputs)))
         if self.overactuated:
             if _kernels.allocation_map(

@@ -10,7 +10,7 @@ import control as ct
 
 from . import _kernels
 from ._kernels import read_only
-from ._validation import positive_int
+from ._validation import _short, as_finite_array, positive_int
 from .basis import KroneckerBasis, factor_tables
 
 __all__ = ['ChannelNetworks']
@@ -121,6 +121,10 @@ class ChannelNetworks:
         ``(nweights, ntimes)``); each piece keeps them.
         """
         W = np.asarray(W)
+        if W.dtype.kind not in 'biuf' or W.ndim == 0:
+            raise ct.ControlArgument(
+                f"W: expected a numeric array of {self.nweights} weights "
+                f"along the first axis, got {_short(W)}")
         if W.shape[0] != self.nweights:
             raise ct.ControlDimension(
                 f"W: expected {self.nweights} weights along the first axis, "
@@ -129,8 +133,9 @@ class ChannelNetworks:
 
     def output(self, W, x, u=None, us=None):
         """Network outputs ``dhat_i = W_i^T Phi_i(X, U, Us)``, shape (n,)."""
-        u = np.zeros(0) if u is None else np.asarray(u, dtype=float)
-        us = np.zeros(0) if us is None else np.asarray(us, dtype=float)
+        u = np.zeros(0) if u is None else as_finite_array(u, 'u').reshape(-1)
+        us = np.zeros(0) if us is None else \
+            as_finite_array(us, 'us').reshape(-1)
         for i, basis in enumerate(self.bases):
             if basis is not None:
                 basis.check_sizes(self.nstates, u.size, us.size,
@@ -152,12 +157,12 @@ class ChannelNetworks:
         that ``dhat_i(V) = a_r . Phi_v(V)``: the work the control solver
         does once per solve instead of once per iteration.
         """
-        x = np.asarray(x, dtype=float)
+        x = as_finite_array(x, 'x')
         if x.shape != (self.nstates,):
             raise ct.ControlDimension(
                 f"x: expected a state of {self.nstates} values, got shape "
                 f"{x.shape}")
-        W = np.asarray(W, dtype=float)
+        W = as_finite_array(W, 'W')
         if W.shape != (self.nweights,):
             raise ct.ControlDimension(
                 f"W: expected {self.nweights} weights, got shape {W.shape}")

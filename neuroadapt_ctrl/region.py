@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, time_points
+from ._validation import as_finite_array, nonnegative_int, time_points
 from .simulate import _inputs
 
 __all__ = ['OperatingRegion', 'nominal_region']
@@ -102,13 +102,21 @@ class OperatingRegion:
     @classmethod
     def from_trajectory(cls, x, u):
         """The region a trajectory covers: ``x`` (n, N) and ``u`` (m, N)."""
-        x, u = np.atleast_2d(x), np.atleast_2d(u)
+        x = np.atleast_2d(as_finite_array(x, 'x'))
+        u = np.atleast_2d(as_finite_array(u, 'u'))
+        if x.ndim != 2 or u.ndim != 2 or x.shape[1] == 0 or \
+                x.shape[1] != u.shape[1]:
+            raise ct.ControlDimension(
+                f"x, u: expected arrays (n, N) and (m, N), a state and an "
+                f"input per column at the same N >= 1 times, got shapes "
+                f"{x.shape} and {u.shape}")
         return cls.from_bounds((x.min(axis=1), x.max(axis=1)),
                                (u.min(axis=1), u.max(axis=1)))
 
     def samples(self, count=64):
         """The centre and `count` points drawn uniformly over the box
         (seeded, so the same every call): rows ``[x, u]``."""
+        count = nonnegative_int(count, 'count')
         rng = np.random.default_rng(0)
         centre = np.concatenate([self.x_centre, self.u_centre])
         scale = np.concatenate([self.x_scale, self.u_scale])

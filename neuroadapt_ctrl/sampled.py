@@ -236,7 +236,7 @@ def stable_learning_rate(dt, Ka, size, weight_step='damped'):
     >>> round(nac.stable_learning_rate(0.1, 1.0, 2.0, "euler"), 9)
     5.0
     """
-    dt = check_period(dt)
+    dt = positive_float(dt, 'dt', 'a positive sample period (s)')
     Ka = positive_float(Ka, 'Ka')
     size = positive_float(size, 'size')
     if weight_step not in WEIGHT_STEPS:
@@ -279,6 +279,7 @@ def learning_rate_bounds(networks, m, ns, Ka, dt, weight_step='damped'):
     instance_of(networks, ChannelNetworks, 'networks')
     m, ns = positive_int(m, 'm'), nonnegative_int(ns, 'ns')
     stable_learning_rate(dt, Ka, 1.0, weight_step)      # checks them
+    networks.check_sizes(networks.nstates, m, ns)       # names m and ns
     bounds = np.full(networks.nstates, np.inf)
     for i, basis in enumerate(networks.bases):
         if basis is None:

@@ -401,6 +401,10 @@ def _inputs(U, T, ninputs):
         U = np.vstack(parts) if parts else np.zeros((0, T.size))
     U = as_finite_array(U, 'U')
     if U.ndim == 0:
+        if ninputs == 0 and float(U) != 0.0:
+            raise ct.ControlArgument(
+                f"U: the system has no inputs, got {_short(float(U))}; give "
+                f"U = 0 (or leave it out)")
         return np.full((ninputs, T.size), float(U))
     if U.shape == (ninputs, T.size) or (ninputs == 1 and U.shape == (T.size,)):
         return U.reshape(ninputs, T.size)
@@ -427,6 +431,10 @@ def _initial_state(X0, nstates):
     return X0
 
 
+#: RK4 steps over a run beyond which `simulate` warns (a step far too fine)
+MANY_STEPS = 1e8
+
+
 def _step(step, solve_ivp_kwargs, T):
     """RK4's fixed step (None: the default), refused when longer than the
     span of `T`: the run would be one step, and its failure blamed on the
@@ -442,6 +450,12 @@ def _step(step, solve_ivp_kwargs, T):
             f"{span:g} (T from {T[0]:g} to {T[-1]:g}), so the run would be "
             f"one step; expected a step well below the span and the loop's "
             f"time constants (default {DEFAULT_STEP:g})")
+    if span / step > MANY_STEPS:
+        warnings.warn(
+            f"step: {float(step):g} over the span {span:g} is {span / step:.3g} "
+            f"RK4 steps, which can take hours; a step of the loop's fastest "
+            f"time constant is enough (default {DEFAULT_STEP:g})",
+            UserWarning, stacklevel=3)
     return step
 
 

@@ -267,14 +267,14 @@ def _metric_value(name, fun, resp, case):
             f"metrics[{name!r}]: returned a callable, not a number; pass "
             f"the metric (the factory called), not the factory")
     arr = np.asarray(value)
-    if arr.size != 1 or arr.dtype.kind not in 'biuf':
+    if arr.size != 1 or arr.dtype.kind not in 'iuf':
         raise ct.ControlArgument(
             f"metrics[{name!r}]: expected a number, got {_short(value)}")
-    if np.isnan(arr.reshape(())):       # would read as an ordinary value
+    if not np.isfinite(arr.reshape(())):    # would read as an ordinary value
         raise ct.ControlArgument(
-            f"metrics[{name!r}]: returned nan, expected a number (a "
-            f"metric of signals the response lacks, of an empty window, or "
-            f"of a run that went non-finite?)")
+            f"metrics[{name!r}]: returned {float(arr.reshape(()))}, expected "
+            f"a finite number (a metric of signals the response lacks, of an "
+            f"empty window, or of a run that went non-finite?)")
     return float(arr.reshape(()))
 
 

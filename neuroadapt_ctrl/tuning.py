@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import control as ct
 
-from ._validation import _short, positive_float, positive_int
+from ._validation import (_short, as_finite_array, callable_of, positive_float,
+                          positive_int)
 from .analysis import signal, signals
 from .augmentation import augment
 from .studies import sweep
@@ -215,6 +216,7 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             raise ct.ControlArgument(
                 "runs: expected the number of plants to draw from the "
                 "callable plants(rng), got None")
+        callable_of(plants, 'plants', 'plants(rng)')
         rngs = [np.random.default_rng(s) for s in
                 np.random.SeedSequence(seed).spawn(draws)]
         plants = [plants(rng) for rng in rngs]
@@ -223,7 +225,8 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"runs: {_short(runs)} draws, but plants is not a callable "
             f"plants(rng) to draw from (a sequence of plants: each run "
             f"once)")
-    if isinstance(plants, ct.InputOutputSystem) or not len(plants):
+    if isinstance(plants, (ct.InputOutputSystem, str, bytes)) or \
+            not hasattr(plants, '__len__') or not len(plants):
         raise ct.ControlArgument(
             f"plants: expected a non-empty sequence of plants or a callable "
             f"plants(rng), got {_short(plants)}")
@@ -242,7 +245,7 @@ def tune(plants, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 f"{plant.nstates} and {plant.ninputs}")
     factors = {}
     for name, values in (('K', K), ('gamma', gamma)):
-        values = np.atleast_1d(np.asarray(values, dtype=float))
+        values = np.atleast_1d(as_finite_array(values, name))
         if values.ndim != 1 or not values.size or \
                 not np.all(np.isfinite(values) & (values > 0)):
             raise ct.ControlArgument(

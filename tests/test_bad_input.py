@@ -1552,3 +1552,235 @@ def test_compilable_system_names_a_callback_that_is_no_function():
     with pytest.raises(ct.ControlArgument, match=r"outfcn: expected a "
                        r"function outfcn\(t, x, u, p\) or None"):
         nac.compilable_system(None, 'y')
+
+
+# --- a probe of the public API: each call was accepted, or failed deep ------
+
+def _tutorial(plant_update=None, dt=None):
+    """The tutorial's Van der Pol blocks; the plant's update replaced by
+    `plant_update` (the model's own plus a cos term by default)."""
+    def f(t, x, u, p):
+        return np.array([x[1], (1 - x[0] ** 2) * x[1] - x[0]
+                         + (1 + x[0] ** 2 + x[1] ** 2) * u[0]])
+
+    def block(fun, x, u, name):
+        return ct.nlsys(fun, None, states=[f'{x}[0]', f'{x}[1]'],
+                        inputs=[f'{u}[0]'], outputs=[f'{x}[0]', f'{x}[1]'],
+                        name=name)
+    nominal = block(f, 'xn', 'un', 'nominal_model')
+    plant = block(plant_update or (lambda t, x, u, p: f(t, x, u, p)
+                                   + [0, -np.cos(x[1])]), 'x', 'u', 'plant')
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    networks = nac.ChannelNetworks(nac.KroneckerBasis(
+        x={0: 'trig', 1: 'trig'}, us={0: 'trig'}), nstates=2)
+    return plant, nominal, lqr, networks
+
+
+def _run_tutorial(loop, T=np.linspace(0, 1, 101)):
+    return nac.simulate(loop.sys, T, 0, loop.initial_state([1.0, 1.0]),
+                        compiled=False)
+
+
+def test_networks_with_no_channel_are_named():
+    # the first solve had failed in numba: "zero-size array to reduction"
+    plant, nominal, lqr, _ = _tutorial()
+    with pytest.raises(ct.ControlArgument, match=r"networks: no channel has "
+                       r"a network \(every basis is None\)"):
+        nac.create_adaptive_loop(plant, nominal, lqr,
+                                 nac.ChannelNetworks([None, None]),
+                                 slack=[[-10.0], [10.0]])
+
+
+@pytest.mark.parametrize("value, kind, text", [
+    (lambda f: (lambda t, x, u, p: f(t, x, u, p) + 1j), ct.ControlArgument,
+     r"plant: its update function returned .* expected real numbers"),
+    (lambda f: (lambda t, x, u, p: ['a', 'b']), ct.ControlArgument,
+     r"plant: its update function returned \['a', 'b'\] .* expected real "
+     r"numbers, one per state"),
+])
+def test_a_plant_that_returns_no_real_numbers_is_named(value, kind, text):
+    # complex values were cast to real (numpy's ComplexWarning only), text
+    # failed in numpy naming no block
+    plant, nominal, lqr, networks = _tutorial()
+    bad = ct.nlsys(value(plant.updfcn), None, states=plant.state_labels,
+                   inputs=plant.input_labels, outputs=plant.output_labels,
+                   name='plant')
+    loop = nac.create_adaptive_loop(bad, nominal, lqr, networks,
+                                    slack=[[-10.0], [10.0]])
+    with pytest.raises(kind, match=text):
+        _run_tutorial(loop)
+
+
+def test_a_sampled_plant_may_return_a_column():
+    # (n, 1) is one value per state, as the continuous loop reads it; the
+    # sampled plant's RK4 had failed on the shape
+    plant, nominal, lqr, networks = _tutorial()
+    column = ct.nlsys(lambda t, x, u, p: plant.updfcn(t, x, u, p)[:, None],
+                      None, states=plant.state_labels,
+                      inputs=plant.input_labels,
+                      outputs=plant.output_labels, name='plant')
+    runs = []
+    for block in (plant, column):
+        loop = nac.create_adaptive_loop(block, nominal, lqr, networks,
+                                        slack=[[-10.0], [10.0]], dt=0.05)
+        runs.append(_run_tutorial(loop, 0.05 * np.arange(21)).states)
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_nominal_model_that_is_no_system_is_named():
+    plant, _, lqr, networks = _tutorial()
+    with pytest.raises(ct.ControlArgument, match=r"nominal_model: expected a "
+                       r"continuous-time NonlinearIOSystem, got 'nominal'"):
+        nac.create_adaptive_loop(plant, 'nominal', lqr, networks)
+
+
+def test_a_nan_command_is_not_called_a_divergence():
+    # python-control hands the loop a NaN xd; it had read "the loop has
+    # diverged" at the plant's finite initial state
+    _, nominal, _, networks = _tutorial()
+    plant = _tutorial()[0]
+    gain, _, _ = ct.lqr(nominal.linearize([0, 0], [0]), np.eye(2), 1.0)
+    feedback, _ = ct.create_statefbk_iosystem(nominal, gain)
+    loop = nac.create_adaptive_loop(plant, nominal, feedback, networks,
+                                    slack=[[-10.0], [10.0]])
+    T = np.linspace(0, 1, 101)
+    with pytest.raises(nac.ControlSolveError, match=r"a non-finite value "
+                       r"reached the controller: the plant's and the "
+                       r"approximate system's states and the networks' "
+                       r"output are finite, so a loop input"):
+        ct.input_output_response(loop.sys, T, np.full((3, T.size), np.nan),
+                                 loop.initial_state([0.0, 0.25]))
+
+
+@pytest.mark.parametrize("follow", [[], [0.5], [-1], [True], 'x'])
+def test_following_report_checks_follow_as_augment_does(follow):
+    # [0.5] was read as state 0, [-1] and [True] as x[1], [] judged nothing
+    plant, nominal, lqr, networks = _tutorial()
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, networks,
+                                    slack=[[-10.0], [10.0]])
+    resp = _run_tutorial(loop)
+    with pytest.raises(ct.ControlArgument, match=r"follow: expected distinct "
+                       r"state indices in \[0, 2\)"):
+        nac.following_report(resp, loop, follow=follow, warn=False)
+
+
+@pytest.mark.parametrize("x, u", [
+    (np.zeros((100, 2)), np.zeros((1, 50))),    # x transposed
+    (np.zeros((2, 0)), np.zeros((1, 0))),       # no sample
+    ([[0.0, np.nan]], [[0.0, 1.0]]),
+])
+def test_a_region_of_a_trajectory_checks_its_shapes(x, u):
+    with pytest.raises((ct.ControlArgument, ct.ControlDimension),
+                       match=r"^(x, u: expected arrays \(n, N\) and \(m, N\)"
+                       r"|x: expected finite values)"):
+        nac.OperatingRegion.from_trajectory(x, u)
+
+
+@pytest.mark.parametrize("count", [-1, 1.5, 'a', True])
+def test_region_samples_count_is_checked(count):
+    region = nac.OperatingRegion([0.0], [1.0], [0.0], [1.0])
+    with pytest.raises(ct.ControlArgument, match="count: expected"):
+        region.samples(count)
+
+
+def test_a_sampled_example_has_its_samples_as_timepts():
+    ex = vdp.paper_example(dt=0.02, tfinal=1.0)
+    np.testing.assert_allclose(ex.timepts, 0.02 * np.arange(51), rtol=0,
+                               atol=1e-15)
+    nac.simulate(ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0,
+                 compiled=False)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda N: N.split('abc'), r"W: expected a numeric array of 9 weights"),
+    (lambda N: N.output(np.zeros(N.nweights), [np.nan, 0.0]),
+     r"x: expected finite values"),
+    (lambda N: N.output(np.zeros(N.nweights), 'ab'),
+     r"x: expected a numeric array"),
+])
+def test_channel_networks_name_bad_weights_and_states(call, match):
+    N = nac.ChannelNetworks([None, nac.KroneckerBasis(x={0: 'trig',
+                                                         1: 'trig'})])
+    with pytest.raises(ct.ControlArgument, match=match):
+        call(N)
+
+
+@pytest.mark.parametrize("z", [None, np.nan, np.inf, 'a', 1j])
+def test_a_factor_names_a_bad_argument(z):
+    # None, NaN and inf had given [1, nan, nan]
+    with pytest.raises(ct.ControlArgument, match=r"^z: expected"):
+        nac.TrigFactor()(z)
+
+
+def test_tune_names_bad_factors_and_plants():
+    nominal = vdp.create_nominal_model()
+    lqr = vdp.create_nominal_controller(nominal)
+    T = np.linspace(0, 2, 201)
+    with pytest.raises(ct.ControlArgument, match=r"K: expected a numeric "
+                       r"array, got \('a',\)"):
+        nac.tune([vdp.create_plant()], nominal, lqr, [1.0, 1.0], T, K=('a',))
+    with pytest.raises(ct.ControlArgument, match=r"plants: expected a "
+                       r"callable plants\(rng\) of one argument"):
+        nac.tune(lambda: vdp.create_plant(), nominal, lqr, [1.0, 1.0], T,
+                 runs=1)
+    with pytest.raises(ct.ControlArgument, match=r"plants: expected a "
+                       r"non-empty sequence of plants or a callable"):
+        nac.tune('plant', nominal, lqr, [1.0, 1.0], T)
+
+
+def test_the_learning_rate_bound_names_its_arguments():
+    with pytest.raises(ct.ControlArgument, match=r"^dt: expected a positive "
+                       r"sample period \(s\), got None$"):
+        nac.stable_learning_rate(None, 1.0, 2.0)
+    networks = _tutorial()[3]       # its basis reads us[0]
+    with pytest.raises(ct.ControlDimension, match=r"bases\[0\]: us index 0 "
+                       r"out of range .*nslack = 0"):
+        nac.learning_rate_bounds(networks, 1, 0, 1.0, 0.1)
+
+
+def test_a_slack_matrix_that_gives_nan_is_named():
+    plant, nominal, lqr, networks = _tutorial()
+    loop = nac.create_adaptive_loop(
+        plant, nominal, lqr, networks,
+        slack=lambda t, x, p: np.array([[np.nan], [10.0]]))
+    with pytest.raises(ct.ControlArgument, match=r"at X = \[1\. 1\.\]: the "
+                       r"model split's slack C\(t, x, params\) returned "
+                       r"non-finite values"):
+        loop.initial_state([1.0, 1.0])
+
+
+@pytest.mark.parametrize("call", [
+    lambda a: nac.create_adaptive_loop(*a, slack=[[-10.0], [10.0]], K=True),
+    lambda a: nac.create_adaptive_loop(*a, slack=[[-10.0], [10.0]]
+                                       ).initial_state([True, False]),
+    lambda a: nac.OperatingRegion([True, False], [1.0, 1.0], [0.0], [1.0]),
+])
+def test_true_is_not_a_number(call):
+    # K=True read as a gain of 1, a state [True, False] as [1, 0]
+    with pytest.raises(ct.ControlArgument, match=r"expected a numeric array"):
+        call(_tutorial())
+
+
+@pytest.mark.parametrize("value", [np.inf, -np.inf, True])
+def test_sweep_metric_of_no_finite_number_fails_its_row(value):
+    with pytest.warns(RuntimeWarning, match="all 2 runs failed"):
+        result = nac.sweep(decay, {'k': [1.0, 2.0]},
+                           {'m': lambda resp, case: value}, TIMEPTS)
+    assert list(result.table['status']) == ['failed', 'failed']
+    assert "metrics['m']: " in result.table['reason'][0]
+
+
+def test_an_input_to_a_system_without_inputs_is_refused():
+    case = decay()
+    with pytest.raises(ct.ControlArgument, match=r"U: the system has no "
+                       r"inputs, got 5\.0"):
+        nac.simulate(case.sys, TIMEPTS, 5.0, case.X0, compiled=False)
+    nac.simulate(case.sys, TIMEPTS, 0.0, case.X0, compiled=False)
+
+
+def test_a_step_far_too_fine_warns():
+    # a run of 1e9 RK4 steps had started with no word
+    from neuroadapt_ctrl.simulate import _step
+    with pytest.warns(UserWarning, match=r"step: 1e-09 over the span 1 is "
+                      r"1e\+09 RK4 steps"):
+        _step(1e-9, None, TIMEPTS)

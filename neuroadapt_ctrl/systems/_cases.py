@@ -11,11 +11,16 @@ from ..case import Case
 __all__ = ["Case", "PaperExample"]
 
 
-def time_grid(tfinal, npoints):
-    """The examples' time grid ``linspace(0, tfinal, npoints)``, checked."""
+def time_grid(tfinal, npoints, dt=None):
+    """The examples' time grid ``linspace(0, tfinal, npoints)``, checked; a
+    sampled example's (`dt`) is its samples, ``dt * arange(...)``."""
     from .._validation import positive_float, positive_int
+    from ..sampled import check_period
     tfinal = positive_float(tfinal, 'tfinal')
     npoints = positive_int(npoints, 'npoints')
+    if dt is not None:
+        dt = check_period(dt)
+        return dt * np.arange(round(tfinal / dt) + 1)
     if npoints < 2:
         raise ct.ControlArgument(
             f"npoints: expected at least 2 points (a start and an end), got "

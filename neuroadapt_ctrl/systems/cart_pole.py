@@ -460,7 +460,8 @@ def paper_example(tfinal=TFINAL, npoints=3001, X0=None, slack=None,
     tfinal : float
         Run length (s), positive.
     npoints : int
-        Points of the time grid, at least 2.
+        Points of the time grid, at least 2 (with ``dt``, a
+        sampled loop, the grid is its samples over `tfinal` instead).
     X0 : array_like, shape (4,), optional
         Initial state; default at rest upright at the origin.
     slack : array_like, shape (4, 3), optional
@@ -490,7 +491,7 @@ def paper_example(tfinal=TFINAL, npoints=3001, X0=None, slack=None,
     >>> bool(np.abs(error).max() < 0.2)        # the cart follows the command
     True
     """
-    timepts = time_grid(tfinal, npoints)
+    timepts = time_grid(tfinal, npoints, loop_options.get('dt'))
     X0 = np.zeros(4) if X0 is None else as_finite_array(X0, 'X0', (4,))
     plant_params = known_keys(plant_params, 'plant_params', NOMINAL,
                               what='parameter')

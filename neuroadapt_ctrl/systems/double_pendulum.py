@@ -386,7 +386,8 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
     tfinal : float
         Run length (s), positive; the plant starts at rest.
     npoints : int
-        Points of the time grid, at least 2.
+        Points of the time grid, at least 2 (with ``dt``, a
+        sampled loop, the grid is its samples over `tfinal` instead).
     plant_options : dict, optional
         Passed to `create_plant` (keys ``delta``, ``Km``, ``alpha``).
     **loop_options
@@ -410,7 +411,7 @@ def paper_example(tfinal=TFINAL, npoints=3001, plant_options=None,
     >>> bool(np.abs(error).max() > 1)        # DI alone misses by > 1 rad
     True
     """
-    timepts = time_grid(tfinal, npoints)
+    timepts = time_grid(tfinal, npoints, loop_options.get('dt'))
     plant_options = known_keys(plant_options, 'plant_options',
                                PLANT_OPTIONS)
     loop_options = loop_keywords(loop_options, 'paper_example()', _TAKEN)

@@ -297,7 +297,8 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, nominal='lqr',
     tfinal : float
         Run length (s), positive.
     npoints : int
-        Points of the time grid, at least 2.
+        Points of the time grid, at least 2 (with ``dt``, a
+        sampled loop, the grid is its samples over `tfinal` instead).
     nominal : {'lqr', 'snac'}
         The nominal controller (see `create_nominal_controller`); 'snac'
         is the paper's design.
@@ -323,7 +324,7 @@ def paper_example(a=A, X0=X0, tfinal=TFINAL, npoints=1501, nominal='lqr',
     """
     a = finite_float(a, 'a')
     X0 = as_finite_array(X0, 'X0', (2,))
-    timepts = time_grid(tfinal, npoints)
+    timepts = time_grid(tfinal, npoints, loop_options.get('dt'))
     loop_options = loop_keywords(loop_options, 'paper_example()', _TAKEN)
     plant = create_plant(a)
     nominal_model = create_nominal_model(a)
