@@ -229,8 +229,8 @@ def test_a_correction_beyond_the_sample_warns_whatever_the_loops_form():
 def test_a_computation_delay_leaves_the_learning_bound_where_it_was():
     # the approximate system is driven by the control as applied, as the
     # plant is, so the training error does not see the delay: with it the
-    # scalar loop still learns at 150 (more slowly: 3e-6 over the last 5 s
-    # of 30, against 4e-8 without) and diverges past the bound 190.25
+    # scalar loop still learns at 150 (more slowly: 1.2e-6 over the last 5 s
+    # of 30, against 1.9e-8 without) and diverges past the bound 190.25
     warned, W, error, failed = edge_loop(150.0, 'damped', delay=1)
     assert not warned and failed == 0 and error < 1e-4 and W < 10
     warned, W, error, failed = edge_loop(209.0, 'damped', delay=1)
