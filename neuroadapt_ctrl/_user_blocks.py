@@ -73,8 +73,9 @@ class _UserFunction:
         try:
             if np.iscomplexobj(value):
                 raise TypeError("complex")
-            # flat: a column of values, shape (n, 1), is one per state too
-            result = np.asarray(value, dtype=float).reshape(-1)
+            result = np.asarray(value, dtype=float)
+            if result.ndim != 1:    # a column (n, 1) is one value per state
+                result = result.reshape(-1)
         except (TypeError, ValueError):
             raise ct.ControlArgument(
                 f"{self.name}: its {self.what} function returned "

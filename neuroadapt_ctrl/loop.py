@@ -954,8 +954,7 @@ def create_adaptive_loop(
     if networks.nweights == 0:
         raise ct.ControlArgument(
             "networks: no channel has a network (every basis is None), so "
-            "there is nothing to learn; give a KroneckerBasis on at least "
-            "one channel")
+            "there is nothing to learn")
     system_name(name)
     if dt is not None:
         dt = check_period(dt)

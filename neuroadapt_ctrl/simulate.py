@@ -403,8 +403,7 @@ def _inputs(U, T, ninputs):
     if U.ndim == 0:
         if ninputs == 0 and float(U) != 0.0:
             raise ct.ControlArgument(
-                f"U: the system has no inputs, got {_short(float(U))}; give "
-                f"U = 0 (or leave it out)")
+                f"U: the system has no inputs, got {_short(float(U))}")
         return np.full((ninputs, T.size), float(U))
     if U.shape == (ninputs, T.size) or (ninputs == 1 and U.shape == (T.size,)):
         return U.reshape(ninputs, T.size)
