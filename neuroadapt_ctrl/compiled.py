@@ -404,14 +404,18 @@ def _register_blocks():
             calls={'model': fstar, 'drift': f0, 'control_map': G},
             constants=_network_constants(fun))
 
-    @_rule(_ApproximateUpdate)
-    def _approximate(fun, what):
-        if fun.keep_residual:
+    def known_parts(update):
+        """The forms of ``f0`` and ``G`` an approximate system evaluates."""
+        if update.keep_residual:
             raise NotCompilable("keep_residual=True evaluates the full "
                                 "known model")
-        split = fun.split
-        f0, G = form(split.f0, 'drift f0'), control_map_form(split)
-        n, m, ns = split.nstates, split.ninputs, split.nslack
+        split = update.split
+        return form(split.f0, 'drift f0'), control_map_form(split), \
+            split.nstates, split.ninputs, split.nslack
+
+    @_rule(_ApproximateUpdate)
+    def _approximate(fun, what):
+        f0, G, n, m, ns = known_parts(fun)
         history = fun.history
         return Form(
             lambda params: (f0.pack(params), G.pack(params),
@@ -512,12 +516,7 @@ def _register_blocks():
     @_rule(KnownFlow)
     def _known_flow(fun, what):
         update = fun.update
-        if update.keep_residual:
-            raise NotCompilable("keep_residual=True evaluates the full "
-                                "known model")
-        split = update.split
-        f0, G = form(split.f0, 'drift f0'), control_map_form(split)
-        n, m, ns = split.nstates, split.ninputs, split.nslack
+        f0, G, n, m, ns = known_parts(update)
         return Form(
             lambda params: (f0.pack(params), G.pack(params)),
             template=_template('''
