@@ -367,6 +367,15 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     along = g0 @ np.linalg.lstsq(g0, error[:, -1], rcond=None)[0]
     problems = []
     networks = _loop(loop).networks
+    # the controls at their limits over the final window: the plant may
+    # need more than they give, a cause no learning removes
+    clipped = np.mean(signals(resp, 'u_excess')[:, start:] != 0, axis=1) \
+        if 'u_excess[0]' in resp.output_labels else np.zeros(0)
+    limits = "" if not np.any(clipped) else (
+        "; the controls were at their limits over the final window (" + ", "
+        .join(f"u[{j}] {share:.0%} of it" for j, share in enumerate(clipped)
+              if share) + "; nac.saturation_report): the plant needs more "
+        "than the limits give there, so it cannot follow")
     for i in np.flatnonzero(judged & ~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
@@ -394,23 +403,32 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         else:
             tail = np.abs(error[i, start:])
             half = tail.size // 2
-            settled = half > 0 and tail[half:].max() >= 0.5 * tail[:half].max()
+            change = tail[half:].max() / tail[:half].max() if half > 0 and \
+                tail[:half].max() > 0 else 1.0
+            if limits:
+                trend = limits
+            elif change > 1.05:
+                trend = ("; it grows over the final window (by "
+                         f"{change:.3g} times from its first half to its "
+                         "second)")
+            elif change >= 0.5:
+                trend = ("; it has settled (it fell by less than half over "
+                         "the final window): the loop holds it there, it is "
+                         "not slow learning" + (
+                             "; with slack controls whose matrix has a part "
+                             "in range(g0), the controls trade this channel "
+                             "against the ones no control reaches"
+                             if split.nslack else ""))
+            else:
+                trend = (": it is still decaying, the networks have not "
+                         "learned the uncertainty there yet")
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
-                f"controls reach"
-                + ("; it has settled (it fell by less than half over the "
-                   "final window): the loop holds it there, it is not "
-                   "slow learning" + ("; with slack controls whose matrix "
-                                      "has a part in range(g0), the "
-                                      "controls trade this channel against "
-                                      "the ones no control reaches"
-                                      if split.nslack else "")
-                   if settled else
-                   ": it is still decaying, the networks have not learned "
-                   "the uncertainty there yet")
+                f"controls reach" + trend
                 + ("" if networks.bases[i] is not None else
                    "; this channel has no network, so nothing is learnt "
-                   "there") + "; no remedy is known to this report")
+                   "there") + ("" if limits else
+                               "; no remedy is known to this report"))
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}" + (
                  ", within the tolerance all the same"

@@ -168,3 +168,31 @@ def test_the_report_is_silent_on_hedging_when_nothing_was_clipped():
     assert not np.any(nac.signal(resp, 'u_excess[0]'))
     assert not any(note.startswith("xn is") for note in
                    nac.following_report(resp, ex.loop, warn=False).notes)
+
+
+def test_a_plant_that_needs_more_than_the_limits_is_told_so():
+    # the model rests at x = 0.6 on u = 0.6; the plant, losing 0.6 more,
+    # needs u = 1.2 there, beyond the limit 0.9 (no hedging: xn is the
+    # nominal loop's own run): the report said "it has settled ... no
+    # remedy is known" and did not name the clip
+    def model(t, x, u, p):
+        return -x + u
+    plant = ct.nlsys(lambda t, x, u, p: model(t, x, u, p) - 0.6, None,
+                     states=['x[0]'], inputs=['u[0]'], outputs=['x[0]'],
+                     name='plant')
+    nominal = ct.nlsys(model, None, states=['xn[0]'], inputs=['un[0]'],
+                       outputs=['xn[0]'], name='nominal_model')
+    gain, _, _ = ct.lqr(nominal.linearize([0.0], [0.0]), 1.0, 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain)
+    T = np.linspace(0, 20, 2001)
+    U = [0.6 * np.ones_like(T), 0.6 * np.ones_like(T)]
+    loop = nac.augment(plant, nominal, ctrl, [0.0], T, U,
+                       input_limits=([-0.9], [0.9]), hedging=False)
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0.0]),
+                        compiled=False)
+    report = nac.following_report(resp, loop, warn=False)
+    assert not report.ok
+    assert "the controls were at their limits over the final window (u[0] " \
+        "100% of it; nac.saturation_report): the plant needs more than the " \
+        "limits give there" in report.problems[0]
+    assert "no remedy" not in report.problems[0]
