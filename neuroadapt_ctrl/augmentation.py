@@ -959,7 +959,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(
             f"sampled at dt = {options['dt']:.3g}"
             + (" with a sample of computation delay" if options.get('delay')
-               else "") + f": the design is the continuous one (Ka at most 1 / dt), its weight "
+               else "") + ": the design is the continuous one (K at most "
+            + ("1 / (4 dt)" if options.get('delay') == 1 else "1 / dt")
+            + f", Ka at most 1 / dt), its weight "
             f"step {options.get('weight_step', 'damped')!r} (its learning-rate "
             f"bound: nac.learning_rate_bounds; a gamma beyond it warns); "
             f"simulate it on multiples of dt (nac.simulate, compiled, or "
