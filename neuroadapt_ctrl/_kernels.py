@@ -213,24 +213,6 @@ def equation_residual(G, V, d, H, unmet):
     return G @ V + d - H - unmet
 
 
-def _residual_size_loops(G, V, d, H, unmet):
-    out = 0.0
-    for i in range(H.size):
-        acc = 0.0
-        for j in range(V.size):
-            acc += G[i, j] * V[j]
-        a = abs(acc + d[i] - H[i] - unmet[i])
-        if not a <= out:        # NaN wins, as in numpy's max
-            out = a
-    return out
-
-
-@primitive(_residual_size_loops)
-def residual_size(G, V, d, H, unmet):
-    """``max |G V + d - H - unmet|`` (`equation_residual`'s size)."""
-    return max_abs(G @ V + d - H - unmet)
-
-
 def _residual_and_scale_loops(G, V, d, H, unmet):
     out = scale = 0.0
     for i in range(H.size):
@@ -246,7 +228,8 @@ def _residual_and_scale_loops(G, V, d, H, unmet):
 
 @primitive(_residual_and_scale_loops)
 def residual_and_scale(G, V, d, H, unmet):
-    """`residual_size` and ``max(|G V|, |d|, |H|)``, the size of the
+    """``max |G V + d - H - unmet|`` (`equation_residual`'s size) and
+    ``max(|G V|, |d|, |H|)``, the size of the
     equation's own terms in the states' rates, against which a residual is
     judged (rounding leaves a residual of a few ulps of it, whatever the
     units): one product ``G V`` for both."""
@@ -949,7 +932,7 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
                 network_into(network, phi, values, V_new, folded, layout,
                              tables, objects)
                 d = network if known is None else network + known.value(V_new)
-                if residual_size(G, V_new, d, H, unmet) < size:
+                if residual_and_scale(G, V_new, d, H, unmet)[0] < size:
                     break
                 damping *= 0.5
         elif allocator is not None:
@@ -965,8 +948,8 @@ def iterate(G, Ginv, H, V0, folded, tol, maxiter, newton, max_condition,
         d = network if known is None else network + known.value(V)
         if length <= STALLED * max_abs(V) and (allocator is None or k > 0):
             # the iterate no longer moves: more iterations change nothing
-            return (V, network, k + 1, residual_size(G, V, d, H, unmet),
-                    CONVERGED, rate)
+            return (V, network, k + 1,
+                    residual_and_scale(G, V, d, H, unmet)[0], CONVERGED, rate)
     return V, network, maxiter, size, NOT_CONVERGED, rate
 
 
