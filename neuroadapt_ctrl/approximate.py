@@ -15,6 +15,7 @@ from . import _kernels
 from ._validation import (choice, flag, instance_of, positive_float,
                           system_name)
 from ._signals import labels
+from ._user_blocks import _DIVERGED
 from .fallback import FallbackWarning
 from .model import ModelSplit
 from .solver import (SOLVERS, ControlSolveError, SolveHistory, SolverStatus,
@@ -166,7 +167,7 @@ class _ApproximateUpdate:
         x, dhat = inputs[self.ix], inputs[self.idhat]
         states = np.concatenate([x, np.asarray(xa, dtype=float)])
         if not np.all(np.isfinite(states)) or \
-                np.abs(states).max(initial=0.0) > 1e50:
+                np.abs(states).max(initial=0.0) > _DIVERGED:
             return None
         if not np.all(np.isfinite(dhat)):
             return ("the networks' output dhat is not finite at a finite "

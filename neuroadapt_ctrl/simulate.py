@@ -452,8 +452,7 @@ def _step(step, solve_ivp_kwargs, T):
     if span / step > MANY_STEPS:
         warnings.warn(
             f"step: {float(step):g} over the span {span:g} is {span / step:.3g} "
-            f"RK4 steps, which can take hours; a step of the loop's fastest "
-            f"time constant is enough (default {DEFAULT_STEP:g})",
+            f"RK4 steps, which can take hours",
             UserWarning, stacklevel=3)
     return step
 
