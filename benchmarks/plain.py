@@ -2,9 +2,9 @@
 writes them in numpy, the speed yardstick of ``run.py``.
 
 Fixed-step RK4 (dt = 0.01); at each right-hand side ``G`` and its inverse
-once (``np.linalg.inv``), the basis ``Phi(X, V)`` built with ``np.kron`` of
-the small factor vectors (the state factors once per right-hand side, the
-control factors at each iteration), the network outputs
+once (``np.linalg.inv``), the basis ``Phi(X, V)`` built as Kronecker
+products of the small factor vectors (the state factors once per
+right-hand side, the control factors at each iteration), the network outputs
 ``dhat_i = W_i . Phi_i`` by ``np.einsum``, the fixed-point iteration
 ``V <- G^-1 (H - dhat(V))`` (eq. 84) to the library's tolerance, and the
 sigma-modified weight update (eq. 44).
@@ -15,9 +15,10 @@ iteration) and ``careful.py`` is hand-specialised to each example (weights
 folded at the state, outer products).  This one is the lean middle, what a
 library has to beat to be worth using.  It solves the same equations with
 the same integrator and tolerance, so its trajectories agree with theirs.
-Most of its time is ``np.kron`` itself: since numpy 1.25 it costs tens of
-microseconds even on 1-D vectors of a few entries (``np.outer`` is ~7x
-cheaper), which is why this script is slower than ``careful.py``.
+Products of factors are ``np.outer(a, b).ravel()``, which is
+``np.kron(a, b)`` of 1-D vectors: since numpy 1.25 ``np.kron`` costs tens
+of microseconds even on vectors of a few entries, and a script written with
+it would flatter every ratio against it.
 """
 
 import numpy as np
@@ -26,6 +27,14 @@ from baseline import nominal_pendulum_control, rk4, trig
 from careful import fixed_point
 from neuroadapt_ctrl.systems import double_pendulum as dp
 from neuroadapt_ctrl.systems import van_der_pol as vdp
+
+
+def kron(a, b):
+    """``np.kron`` of two 1-D vectors, or of each row of a 2-D `a` with
+    `b` (rows stacked), without np.kron's cost."""
+    if a.ndim == 1:
+        return np.outer(a, b).ravel()
+    return (a[:, :, None] * b[None, None, :]).reshape(a.shape[0], -1)
 
 
 def sine(z):
@@ -49,10 +58,10 @@ def van_der_pol(tfinal=vdp.TFINAL, X0=vdp.X0):
         G = np.hstack([g0, C])
         Ginv = np.linalg.inv(G)
         H = fstar - K * (xa - xd) - (x - xa) - f0
-        phi_x = np.kron(trig(x[0]), trig(x[1]))
+        phi_x = kron(trig(x[0]), trig(x[1]))
 
         def basis(V):
-            return np.kron(phi_x, trig(V[1]))
+            return kron(phi_x, trig(V[1]))
 
         V, d = fixed_point(Ginv, G, H,
                            lambda V: np.einsum('ij,j->i', W, basis(V)),
@@ -82,15 +91,15 @@ def double_pendulum(tfinal=dp.TFINAL):
         Ginv = np.linalg.inv(G)
         H = fstar - K * (xa - xd) - (x - xa) - f0
         # channels 1, 2 see (x1, x2); channels 3, 4 see (x3, x4)
-        phi_a = np.kron(trig(x[0]), trig(x[1]))
-        phi_b = np.kron(trig(x[2]), trig(x[3]))
+        phi_a = kron(trig(x[0]), trig(x[1]))
+        phi_b = kron(trig(x[2]), trig(x[3]))
         phi_x = np.array([phi_a, phi_a, phi_b, phi_b])     # (4, 9)
 
         def basis(V):
-            # row i is kron(phi_x[i], phi_v): one kron for all four channels
-            phi_v = np.kron(np.kron(sine(V[0]), sine(V[1])),
-                            np.kron(sine(V[2]), sine(V[3])))
-            return np.kron(phi_x, phi_v)                   # (4, 144)
+            # row i is kron(phi_x[i], phi_v): one product for all four channels
+            phi_v = kron(kron(sine(V[0]), sine(V[1])),
+                         kron(sine(V[2]), sine(V[3])))
+            return kron(phi_x, phi_v)                   # (4, 144)
 
         V, d = fixed_point(Ginv, G, H,
                            lambda V: np.einsum('ij,ij->i', W, basis(V)),

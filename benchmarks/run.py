@@ -6,7 +6,7 @@ fixed-step RK4, dt = 0.01, and the default integrator), (b) the fused loop
 (``loop.sys``) on the Python path and with its right-hand side compiled,
 (c) `nac.simulate` compiled whole and on the Python path, (d) three numpy scripts of the method
 (``careful.py``, hand-specialised, the fastest here and the one the ratios
-are against; ``plain.py``, the lean script with ``np.kron``;
+are against; ``plain.py``, the lean script (Kronecker products by ``np.outer``);
 ``baseline.py``, naive), and python-control's own cost with trivial blocks
 (the ceiling of every ratio through it); checks that they give the same
 trajectories; prints medians and ratios; the first compiled simulation in
