@@ -177,6 +177,12 @@ class _ApproximateUpdate:
                 "U), the nominal loop or another block is not finite there")
 
     def __call__(self, t, xa, inputs, params):
+        self.check(t, xa, inputs, params)
+        return self.rate(t, xa, inputs, params)
+
+    def check(self, t, xa, inputs, params):
+        """The failure policy on the solve's status, and its history: what
+        `rate` leaves out."""
         on_failure = self.on_failure
         x = inputs[self.ix]
         status = inputs[self.istatus]
@@ -187,7 +193,7 @@ class _ApproximateUpdate:
                     self.message(int(status), t, x, inputs, params, xa))
             if on_failure == 'warn':
                 warnings.warn(self.message(int(status), t, x, inputs, params),
-                              RuntimeWarning, stacklevel=2)
+                              RuntimeWarning, stacklevel=3)
             elif on_failure == 'fallback':
                 # once per run: the run is the history's (its first time)
                 run = self.history.meta[2] if self.history.count else -np.inf
@@ -198,10 +204,9 @@ class _ApproximateUpdate:
                         + "; the loop goes on on the safe control, the "
                         "weights held until the solve recovers "
                         "(nac.fallback_report(resp) lists the events)"),
-                        stacklevel=2)
+                        stacklevel=3)
         elif t != self.history.last_t:
             self.history.record(t, x, inputs[self.istatus + 1])
-        return self.rate(t, xa, inputs, params)
 
     def rate(self, t, xa, inputs, params):
         """``Xa'``, without the failure policy."""

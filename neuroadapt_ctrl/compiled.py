@@ -413,33 +413,50 @@ def _register_blocks():
         return form(split.f0, 'drift f0'), control_map_form(split), \
             split.nstates, split.ninputs, split.nslack
 
-    @_rule(_ApproximateUpdate)
-    def _approximate(fun, what):
-        f0, G, n, m, ns = known_parts(fun)
-        history = fun.history
+    def solve_check(update):
+        """The form of the approximate system's `check`: the failure
+        policy (a fault where the Python path raises or warns) and the
+        solve history."""
+        n, m, ns = update.split.nstates, update.split.ninputs, \
+            update.split.nslack
+        history = update.history
         return Form(
-            lambda params: (f0.pack(params), G.pack(params),
-                            *history.arrays(), float(fun.Ka)),
+            lambda params: history.arrays(),
             template=_template('''
             def {name}(t, xa, inputs, data, fault):
-                p0, pG, meta, times, states, residuals, first, Ka = data
-                x = inputs[:{n}]
+                meta, times, states, residuals, first = data
                 status = inputs[{status}]
                 if status != {converged}:
                     if status == {nonfinite} or {stops}:
                         fault[0] = 1.0      # the Python path raises or warns
                 elif t != meta[1]:
                     kernels.record_solve(meta, times, states, residuals,
-                                         first, t, x, inputs[{status} + 1])
+                                         first, t, inputs[:{n}],
+                                         inputs[{status} + 1])
+            ''', n=n, status=2 * n + m + ns,
+                converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
+                stops=update.on_failure in ('raise', 'warn')), faults=True)
+
+    @_rule(_ApproximateUpdate)
+    def _approximate(fun, what):
+        f0, G, n, m, ns = known_parts(fun)
+        check = solve_check(fun)
+        return Form(
+            lambda params: (f0.pack(params), G.pack(params),
+                            check.pack(params), float(fun.Ka)),
+            template=_template('''
+            def {name}(t, xa, inputs, data, fault):
+                p0, pG, history, Ka = data
+                {check}(t, xa, inputs, history, fault)
+                x = inputs[:{n}]
                 return kernels.approximate_rate(
                     {drift}(t, x, p0), {control_map}(t, x, pG)[:, :{applied}],
                     inputs[{n}:{n} + {applied}], inputs[{dhat}:{status}], x,
                     xa, Ka)
             ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
-                applied=fun.applied,
-                converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
-                stops=fun.on_failure in ('raise', 'warn')),
-            calls={'drift': f0, 'control_map': G}, faults=True)
+                applied=fun.applied),
+            calls={'drift': f0, 'control_map': G, 'check': check},
+            faults=True)
 
     @_rule(_WeightUpdate)
     def _weight_update(fun, what):
@@ -531,17 +548,17 @@ def _register_blocks():
 
     @_rule(PredictedStep)
     def _predicted_step(fun, what):
-        update, flow = form(fun.update, what), form(fun.flow, what)
+        check, flow = solve_check(fun.update), form(fun.flow, what)
         return Form(
-            lambda params: (update.pack(params), flow.pack(params)),
+            lambda params: (check.pack(params), flow.pack(params)),
             template=_template('''
             def {name}(t, xa, inputs, data, fault):
-                {update}(t, xa, inputs, data[0], fault)
+                {check}(t, xa, inputs, data[0], fault)
                 x = inputs[:{n}]
                 return kernels.predicted_state({flow}(t, x, inputs, data[1]),
                                                x, xa, {decay})
             ''', n=fun.update.split.nstates, decay=fun.decay),
-            calls={'update': update, 'flow': flow}, faults=True)
+            calls={'check': check, 'flow': flow}, faults=True)
 
     @_rule(EulerStep)
     def _euler_step(fun, what):

@@ -120,8 +120,8 @@ class PredictedStep:
     sample of its change, which the networks learn as an uncertainty that
     is not there: on the paper's pendulum at 20 Hz their weights grew until
     the loop diverged.  The correction keeps Euler's ``Ka h``, the step the
-    controller's ``Ka (X - Xa)`` assumes.  The approximate system's own
-    update runs first, for its failure policy and its solve history.
+    controller's ``Ka (X - Xa)`` assumes.  The approximate system's check
+    runs first, for its failure policy and its solve history.
     """
 
     def __init__(self, update, dt, substeps):
@@ -131,7 +131,7 @@ class PredictedStep:
 
     def __call__(self, t, xa, inputs, params):
         inputs = np.asarray(inputs, dtype=float)
-        self.update(t, xa, inputs, params)
+        self.update.check(t, xa, inputs, params)
         x = inputs[self.update.ix]
         return _kernels.plain.predicted_state(
             self.flow(t, x, inputs, params), x, np.asarray(xa, dtype=float),

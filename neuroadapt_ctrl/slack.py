@@ -222,8 +222,10 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
         The ``n - m`` slack poles, negative real parts (complex ones in
         conjugate pairs).  Default `default_poles`: ``-r``, ``-1.25 r``,
         ``-1.5 r``, ... with ``r`` the model's own rate at `x0`, the
-        spectral radius of its linearisation ``A`` (1 where ``A`` has no
-        nonzero eigenvalue): the same design in seconds as in hours.
+        spectral radius of its linearisation ``A`` or of ``N^T A N`` (the
+        directions no control acts on), whichever is larger (1 where
+        neither has a nonzero eigenvalue): the same design in seconds as
+        in hours.
     region : (array_like, array_like), optional
         Lower and upper state bounds of the operating region; the design is
         scored over a grid of it (`score_slack`).
@@ -306,11 +308,11 @@ def design_slack(model, x0=0.0, u0=0.0, poles=None, region=None, g0=None,
             free = scipy.linalg.orth(free / D[:, None])
     if free is None:
         if poles is None:
-            poles = default_poles(A, ns)
+            poles = default_poles(A, ns, A11)
         F = _place(A11, A12, _poles_argument(poles, ns), x0)
     else:
         if poles is None:
-            poles = default_poles(A, ns - free.shape[1])
+            poles = default_poles(A, ns - free.shape[1], A11)
         poles = _poles_argument(poles, ns - free.shape[1])
         F = _place_keeping(A11, A12, N.T @ free, Bo.T @ free, poles, x0)
     C0 = N + Bo @ F
@@ -332,14 +334,18 @@ def model_rate(A, slowest=False):
     return float(sizes.min() if slowest else sizes.max())
 
 
-def default_poles(A, count):
+def default_poles(A, count, unactuated=None):
     """The default slack poles: ``-r (1, 1.25, 1.5, ...)``.
 
     ``r = model_rate(A)``, the spectral radius of ``A``: the model's own
     time scale, whatever its unit of time (a converter's LC resonance, a
     heater's hour), and fast enough to outrun the open-loop instability.
-    Distinct, 25 % apart: pole placement with several inputs handles a
-    repeated pole poorly, and with one input not at all.
+    With `unactuated`, ``r`` is at least its spectral radius too: the
+    directions no control acts on can move faster than ``A``'s modes (a
+    PVTOL aircraft at hover: ``A``'s only nonzero eigenvalue is its drag,
+    0.0125 1/s, while the direction mixing its sway and roll rates tips
+    over at 0.69 1/s).  Distinct, 25 % apart: pole placement with several
+    inputs handles a repeated pole poorly, and with one input not at all.
 
     Parameters
     ----------
@@ -347,6 +353,8 @@ def default_poles(A, count):
         The linearised known model, ``df/dX``.
     count : int
         Number of slack poles, ``n - m``.
+    unactuated : ndarray, shape (n - m, n - m), optional
+        ``N^T A N``, ``A`` on the directions ``N`` no control acts on.
 
     Returns
     -------
@@ -360,7 +368,10 @@ def default_poles(A, count):
     >>> nac.default_poles(A, count=3)
     array([-2. , -2.5, -3. ])
     """
-    return -model_rate(A) * (1.0 + 0.25 * np.arange(count))
+    rate = model_rate(A)
+    if unactuated is not None and np.size(unactuated):
+        rate = max(rate, float(np.abs(np.linalg.eigvals(unactuated)).max()))
+    return -rate * (1.0 + 0.25 * np.arange(count))
 
 
 def score_slack(model, C=None, x0=0.0, u0=0.0, region=None, g0=None,

@@ -423,3 +423,33 @@ def test_the_default_slack_poles_are_in_the_models_own_time_scale():
     slow = nac.design_slack(model(1.0), poles=[-1.0], **trim)
     assert not slow.ok and "is slow (time constant 1, against the model's " \
         "own 0.00021" in slow.problems[0]
+
+
+def test_the_default_slack_poles_outrun_the_unactuated_directions():
+    # python-control's PVTOL at hover (m, J, r, g, c = 4, 0.0475, 0.25, 9.8,
+    # 0.05): A's only nonzero eigenvalue is its drag, c/m = 0.0125 1/s, but
+    # the direction no thrust reaches, sway rate against roll rate, tips
+    # over under gravity at 0.69 1/s.  Poles at A's own rate could not be
+    # placed there; the default is the faster of the two rates
+    m, J, r, g, c = 4.0, 0.0475, 0.25, 9.8, 0.05
+
+    def pvtol(t, x, u, p):
+        return np.array([x[3], x[4], x[5],
+                         (u[0] * np.cos(x[2]) - u[1] * np.sin(x[2])
+                          - c * x[3]) / m,
+                         (u[0] * np.sin(x[2]) + u[1] * np.cos(x[2]) - m * g
+                          - c * x[4]) / m,
+                         r * u[0] / J])
+    model = ct.nlsys(pvtol, None, states=6, inputs=2, outputs=6,
+                     name='nominal_model')
+    design = nac.design_slack(model, x0=np.zeros(6), u0=[0.0, m * g])
+    A = model.linearize(np.zeros(6), [0.0, m * g]).A
+    B = model.linearize(np.zeros(6), [0.0, m * g]).B
+    N = scipy.linalg.null_space(B.T)
+    tipping = np.abs(np.linalg.eigvals(N.T @ A @ N)).max()
+    assert tipping == pytest.approx(0.688, abs=1e-3)
+    assert np.abs(np.linalg.eigvals(A)).max() == pytest.approx(c / m)
+    poles = np.sort(design.slack_poles[0].real)[::-1]
+    np.testing.assert_allclose(poles, -tipping * np.array(
+        [1.0, 1.25, 1.5, 1.75]), rtol=1e-6)
+    assert design.ok
