@@ -189,9 +189,11 @@ STIFF_SPAN = 1e4
 #: The nominal run is seen at this many points at least (and at timepts)
 DENSE_RUN = 2001
 
-#: The nominal run's relative tolerance (its absolute one, a thousandth of
-#: that times the size of x0 and U)
+#: The nominal run's relative tolerance (its absolute one, per state, a
+#: thousandth of that times the state's size along a coarse run at
+#: `SIZING_RTOL`)
 RUN_RTOL = 1e-6
+SIZING_RTOL = 1e-3
 
 
 def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
@@ -200,6 +202,7 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
     `timepts` with loop inputs `U`, states kept: python-control's RK45,
     or LSODA where the loop's fastest rate at the start times the span is
     beyond `STIFF_SPAN`."""
+    from .fused import fuse
     from .loop import nominal_loop
     loop = nominal_loop(nominal_model, nominal_controller)
     n = nominal_model.nstates
@@ -220,19 +223,37 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
             method = 'LSODA'
     except Exception:   # noqa: BLE001 - no linearisation: the default method
         pass
-    # tolerances in the signals' own size: solve_ivp's absolute 1e-6 would
-    # be a thousand times a state in nanometres
-    size = max(np.abs(x0).max(initial=0.0), np.abs(U).max(initial=0.0))
     # the region is the box of the run: seen at DENSE_RUN points at least,
     # not only at the times given (two would miss every transient)
     dense = np.union1d(timepts, np.linspace(timepts[0], timepts[-1],
                                             DENSE_RUN))
-    try:
+    # fused: each block evaluated once per right-hand side, the same run
+    fused = fuse(loop, compiled=False)
+
+    def run(rtol, atol):
         resp = ct.input_output_response(
-            loop, timepts, U, X0, params=p, return_x=True, t_eval=dense,
+            fused, timepts, U, X0, params=p, return_x=True, t_eval=dense,
             solve_ivp_method=method,
-            solve_ivp_kwargs=dict(rtol=RUN_RTOL,
-                                  atol=RUN_RTOL * 1e-3 * (size or 1.0)))
+            solve_ivp_kwargs=dict(rtol=rtol, atol=atol))
+        if not np.all(np.isfinite(np.atleast_2d(resp.outputs))):
+            raise ct.ControlArgument(
+                "nominal_controller: the nominal loop (the controller on the "
+                "nominal model) does not stay finite from x0; it must "
+                "stabilise the nominal model before it can be augmented")
+        return resp
+
+    # absolute tolerances in each state's own size, from a coarse run: one
+    # from the size of x0 and U would ask a pressure in pascals beside a
+    # position in metres for 5e-11 Pa (a hydraulic servo's run took 416
+    # thousand LSODA steps for it; 60 thousand in its own size, the coarse
+    # run's included)
+    size = max(np.abs(x0).max(initial=0.0), np.abs(U).max(initial=0.0)) \
+        or 1.0
+    try:
+        coarse = run(SIZING_RTOL, SIZING_RTOL * 1e-3 * size)
+        sizes = np.abs(np.atleast_2d(coarse.states)).max(axis=1, initial=0.0)
+        resp = run(RUN_RTOL, RUN_RTOL * 1e-3 * np.where(
+            sizes > 0.0, sizes, size))
     except RuntimeError as error:   # solve_ivp's, or a NaN's "algebraic loop"
         raise ct.ControlArgument(
             f"nominal_controller: the nominal loop (the controller on the "
@@ -240,9 +261,4 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
             f"({str(error)[:120]}): it diverges, or the model or the "
             f"controller gives no finite value along it; it must stabilise "
             f"the nominal model before it can be augmented") from None
-    if not np.all(np.isfinite(np.atleast_2d(resp.outputs))):
-        raise ct.ControlArgument(
-            "nominal_controller: the nominal loop (the controller on the "
-            "nominal model) does not stay finite from x0; it must stabilise "
-            "the nominal model before it can be augmented")
     return loop, resp

@@ -995,6 +995,45 @@ def test_a_servo_in_pascals_keeps_its_following_integral():
                          loop.design.K) >= 0.5
 
 
+def test_the_nominal_run_costs_the_same_in_pascals_as_in_megapascals():
+    # a valve-controlled cylinder (m, m/s and a pressure) and its LQR in
+    # Bryson's weights, the same loop in either unit of pressure: the
+    # nominal run's tolerances are each state's own size, so it takes the
+    # same steps (91 thousand evaluations in either, the coarse sizing run's
+    # included).  From the size of x0 and U alone (5 cm) they had asked
+    # 5e-11 Pa of the pressure: 91 thousand in pascals against 80 thousand
+    # in megapascals, and over a 4 s run of filtered steps 1.4 million
+    from neuroadapt_ctrl.region import nominal_run
+    calls = [0]
+
+    def servo(unit):
+        def f(t, x, u, p):
+            calls[0] += 1
+            pressure = unit * x[2]
+            flow = 0.62 * 0.025 * u[0] * math.sqrt(max(
+                (7e6 - math.tanh(u[0] / 1e-6) * pressure) / 850.0, 0.0))
+            return [x[1], (6.5e-4 * pressure - 800.0 * x[1]) / 30.0,
+                    4 * 7e8 / 4.6e-4 * (flow - 6.5e-4 * x[1]
+                                        - 2.5e-13 * pressure) / unit]
+        return ct.nlsys(f, None, states=3, inputs=1, outputs=3,
+                        name='nominal_model')
+    T = np.linspace(0, 0.5, 501)
+    U = [np.where(T > 0.1, 0.05, 0.0), 0 * T, 0 * T, 0 * T]
+    counts, peaks = [], []
+    for unit in (1.0, 1e6):
+        model = servo(unit)
+        gain, _, _ = ct.lqr(model.linearize([0, 0, 0], [0]), np.diag(
+            [1e6, 1e2, (unit / 1e6) ** 2]), 1e6)
+        ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+        calls[0] = 0
+        _, resp = nominal_run(model, ctrl, [0.0, 0.0, 0.0], T, U)
+        counts.append(calls[0])
+        peaks.append(np.abs(resp.states).max(axis=1) * [1.0, 1.0, unit])
+    assert counts[0] == pytest.approx(counts[1], rel=0.05)
+    np.testing.assert_allclose(peaks[0], peaks[1], rtol=1e-5)
+    assert peaks[0][2] > 1e6       # pascals: the pressure moved by MPa
+
+
 @pytest.mark.slow
 def test_a_servo_in_pascals_holds_its_position_under_a_load():
     plant, nominal, ctrl, T, U = hydraulic_servo()
