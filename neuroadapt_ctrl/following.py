@@ -281,6 +281,47 @@ class FollowingReport:
         return "\n".join(lines)
 
 
+#: Over the final window, an error whose second half peaks above this
+#: many times its first half's grows (a steady ripple's halves differ by
+#: a few per cent)
+GROWS = 1.25
+
+
+def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
+    """Why ``x[i]`` stays off the model where another state's row has an
+    uncertainty no control reaches that ``x[i]`` drives: the loop holds
+    ``x[i]`` off by what cancels it, so that the other follows ("" where
+    no followed row is so served)."""
+    def f(z):
+        if split.f is not None:
+            return np.asarray(split.f(t, z, u, params), dtype=float)
+        return np.asarray(split.f0(t, z, params), dtype=float) + \
+            np.asarray(split.g0(t, z, params), dtype=float) @ u
+
+    step = 1e-6 * scale[i]
+    e = np.zeros(x.size)
+    e[i] = step
+    try:
+        column = (f(x + e) - f(x - e)) / (2 * step)
+    except Exception:   # noqa: BLE001 - a model that cannot be probed here
+        return ""
+    off = np.sqrt(np.mean(error ** 2))
+    for k in np.flatnonzero(followed):
+        rms = np.sqrt(np.mean(unmatched[k] ** 2))
+        if k == i or not rms > 0 or not np.isfinite(column[k]):
+            continue
+        if 0.1 <= abs(column[k]) * off / rms <= 10:
+            return (f"; x[{i}] drives x[{k}]'s rate (df/dx = "
+                    f"{column[k]:.3g}), whose uncertainty lies outside "
+                    f"range(g0) (rms {rms:.3g} over the final window): the "
+                    f"loop holds x[{i}] off the model by about that over "
+                    f"df/dx ({rms / abs(column[k]):.3g}), so that x[{k}] "
+                    f"follows.  A state that serves others need not follow: "
+                    f"leave x[{i}] out of follow (augment's or this "
+                    f"report's)")
+    return ""
+
+
 def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                      warn=True, follow=None):
     """Check that each channel of the plant follows the nominal model.
@@ -407,13 +448,14 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 tail[:half].max() > 0 else 1.0
             if limits:
                 trend = limits
-            elif change > 1.05:
+            elif change > GROWS:
                 trend = ("; it grows over the final window (by "
                          f"{change:.3g} times from its first half to its "
                          "second)")
             elif change >= 0.5:
-                trend = ("; it has settled (it fell by less than half over "
-                         "the final window): the loop holds it there, it is "
+                trend = ("; it has settled (over the final window it fell "
+                         f"by less than half and grew by less than "
+                         f"{GROWS - 1:.0%}): the loop holds it there, it is "
                          "not slow learning" + (
                              "; with slack controls whose matrix has a part "
                              "in range(g0), the controls trade this channel "
@@ -422,13 +464,18 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             else:
                 trend = (": it is still decaying, the networks have not "
                          "learned the uncertainty there yet")
+            served = "" if limits else _served(
+                split, resp.time[-1], x[:, -1], signals(resp, 'u')[:, -1],
+                params, i, error[i, start:], unmatched[:, start:],
+                judged & followed, scale)
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
                 f"controls reach" + trend
                 + ("" if networks.bases[i] is not None else
                    "; this channel has no network, so nothing is learnt "
-                   "there") + ("" if limits else
-                               "; no remedy is known to this report"))
+                   "there") + (served or ("" if limits else
+                                          "; no remedy is known to this "
+                                          "report")))
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}" + (
                  ", within the tolerance all the same"

@@ -716,6 +716,10 @@ ADVICE = {
         'test_sweep_an_executor_class_an_instance_works',
     ('tuning.py', "give the factors K="):
         'test_tune_given_a_gain_its_factors_search_it',
+    ('following.py', "out of follow (augment's or this"):
+        'test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves',
+    ('simulate.py', "leave evaluation_times='T'"):
+        'test_a_sampled_loop_is_simulated_on_its_own_grid',
     ('studies.py', "pass keep=[...] to sweep"):
         'test_plot_envelope_of_a_history_not_kept_keep_works',
 }
@@ -725,7 +729,7 @@ ADVICE = {
 VERBS = ("try|use|pass|give|raise|choose|change|scale|let|add|call|build|"
          "split|place|mark|make|define|simulate|bound|check|set|create|"
          "increase|reduce|shorten|widen|narrow|remove|drop|install|supply|"
-         "provide|select|pick|replace|wrap|convert|run")
+         "provide|select|pick|replace|wrap|convert|run|leave")
 ADVICE_PATTERN = re.compile(
     r"(?:^|[;:,(]\s*|\.\s+|\bor\s+|\botherwise\s+|\bthen\s+)(?:" + VERBS
     + r")\s+(?!\{\}\()[\w'\"({]|\(\s*nac\.\w+\(|:\s*solver=|\bplaces? them\b", re.I)

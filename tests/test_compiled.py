@@ -528,6 +528,10 @@ def test_a_sampled_loop_is_simulated_on_its_own_grid():
     with pytest.raises(ct.ControlArgument, match="evaluation_times"):
         nac.simulate(ex.loop.sys, 0.02 * np.arange(11), 0, ex.adaptive.X0,
                      evaluation_times=[0.0, 0.1])
+    # as the message says: evaluation_times='T', the samples
+    resp = nac.simulate(ex.loop.sys, 0.02 * np.arange(11), 0, ex.adaptive.X0,
+                        evaluation_times='T')
+    np.testing.assert_array_equal(resp.time, 0.02 * np.arange(11))
 
 
 @pytest.mark.skipif(not _kernels.available(), reason="needs numba")

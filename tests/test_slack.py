@@ -453,3 +453,51 @@ def test_the_default_slack_poles_outrun_the_unactuated_directions():
     np.testing.assert_allclose(poles, -tipping * np.array(
         [1.0, 1.25, 1.5, 1.75]), rtol=1e-6)
     assert design.ok
+
+
+def test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves():
+    # a mass on a force actuator (m, m/s, N); the plant heavier and with
+    # twice the damping, which enters the velocity row, outside range(g0).
+    # Following every state (an LQR, no integrator), the loop holds the
+    # force off the model by what makes the velocity follow; the report
+    # says so, and leaving the force out of follow, as it says, leaves a
+    # clean report over the same run
+    def cart(m, c, tau):
+        def f(t, x, u, p):
+            return np.array([x[1], (x[2] - c * x[1]) / m, (u[0] - x[2]) / tau])
+        return f
+    names = lambda s: [f"{s}[{i}]" for i in range(3)]     # noqa: E731
+    plant = ct.nlsys(cart(3.0, 8.0, 0.05), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    model = ct.nlsys(cart(2.0, 4.0, 0.05), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    gain, _, _ = ct.lqr(model.linearize([0, 0, 0], [0]),
+                        np.diag([1e2, 1.0, 1e-2]), 1e-2)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    T = np.linspace(0, 10, 2001)
+    a, w = 0.1, 2.0
+    r, rd = a * np.sin(w * T), a * w * np.cos(w * T)
+    rdd, rddd = -w ** 2 * r, -w ** 2 * rd
+    force = 2.0 * rdd + 4.0 * rd
+    U = [r, rd, force, force + 0.05 * (2.0 * rddd + 4.0 * rdd)]
+    loop = nac.augment(plant, model, ctrl, [0, 0, 0], T, U)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state([0, 0, 0]),
+                            step=loop.design.step)
+        case = loop.nominal_case([0, 0, 0])
+        alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    report = nac.following_report(resp, loop, warn=False)
+    assert list(report.followed) == [True, True, False]
+    (text,) = report.problems
+    assert "x[2] drives x[1]'s rate (df/dx = 0.5)" in text
+    assert "leave x[2] out of follow" in text
+    assert "it has settled" in text and "no remedy" not in text
+    # as it says: the same run, judged on the states it serves
+    assert nac.following_report(resp, loop, warn=False, follow=[0, 1]).ok
+    late = T > 7
+    xn = nac.signals(resp, 'xn')
+    ours, theirs = (np.abs(nac.signals(run, 'x') - xn)[:2, late].max(axis=1)
+                    for run in (resp, alone))
+    assert np.all(ours < theirs / 10)
