@@ -549,15 +549,18 @@ def _register_blocks():
     @_rule(PredictedStep)
     def _predicted_step(fun, what):
         check, flow = solve_check(fun.update), form(fun.flow, what)
+        # the decay (Ka) in data, not in the text: another gain compiles
+        # nothing again
         return Form(
-            lambda params: (check.pack(params), flow.pack(params)),
+            lambda params: (check.pack(params), flow.pack(params),
+                            float(fun.decay)),
             template=_template('''
             def {name}(t, xa, inputs, data, fault):
                 {check}(t, xa, inputs, data[0], fault)
                 x = inputs[:{n}]
                 return kernels.predicted_state({flow}(t, x, inputs, data[1]),
-                                               x, xa, {decay})
-            ''', n=fun.update.split.nstates, decay=fun.decay),
+                                               x, xa, data[2])
+            ''', n=fun.update.split.nstates),
             calls={'check': check, 'flow': flow}, faults=True)
 
     @_rule(EulerStep)

@@ -553,6 +553,12 @@ def test_another_region_or_gain_compiles_nothing_again():
     assert_same(nac.simulate(other.sys, T, 0, X0, compiled=True, step=0.01,
                              return_states=True),
                 block_diagram(other.diagram, T, X0))
+    # so in a sampled loop, whose approximate system's step reads Ka
+    first, other = (nac.augment(*args, [1.0, 1.0], T, dt=0.05, **gain)
+                    for gain in ({}, {'K': 2.0}))
+    assert first.design.Ka != other.design.Ka
+    assert compiled.compiled_loop(first.sys).source == \
+        compiled.compiled_loop(other.sys).source
 
 
 def _state_feedback_law(t, x, u, p):
