@@ -429,6 +429,20 @@ def state_jacobian(sys, x, u, params, scale):
     return A
 
 
+def _fastest_growth(model, g0, region, u0, params):
+    """The nominal model's fastest instability at the region's centre: the
+    largest real part of the eigenvalues of its Jacobian, or of the
+    directions no control acts on (``N^T A N``) where that is larger."""
+    A = state_jacobian(model, region.x_centre, u0, params, region.x_scale)
+    growth = float(np.max(np.linalg.eigvals(A).real))
+    B = np.asarray(g0(0.0, region.x_centre, params), dtype=float)
+    N = scipy.linalg.null_space(B.T)
+    if N.size:
+        growth = max(growth, float(np.max(np.linalg.eigvals(
+            N.T @ A @ N).real)))
+    return growth
+
+
 def _rates(loop, resp, n, follow, scale, params, count=5):
     """`_Rates` of the nominal `loop` at `count` times of its run `resp`,
     where its state and inputs are consistent (at a state of the region
@@ -966,6 +980,24 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"bound: nac.learning_rate_bounds; a gamma beyond it warns); "
             f"simulate it on multiples of dt (nac.simulate, compiled, or "
             f"ct.input_output_response)")
+        growth = _fastest_growth(nominal_model, g0, region, u0, p)
+        delayed = options.get('delay') == 1
+        bound = following_rate_bound(options['dt'], delayed)
+        if growth > bound:
+            # the slack directions must outrun the instability: the paper's
+            # pendulum (11.9 1/s) sampled at 0.05 s with a delay diverged,
+            # a jacketed reactor (3.96 1/min) at 0.1 min too
+            text = (f"sampled: the nominal model grows at {growth:.3g} per "
+                    f"unit of time at the region's centre (its fastest "
+                    f"instability), beyond {bound:.3g}, the fastest rate a "
+                    f"loop sampled at dt = {options['dt']:.3g}"
+                    + (" with a sample of delay" if delayed else "")
+                    + " follows without ringing (" + (
+                        "1 / (4 dt)" if delayed else "1 / dt")
+                    + "): the sampled loop rings or diverges where the plant "
+                    "leaves the model; the sample is too slow for this model")
+            lines.append(text)
+            warnings.warn(text, UserWarning, stacklevel=2)
     if fastest_mode and 1.0 / fastest_mode < step:
         step = 1.0 / fastest_mode
         lines.append(f"step: RK4 steps of at most {step:.3g} (one time "

@@ -1156,6 +1156,71 @@ def motor_arm(dt=0.002):
     return plant, nominal, ctrl, T, [qd, 0 * T, current, current]
 
 
+def jacketed_reactor():
+    """An exothermic CSTR (Seborg's: mol/L, K, minutes; the coolant's inlet
+    temperature the control, through a 2 min jacket lag), open-loop unstable
+    at 2.83 1/min at 350 K; the plant's catalyst 5 % more active, its jacket
+    5 % fouled; an LQR about 350 K.  Returns plant, model, controller and
+    the trim (x0, u0)."""
+    def cstr(k0, UA, dH):
+        def f(t, x, u, p):
+            r = k0 * math.exp(-8750.0 / x[1]) * x[0]
+            return np.array([1.0 - x[0] - r,
+                             350.0 - x[1] - dH / 239.0 * r
+                             + UA / 23900.0 * (x[2] - x[1]),
+                             (u[0] - x[2]) / 2.0])
+        return f
+    names = lambda s: [f"{s}[{i}]" for i in range(3)]     # noqa: E731
+    model = ct.nlsys(cstr(7.2e10, 5e4, -5e4), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(cstr(7.56e10, 4.75e4, -5.1e4), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    k = 7.2e10 * math.exp(-8750.0 / 350.0)
+    x0 = np.array([1 / (1 + k), 350.0, 0.0])
+    x0[2] = 350.0 - 5e4 / 239.0 * k * x0[0] / (5e4 / 23900.0)
+    gain, _, _ = ct.lqr(model.linearize(x0, [x0[2]]),
+                        np.diag([1e3, 1.0, 10.0]), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    return plant, model, ctrl, x0, x0[2]
+
+
+def test_a_sample_too_slow_for_the_models_instability_is_named():
+    # sampled with a delay, the loop follows rates up to 1 / (4 dt): at
+    # 0.1 min (2.5 1/min) the reactor's instability outruns it, the design
+    # says so and the loop diverges; at 0.05 min (5 1/min) it is quiet and
+    # holds the reactor within 6 K of 350 K, where the LQR alone lets the
+    # plant ignite (80 K off)
+    plant, model, ctrl, x0, u0 = jacketed_reactor()
+    runs = {}
+    for dt in (0.1, 0.05):
+        t = dt * np.arange(int(round(30 / dt)) + 1)
+        U = [np.full(t.size, v) for v in (*x0, u0)]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            loop = nac.augment(plant, model, ctrl, x0, t, U, dt=dt, delay=1)
+        named = [str(w.message) for w in caught
+                 if "the sample is too slow" in str(w.message)]
+        runs[dt] = named, loop, t, U
+    named, loop, t, U = runs[0.1]
+    assert len(named) == 1 and "grows at 2.83" in named[0] and \
+        "beyond 2.5" in named[0]
+    with pytest.raises(nac.ControlSolveError, match="diverged"), \
+            warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        nac.simulate(loop.sys, t, U, loop.initial_state(x0), compiled=False)
+    named, loop, t, U = runs[0.05]
+    assert not named
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)
+        resp = nac.simulate(loop.sys, t, U, loop.initial_state(x0),
+                            compiled=False)
+        case = loop.nominal_case(x0)
+        alone = nac.simulate(case.sys, t, U, case.X0, compiled=False)
+    assert np.abs(nac.signals(resp, 'x')[1] - 350.0).max() < 6.0
+    assert np.abs(nac.signals(alone, 'x')[1] - 350.0).max() > 50.0
+
+
 def test_a_sampled_design_holds_k_to_the_sample_and_keeps_its_integral():
     # at 500 Hz with a sample of delay the nominal loop's fastest rate, the
     # armature's 923 1/s, is K dt = 1.85: the held control overshot and the
