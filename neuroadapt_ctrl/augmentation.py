@@ -570,14 +570,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       that clips at ``U = 0`` is differentiable.
     - Networks: channel ``i`` gets one unless it is a kinematic row
       ``x_i' = c x_j`` over the region, not reached by ``g0`` (above
-      `REACH` of the largest row, in the region's units).  Its factors are
-      ``[1, sin, cos]`` (``[1, sin]``
-      beyond `TRIG_STATES` states) of every state normalised by the region;
-      control factors only when the model is not affine in the control in
-      that channel (its remainder beyond `AFFINE` of ``g0 U``).
+      `REACH` = 1e-6 of the largest row, in the region's units).  Its
+      factors are ``[1, sin, cos]`` (``[1, sin]`` beyond `TRIG_STATES` = 4
+      states) of every state normalised by the region; control factors
+      only when the model is not affine in the control in that channel
+      (its remainder beyond `AFFINE` = 1e-3 of ``g0 U``).
     - ``K``: the nominal closed loop's fastest pole rate among the modes
       that move the followed states (their eigenvector's share there, in
-      the region's units, at least `PARTICIPATION` of its largest), the
+      the region's units, at least `PARTICIPATION` = 1e-3 of its largest), the
       median of it at five times of the loop's run (1 when it has no
       linearisation): the plant is pulled onto the model as fast as the
       model's followed states move (a slower pull lets the plant lag it),
@@ -626,7 +626,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       exactly (networks on their rows only) and the others go where the
       plant's physics puts them.  Otherwise, where the directions no control acts on
       settle by themselves (the model's poles along ``null(g0^T)`` at the
-      centre faster than `SLOW_OWN` ``K``), ``C`` spans ``null(g0^T)``: no
+      centre faster than `SLOW_OWN` ``K``, 0.1 ``K``), ``C`` spans ``null(g0^T)``: no
       coupling, the channels the control reaches follow and the others go
       where the plant's physics puts them.  Otherwise (a chain of
       integrators, an unstable mode) `design_slack` at the centre, its
@@ -935,7 +935,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 lines.append(
                     f"slack: {n - m} slack pole(s) placed at "
                     f"{np.array2string(slack_poles.real, precision=3)} "
-                    f"(the directions no control acts on do not settle by "
+                    f"(the directions no control acts on do not settle "
+                    f"faster than {SLOW_OWN:g} K = {SLOW_OWN * K:.3g} by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")
                 off = [] if not settles else [
