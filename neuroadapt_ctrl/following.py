@@ -281,6 +281,11 @@ class FollowingReport:
         return "\n".join(lines)
 
 
+#: A state not asked to follow that the plant takes farther from the
+#: region's centre than this many half-ranges and the centre's own size
+#: has left the region the loop was designed for
+STRAY = 3.0
+
 #: Over the final window, an error whose second half peaks above this
 #: many times its first half's grows (a steady ripple's halves differ by
 #: a few per cent)
@@ -476,12 +481,34 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                    "there") + (served or ("" if limits else
                                           "; no remedy is known to this "
                                           "report")))
+    # a state not asked to follow may go where the plant's physics puts it,
+    # but not far outside the region the loop was designed for: there the
+    # plant works on another equilibrium (a boost converter's high-current
+    # branch) and the design, taken in the region, does not hold
+    region = getattr(getattr(loop, 'design', None), 'region', None)
+    strayed = []
+    if region is not None:
+        centre, size = region.x_centre[:, None], region.x_scale[:, None]
+        reach = np.abs(x[:, start:] - centre) - (STRAY * size
+                                                 + np.abs(centre))
+        for i in np.flatnonzero(~judged & (reach.max(axis=1) > 0)):
+            far = x[i, start + int(np.argmax(reach[i]))]
+            strayed.append(i)
+            problems.append(
+                f"x[{i}] is not asked to follow, but the plant's reaches "
+                f"{far:.4g} over the final {window:.0%}, far outside the "
+                f"operating region the loop was designed for "
+                f"({region.x_centre[i]:.4g} +- {region.x_scale[i]:.3g}; "
+                f"farther than {STRAY:g} half-ranges and the centre's own "
+                f"size): the plant works where the design does not hold (on "
+                f"another equilibrium, or drifting); no remedy is known to "
+                f"this report")
     notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}" + (
                  ", within the tolerance all the same"
                  if followed[i] else
                  ", beyond the tolerance (not judged)")
-             for i in np.flatnonzero(~judged)]
+             for i in np.flatnonzero(~judged) if i not in strayed]
     # the loop's xn is not the nominal run where the loop moves it
     names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]
     if 'plant_integral' in names:
@@ -509,11 +536,15 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         slack_max, poles, tuple(problems), tuple(notes), judged)
     if warn and problems:       # one line: the report holds the causes
         names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)]
-        warnings.warn(
-            f"{', '.join(names)} {'does' if len(names) == 1 else 'do'} not "
-            f"follow the nominal model (within {rtol:g} of the range over "
-            f"the final {window:.0%}); the report's .problems give the "
-            f"causes", FollowingWarning, stacklevel=2)
+        what = [f"{', '.join(names)} {'does' if len(names) == 1 else 'do'} "
+                f"not follow the nominal model (within {rtol:g} of the range "
+                f"over the final {window:.0%})"] if names else []
+        if strayed:
+            what.append(f"{', '.join(f'x[{i}]' for i in strayed)}, not "
+                        f"asked to follow, leave{'s' if len(strayed) == 1 else ''}"
+                        f" the operating region far behind")
+        warnings.warn(f"{'; '.join(what)}; the report's .problems give the "
+                      f"causes", FollowingWarning, stacklevel=2)
     return report
 
 

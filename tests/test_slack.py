@@ -501,3 +501,41 @@ def test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves():
     ours, theirs = (np.abs(nac.signals(run, 'x') - xn)[:2, late].max(axis=1)
                     for run in (resp, alone))
     assert np.all(ours < theirs / 10)
+
+
+def test_a_state_not_followed_that_leaves_the_region_far_behind_is_named():
+    # x[1]' = x[1] - x[1]^3 + b + x[0] / 2 has two wells; the plant's bias
+    # (-1.5 against the model's 0.3) leaves it only the lower one.  The
+    # followed x[0] follows exactly, while x[1], left to the plant, ends at
+    # -1.38 against the model's 1.21: a silent wrong answer, now a problem
+    def bistable(bias):
+        def f(t, x, u, p):
+            return np.array([u[0] - x[0], x[1] - x[1] ** 3 + bias + x[0] / 2])
+        return f
+    names = lambda s: [f"{s}[{i}]" for i in range(2)]     # noqa: E731
+    model = ct.nlsys(bistable(0.3), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(bistable(-1.5), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    x0 = np.array([0.5, max(np.roots([-1.0, 0.0, 1.0, 0.55]).real)])
+    C = np.array([[1.0, 0.0]])
+    gain, _, _ = ct.lqr(model.linearize(x0, [0.5]), np.eye(3), 1.0,
+                        integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
+    T = np.linspace(0, 20, 2001)
+    U = [np.full(T.size, 0.5), np.full(T.size, x0[1]), np.full(T.size, 0.5)]
+    loop = nac.augment(plant, model, ctrl, x0, T, U)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                            step=loop.design.step)
+    assert nac.signals(resp, 'x')[1, -1] < -1.0
+    with pytest.warns(nac.FollowingWarning, match=r"x\[1\], not asked to "
+                      r"follow, leaves the operating region far behind"):
+        report = nac.following_report(resp, loop)
+    assert report.ok            # x[0], the one asked to follow, does
+    (text,) = report.problems
+    assert "reaches -1.38" in text and "(1.207 +- 0.0121" in text
+    # a state the plant needs near the region is no such problem: the
+    # force of the mass above, 0.9 N off, is named only as serving
