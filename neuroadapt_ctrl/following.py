@@ -495,7 +495,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             far = x[i, start + int(np.argmax(reach[i]))]
             strayed.append(i)
             problems.append(
-                f"x[{i}] is not asked to follow, but the plant's reaches "
+                f"x[{i}] is not asked to follow, but the plant's x[{i}] reaches "
                 f"{far:.4g} over the final {window:.0%}, far outside the "
                 f"operating region the loop was designed for "
                 f"({region.x_centre[i]:.4g} +- {region.x_scale[i]:.3g}; "
