@@ -566,8 +566,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     - Region: the box of the nominal run's ``xn`` and ``un``, each signal
       scaled by its half-range (at least a hundredth of its size).
     - Split: at the operating input, the centre of the region's controls
-      (`split_model` with ``u0``): where the plant works, and where a model
-      that clips at ``U = 0`` is differentiable.
+      (`split_model` with ``u0``): where the plant works (the middle of the
+      nominal run's span, transients included), and where a model that
+      clips at ``U = 0`` is differentiable.
     - Networks: channel ``i`` gets one unless it is a kinematic row
       ``x_i' = c x_j`` over the region, not reached by ``g0`` (above
       `REACH` = 1e-6 of the largest row, in the region's units).  Its
