@@ -217,6 +217,13 @@ class FollowingReport:
         states not asked to follow).
     judged : ndarray of bool or None
         The states asked to follow (None: all).
+    serving : tuple of int
+        States asked to follow that the loop holds off the model so that
+        another followed state follows: they drive its rate, whose
+        uncertainty no control reaches (a rudder held over against a
+        current on the yaw rate).  The plant cannot have both on the
+        model; a state that serves is the design working, and does not
+        fail the report (it is noted).
     held_back : bool
         The controls sat at their limits over at least `HELD_BACK` of the
         final window with ``xn`` the hedged model: it gave up what the
@@ -250,6 +257,7 @@ class FollowingReport:
     notes: tuple = field(default=())
     judged: object = None
     held_back: bool = False
+    serving: tuple = ()
 
     @property
     def ok(self):
@@ -260,7 +268,9 @@ class FollowingReport:
     def _lost(self):
         judged = np.ones(self.scale.size, bool) if self.judged is None \
             else np.asarray(self.judged)
-        return judged & ~np.asarray(self.followed)
+        serving = np.zeros(self.scale.size, bool)
+        serving[list(self.serving)] = True
+        return judged & ~np.asarray(self.followed) & ~serving
 
     def __str__(self):
         lines = ["channel  range      late |x-xn|   rms C us     rms dhat"
@@ -273,6 +283,7 @@ class FollowingReport:
                 f"{self.network_output[i]:<11.3g}  {self.unmatched[i]:<.3g}"
                 + ("   not asked to follow" if self.judged is not None
                    and not self.judged[i] else "" if self.followed[i]
+                   else "   serves another" if i in self.serving
                    else "   does not follow"))
         if self.slack_poles is not None:
             lines.append(f"max |us| {self.slack_max:.3g}; slack poles at the "
@@ -285,8 +296,14 @@ class FollowingReport:
                       "the states follow it, not the nominal loop's run"
                       if self.held_back else
                       "every state follows the nominal model"
-                      if asked == self.scale.size else
-                      f"each of the {asked} states asked to follow does")
+                      if asked == self.scale.size and not self.serving else
+                      f"each of the {asked} states asked to follow does"
+                      if not self.serving else
+                      f"each of the {asked - len(self.serving)} states asked "
+                      f"to follow that no other serves does; "
+                      + ", ".join(f"x[{i}]" for i in self.serving)
+                      + " serve" + ("s" if len(self.serving) == 1 else "")
+                      + " them")
                      if not lost else
                      f"{lost} of the {asked} states asked to follow do not "
                      f"follow the nominal model")
@@ -301,10 +318,51 @@ HELD_BACK = 0.1
 #: has left the region the loop was designed for
 STRAY = 3.0
 
+#: A state not asked to follow is beyond the design's region only where
+#: the model's linearisation on the way there (`PATH_POINTS` points from
+#: the region's centre) differs from the centre's by more than this share
+#: of it (2-norm, in the region's units); within, the design holds though
+#: the state strayed
+SAME_MODEL = 0.5
+PATH_POINTS = 9
+
 #: Over the final window, an error whose second half peaks above this
 #: many times its first half's grows (a steady ripple's halves differ by
 #: a few per cent)
 GROWS = 1.25
+
+
+def _rate(split, t, x, u, params):
+    """The known model's rate ``f(x, u)``, of the loop's split."""
+    if split.f is not None:
+        return np.asarray(split.f(t, x, u, params), dtype=float)
+    return np.asarray(split.f0(t, x, params), dtype=float) + \
+        np.asarray(split.g0(t, x, params), dtype=float) @ u
+
+
+def _column(split, t, x, u, params, i, scale):
+    """``df/dx_i`` of the known model at ``(x, u)``, by central
+    differences a millionth of `scale` wide."""
+    step = 1e-6 * scale
+    e = np.zeros(x.size)
+    e[i] = step
+    return (_rate(split, t, x + e, u, params)
+            - _rate(split, t, x - e, u, params)) / (2 * step)
+
+
+def _scaled_jacobian(split, t, x, u, params, region):
+    """``[df/dx, df/du]`` of the known model at ``(x, u)``, in the region's
+    units (each signal over its half-range)."""
+    x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+    A = np.column_stack([_column(split, t, x, u, params, i,
+                                 region.x_scale[i]) for i in range(x.size)])
+    B = np.column_stack([
+        (_rate(split, t, x, u + e, params) - _rate(split, t, x, u - e,
+                                                     params)) / (2 * e[j])
+        for j, e in enumerate(np.diag(1e-6 * region.u_scale))]) \
+        if u.size else np.zeros((x.size, 0))
+    return np.hstack([A * region.x_scale, B * region.u_scale]) \
+        / region.x_scale[:, None]
 
 
 def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
@@ -312,17 +370,8 @@ def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
     uncertainty no control reaches that ``x[i]`` drives: the loop holds
     ``x[i]`` off by what cancels it, so that the other follows ("" where
     no followed row is so served)."""
-    def f(z):
-        if split.f is not None:
-            return np.asarray(split.f(t, z, u, params), dtype=float)
-        return np.asarray(split.f0(t, z, params), dtype=float) + \
-            np.asarray(split.g0(t, z, params), dtype=float) @ u
-
-    step = 1e-6 * scale[i]
-    e = np.zeros(x.size)
-    e[i] = step
     try:
-        column = (f(x + e) - f(x - e)) / (2 * step)
+        column = _column(split, t, x, u, params, i, scale[i])
     except Exception:   # noqa: BLE001 - a model that cannot be probed here
         return ""
     off = np.sqrt(np.mean(error ** 2))
@@ -336,9 +385,9 @@ def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
                     f"range(g0) (rms {rms:.3g} over the final window): the "
                     f"loop holds x[{i}] off the model by about that over "
                     f"df/dx ({rms / abs(column[k]):.3g}), so that x[{k}] "
-                    f"follows.  A state that serves others need not follow: "
-                    f"leave x[{i}] out of follow (augment's or this "
-                    f"report's)")
+                    f"follows: the plant cannot have both on the model, and "
+                    f"x[{i}] serving x[{k}] is the design working (not "
+                    f"judged)")
     return ""
 
 
@@ -437,6 +486,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         .join(f"u[{j}] {share:.0%} of it" for j, share in enumerate(clipped)
               if share) + "; nac.saturation_report): the plant needs more "
         "than the limits give there, so it cannot follow")
+    serving, served_notes = [], []
     for i in np.flatnonzero(judged & ~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
@@ -484,45 +534,77 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             else:
                 trend = (": it is still decaying, the networks have not "
                          "learned the uncertainty there yet")
-            served = "" if limits else _served(
-                split, resp.time[-1], x[:, -1], signals(resp, 'u')[:, -1],
-                params, i, error[i, start:], unmatched[:, start:],
-                judged & followed, scale)
+            served = "" if limits or not 0.5 <= change <= GROWS else \
+                _served(split, resp.time[-1], x[:, -1],
+                        signals(resp, 'u')[:, -1], params, i,
+                        error[i, start:], unmatched[:, start:],
+                        judged & followed, scale)
+            if served:
+                serving.append(i)
+                served_notes.append(
+                    f"x[{i}] serves another state: max |x - xn| = "
+                    f"{final[i]:.3g} over the final {window:.0%}, settled, "
+                    f"along range(g0)" + served)
+                continue
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
                 f"controls reach" + trend
                 + ("" if networks.bases[i] is not None else
                    "; this channel has no network, so nothing is learnt "
-                   "there") + (served or ("" if limits else
-                                          "; no remedy is known to this "
-                                          "report")))
+                   "there") + ("" if limits else
+                               "; no remedy is known to this report"))
     # a state not asked to follow may go where the plant's physics puts it,
     # but not far outside the region the loop was designed for: there the
     # plant works on another equilibrium (a boost converter's high-current
     # branch) and the design, taken in the region, does not hold
     region = getattr(getattr(loop, 'design', None), 'region', None)
-    strayed = []
+    strayed, far = [], {}
     if region is not None:
         centre, size = region.x_centre[:, None], region.x_scale[:, None]
         reach = np.abs(x[:, start:] - centre) - (STRAY * size
                                                  + np.abs(centre))
+        u = signals(resp, 'u')
         for i in np.flatnonzero(~judged & (reach.max(axis=1) > 0)):
-            far = x[i, start + int(np.argmax(reach[i]))]
+            k = start + int(np.argmax(reach[i]))
+            # the design holds where the model is as it was at the centre
+            # all the way there (a ship's rudder, linear, held far off to
+            # meet a current the model lacks); not where the model changes
+            # on the way (a second well, past a hump)
+            try:
+                jacobians = [_scaled_jacobian(
+                    split, resp.time[k],
+                    region.x_centre + s * (x[:, k] - region.x_centre),
+                    region.u_centre + s * (u[:, k] - region.u_centre),
+                    params, region) for s in np.linspace(0, 1, PATH_POINTS)]
+                change = max(np.linalg.norm(J - jacobians[0], 2)
+                             for J in jacobians) / max(
+                    np.linalg.norm(jacobians[0], 2), 1e-300)
+            except Exception:   # noqa: BLE001 - a model not probed here
+                change = np.inf
+            where = (f"the plant's x[{i}] reaches {x[i, k]:.4g} over the "
+                     f"final {window:.0%}, far outside the operating region "
+                     f"the loop was designed for ({region.x_centre[i]:.4g} "
+                     f"+- {region.x_scale[i]:.3g}; farther than {STRAY:g} "
+                     f"half-ranges and the centre's own size)")
+            if change <= SAME_MODEL:
+                far[i] = (f"; {where}, where the model's linearisation "
+                          f"differs from the centre's by {change:.2g} of it "
+                          f"(in the region's units), so the design holds "
+                          f"there")
+                continue
             strayed.append(i)
             problems.append(
-                f"x[{i}] is not asked to follow, but the plant's x[{i}] reaches "
-                f"{far:.4g} over the final {window:.0%}, far outside the "
-                f"operating region the loop was designed for "
-                f"({region.x_centre[i]:.4g} +- {region.x_scale[i]:.3g}; "
-                f"farther than {STRAY:g} half-ranges and the centre's own "
-                f"size): the plant works where the design does not hold (on "
-                f"another equilibrium, or drifting); no remedy is known to "
-                f"this report")
-    notes = [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
+                f"x[{i}] is not asked to follow, but {where}, where the "
+                f"model's linearisation differs from the centre's by "
+                f"{change:.2g} of it (in the region's units): the plant "
+                f"works where the design does not hold (on another "
+                f"equilibrium, or drifting); no remedy is known to this "
+                f"report")
+    notes = served_notes + [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
              f"over the final {window:.0%}" + (
                  ", within the tolerance all the same"
                  if followed[i] else
-                 ", beyond the tolerance (not judged)")
+                 ", beyond the tolerance (not judged)") + far.get(i, "")
              for i in np.flatnonzero(~judged) if i not in strayed]
     # the loop's xn is not the nominal run where the loop moves it
     names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]
@@ -561,9 +643,11 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             f"remedy is known to this report")
     report = FollowingReport(
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
-        slack_max, poles, tuple(problems), tuple(notes), judged, held_back)
+        slack_max, poles, tuple(problems), tuple(notes), judged, held_back,
+        tuple(serving))
     if warn and problems:       # one line: the report holds the causes
-        names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)]
+        names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)
+                 if i not in serving]
         what = [f"{', '.join(names)} {'does' if len(names) == 1 else 'do'} "
                 f"not follow the nominal model (within {rtol:g} of the range "
                 f"over the final {window:.0%})"] if names else []

@@ -198,6 +198,26 @@ class ModelSplit:
                 getattr(self.g0, 'check_one_sided', None) is not None else \
                 ("the g0 given is zero there; an input without effect "
                  "cannot be solved for")
+            if getattr(self.g0, 'check_one_sided', None) is not None:
+                try:
+                    self.g0.check_one_sided(t, np.asarray(x, dtype=float),
+                                            params)
+                except ct.ControlArgument:
+                    pass        # a kink at U0: the message above holds
+                else:
+                    # no kink here: a deadzone at U0, or the state took the
+                    # input's effect away (a valve whose load pressure
+                    # reached its supply pressure)
+                    made = (f"split_model differentiated the model at {at} "
+                            f"by central differences, and its forward and "
+                            f"backward differences agree there (no clip or "
+                            f"kink): either the model has a deadzone at "
+                            f"{at} (pass the derivative you mean: "
+                            f"split_model(sys, g0=...)), or at this X the "
+                            f"state itself took u[{zero[0]}]'s effect away "
+                            f"(the model has lost that control's authority "
+                            f"there, as a valve whose load pressure reached "
+                            f"its supply pressure), which no g0 restores")
             return (f"g0: column {zero[0]} of g0(X) (input u[{zero[0]}]) is "
                     f"zero {where}, so G = [g0(X) C(X)] is singular whatever "
                     f"the slack matrix; {made}")

@@ -479,8 +479,9 @@ def test_a_deadzone_at_U0_the_derivative_given_splits_it():
     def deadzone(t, x, u, p):
         return [x[1], np.sign(u[0]) * max(abs(u[0]) - 0.1, 0.0)]
     model = ct.nlsys(deadzone, None, states=2, inputs=1)
-    with pytest.raises(ct.ControlArgument, match=r"zero column there. Pass "
-                       r"the derivative you mean: split_model\(sys, g0=...\)"):
+    with pytest.raises(ct.ControlArgument, match=r"either the model has a "
+                       r"deadzone at U = 0 \(pass the derivative you mean: "
+                       r"split_model\(sys, g0=...\)\)"):
         nac.split_model(model, slack=[[-1.0], [1.0]]).check(
             0.0, np.array([0.3, -0.2]), {})
     split = nac.split_model(model, slack=[[-1.0], [1.0]], g0=[[0.0], [1.0]])
@@ -665,6 +666,8 @@ ADVICE = {
         'test_keep_residual_needs_f_split_model_or_f_given_works',
     ('model.py', "Pass the derivative you mean: split_model(sys, g0=...)"):
         'test_a_deadzone_at_U0_the_derivative_given_splits_it',
+    ('model.py', "deadzone at {} (pass the derivative you mean"):
+        'test_a_deadzone_at_U0_the_derivative_given_splits_it',
     ('model.py', "split_model(sys, u0=...)"):
         'test_a_kink_at_U0_an_operating_input_or_g0_given_splits_it',
     ('nominal.py', "use a larger clip"):
@@ -716,8 +719,6 @@ ADVICE = {
         'test_sweep_an_executor_class_an_instance_works',
     ('tuning.py', "give the factors K="):
         'test_tune_given_a_gain_its_factors_search_it',
-    ('following.py', "out of follow (augment's or this"):
-        'test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves',
     ('simulate.py', "leave evaluation_times='T'"):
         'test_a_sampled_loop_is_simulated_on_its_own_grid',
     ('studies.py', "pass keep=[...] to sweep"):

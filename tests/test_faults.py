@@ -109,6 +109,23 @@ def test_split_model_deadzone_blames_g0_not_the_slack():
         split.check(0.0, np.array([0.3, -0.2]), {})
 
 
+def test_a_state_that_takes_the_control_away_is_named_as_the_cause():
+    # a valve: no flow once x[1] reaches the supply (1); below it, the
+    # split is sound, and where the state took u's effect away the message
+    # says so, and not a kink, which a clip at the same X would be
+    def valve(t, x, u, p):
+        return np.array([x[1], u[0] * np.sqrt(max(1.0 - x[1], 0.0))])
+    split = nac.split_model(ct.nlsys(valve, None, states=2, inputs=1),
+                            slack=[[1.0], [0.0]])
+    split.check(0.0, np.array([0.3, 0.5]), {})
+    with pytest.raises(ct.ControlArgument,
+                       match=r"is zero at X = \[0.3 1.2\].*forward and "
+                       r"backward differences agree there \(no clip or "
+                       r"kink\).* at this X the state itself took u\[0\]'s "
+                       r"effect away"):
+        split.check(0.0, np.array([0.3, 1.2]), {})
+
+
 def test_split_model_deadzone_with_g0_given_is_accepted():
     split = nac.split_model(known_model(deadzone), slack=[[1.0], [0.0]],
                             g0=[[0.0], [1.0]])

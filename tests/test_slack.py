@@ -470,9 +470,9 @@ def test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves():
     # a mass on a force actuator (m, m/s, N); the plant heavier and with
     # twice the damping, which enters the velocity row, outside range(g0).
     # Following every state (an LQR, no integrator), the loop holds the
-    # force off the model by what makes the velocity follow; the report
-    # says so, and leaving the force out of follow, as it says, leaves a
-    # clean report over the same run
+    # force off the model by what makes the velocity follow: the plant
+    # cannot have both on the model, so the report names the force as
+    # serving the velocity, a note, and passes the run
     def cart(m, c, tau):
         def f(t, x, u, p):
             return np.array([x[1], (x[2] - c * x[1]) / m, (u[0] - x[2]) / tau])
@@ -499,14 +499,20 @@ def test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves():
                             step=loop.design.step)
         case = loop.nominal_case([0, 0, 0])
         alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
-    report = nac.following_report(resp, loop, warn=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', nac.FollowingWarning)
+        report = nac.following_report(resp, loop)
     assert list(report.followed) == [True, True, False]
-    (text,) = report.problems
+    assert report.serving == (2,) and report.ok and not report.problems
+    (text,) = [note for note in report.notes if note.startswith("x[2]")]
     assert "x[2] drives x[1]'s rate (df/dx = 0.5)" in text
-    assert "leave x[2] out of follow" in text
-    assert "it has settled" in text and "no remedy" not in text
-    # as it says: the same run, judged on the states it serves
-    assert nac.following_report(resp, loop, warn=False, follow=[0, 1]).ok
+    assert "settled" in text and "no remedy" not in text
+    assert "serves another" in str(report)
+    assert str(report).endswith("x[2] serves them")
+    # asked to follow in the report, the force is judged as any other
+    # state where nothing it drives is followed
+    lone = nac.following_report(resp, loop, warn=False, follow=[2])
+    assert not lone.ok and lone.serving == ()
     late = T > 7
     xn = nac.signals(resp, 'xn')
     ours, theirs = (np.abs(nac.signals(run, 'x') - xn)[:2, late].max(axis=1)
@@ -550,3 +556,38 @@ def test_a_state_not_followed_that_leaves_the_region_far_behind_is_named():
     assert "reaches -1.38" in text and "(1.207 +- 0.0121" in text
     # a state the plant needs near the region is no such problem: the
     # force of the mass above, 0.9 N off, is named only as serving
+
+
+def test_a_state_not_followed_that_strays_where_the_model_is_linear_is_noted():
+    # the same loop on a linear x[1]' = b + x[0] / 2 - x[1]: the plant's
+    # bias (-1.5 against the model's 0.3) takes x[1] as far from the region
+    # as the two wells above, but the model is the same all the way there
+    # (a ship's rudder held over against a current), so the design holds:
+    # a note, not a problem, and no warning
+    def lag(bias):
+        def f(t, x, u, p):
+            return np.array([u[0] - x[0], bias + x[0] / 2 - x[1]])
+        return f
+    names = lambda s: [f"{s}[{i}]" for i in range(2)]     # noqa: E731
+    model = ct.nlsys(lag(0.3), None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model')
+    plant = ct.nlsys(lag(-1.5), None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant')
+    x0 = np.array([0.5, 0.55])
+    C = np.array([[1.0, 0.0]])
+    gain, _, _ = ct.lqr(model.linearize(x0, [0.5]), np.eye(3), 1.0,
+                        integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
+    T = np.linspace(0, 20, 2001)
+    U = [np.full(T.size, 0.5), np.full(T.size, x0[1]), np.full(T.size, 0.5)]
+    loop = nac.augment(plant, model, ctrl, x0, T, U)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                            step=loop.design.step)
+        warnings.simplefilter('error', nac.FollowingWarning)
+        report = nac.following_report(resp, loop)
+    assert nac.signals(resp, 'x')[1, -1] == pytest.approx(-1.25, abs=0.01)
+    assert report.ok and not report.problems
+    (text,) = [note for note in report.notes if note.startswith("x[1]")]
+    assert "reaches -1.25" in text and "so the design holds there" in text
