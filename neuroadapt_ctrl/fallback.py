@@ -10,6 +10,10 @@ from .solver import SolverStatus
 
 __all__ = ['FallbackReport', 'fallback_report', 'FallbackWarning']
 
+#: A report whose samples leave the share on the safe control uncertain by
+#: more than this (of the run) says how far they bound it
+COARSE = 0.01
+
 
 class FallbackWarning(RuntimeWarning):
     """A control solve failed and the loop went on on the safe control.
@@ -40,6 +44,12 @@ class FallbackReport:
         The status at each event's first sample.
     span : float
         The run's duration.
+    before, last : ndarray, optional
+        Time of the sample before each event's first failed one, and of
+        its last failed sample: the event began after ``before`` and ended
+        after ``last``, so the samples bound its length between ``last -
+        starts`` and ``ends - before`` (`fraction_bounds`).  Default: the
+        event as sampled (``starts`` and ``ends``).
 
     Examples
     --------
@@ -55,6 +65,8 @@ class FallbackReport:
     ends: np.ndarray
     causes: tuple
     span: float
+    before: np.ndarray = None
+    last: np.ndarray = None
 
     @property
     def count(self):
@@ -72,24 +84,47 @@ class FallbackReport:
         return float(self.durations.sum() / self.span) if self.span > 0 \
             else 0.0
 
+    @property
+    def fraction_bounds(self):
+        """The least and the most share of the run the samples allow on
+        the safe control (an event may start after the sample before its
+        first failed one, and end after its last failed one)."""
+        if not self.span > 0:
+            return 0.0, 0.0
+        before = self.starts if self.before is None else self.before
+        last = self.ends if self.last is None else self.last
+        return (float((last - self.starts).sum() / self.span),
+                float(min((self.ends - before).sum() / self.span, 1.0)))
+
     def __str__(self):
         if not self.count:
             return "the control solve converged at every sample"
+        low, high = self.fraction_bounds
+        # samples too sparse to time the events: say how far they bound it
+        bounds = "" if high - low <= COARSE else (
+            f" (between {100 * low:.3g} and {100 * high:.3g} %: the events "
+            f"are seen at the response's samples only; evaluation_times "
+            f"more dense time them closer)")
         shown = ", ".join(
             f"{start:.4g} to {end:.4g} ({cause.name.lower()})"
             for start, end, cause in list(zip(self.starts, self.ends,
                                               self.causes))[:5])
         more = f", and {self.count - 5} more" if self.count > 5 else ""
         return (f"{self.count} fallback event(s), {100 * self.fraction:.3g} % "
-                f"of the run on the safe control (networks off, weights "
-                f"held): {shown}{more}")
+                f"of the run on the safe control{bounds} (networks off, "
+                f"weights held): {shown}{more}")
 
 
 def fallback_report(resp):
     """When a run applied the safe control, and for how long.
 
     Reads the ``solver_status`` output at the response's samples, so an
-    event shorter than the sample spacing between two samples is not seen.
+    event shorter than the sample spacing between two samples is not seen,
+    and each event's length is known only to within the samples around it:
+    ``fraction`` reads it from its first failed sample to the next
+    converged one, ``fraction_bounds`` gives the least and the most the
+    samples allow (a run sampled at its ends only may be anywhere from 0
+    to 100 % on the safe control).
 
     Parameters
     ----------
@@ -132,4 +167,5 @@ def fallback_report(resp):
                     time[-1])
     causes = tuple(SolverStatus(int(status[i])) for i in first)
     return FallbackReport(time[first], ends, causes,
-                          float(time[-1] - time[0]) if time.size else 0.0)
+                          float(time[-1] - time[0]) if time.size else 0.0,
+                          time[np.maximum(first - 1, 0)], time[after - 1])

@@ -365,6 +365,10 @@ def _scaled_jacobian(split, t, x, u, params, region):
         / region.x_scale[:, None]
 
 
+def _named_states(indices):
+    return ", ".join(f"x[{i}]" for i in indices)
+
+
 def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
     """Why ``x[i]`` stays off the model where another state's row has an
     uncertainty no control reaches that ``x[i]`` drives: the loop holds
@@ -450,6 +454,11 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             f"window: expected a fraction of the run in (0, 1], got "
             f"{_short(window)}")
     x, xn = _of_loop(resp, split, 'x'), _of_loop(resp, split, 'xn')
+    if resp.time.size < 2:
+        raise ct.ControlArgument(
+            f"resp: a run of {resp.time.size} sample(s); expected at least "
+            f"two, over which each state's range and its final error are "
+            f"read")
     error = x - xn
     start = min(int(np.floor((1 - window) * resp.time.size)),
                 resp.time.size - 1)
@@ -487,10 +496,15 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
               if share) + "; nac.saturation_report): the plant needs more "
         "than the limits give there, so it cannot follow")
     serving, served_notes = [], []
+    resting = []        # (state, its problem): settled outside range(g0)
     for i in np.flatnonzero(judged & ~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
                 f"range {scale[i]:.3g}")
+        tail = np.abs(error[i, start:])
+        half = tail.size // 2
+        change = tail[half:].max() / tail[:half].max() if half > 0 and \
+            tail[:half].max() > 0 else 1.0
         if abs(error[i, -1] - along[i]) > abs(along[i]):
             slowest = np.max(poles.real) if poles is not None else np.nan
             text = (f"{head}.  The error lies outside range(g0), where no "
@@ -509,13 +523,11 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                              f"(rms {np.sqrt(np.mean(unmatched[i] ** 2)):.3g}) "
                              f"reaches the plant only through the slack "
                              f"coupling")
+                if 0.5 <= change <= GROWS and not limits:
+                    resting.append((i, len(problems)))
                 text += "; no remedy is known to this report"
             problems.append(text)
         else:
-            tail = np.abs(error[i, start:])
-            half = tail.size // 2
-            change = tail[half:].max() / tail[:half].max() if half > 0 and \
-                tail[:half].max() > 0 else 1.0
             if limits:
                 trend = limits
             elif change > GROWS:
@@ -553,6 +565,27 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                    "; this channel has no network, so nothing is learnt "
                    "there") + ("" if limits else
                                "; no remedy is known to this report"))
+    design = getattr(loop, 'design', None)
+    rest = [int(i) for i, _ in resting]
+    if design is not None and design.following_integral is None and \
+            rest and len(rest) <= split.ninputs and \
+            set(rest) < set(design.follow) and \
+            len(resting) == int(np.sum(judged & ~followed)) - len(serving):
+        # at rest the loop holds only l^T (X - Xn) = 0, l orthogonal to C:
+        # a state the plant needs off the model (a rudder against a
+        # current) pulls these off with it.  Asked alone, augment holds
+        # them with a following integral (or a slack shaped on them)
+        for i, k in resting:
+            problems[k] = problems[k].replace(
+                "; no remedy is known to this report",
+                f"; it rests there: at rest the loop holds only one "
+                f"combination of the errors per slack direction, so a state "
+                f"the plant needs off the model pulls it off too.  "
+                f"augment(..., follow={rest}) asks only "
+                f"{_named_states(rest)} to follow: augment then holds "
+                f"{'it' if len(rest) == 1 else 'them'} on the model at rest "
+                f"(loop.design says how), the others going where the "
+                f"plant's physics puts them")
     # a state not asked to follow may go where the plant's physics puts it,
     # but not far outside the region the loop was designed for: there the
     # plant works on another equilibrium (a boost converter's high-current

@@ -780,6 +780,29 @@ def test_fallback_warning_names_fallback_report_which_lists_the_events():
     assert "fallback event(s)" in str(report)
 
 
+def test_fallback_report_of_sparse_samples_bounds_the_share_and_dense_ones_time_it():
+    # the solve fails from the first step on; sampled at the ends only, the
+    # events cannot be timed: the report bounds the share (0 to 100 %)
+    # rather than read it as 0 %, and denser samples time it
+    loop = nac.create_adaptive_loop(*vdp_build(), slack=vdp.SLACK)
+    T = np.linspace(0, 1, 201)
+    runs = []
+    for times in ([0.0, 1.0], T):
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.FallbackWarning)
+            runs.append(nac.fallback_report(nac.simulate(
+                loop.sys, T, 0, loop.initial_state([1.0, 1.0]),
+                params={'nac_maxiter': 1, 'nac_tol': 1e-15},
+                evaluation_times=times)))
+    sparse, dense = runs
+    assert sparse.fraction_bounds == (0.0, 1.0)
+    assert "(between 0 and 100 %: the events are seen at the response's " \
+        "samples only; evaluation_times more dense" in str(sparse)
+    low, high = dense.fraction_bounds
+    assert high - low <= 0.01 and low <= dense.fraction <= high
+    assert dense.fraction > 0.9 and "between" not in str(dense)
+
+
 def test_the_detector_finds_advice_and_passes_causes():
     found = [text for _, text in advice_in(
         'raise ValueError(f"x: expected a number, got {x}; use float(x)")\n'

@@ -1664,6 +1664,20 @@ def test_following_report_checks_follow_as_augment_does(follow):
         nac.following_report(resp, loop, follow=follow, warn=False)
 
 
+def test_following_report_of_one_sample_is_refused():
+    # one sample has no range: each state's scale was read as 1, and both
+    # judged off
+    plant, nominal, lqr, networks = _tutorial()
+    loop = nac.create_adaptive_loop(plant, nominal, lqr, networks,
+                                    slack=[[-10.0], [10.0]])
+    resp = nac.simulate(loop.sys, np.linspace(0, 1, 11), 0,
+                        loop.initial_state([0.0, 0.25]),
+                        evaluation_times=[1.0])
+    with pytest.raises(ct.ControlArgument, match=r"resp: a run of 1 "
+                       r"sample\(s\); expected at least two"):
+        nac.following_report(resp, loop, warn=False)
+
+
 @pytest.mark.parametrize("x, u", [
     (np.zeros((100, 2)), np.zeros((1, 50))),    # x transposed
     (np.zeros((2, 0)), np.zeros((1, 0))),       # no sample

@@ -591,3 +591,56 @@ def test_a_state_not_followed_that_strays_where_the_model_is_linear_is_noted():
     assert report.ok and not report.problems
     (text,) = [note for note in report.notes if note.startswith("x[1]")]
     assert "reaches -1.25" in text and "so the design holds there" in text
+
+
+def ship(K, T, cubic, current):
+    """A ship's heading (rad), yaw rate (rad/s) and rudder (rad) under a
+    rudder servo of 2.5 s: Norrbin's ``T r' + r + n3 r^3 = K delta``, and
+    a current's yaw acceleration on the yaw rate."""
+    def f(t, x, u, p):
+        return np.array([x[1], (K * x[2] - x[1] - cubic * x[1] ** 3) / T
+                         + current, (u[0] - x[2]) / 2.5])
+    return f
+
+
+@pytest.mark.slow
+def test_a_state_pulled_off_by_one_that_serves_is_held_when_asked_alone():
+    # a cargo ship (K = 0.185 1/s, T = 107.3 s) on a plain LQR, following
+    # every state: the plant (K 30 % lower, T 20 % higher, Norrbin's cubic
+    # term, a current) needs its rudder 0.5 rad off the model, which serves
+    # the yaw rate; the heading, pulled off with it, rests 4e-3 rad off.
+    # As the report says, asked alone it follows (a following integral)
+    names = lambda s: [f"{s}[{i}]" for i in range(3)]     # noqa: E731
+    model = ct.nlsys(ship(0.185, 107.3, 0.0, 0.0), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(ship(0.7 * 0.185, 1.2 * 107.3, 30.0, 5e-4), None,
+                     states=names('x'), inputs=['u[0]'], outputs=names('x'),
+                     name='plant')
+    gain, _, _ = ct.lqr(model.linearize([0, 0, 0], [0]),
+                        np.diag([1.0, 100.0, 0.0]), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    T = np.linspace(0, 800, 8001)
+    U = [np.where(T < 50, 0.0, np.deg2rad(20)), 0 * T, 0 * T, 0 * T]
+    late = T > 400
+
+    def run(**keywords):
+        loop = nac.augment(plant, model, ctrl, [0, 0, 0], T, U, **keywords)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.CompiledPathWarning)
+            resp = nac.simulate(loop.sys, T, U, loop.initial_state([0, 0, 0]),
+                                step=loop.design.step)
+        heading = np.abs(nac.signal(resp, 'x[0]')
+                         - nac.signal(resp, 'xn[0]'))[late].max()
+        return nac.following_report(resp, loop, warn=False), heading
+
+    report, heading = run()
+    assert report.serving == (2,)
+    (text,) = report.problems
+    assert text.startswith("x[0] does not follow") and "it rests there" in text
+    assert "augment(..., follow=[0]) asks only x[0] to follow" in text
+    assert heading > 1e-3
+    # as it says
+    report, held = run(follow=[0])
+    assert report.ok and not report.problems
+    assert held < heading / 100
