@@ -161,6 +161,33 @@ def _given_region(region, n, m):
     return region
 
 
+#: Beyond this many half-ranges from the region's centre a normalised
+#: signal folds in the sine factors (sin is monotonic within pi/2)
+FOLD = np.pi / 2
+
+
+def _outside_region(region, outputs, n):
+    """Where the nominal run leaves a given region beyond `FOLD` half-
+    ranges: there the features, normalised by it, fold ("" where not)."""
+    signals = [(f"x[{i}]", outputs[i], region.x_centre[i], region.x_scale[i])
+               for i in range(n)] + [
+        (f"u[{j}]", outputs[n + j], region.u_centre[j], region.u_scale[j])
+        for j in range(region.u_centre.size)]
+    far = []
+    for name, values, centre, scale in signals:
+        k = int(np.argmax(np.abs(values - centre)))
+        reach = abs(values[k] - centre) / scale
+        if reach > FOLD:
+            far.append(f"{name} = {values[k]:.4g}, {reach:.3g} half-ranges "
+                       f"from the region's {centre:.4g} +- {scale:.3g}")
+    if not far:
+        return ""
+    return (f"region: the nominal loop's run reaches {'; '.join(far)}: the "
+            f"networks' features, normalised by the region, fold beyond "
+            f"pi/2 half-ranges (sine and cosine are not monotonic there), "
+            f"so the networks cannot tell those states apart")
+
+
 def _integrated_states(nominal_model, nominal_controller, region, params):
     """The states the nominal controller integrates, in order: its states
     ``z_k' = x_i - (command)`` (a zero row of its own linearised dynamics,
@@ -739,6 +766,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     else:
         region = _given_region(region, n, m)
         lines.append("region: as given")
+        outside = _outside_region(region, np.atleast_2d(run.outputs), n)
+        if outside:
+            lines.append(f"  note: {outside}")
+            warnings.warn(outside, UserWarning, stacklevel=2)
     lines += [f"  x[{i}]: {c:.4g} +- {s:.3g}" for i, (c, s) in
               enumerate(zip(region.x_centre, region.x_scale))]
     lines += [f"  u[{j}]: {c:.4g} +- {s:.3g}" for j, (c, s) in

@@ -1341,6 +1341,26 @@ def test_an_operating_region_built_directly_is_checked(args, error, match):
         nac.OperatingRegion(*args)
 
 
+def test_augment_names_a_given_region_the_nominal_run_leaves_far_behind():
+    # a region a billionth wide about the origin: accepted silently, the
+    # features folded and the plant followed 23 times worse.  One that
+    # covers the run gives no warning
+    nominal = vdp.create_nominal_model()
+    args = (vdp.create_plant(), nominal,
+            nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0), [1.0, 1.0],
+            np.linspace(0, 5, 501))
+    with pytest.warns(UserWarning, match=r"region: the nominal loop's run "
+                      r"reaches x\[0\] = 1.081, 1.08e\+09 half-ranges from the "
+                      r"region's 0 \+- 1e-09;.*: the networks' features, "
+                      r"normalised by the region, fold"):
+        loop = nac.augment(*args, region=(([-1e-9, -1e-9], [1e-9, 1e-9]),
+                                          ([-1e-9], [1e-9])))
+    assert any("fold beyond pi/2" in line for line in loop.design.lines)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', UserWarning)
+        nac.augment(*args, region=(([-2, -2], [2, 2]), ([-4], [4])))
+
+
 def test_augment_names_a_region_of_another_size():
     nominal = vdp.create_nominal_model()
     args = (vdp.create_plant(), nominal,
