@@ -242,6 +242,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
                     f"blocks take their substeps when it is built "
                     f"(create_adaptive_loop(..., substeps=))")
     options = _options(method, step, rtol, atol, solve_ivp_kwargs, sys.nstates)
+    chosen = step is not None or 'step' in (solve_ivp_kwargs or {})
     if options is None:
         if step is None and 'step' not in (solve_ivp_kwargs or {}) and \
                 getattr(sys, 'design_step', None) is not None:
@@ -266,6 +267,19 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
             output_labels=sys.output_labels, input_labels=sys.input_labels,
             title="Input/output response for " + sys.name, sysname=sys.name,
             transpose=transpose, return_x=return_states, squeeze=squeeze)
+
+    if options is None and chosen:
+        # a step of the user's past RK4's stability at the start diverges
+        # on its own, and a short run ends on huge finite states, no error
+        rate = _fastest_rate(rhs, T[0], X0)
+        if step * rate > RK4_STABILITY:
+            raise ct.ControlArgument(
+                f"step: RK4 with a fixed step={step:g}, and the loop's "
+                f"fastest rate at the start is {rate:.3g} (the largest "
+                f"|eigenvalue| of its Jacobian), so step x rate = "
+                f"{step * rate:.3g} is past RK4's stability limit "
+                f"{RK4_STABILITY:g}: the integration itself diverges; try a "
+                f"smaller step, at most {RK4_STABILITY / rate:.3g}")
 
     known, fast = {}, None
     if isinstance(run, FusedSystem):

@@ -414,7 +414,8 @@ def test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs():
     T = np.linspace(0, 5, 11)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        with pytest.raises(nac.ControlSolveError, match=r"fastest rate at "
+        with pytest.raises(ct.ControlArgument, match=r"step: RK4 with a "
+                           r"fixed step=0.3, and the loop's fastest rate at "
                            r"the start is 13\.\d .*step x rate = 4\.0\d is "
                            r"past RK4's stability limit 2\.785: .*try a "
                            r"smaller step, at most 0\.207"):

@@ -1698,6 +1698,24 @@ def test_following_report_of_one_sample_is_refused():
         nac.following_report(resp, loop, warn=False)
 
 
+@pytest.mark.parametrize("span, step", [(2.0, 2.0), (0.6, 0.3), (1.0, 1.0)])
+def test_a_step_past_rk4s_stability_is_refused_before_the_run(span, step):
+    # a short run at such a step ended on states of 1e19 to 1e32, finite,
+    # with no error: the stability check ran only on a failure
+    # (the README's loop: its fastest rate at the start is 13.5)
+    nominal = vdp.create_nominal_model()
+    basis = nac.KroneckerBasis(x={0: 'trig', 1: 'trig'}, us={0: 'trig'})
+    loop = nac.create_adaptive_loop(
+        vdp.create_plant(), nominal,
+        nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0),
+        nac.ChannelNetworks(basis, nstates=2),
+        slack=nac.design_slack(nominal).C, K=1.0, gamma=10.0)
+    with pytest.raises(ct.ControlArgument, match=rf"step: RK4 with a fixed "
+                       rf"step={step:g}, .* past RK4's stability limit"):
+        nac.simulate(loop.sys, np.linspace(0, span, 11), 0,
+                     loop.initial_state([1.0, 1.0]), step=step)
+
+
 @pytest.mark.parametrize("x, u", [
     (np.zeros((100, 2)), np.zeros((1, 50))),    # x transposed
     (np.zeros((2, 0)), np.zeros((1, 0))),       # no sample
