@@ -239,13 +239,15 @@ def test_a_settled_error_is_not_called_slow_learning():
 
 def test_a_loop_too_fast_for_the_paper_step_runs_at_its_design_step():
     # the heater in hours: every rate is 3600 times larger, and so is Ka;
-    # the paper's RK4 step of 0.01 (36 s) is unstable there
+    # the paper's RK4 step of 0.01 (36 s) is unstable there, refused
+    # before the run
     plant, nominal, ctrl, x0, T, U = heater(time=3600.0)
     loop = nac.augment(plant, nominal, ctrl, x0, T, U)
     assert "nac.simulate(loop.sys, ...) takes it" in str(loop.design)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        with pytest.raises(nac.ControlSolveError, match="diverged"):
+        with pytest.raises(ct.ControlArgument, match=r"step: RK4 with a "
+                           r"fixed step=0.01, .* past RK4's stability limit"):
             nac.simulate(loop.sys, T, U, loop.initial_state(x0), step=0.01)
     resp = run(loop, x0, T, U, loop.design.step)
     # no step given: the design's

@@ -1223,10 +1223,10 @@ def test_rk4_step_longer_than_the_span_is_refused(vdp_loop):
             solve_ivp_kwargs={'step': 2.0})
 
 
-def test_a_failure_after_a_long_step_names_the_step():
+def test_a_long_step_is_named_before_it_fails():
     ex = vdp.paper_example(tfinal=1.0)
-    with pytest.raises(nac.ControlSolveError,
-                       match=r"simulate: RK4 ran with a fixed step=0.5, and "
+    with pytest.raises(ct.ControlArgument,
+                       match=r"step: RK4 with a fixed step=0.5, and "
                              r"the loop's fastest rate at the start is .* "
                              r"past RK4's stability limit 2.785"):
         nac.simulate(ex.loop.sys, np.linspace(0, 1, 11),
