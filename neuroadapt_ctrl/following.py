@@ -217,6 +217,12 @@ class FollowingReport:
         states not asked to follow).
     judged : ndarray of bool or None
         The states asked to follow (None: all).
+    versus : ndarray or None
+        With a `baseline`: ``(2, n)``, the largest ``|X - Xn|`` over the
+        whole run, of the loop and of the nominal controller alone.
+    worse : tuple of int
+        With a `baseline`: the states asked to follow that follow worse
+        than under the nominal controller alone over the run.
     serving : tuple of int
         States asked to follow that the loop holds off the model so that
         another followed state follows: they drive its rate, whose
@@ -258,12 +264,17 @@ class FollowingReport:
     judged: object = None
     held_back: bool = False
     serving: tuple = ()
+    versus: object = None
+    worse: tuple = ()
 
     @property
     def ok(self):
-        """True when every state asked to follow does, and the limits did
-        not hold the hedged model back (`held_back`)."""
-        return not np.any(self._lost()) and not self.held_back
+        """True when every state asked to follow does, the limits did not
+        hold the hedged model back (`held_back`), and none follows worse
+        than under the nominal controller alone (`worse`, with a
+        baseline)."""
+        return not np.any(self._lost()) and not self.held_back and \
+            not self.worse
 
     def _lost(self):
         judged = np.ones(self.scale.size, bool) if self.judged is None \
@@ -292,7 +303,12 @@ class FollowingReport:
         lost = int(np.sum(self._lost()))
         asked = self.scale.size if self.judged is None else \
             int(np.sum(self.judged))
-        lines.append(("the limits held the hedged nominal model back: "
+        worse = "" if not self.worse else (
+            ", ".join(f"x[{i}]" for i in self.worse) + " follow"
+            + ("s" if len(self.worse) == 1 else "") + " worse than under "
+            "the nominal controller alone over the run; over the final "
+            "window, ")
+        lines.append(worse + ("the limits held the hedged nominal model back: "
                       "the states follow it, not the nominal loop's run"
                       if self.held_back else
                       "every state follows the nominal model"
@@ -365,6 +381,22 @@ def _scaled_jacobian(split, t, x, u, params, region):
         / region.x_scale[:, None]
 
 
+def _versus(resp, baseline, split, error):
+    """``(2, n)``: the largest ``|X - Xn|`` over the run, of the loop and
+    of the `baseline` run (the nominal controller alone on the plant)."""
+    time = getattr(baseline, 'time', None)
+    if time is None or np.shape(time) != np.shape(resp.time) or \
+            not np.allclose(time, resp.time, rtol=0, atol=1e-9 * max(
+                1.0, float(np.max(np.abs(resp.time))))):
+        raise ct.ControlArgument(
+            "baseline: expected a run of the nominal controller alone "
+            "(loop.nominal_case) on the same time points as resp")
+    x = _of_loop(baseline, split, 'x')
+    xn = _of_loop(resp, split, 'xn')
+    return np.vstack([np.abs(error).max(axis=1),
+                      np.abs(x - xn).max(axis=1)])
+
+
 def _named_states(indices):
     return ", ".join(f"x[{i}]" for i in indices)
 
@@ -396,7 +428,7 @@ def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
 
 
 def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
-                     warn=True, follow=None):
+                     warn=True, follow=None, baseline=None):
     """Check that each channel of the plant follows the nominal model.
 
     A channel follows when ``max |X - Xn|`` over the final `window` of the
@@ -429,6 +461,15 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         ``follow``), else all.  The others are reported, not judged: their
         difference may be what the plant physically needs (an actuator
         deflection that a weaker plant must exceed).
+    baseline : TimeResponseData, optional
+        A run of the nominal controller alone on the plant
+        (``loop.nominal_case``), on the same time points.  Each state asked
+        to follow is then judged over the whole run too: where its largest
+        ``|X - Xn|`` is above the baseline's (and above `rtol` of its
+        range), the augmentation made the plant follow worse than the
+        nominal controller alone there, a problem, though the final window
+        may follow (a transient that the augmentation drove harder).
+        ``.versus`` holds both, state by state.
 
     Returns
     -------
@@ -497,6 +538,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         "than the limits give there, so it cannot follow")
     serving, served_notes = [], []
     resting = []        # (state, its problem): settled outside range(g0)
+    held_off = []       # settled along range(g0), serving none followed
     for i in np.flatnonzero(judged & ~followed):
         head = (f"x[{i}] does not follow: max |x - xn| = {final[i]:.3g} over "
                 f"the final {window:.0%} of the run, above {rtol:g} of its "
@@ -558,6 +600,8 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                     f"{final[i]:.3g} over the final {window:.0%}, settled, "
                     f"along range(g0)" + served)
                 continue
+            if not limits and 0.5 <= change <= GROWS:
+                held_off.append(i)      # settled where the control reaches
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "
                 f"controls reach" + trend
@@ -565,16 +609,33 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                    "; this channel has no network, so nothing is learnt "
                    "there") + ("" if limits else
                                "; no remedy is known to this report"))
+    versus, worse = None, []
+    if baseline is not None:
+        versus = _versus(resp, baseline, split, error)
+        for i in np.flatnonzero(judged):
+            ours, theirs = versus[:, i]
+            if ours > theirs and ours > rtol * scale[i]:
+                worse.append(int(i))
+                problems.append(
+                    f"x[{i}] follows worse than under the nominal controller "
+                    f"alone: max |x - xn| over the whole run {ours:.3g}, "
+                    f"against {theirs:.3g} for the baseline"
+                    + (f" (over the final {window:.0%} it follows: it is "
+                       f"the transient)" if followed[i] else "")
+                    + "; no remedy is known to this report")
     design = getattr(loop, 'design', None)
     rest = [int(i) for i, _ in resting]
     if design is not None and design.following_integral is None and \
             rest and len(rest) <= split.ninputs and \
             set(rest) < set(design.follow) and \
-            len(resting) == int(np.sum(judged & ~followed)) - len(serving):
+            len(resting) + len(held_off) + len(serving) == \
+            int(np.sum(judged & ~followed)):
         # at rest the loop holds only l^T (X - Xn) = 0, l orthogonal to C:
         # a state the plant needs off the model (a rudder against a
-        # current) pulls these off with it.  Asked alone, augment holds
-        # them with a following integral (or a slack shaped on them)
+        # current; a turbine's pitch, its blades weaker) pulls these off
+        # with it.  Asked alone, augment holds them with a following
+        # integral (or a slack shaped on them), the others left to the
+        # plant
         for i, k in resting:
             problems[k] = problems[k].replace(
                 "; no remedy is known to this report",
@@ -677,7 +738,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     report = FollowingReport(
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
         slack_max, poles, tuple(problems), tuple(notes), judged, held_back,
-        tuple(serving))
+        tuple(serving), versus, tuple(worse))
     if warn and problems:       # one line: the report holds the causes
         names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)
                  if i not in serving]
@@ -687,6 +748,10 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         if held_back:
             what.append("xn, the hedged model, is held back by the limits "
                         "over the final window")
+        if worse:
+            what.append(f"{', '.join(f'x[{i}]' for i in worse)} "
+                        f"follow{'s' if len(worse) == 1 else ''} worse than "
+                        f"under the nominal controller alone over the run")
         if strayed:
             what.append(f"{', '.join(f'x[{i}]' for i in strayed)}, not "
                         f"asked to follow, leave{'s' if len(strayed) == 1 else ''}"

@@ -603,6 +603,48 @@ def ship(K, T, cubic, current):
     return f
 
 
+def turbine(inertia, density, cp):
+    """A 5 MW wind turbine above rated wind (16 m/s): rotor speed (rad/s)
+    and blade pitch (rad) under a pitch servo of 0.15 s; the generator
+    takes 5 MW, the rotor of 63 m gives ``cp`` times the usual analytic
+    power coefficient."""
+    def f(t, x, u, p):
+        speed, pitch = x
+        degrees = np.degrees(pitch)
+        ratio = speed * 63.0 / 16.0
+        inverse = 1 / (ratio + 0.08 * degrees) - 0.035 / (degrees ** 3 + 1)
+        power = 0.5176 * (116 * inverse - 0.4 * degrees - 5) * np.exp(
+            -21 * inverse) + 0.0068 * ratio
+        aero = 0.5 * density * np.pi * 63.0 ** 2 * 16.0 ** 3 * cp * power
+        return np.array([(aero - 5e6) / speed / inertia,
+                         (u[0] - pitch) / 0.15])
+    return f
+
+
+def held_when_asked_alone(model, plant, Q, R, x0, T, U, at, late, follow):
+    """The report of `augment`'s loop with its defaults, the largest late
+    error of each state, and the same of the loop with ``follow`` given."""
+    n = len(x0)
+    names = lambda s: [f"{s}[{i}]" for i in range(n)]     # noqa: E731
+    model = ct.nlsys(model, None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model')
+    plant = ct.nlsys(plant, None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant')
+    gain, _, _ = ct.lqr(model.linearize(*at), Q, R)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+
+    def run(**keywords):
+        loop = nac.augment(plant, model, ctrl, x0, T, U, **keywords)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.CompiledPathWarning)
+            resp = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                                step=loop.design.step)
+        error = np.abs(nac.signals(resp, 'x') - nac.signals(resp, 'xn'))
+        return nac.following_report(resp, loop, warn=False), \
+            error[:, T > late].max(axis=1)
+    return run(), run(follow=follow)
+
+
 @pytest.mark.slow
 def test_a_state_pulled_off_by_one_that_serves_is_held_when_asked_alone():
     # a cargo ship (K = 0.185 1/s, T = 107.3 s) on a plain LQR, following
@@ -610,37 +652,96 @@ def test_a_state_pulled_off_by_one_that_serves_is_held_when_asked_alone():
     # term, a current) needs its rudder 0.5 rad off the model, which serves
     # the yaw rate; the heading, pulled off with it, rests 4e-3 rad off.
     # As the report says, asked alone it follows (a following integral)
-    names = lambda s: [f"{s}[{i}]" for i in range(3)]     # noqa: E731
-    model = ct.nlsys(ship(0.185, 107.3, 0.0, 0.0), None, states=names('xn'),
-                     inputs=['un[0]'], outputs=names('xn'),
-                     name='nominal_model')
-    plant = ct.nlsys(ship(0.7 * 0.185, 1.2 * 107.3, 30.0, 5e-4), None,
-                     states=names('x'), inputs=['u[0]'], outputs=names('x'),
-                     name='plant')
-    gain, _, _ = ct.lqr(model.linearize([0, 0, 0], [0]),
-                        np.diag([1.0, 100.0, 0.0]), 1.0)
-    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
     T = np.linspace(0, 800, 8001)
     U = [np.where(T < 50, 0.0, np.deg2rad(20)), 0 * T, 0 * T, 0 * T]
-    late = T > 400
-
-    def run(**keywords):
-        loop = nac.augment(plant, model, ctrl, [0, 0, 0], T, U, **keywords)
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', nac.CompiledPathWarning)
-            resp = nac.simulate(loop.sys, T, U, loop.initial_state([0, 0, 0]),
-                                step=loop.design.step)
-        heading = np.abs(nac.signal(resp, 'x[0]')
-                         - nac.signal(resp, 'xn[0]'))[late].max()
-        return nac.following_report(resp, loop, warn=False), heading
-
-    report, heading = run()
+    (report, error), (alone, held) = held_when_asked_alone(
+        ship(0.185, 107.3, 0.0, 0.0), ship(0.7 * 0.185, 1.2 * 107.3, 30.0,
+                                           5e-4),
+        np.diag([1.0, 100.0, 0.0]), 1.0, [0, 0, 0], T, U,
+        ([0, 0, 0], [0]), 400, [0])
     assert report.serving == (2,)
     (text,) = report.problems
     assert text.startswith("x[0] does not follow") and "it rests there" in text
     assert "augment(..., follow=[0]) asks only x[0] to follow" in text
-    assert heading > 1e-3
+    assert error[0] > 1e-3
     # as it says
-    report, held = run(follow=[0])
-    assert report.ok and not report.problems
-    assert held < heading / 100
+    assert alone.ok and not alone.problems
+    assert held[0] < error[0] / 100
+
+
+@pytest.mark.slow
+def test_a_state_pulled_off_by_an_actuator_held_off_is_held_when_asked_alone():
+    # a 5 MW turbine from 5 % overspeed under an LQR on its model; the
+    # plant is 20 % heavier, its blades give 90 % and the air is thinner:
+    # following both states, the pitch settles off the model (along
+    # range(g0)) and pulls the speed 1.7e-3 rad/s off with it.  As the
+    # report says, the speed asked alone follows
+    trim = 0.28813      # the model's pitch at 1.267 rad/s
+    T = np.linspace(0, 30, 3001)
+    U = [np.full(T.size, 1.267), np.full(T.size, trim), np.full(T.size, trim)]
+    (report, error), (alone, held) = held_when_asked_alone(
+        turbine(4e7, 1.225, 1.0), turbine(1.2 * 4e7, 1.15, 0.9),
+        np.diag([1 / 0.05 ** 2, 1 / 0.1 ** 2]), 1 / 0.1 ** 2,
+        [1.05 * 1.267, trim], T, U, ([1.267, trim], [trim]), 20, [0])
+    assert report.serving == ()
+    first, second = report.problems
+    assert first.startswith("x[0] does not follow") and \
+        "augment(..., follow=[0]) asks only x[0] to follow" in first
+    assert second.startswith("x[1] does not follow") and \
+        "along range(g0)" in second
+    assert alone.ok and not alone.problems
+    assert held[0] < error[0] / 100
+
+
+def crane(load, rope, friction):
+    """A lab crane: a trolley of 1 kg on a rail (m, m/s) pulled by a force
+    (N), its load (kg) swinging on a rope (m) by an angle (rad, rad/s)."""
+    def f(t, x, u, p):
+        s, c = np.sin(x[2]), np.cos(x[2])
+        push = u[0] - friction * x[1] + load * rope * x[3] ** 2 * s
+        mass = 1.0 + load * s ** 2
+        return np.array([x[1], (push + load * 9.81 * s * c) / mass, x[3],
+                         (-(1.0 + load) * 9.81 * s - c * push)
+                         / (rope * mass)])
+    return f
+
+
+@pytest.mark.slow
+def test_a_loop_that_follows_worse_than_the_baseline_over_the_run_is_named():
+    # the crane under a hot LQR, its load 60 % heavier and its rope 20 %
+    # longer: the final window follows, the transient swings the load 0.31
+    # rad off the nominal run against 0.09 under the LQR alone.  Without a
+    # baseline the report passes it; with one, every state is named
+    names = lambda s: [f"{s}[{i}]" for i in range(4)]     # noqa: E731
+    model = ct.nlsys(crane(0.5, 0.5, 2.0), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(crane(0.8, 0.6, 4.0), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    gain, _, _ = ct.lqr(model.linearize([0] * 4, [0]),
+                        np.diag([100.0, 1.0, 100.0, 1.0]), 0.01)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    T = np.linspace(0, 10, 1001)
+    U = [np.ones(T.size)] + [0 * T] * 4
+    loop = nac.augment(plant, model, ctrl, [0] * 4, T, U)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, U, loop.initial_state([0] * 4),
+                            step=loop.design.step)
+        case = loop.nominal_case([0] * 4)
+        alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+        assert nac.following_report(resp, loop, warn=False).ok
+        with pytest.warns(nac.FollowingWarning, match=r"x\[0\], x\[1\], "
+                          r"x\[2\], x\[3\] follow worse than under the "
+                          r"nominal controller alone over the run"):
+            report = nac.following_report(resp, loop, baseline=alone)
+    assert not report.ok and report.worse == (0, 1, 2, 3)
+    ours, theirs = report.versus
+    np.testing.assert_allclose(ours[2], 0.31, atol=0.01)
+    np.testing.assert_allclose(theirs[2], 0.091, atol=0.005)
+    assert all("it is the transient" in text for text in report.problems)
+    with pytest.raises(ct.ControlArgument, match=r"baseline: expected a run "
+                       r"of the nominal controller alone"):
+        nac.following_report(resp, loop, baseline=nac.simulate(
+            case.sys, T[:501], np.array(U)[:, :501], case.X0,
+            step=loop.design.step))
