@@ -217,9 +217,10 @@ class FollowingReport:
         states not asked to follow).
     judged : ndarray of bool or None
         The states asked to follow (None: all).
-    versus : ndarray or None
+    versus, versus_final : ndarray or None
         With a `baseline`: ``(2, n)``, the largest ``|X - Xn|`` over the
-        whole run, of the loop and of the nominal controller alone.
+        whole run and over the final window, of the loop and of the
+        nominal controller alone.
     worse : tuple of int
         With a `baseline`: the states asked to follow that follow worse
         than under the nominal controller alone over the run.
@@ -266,6 +267,7 @@ class FollowingReport:
     serving: tuple = ()
     versus: object = None
     worse: tuple = ()
+    versus_final: object = None
 
     @property
     def ok(self):
@@ -306,8 +308,7 @@ class FollowingReport:
         worse = "" if not self.worse else (
             ", ".join(f"x[{i}]" for i in self.worse) + " follow"
             + ("s" if len(self.worse) == 1 else "") + " worse than under "
-            "the nominal controller alone over the run; over the final "
-            "window, ")
+            "the nominal controller alone; by the tolerance alone, ")
         lines.append(worse + ("the limits held the hedged nominal model back: "
                       "the states follow it, not the nominal loop's run"
                       if self.held_back else
@@ -341,6 +342,10 @@ STRAY = 3.0
 #: the state strayed
 SAME_MODEL = 0.5
 PATH_POINTS = 9
+
+#: Against a baseline, a difference in errors below this share of the
+#: following tolerance (`rtol` of a state's range) is not judged
+BASELINE_FLOOR = 0.1
 
 #: Over the final window, an error whose second half peaks above this
 #: many times its first half's grows (a steady ripple's halves differ by
@@ -381,9 +386,10 @@ def _scaled_jacobian(split, t, x, u, params, region):
         / region.x_scale[:, None]
 
 
-def _versus(resp, baseline, split, error):
-    """``(2, n)``: the largest ``|X - Xn|`` over the run, of the loop and
-    of the `baseline` run (the nominal controller alone on the plant)."""
+def _versus(resp, baseline, split, error, start):
+    """Two ``(2, n)``: the largest ``|X - Xn|`` over the run and from
+    sample `start` on, of the loop and of the `baseline` run (the nominal
+    controller alone on the plant)."""
     time = getattr(baseline, 'time', None)
     if time is None or np.shape(time) != np.shape(resp.time) or \
             not np.allclose(time, resp.time, rtol=0, atol=1e-9 * max(
@@ -393,8 +399,10 @@ def _versus(resp, baseline, split, error):
             "(loop.nominal_case) on the same time points as resp")
     x = _of_loop(baseline, split, 'x')
     xn = _of_loop(resp, split, 'xn')
-    return np.vstack([np.abs(error).max(axis=1),
-                      np.abs(x - xn).max(axis=1)])
+    ours, theirs = np.abs(error), np.abs(x - xn)
+    return (np.vstack([ours.max(axis=1), theirs.max(axis=1)]),
+            np.vstack([ours[:, start:].max(axis=1),
+                       theirs[:, start:].max(axis=1)]))
 
 
 def _named_states(indices):
@@ -465,11 +473,13 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         A run of the nominal controller alone on the plant
         (``loop.nominal_case``), on the same time points.  Each state asked
         to follow is then judged over the whole run too: where its largest
-        ``|X - Xn|`` is above the baseline's (and above `rtol` of its
-        range), the augmentation made the plant follow worse than the
-        nominal controller alone there, a problem, though the final window
-        may follow (a transient that the augmentation drove harder).
-        ``.versus`` holds both, state by state.
+        ``|X - Xn|``, over the whole run or over the final `window`, is
+        above the baseline's (and above `BASELINE_FLOOR` times `rtol` of
+        its range), the augmentation made the plant follow worse than the
+        nominal controller alone there: a problem, though the final window
+        may follow within `rtol` (a transient the augmentation drove
+        harder; a slow tail).  ``.versus`` and ``.versus_final`` hold both,
+        state by state.
 
     Returns
     -------
@@ -609,19 +619,26 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                    "; this channel has no network, so nothing is learnt "
                    "there") + ("" if limits else
                                "; no remedy is known to this report"))
-    versus, worse = None, []
+    versus = versus_final = None
+    worse = []
     if baseline is not None:
-        versus = _versus(resp, baseline, split, error)
+        versus, versus_final = _versus(resp, baseline, split, error, start)
         for i in np.flatnonzero(judged):
-            ours, theirs = versus[:, i]
-            if ours > theirs and ours > rtol * scale[i]:
+            floor = BASELINE_FLOOR * rtol * scale[i]
+            spans = [f"{what} {ours:.3g}, against {theirs:.3g} for the "
+                     f"baseline" for what, (ours, theirs) in (
+                         ("over the whole run", versus[:, i]),
+                         (f"over the final {window:.0%}",
+                          versus_final[:, i]))
+                     if ours > theirs and ours > floor]
+            if spans:
                 worse.append(int(i))
                 problems.append(
                     f"x[{i}] follows worse than under the nominal controller "
-                    f"alone: max |x - xn| over the whole run {ours:.3g}, "
-                    f"against {theirs:.3g} for the baseline"
-                    + (f" (over the final {window:.0%} it follows: it is "
-                       f"the transient)" if followed[i] else "")
+                    f"alone: max |x - xn| " + "; ".join(spans)
+                    + (f" (within {rtol:g} of its range over the final "
+                       f"{window:.0%}, so read as following without the "
+                       f"baseline)" if followed[i] else "")
                     + "; no remedy is known to this report")
     design = getattr(loop, 'design', None)
     rest = [int(i) for i, _ in resting]
@@ -738,7 +755,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     report = FollowingReport(
         scale, final, followed, _rms(effort), _rms(dhat), _rms(unmatched),
         slack_max, poles, tuple(problems), tuple(notes), judged, held_back,
-        tuple(serving), versus, tuple(worse))
+        tuple(serving), versus, tuple(worse), versus_final)
     if warn and problems:       # one line: the report holds the causes
         names = [f"x[{i}]" for i in np.flatnonzero(judged & ~followed)
                  if i not in serving]
@@ -751,7 +768,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         if worse:
             what.append(f"{', '.join(f'x[{i}]' for i in worse)} "
                         f"follow{'s' if len(worse) == 1 else ''} worse than "
-                        f"under the nominal controller alone over the run")
+                        f"under the nominal controller alone (the baseline)")
         if strayed:
             what.append(f"{', '.join(f'x[{i}]' for i in strayed)}, not "
                         f"asked to follow, leave{'s' if len(strayed) == 1 else ''}"

@@ -733,13 +733,14 @@ def test_a_loop_that_follows_worse_than_the_baseline_over_the_run_is_named():
         assert nac.following_report(resp, loop, warn=False).ok
         with pytest.warns(nac.FollowingWarning, match=r"x\[0\], x\[1\], "
                           r"x\[2\], x\[3\] follow worse than under the "
-                          r"nominal controller alone over the run"):
+                          r"nominal controller alone \(the baseline\)"):
             report = nac.following_report(resp, loop, baseline=alone)
     assert not report.ok and report.worse == (0, 1, 2, 3)
     ours, theirs = report.versus
     np.testing.assert_allclose(ours[2], 0.31, atol=0.01)
     np.testing.assert_allclose(theirs[2], 0.091, atol=0.005)
-    assert all("it is the transient" in text for text in report.problems)
+    assert all("over the whole run" in text and "read as following without "
+               "the baseline" in text for text in report.problems)
     with pytest.raises(ct.ControlArgument, match=r"baseline: expected a run "
                        r"of the nominal controller alone"):
         nac.following_report(resp, loop, baseline=nac.simulate(
