@@ -302,6 +302,14 @@ class GaussianFactor(_CodedFactor):
 
 _NAMED_FACTORS = {'trig': TrigFactor, 'sin': SineFactor}
 
+#: The most features a `KroneckerBasis` may have.  Each channel holds a
+#: weight vector of that length (plus its adaptive-law state and, for the
+#: Jacobians, copies of it), so 10**7 features are already ~80 MB per
+#: vector: beyond that a basis cannot be simulated on a usual machine, and
+#: its size is most likely a mistake (one factor per state of a large
+#: model, whose Kronecker product grows as 3**n for 'trig').
+MAX_FEATURES = 10 ** 7
+
 
 def _as_factor(spec, where):
     if isinstance(spec, Factor):
@@ -463,10 +471,24 @@ class KroneckerBasis:
         self.us_indices = np.array([i for i, _ in self._us], dtype=int)
         self._state_factors = [f for _, f in self._x]
         self._control_factors = [f for _, f in self._u + self._us]
-        self.state_size = int(np.prod([f.size for f in self._state_factors]))
-        self.control_size = int(np.prod(
-            [f.size for f in self._control_factors]))
+        # Python ints: numpy's int64 product wraps around for large bases
+        self.state_size = math.prod(int(f.size) for f in self._state_factors)
+        self.control_size = math.prod(
+            int(f.size) for f in self._control_factors)
         self.size = self.state_size * self.control_size
+        if self.size > MAX_FEATURES:
+            def sizes(items):
+                counts = [int(f.size) for _, f in items]
+                if len(set(counts)) == 1:
+                    return f"{len(counts)} of size {counts[0]}"
+                return _short(counts)
+            parts = ", ".join(f"{name}: {sizes(items)}" for name, items in
+                              (('x', self._x), ('u', self._u),
+                               ('us', self._us)) if items)
+            raise ct.ControlDimension(
+                f"KroneckerBasis: expected at most {MAX_FEATURES} features "
+                f"(MAX_FEATURES), got {self.size}, the product of the "
+                f"factors' sizes ({parts})")
         self.depends_on_control = bool(self._control_factors)
         # Bases with equal keys have equal control parts Phi_v
         self.control_key = (tuple(self._u), tuple(self._us))

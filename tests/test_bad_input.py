@@ -1784,3 +1784,20 @@ def test_a_step_far_too_fine_warns():
     with pytest.warns(UserWarning, match=r"step: 1e-09 over the span 1 is "
                       r"1e\+09 RK4 steps"):
         _step(1e-9, None, TIMEPTS)
+
+
+@pytest.mark.parametrize("spec, size", [
+    ({'x': {i: 'trig' for i in range(40)}}, 3 ** 40),     # past int64
+    ({'x': {i: nac.PolynomialFactor(10 ** 6) for i in range(4)}},
+     (10 ** 6 + 1) ** 4),                                 # wraps to > 0
+    ({'x': {i: 'trig' for i in range(20)}}, 3 ** 20),     # MemoryError
+])
+def test_a_basis_of_too_many_features_is_refused(spec, size):
+    # its size had wrapped around int64; calling it failed deep in numpy
+    with pytest.raises(ct.ControlDimension, match=(
+            rf"KroneckerBasis: expected at most {nac.basis.MAX_FEATURES} "
+            rf"features \(MAX_FEATURES\), got {size}, the product of the "
+            rf"factors' sizes \(x: \d+ of size \d+\)")):
+        nac.KroneckerBasis(**spec)
+    basis = nac.KroneckerBasis(x={i: 'trig' for i in range(14)})
+    assert basis.size == 3 ** 14 and isinstance(basis.size, int)
