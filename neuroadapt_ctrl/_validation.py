@@ -450,14 +450,15 @@ def _probes(size, signs):
                                for sign in signs]
 
 
-def continuous_system(sys, name):
+def continuous_system(sys, name, why=None):
     """A plant or model: a continuous-time `NonlinearIOSystem` (``ct.nlsys``,
     ``ct.ss``, `compilable_system`), not a transfer function, which has no
-    states to follow."""
+    states to follow.  `why`, if given, ends the message (the cause where
+    the need is the caller's)."""
     if not isinstance(sys, ct.NonlinearIOSystem) or not sys.isctime():
         raise ct.ControlArgument(
             f"{name}: expected a continuous-time NonlinearIOSystem, got "
-            f"{_short(sys)}")
+            f"{_short(sys)}" + (f"; {why}" if why else ""))
     return sys
 
 

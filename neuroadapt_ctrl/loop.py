@@ -4,6 +4,7 @@ Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
 signals and returns them with the closed loop built by `ct.interconnect`.
 """
 
+import re
 import warnings
 from dataclasses import dataclass, field
 from typing import Optional
@@ -457,6 +458,37 @@ def controls_of(nominal_model, nominal_controller, m=None):
     raise ct.ControlDimension(
         f"nominal_controller: expected outputs named {list(nu)} (the "
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
+
+
+_NUMBERED = re.compile(r"(.*)\[(\d+)\]$")
+
+
+def _check_numbering(nominal_model, unfed, extra):
+    """A nominal controller's input numbered as the nominal model's outputs
+    (``xn[k]``) but not one of them, or an extra output numbered as the
+    model's inputs (``un[k]``): python-control would make the one an input
+    of the loop and the other an output, with no word.  `unfed` are the
+    controller's inputs no block feeds, `extra` its outputs that feed no
+    input of the model."""
+    for kind, given, model, side, count in (
+            ('input', unfed, nominal_model.output_labels, 'outputs',
+             f"{nominal_model.nstates} state"
+             f"{'s' if nominal_model.nstates != 1 else ''}"),
+            ('output', extra, nominal_model.input_labels, 'inputs',
+             f"{nominal_model.ninputs} input"
+             f"{'s' if nominal_model.ninputs != 1 else ''}")):
+        bases = {match.group(1) for match in map(_NUMBERED.match, model)
+                 if match}
+        for label in given:
+            match = _NUMBERED.match(label)
+            if match and match.group(1) in bases:
+                fate = "no block feeds it, so it would be an input" \
+                    if kind == 'input' else \
+                    "it feeds no input of the model, so it would be an output"
+                raise ct.ControlDimension(
+                    f"nominal_controller: {kind} {label!r} is numbered as "
+                    f"the nominal model's {side} {list(model)}, beyond "
+                    f"them (the model has {count}): {fate} of the loop")
 
 
 def _check_reads(nominal_model, nominal_controller, reference):
@@ -966,7 +998,17 @@ def create_adaptive_loop(
             raise ct.ControlArgument(
                 f"{option}: it is of a sampled loop; give dt (the sample "
                 f"period), or leave {option} out for a continuous-time loop")
-    if dt is not None:
+    if dt is None:
+        # a discrete block in the continuous loop: python-control's
+        # "incompatible timebases" from deep inside ct.interconnect
+        for sys, what in ((nominal_controller, 'nominal_controller'),
+                          (reference, 'reference'), (sensor, 'sensor')):
+            if isinstance(sys, ct.InputOutputSystem) and not sys.isctime():
+                continuous_system(
+                    sys, what, why="the loop is continuous-time (no dt "
+                    "given), and python-control connects no blocks of "
+                    "different timebases")
+    else:
         # linear user blocks that only compute take their exact hold
         nominal_controller, reference, sensor = (
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
@@ -1198,6 +1240,7 @@ def create_adaptive_loop(
             f"controller reads the nominal model (build it on "
             f"nominal_model, as ct.create_statefbk_iosystem(nominal_model, "
             f"K)), and its other inputs become the loop's")
+    _check_numbering(given[1], loop_inputs, extra_outputs)
     _check_reads(nominal_model, nominal_controller, reference)
 
     outlist = [f"{P}.{label}" for label in px] \

@@ -1801,3 +1801,60 @@ def test_a_basis_of_too_many_features_is_refused(spec, size):
         nac.KroneckerBasis(**spec)
     basis = nac.KroneckerBasis(x={i: 'trig' for i in range(14)})
     assert basis.size == 3 ** 14 and isinstance(basis.size, int)
+
+
+def _vdp_loop_parts():
+    nominal = vdp.create_nominal_model()
+    networks = nac.ChannelNetworks(nac.KroneckerBasis(
+        x={0: 'trig', 1: 'trig'}, us={0: 'trig'}), nstates=2)
+    return vdp.create_plant(), nominal, networks, nac.design_slack(nominal).C
+
+
+@pytest.mark.parametrize("inputs, outputs, match", [
+    (['xn[0]', 'xn[1]', 'xn[2]'], ['un[0]'],
+     r"nominal_controller: input 'xn\[2\]' is numbered as the nominal "
+     r"model's outputs \['xn\[0\]', 'xn\[1\]'\], beyond them \(the model "
+     r"has 2 states\): no block feeds it, so it would be an input of the "
+     r"loop"),
+    (['xn[0]', 'xn[1]'], ['un[0]', 'un[1]'],
+     r"nominal_controller: output 'un\[1\]' is numbered as the nominal "
+     r"model's inputs \['un\[0\]'\], beyond them \(the model has 1 input\): "
+     r"it feeds no input of the model, so it would be an output of the "
+     r"loop"),
+])
+def test_a_controller_signal_beyond_the_model_is_refused(inputs, outputs,
+                                                         match):
+    # xn[2] had become a loop input, un[1] a loop output, with no word
+    plant, nominal, networks, C = _vdp_loop_parts()
+    controller = ct.nlsys(
+        None, lambda t, x, u, p: -np.ones(len(outputs)) * (u[0] + u[1]),
+        inputs=inputs, outputs=outputs, name='nc')
+    with pytest.raises(ct.ControlDimension, match=match):
+        nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                 slack=C)
+    # other inputs and outputs still become the loop's
+    controller = ct.nlsys(None, lambda t, x, u, p: [-u[0] - u[1] + u[2],
+                                                    u[0]],
+                          inputs=['xn[0]', 'xn[1]', 'r'],
+                          outputs=['un[0]', 'e'], name='nc')
+    loop = nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                    slack=C)
+    assert loop.sys.input_labels == ['r'] and 'e' in loop.sys.output_labels
+
+
+def test_a_discrete_controller_in_a_continuous_loop_is_refused():
+    # python-control's "Systems have incompatible timebases" from deep inside
+    plant, nominal, networks, C = _vdp_loop_parts()
+    controller = ct.nlsys(None, lambda t, x, u, p: [-u[0] - u[1]],
+                          inputs=['xn[0]', 'xn[1]'], outputs=['un[0]'],
+                          dt=0.01, name='nc')
+    with pytest.raises(ct.ControlArgument, match=(
+            r"nominal_controller: expected a continuous-time "
+            r"NonlinearIOSystem, got <NonlinearIOSystem nc: .*dt=0\.01>; "
+            r"the loop is continuous-time \(no dt given\)")):
+        nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                 slack=C)
+    # sampled at its period it is a block of the loop, as before
+    loop = nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                    slack=C, dt=0.01)
+    assert loop.sys.dt == 0.01
