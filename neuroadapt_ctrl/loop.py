@@ -15,7 +15,7 @@ import control as ct
 from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._user_blocks import _UserFunction, _user_block
-from ._validation import (as_finite_array,
+from ._validation import (_short, as_finite_array,
                           block_params, check_state_output, choice,
                           continuous_system, flag,
                           instance_of, model_with_states, positive_float,
@@ -28,7 +28,7 @@ from .approximate import FAILURE_POLICIES, create_approximate_system
 from .case import Case
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
-from .model import ModelSplit, split_model
+from .model import ModelSplit, _Constant, split_model
 from .networks import ChannelNetworks
 from .sampled import (WEIGHT_STEPS, check_correction, check_learning_rate,
                       check_period, exact_hold, sampled_approximate,
@@ -392,6 +392,29 @@ def _check_slack_poles(split):
             f"nac.design_slack(nominal_model) place the poles "
             f"(nac.score_slack scores a C over a region)", UserWarning,
             stacklevel=3)
+
+
+def _check_slack_channels(split, networks):
+    """The paper's form (``virtual_slack=False``) needs a network on every
+    channel the slack matrix acts on: the approximate system carries
+    ``C Us`` there, so the training error is ``d - dhat - C Us``, which a
+    channel without a network cannot learn (it is absorbed into ``Us``
+    and the loop settles off the model)."""
+    if not isinstance(split.slack, _Constant):
+        # a slack matrix of the state (a callable): the channels it acts
+        # on may change with X, and the user's callable may read params
+        # the loop gets only at simulation; not checked
+        return
+    C = split.slack.matrix
+    for i, basis in enumerate(networks.bases):
+        if basis is None and np.any(C[i] != 0):
+            raise ct.ControlArgument(
+                f"networks: channel {i} has no network (bases[{i}] is "
+                f"None), yet the slack matrix acts on it (C[{i}] = "
+                f"{_short(C[i])}): in the paper's form (virtual_slack="
+                f"False) the approximate system carries C Us in that "
+                f"channel, so the channel must learn, and this form needs a "
+                f"network on every channel the slack acts on")
 
 
 def _reads_flat(fun):
@@ -852,7 +875,9 @@ def create_adaptive_loop(
         Keep the slack term ``C Us`` out of the approximate system, so the
         networks learn the plant's uncertainty alone (see
         `create_approximate_system`); the paper's form (False) keeps it,
-        and then needs a network on every channel the slack acts on.
+        and then needs a network on every channel the slack acts on (a
+        constant slack matrix is checked: a channel it acts on without a
+        network is refused).
     Ka : float
         The gain of ``X - Xa`` in the approximate system and the solve
         (positive; the paper's is 1, in the model's unit of time): the
@@ -1075,6 +1100,8 @@ def create_adaptive_loop(
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure,
         virtual_slack=virtual_slack, solver=solver, Ka=Ka)
+    if ns and not virtual_slack:
+        _check_slack_channels(split, networks)
     adaptation_input = flag(adaptation_input, 'adaptation_input')
     law = create_adaptive_law(
         networks, m, ns, gamma=gamma, sigma=sigma, emod=emod,

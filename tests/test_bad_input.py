@@ -1858,3 +1858,33 @@ def test_a_discrete_controller_in_a_continuous_loop_is_refused():
     loop = nac.create_adaptive_loop(plant, nominal, controller, networks,
                                     slack=C, dt=0.01)
     assert loop.sys.dt == 0.01
+
+
+@pytest.mark.parametrize("channel", [0, 1])
+def test_the_papers_form_needs_a_network_where_the_slack_acts(channel):
+    # a network on one channel of two, C on both: the loop ran and ended
+    # far off the model (x[1] 0.06 off with a network on x[0] only)
+    plant, nominal, networks, C = _vdp_loop_parts()
+    bases = [networks.bases[0], networks.bases[1]]
+    bases[channel] = None
+    lacking = nac.ChannelNetworks(bases)
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    with pytest.raises(ct.ControlArgument, match=(
+            rf"networks: channel {channel} has no network \(bases\[{channel}"
+            rf"\] is None\), yet the slack matrix acts on it \(C\[{channel}\]"
+            rf" = .*\): in the paper's form \(virtual_slack=False\) the "
+            rf"approximate system carries C Us in that channel, so the "
+            rf"channel must learn")):
+        nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=C)
+    # with the slack kept out of the approximate system it builds, and so
+    # does the paper's form where C does not act on the channel
+    nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=C,
+                             virtual_slack=True)
+    unit = np.zeros((2, 1))
+    unit[1 - channel] = 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')     # the slack pole of unit's C
+        nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=unit)
+    # a slack matrix of the state is not checked (see _check_slack_channels)
+    nac.create_adaptive_loop(plant, nominal, lqr, lacking,
+                             slack=lambda t, x, p: C)
