@@ -151,15 +151,20 @@ class _Known:
             self.f = model.f if model.f is not None else (
                 lambda t, x, u, p: model.f0(t, x, p) + model.g0(t, x, p) @ u)
             self.slack = model.slack
+            self.what = "the split's f(t, x, u, params)" \
+                if model.f is not None else "the split's f0 + g0 U"
+            self.derived = False
         elif isinstance(model, ct.NonlinearIOSystem):
             # g0 where the model operates: a model that clips its inputs
             # at U = 0 has no derivative there
+            self.derived = g0 is None   # central differences of f in U
             self.f, g0 = known_model(model, g0, eps, None if u0 is None else
                                      _vector(u0, 'u0', model.ninputs),
                                      'model')
             self.n, self.m = model.nstates, model.ninputs
             self.g0, _ = _constant_or_callable(g0, 'g0', (self.n, self.m))
             self.slack = None
+            self.what = "its update function"
         else:
             raise ct.ControlArgument(
                 f"model: expected the known model (a continuous-time "
@@ -177,6 +182,14 @@ class _Known:
         inputs at ``U = 0`` is named as the cause, not the rank of g0).
         """
         f, p, h = self.f, self.params, self.eps
+        # A and g0 are read from f: a non-finite f is their cause
+        value = np.asarray(f(0.0, x, u, p), dtype=float)
+        if not np.all(np.isfinite(value)):
+            raise ct.ControlArgument(
+                f"model: {self.what} returned non-finite values "
+                f"{_short(value)} at X = {_short(x)}, U = {_short(u)}, where "
+                f"df/dX{' and g0' if self.derived else ''} are taken by "
+                f"central differences of it")
         check_one_sided = getattr(self.g0, 'check_one_sided', None)
         if check_one_sided is not None:
             check_one_sided(0.0, x, p)
@@ -184,8 +197,21 @@ class _Known:
             (np.asarray(f(0.0, x + dx, u, p), dtype=float)
              - np.asarray(f(0.0, x - dx, u, p), dtype=float)) / (2 * h)
             for dx in h * np.eye(self.n)])
-        B = as_finite_array(self.g0(0.0, x, p), 'g0(t, x, params)',
-                            (self.n, self.m))
+        B = self.g0(0.0, x, p)
+        if self.derived and not np.all(np.isfinite(B)):
+            raise ct.ControlArgument(
+                f"model: g0 (no g0 given) is the central differences of "
+                f"{self.what} in U, and they are not finite at X = "
+                f"{_short(x)}: got {_short(B)}; {self.what} returned "
+                f"non-finite values near U = "
+                f"{_short(getattr(self.g0, 'u0', u))}")
+        B = as_finite_array(B, 'g0(t, x, params)', (self.n, self.m))
+        if not np.all(np.isfinite(A)):
+            raise ct.ControlArgument(
+                f"model: df/dX is the central differences of {self.what} "
+                f"in X, and they are not finite at X = {_short(x)}, U = "
+                f"{_short(u)}: got {_short(A)}; {self.what} returned "
+                f"non-finite values within {h:g} of that X")
         return as_finite_array(A, 'df/dX (central differences of f)',
                                (self.n, self.n)), B
 
@@ -562,6 +588,15 @@ def _place(A11, A12, poles, x0):
 
 
 def _free_argument(free, n, ns, m):
+    if ns == 1:
+        # 0 < q < ns has no solution: a direction C must contain would be
+        # all of C's one column
+        raise ct.ControlArgument(
+            f"free: does not apply with one slack control (n - m = {n} - "
+            f"{m} = 1): C has a single column, so a direction it must "
+            f"contain would be the whole of C and leave no slack pole to "
+            f"place; free takes q directions with 0 < q < n - m, got "
+            f"{_short(free)}")
     free = np.asarray(free, dtype=float)
     if free.ndim == 1:
         free = free[:, None]

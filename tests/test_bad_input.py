@@ -1888,3 +1888,38 @@ def test_the_papers_form_needs_a_network_where_the_slack_acts(channel):
     # a slack matrix of the state is not checked (see _check_slack_channels)
     nac.create_adaptive_loop(plant, nominal, lqr, lacking,
                              slack=lambda t, x, p: C)
+
+
+@pytest.mark.parametrize("rhs, match", [
+    (lambda t, x, u, p: np.array([np.nan, u[0]]),
+     r"model: its update function returned non-finite values \[nan 0\.\] "
+     r"at X = \[0\. 0\.\], U = \[0\.\], where df/dX and g0 are taken by "
+     r"central differences of it"),
+    (lambda t, x, u, p: np.array([x[1], np.sqrt(u[0])]),
+     r"model: g0 \(no g0 given\) is the central differences of its update "
+     r"function in U, and they are not finite at X = \[0\. 0\.\]: got "
+     r".*nan.*; its update function returned non-finite values near U = "
+     r"\[0\.\]"),
+    (lambda t, x, u, p: np.array([x[1], np.sqrt(-x[0]) + u[0]]),
+     r"model: df/dX is the central differences of its update function in "
+     r"X, and they are not finite at X = \[0\. 0\.\], U = \[0\.\]"),
+])
+def test_a_model_that_returns_nan_is_named_not_g0(rhs, match):
+    # the message had been "g0(t, x, params): expected finite values",
+    # though no g0 was given
+    model = ct.nlsys(rhs, None, states=2, inputs=1, outputs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)     # sqrt(-1e-6)
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.design_slack(model)
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.score_slack(model, [[1.0], [0.0]])
+
+
+def test_free_with_one_slack_control_says_it_does_not_apply():
+    # it had said "expected ... shape (2, q), 0 < q < 1", which no q meets
+    with pytest.raises(ct.ControlArgument, match=(
+            r"free: does not apply with one slack control \(n - m = 2 - 1 = "
+            r"1\): C has a single column, so a direction it must contain "
+            r"would be the whole of C and leave no slack pole to place")):
+        nac.design_slack(vdp.create_nominal_model(), free=[[1], [0]])
