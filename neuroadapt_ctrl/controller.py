@@ -222,8 +222,17 @@ def create_model_following_controller(
                 f"slack: G = [g0 C] is constant and singular or badly "
                 f"conditioned: {np.array2string(constant_G, precision=4)}")
     parse = once_per_params(_Parameters(defaults, n, iterative, nominal_params))
-    safe_gain = np.zeros((m, n)) if safe_gain is None else \
-        as_finite_array(safe_gain, 'safe_gain', (m, n))
+    if safe_gain is None:
+        safe_gain = np.zeros((m, n))
+    else:
+        # finite first: a NaN (scalar or not) is no wrong shape
+        safe_gain = as_finite_array(safe_gain, 'safe_gain')
+        if safe_gain.shape != (m, n):
+            raise ct.ControlDimension(
+                f"safe_gain: expected shape {(m, n)}, D of the safe "
+                f"control: one row per control, one column per state (a "
+                f"scalar or a vector is not broadcast), got shape "
+                f"{safe_gain.shape}")
     output = once_per_input(_Solve(   # interconnect asks several times per step
         name, n, m, ns, ni, nominal_rhs, split, constant_G, Ginv, winv, lp,
         newton, flag(fallback, 'fallback'), positive_float(Ka, 'Ka'),

@@ -1923,3 +1923,21 @@ def test_free_with_one_slack_control_says_it_does_not_apply():
             r"1\): C has a single column, so a direction it must contain "
             r"would be the whole of C and leave no slack pole to place")):
         nac.design_slack(vdp.create_nominal_model(), free=[[1], [0]])
+
+
+@pytest.mark.parametrize("value, error, match", [
+    (np.nan, ct.ControlArgument, r"safe_gain: expected finite values, got "
+     r"nan"),
+    ([[np.nan, 1.0]], ct.ControlArgument, r"safe_gain: expected finite "
+     r"values"),
+    (1.0, ct.ControlDimension, r"safe_gain: expected shape \(1, 2\), D of "
+     r"the safe control: one row per control, one column per state \(a "
+     r"scalar or a vector is not broadcast\), got shape \(\)"),
+])
+def test_a_nan_safe_gain_is_called_not_finite(value, error, match):
+    # a scalar NaN had been told "expected shape (1, 2), got shape ()"
+    plant, nominal, networks, C = _vdp_loop_parts()
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    with pytest.raises(error, match=match):
+        nac.create_adaptive_loop(plant, nominal, lqr, networks, slack=C,
+                                 safe_gain=value)
