@@ -4,6 +4,7 @@ Mirrors `ct.create_statefbk_iosystem`: it creates the blocks, names the
 signals and returns them with the closed loop built by `ct.interconnect`.
 """
 
+import re
 import warnings
 from dataclasses import dataclass, field
 from typing import Optional
@@ -14,7 +15,7 @@ import control as ct
 from ._memo import once_per_params
 from ._signals import interconnect, labels, no_states
 from ._user_blocks import _UserFunction, _user_block
-from ._validation import (as_finite_array,
+from ._validation import (_short, as_finite_array,
                           block_params, check_state_output, choice,
                           continuous_system, flag,
                           instance_of, model_with_states, positive_float,
@@ -27,7 +28,7 @@ from .approximate import FAILURE_POLICIES, create_approximate_system
 from .case import Case
 from .controller import DIAGNOSTIC_OUTPUTS, create_model_following_controller
 from .fused import fuse
-from .model import ModelSplit, split_model
+from .model import ModelSplit, _Constant, split_model
 from .networks import ChannelNetworks
 from .sampled import (WEIGHT_STEPS, check_correction, check_learning_rate,
                       check_period, exact_hold, sampled_approximate,
@@ -393,6 +394,29 @@ def _check_slack_poles(split):
             stacklevel=3)
 
 
+def _check_slack_channels(split, networks):
+    """The paper's form (``virtual_slack=False``) needs a network on every
+    channel the slack matrix acts on: the approximate system carries
+    ``C Us`` there, so the training error is ``d - dhat - C Us``, which a
+    channel without a network cannot learn (it is absorbed into ``Us``
+    and the loop settles off the model)."""
+    if not isinstance(split.slack, _Constant):
+        # a slack matrix of the state (a callable): the channels it acts
+        # on may change with X, and the user's callable may read params
+        # the loop gets only at simulation; not checked
+        return
+    C = split.slack.matrix
+    for i, basis in enumerate(networks.bases):
+        if basis is None and np.any(C[i] != 0):
+            raise ct.ControlArgument(
+                f"networks: channel {i} has no network (bases[{i}] is "
+                f"None), yet the slack matrix acts on it (C[{i}] = "
+                f"{_short(C[i])}): in the paper's form (virtual_slack="
+                f"False) the approximate system carries C Us in that "
+                f"channel, so the channel must learn, and this form needs a "
+                f"network on every channel the slack acts on")
+
+
 def _reads_flat(fun):
     """Whether `fun`, a function of a user block (or of its split), may
     read an unprefixed params key: False only where it cannot (it reads
@@ -457,6 +481,37 @@ def controls_of(nominal_model, nominal_controller, m=None):
     raise ct.ControlDimension(
         f"nominal_controller: expected outputs named {list(nu)} (the "
         f"nominal model's inputs) or exactly {len(nu)} outputs, got {cu}")
+
+
+_NUMBERED = re.compile(r"(.*)\[(\d+)\]$")
+
+
+def _check_numbering(nominal_model, unfed, extra):
+    """A nominal controller's input numbered as the nominal model's outputs
+    (``xn[k]``) but not one of them, or an extra output numbered as the
+    model's inputs (``un[k]``): python-control would make the one an input
+    of the loop and the other an output, with no word.  `unfed` are the
+    controller's inputs no block feeds, `extra` its outputs that feed no
+    input of the model."""
+    for kind, given, model, side, count in (
+            ('input', unfed, nominal_model.output_labels, 'outputs',
+             f"{nominal_model.nstates} state"
+             f"{'s' if nominal_model.nstates != 1 else ''}"),
+            ('output', extra, nominal_model.input_labels, 'inputs',
+             f"{nominal_model.ninputs} input"
+             f"{'s' if nominal_model.ninputs != 1 else ''}")):
+        bases = {match.group(1) for match in map(_NUMBERED.match, model)
+                 if match}
+        for label in given:
+            match = _NUMBERED.match(label)
+            if match and match.group(1) in bases:
+                fate = "no block feeds it, so it would be an input" \
+                    if kind == 'input' else \
+                    "it feeds no input of the model, so it would be an output"
+                raise ct.ControlDimension(
+                    f"nominal_controller: {kind} {label!r} is numbered as "
+                    f"the nominal model's {side} {list(model)}, beyond "
+                    f"them (the model has {count}): {fate} of the loop")
 
 
 def _check_reads(nominal_model, nominal_controller, reference):
@@ -820,7 +875,9 @@ def create_adaptive_loop(
         Keep the slack term ``C Us`` out of the approximate system, so the
         networks learn the plant's uncertainty alone (see
         `create_approximate_system`); the paper's form (False) keeps it,
-        and then needs a network on every channel the slack acts on.
+        and then needs a network on every channel the slack acts on (a
+        constant slack matrix is checked: a channel it acts on without a
+        network is refused).
     Ka : float
         The gain of ``X - Xa`` in the approximate system and the solve
         (positive; the paper's is 1, in the model's unit of time): the
@@ -966,7 +1023,17 @@ def create_adaptive_loop(
             raise ct.ControlArgument(
                 f"{option}: it is of a sampled loop; give dt (the sample "
                 f"period), or leave {option} out for a continuous-time loop")
-    if dt is not None:
+    if dt is None:
+        # a discrete block in the continuous loop: python-control's
+        # "incompatible timebases" from deep inside ct.interconnect
+        for sys, what in ((nominal_controller, 'nominal_controller'),
+                          (reference, 'reference'), (sensor, 'sensor')):
+            if isinstance(sys, ct.InputOutputSystem) and not sys.isctime():
+                continuous_system(
+                    sys, what, why="the loop is continuous-time (no dt "
+                    "given), and python-control connects no blocks of "
+                    "different timebases")
+    else:
         # linear user blocks that only compute take their exact hold
         nominal_controller, reference, sensor = (
             exact_hold(sys, dt) for sys in (nominal_controller, reference,
@@ -1033,6 +1100,8 @@ def create_adaptive_loop(
     approximate = create_approximate_system(
         split, keep_residual=keep_residual, on_failure=on_failure,
         virtual_slack=virtual_slack, solver=solver, Ka=Ka)
+    if ns and not virtual_slack:
+        _check_slack_channels(split, networks)
     adaptation_input = flag(adaptation_input, 'adaptation_input')
     law = create_adaptive_law(
         networks, m, ns, gamma=gamma, sigma=sigma, emod=emod,
@@ -1198,6 +1267,7 @@ def create_adaptive_loop(
             f"controller reads the nominal model (build it on "
             f"nominal_model, as ct.create_statefbk_iosystem(nominal_model, "
             f"K)), and its other inputs become the loop's")
+    _check_numbering(given[1], loop_inputs, extra_outputs)
     _check_reads(nominal_model, nominal_controller, reference)
 
     outlist = [f"{P}.{label}" for label in px] \

@@ -1836,3 +1836,160 @@ def test_a_step_far_too_fine_warns():
     with pytest.warns(UserWarning, match=r"step: 1e-09 over the span 1 is "
                       r"1e\+09 RK4 steps"):
         _step(1e-9, None, TIMEPTS)
+
+
+@pytest.mark.parametrize("spec, size", [
+    ({'x': {i: 'trig' for i in range(40)}}, 3 ** 40),     # past int64
+    ({'x': {i: nac.PolynomialFactor(10 ** 6) for i in range(4)}},
+     (10 ** 6 + 1) ** 4),                                 # wraps to > 0
+    ({'x': {i: 'trig' for i in range(20)}}, 3 ** 20),     # MemoryError
+])
+def test_a_basis_of_too_many_features_is_refused(spec, size):
+    # its size had wrapped around int64; calling it failed deep in numpy
+    with pytest.raises(ct.ControlDimension, match=(
+            rf"KroneckerBasis: expected at most {nac.basis.MAX_FEATURES} "
+            rf"features \(MAX_FEATURES\), got {size}, the product of the "
+            rf"factors' sizes \(x: \d+ of size \d+\)")):
+        nac.KroneckerBasis(**spec)
+    basis = nac.KroneckerBasis(x={i: 'trig' for i in range(14)})
+    assert basis.size == 3 ** 14 and isinstance(basis.size, int)
+
+
+def _vdp_loop_parts():
+    nominal = vdp.create_nominal_model()
+    networks = nac.ChannelNetworks(nac.KroneckerBasis(
+        x={0: 'trig', 1: 'trig'}, us={0: 'trig'}), nstates=2)
+    return vdp.create_plant(), nominal, networks, nac.design_slack(nominal).C
+
+
+@pytest.mark.parametrize("inputs, outputs, match", [
+    (['xn[0]', 'xn[1]', 'xn[2]'], ['un[0]'],
+     r"nominal_controller: input 'xn\[2\]' is numbered as the nominal "
+     r"model's outputs \['xn\[0\]', 'xn\[1\]'\], beyond them \(the model "
+     r"has 2 states\): no block feeds it, so it would be an input of the "
+     r"loop"),
+    (['xn[0]', 'xn[1]'], ['un[0]', 'un[1]'],
+     r"nominal_controller: output 'un\[1\]' is numbered as the nominal "
+     r"model's inputs \['un\[0\]'\], beyond them \(the model has 1 input\): "
+     r"it feeds no input of the model, so it would be an output of the "
+     r"loop"),
+])
+def test_a_controller_signal_beyond_the_model_is_refused(inputs, outputs,
+                                                         match):
+    # xn[2] had become a loop input, un[1] a loop output, with no word
+    plant, nominal, networks, C = _vdp_loop_parts()
+    controller = ct.nlsys(
+        None, lambda t, x, u, p: -np.ones(len(outputs)) * (u[0] + u[1]),
+        inputs=inputs, outputs=outputs, name='nc')
+    with pytest.raises(ct.ControlDimension, match=match):
+        nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                 slack=C)
+    # other inputs and outputs still become the loop's
+    controller = ct.nlsys(None, lambda t, x, u, p: [-u[0] - u[1] + u[2],
+                                                    u[0]],
+                          inputs=['xn[0]', 'xn[1]', 'r'],
+                          outputs=['un[0]', 'e'], name='nc')
+    loop = nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                    slack=C)
+    assert loop.sys.input_labels == ['r'] and 'e' in loop.sys.output_labels
+
+
+def test_a_discrete_controller_in_a_continuous_loop_is_refused():
+    # python-control's "Systems have incompatible timebases" from deep inside
+    plant, nominal, networks, C = _vdp_loop_parts()
+    controller = ct.nlsys(None, lambda t, x, u, p: [-u[0] - u[1]],
+                          inputs=['xn[0]', 'xn[1]'], outputs=['un[0]'],
+                          dt=0.01, name='nc')
+    with pytest.raises(ct.ControlArgument, match=(
+            r"nominal_controller: expected a continuous-time "
+            r"NonlinearIOSystem, got <NonlinearIOSystem nc: .*dt=0\.01>; "
+            r"the loop is continuous-time \(no dt given\)")):
+        nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                 slack=C)
+    # sampled at its period it is a block of the loop, as before
+    loop = nac.create_adaptive_loop(plant, nominal, controller, networks,
+                                    slack=C, dt=0.01)
+    assert loop.sys.dt == 0.01
+
+
+@pytest.mark.parametrize("channel", [0, 1])
+def test_the_papers_form_needs_a_network_where_the_slack_acts(channel):
+    # a network on one channel of two, C on both: the loop ran and ended
+    # far off the model (x[1] 0.06 off with a network on x[0] only)
+    plant, nominal, networks, C = _vdp_loop_parts()
+    bases = [networks.bases[0], networks.bases[1]]
+    bases[channel] = None
+    lacking = nac.ChannelNetworks(bases)
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    with pytest.raises(ct.ControlArgument, match=(
+            rf"networks: channel {channel} has no network \(bases\[{channel}"
+            rf"\] is None\), yet the slack matrix acts on it \(C\[{channel}\]"
+            rf" = .*\): in the paper's form \(virtual_slack=False\) the "
+            rf"approximate system carries C Us in that channel, so the "
+            rf"channel must learn")):
+        nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=C)
+    # with the slack kept out of the approximate system it builds, and so
+    # does the paper's form where C does not act on the channel
+    nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=C,
+                             virtual_slack=True)
+    unit = np.zeros((2, 1))
+    unit[1 - channel] = 1.0
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')     # the slack pole of unit's C
+        nac.create_adaptive_loop(plant, nominal, lqr, lacking, slack=unit)
+    # a slack matrix of the state is not checked (see _check_slack_channels)
+    nac.create_adaptive_loop(plant, nominal, lqr, lacking,
+                             slack=lambda t, x, p: C)
+
+
+@pytest.mark.parametrize("rhs, match", [
+    (lambda t, x, u, p: np.array([np.nan, u[0]]),
+     r"model: its update function returned non-finite values \[nan 0\.\] "
+     r"at X = \[0\. 0\.\], U = \[0\.\], where df/dX and g0 are taken by "
+     r"central differences of it"),
+    (lambda t, x, u, p: np.array([x[1], np.sqrt(u[0])]),
+     r"model: g0 \(no g0 given\) is the central differences of its update "
+     r"function in U, and they are not finite at X = \[0\. 0\.\]: got "
+     r".*nan.*; its update function returned non-finite values near U = "
+     r"\[0\.\]"),
+    (lambda t, x, u, p: np.array([x[1], np.sqrt(-x[0]) + u[0]]),
+     r"model: df/dX is the central differences of its update function in "
+     r"X, and they are not finite at X = \[0\. 0\.\], U = \[0\.\]"),
+])
+def test_a_model_that_returns_nan_is_named_not_g0(rhs, match):
+    # the message had been "g0(t, x, params): expected finite values",
+    # though no g0 was given
+    model = ct.nlsys(rhs, None, states=2, inputs=1, outputs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)     # sqrt(-1e-6)
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.design_slack(model)
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.score_slack(model, [[1.0], [0.0]])
+
+
+def test_free_with_one_slack_control_says_it_does_not_apply():
+    # it had said "expected ... shape (2, q), 0 < q < 1", which no q meets
+    with pytest.raises(ct.ControlArgument, match=(
+            r"free: does not apply with one slack control \(n - m = 2 - 1 = "
+            r"1\): C has a single column, so a direction it must contain "
+            r"would be the whole of C and leave no slack pole to place")):
+        nac.design_slack(vdp.create_nominal_model(), free=[[1], [0]])
+
+
+@pytest.mark.parametrize("value, error, match", [
+    (np.nan, ct.ControlArgument, r"safe_gain: expected finite values, got "
+     r"nan"),
+    ([[np.nan, 1.0]], ct.ControlArgument, r"safe_gain: expected finite "
+     r"values"),
+    (1.0, ct.ControlDimension, r"safe_gain: expected shape \(1, 2\), D of "
+     r"the safe control: one row per control, one column per state \(a "
+     r"scalar or a vector is not broadcast\), got shape \(\)"),
+])
+def test_a_nan_safe_gain_is_called_not_finite(value, error, match):
+    # a scalar NaN had been told "expected shape (1, 2), got shape ()"
+    plant, nominal, networks, C = _vdp_loop_parts()
+    lqr = nac.create_lqr_controller(nominal, Q=np.eye(2), R=1.0)
+    with pytest.raises(error, match=match):
+        nac.create_adaptive_loop(plant, nominal, lqr, networks, slack=C,
+                                 safe_gain=value)
