@@ -241,11 +241,11 @@ class ModelSplit:
         for non-finite values or a singular (or badly conditioned) ``G``.
         """
         x = as_finite_array(x, 'x', (self.nstates,))
-        as_finite_array(self.f0(t, x, params), 'f0(t, x, params)',
-                        (self.nstates,))
         check_one_sided = getattr(self.g0, 'check_one_sided', None)
         if check_one_sided is not None:      # split_model's differences
-            check_one_sided(t, x, params)
+            check_one_sided(t, x, params)   # first: f0 is made of f too
+        as_finite_array(self.f0(t, x, params), 'f0(t, x, params)',
+                        (self.nstates,))
         G = np.asarray(self.G(t, x, params), dtype=float)
         if not np.all(np.isfinite(G)):      # name the function that gave it
             reason = self.nonfinite_reason(t, x, params)
@@ -431,6 +431,15 @@ class _ControlMap:
         """
         f, eps, u0 = self.f, self.eps, self.u0
         base = f(t, x, u0, params)
+        if not np.all(np.isfinite(base)):
+            # a NaN compares false with every threshold: it would pass as
+            # smooth, and g0's differences be blamed for it
+            raise ct.ControlArgument(
+                f"sys: the model's update function returned non-finite "
+                f"values {_short(np.asarray(base))} at X = "
+                f"{np.array2string(np.asarray(x), precision=4)}, U0 = "
+                f"{np.array2string(np.asarray(u0), precision=4)}: the cause "
+                f"is that function, not g0")
         noise = 100 * np.finfo(float).eps * (1 + np.max(np.abs(base))) / eps
         for j, h in enumerate(self.steps):
             forward = (f(t, x, u0 + h, params) - base) / eps

@@ -126,6 +126,15 @@ def test_a_state_that_takes_the_control_away_is_named_as_the_cause():
         split.check(0.0, np.array([0.3, 1.2]), {})
 
 
+def test_split_model_names_a_model_that_returns_nan_not_g0():
+    split = nac.split_model(known_model(lambda u: np.nan * u),
+                            slack=[[1.0], [0.0]])
+    with pytest.raises(ct.ControlArgument, match=r"sys: the model's update "
+                       r"function returned non-finite values .* the cause "
+                       r"is that function, not g0"):
+        split.check(0.0, np.array([0.3, -0.2]), {})
+
+
 def test_split_model_deadzone_with_g0_given_is_accepted():
     split = nac.split_model(known_model(deadzone), slack=[[1.0], [0.0]],
                             g0=[[0.0], [1.0]])
