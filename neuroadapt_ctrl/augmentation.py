@@ -638,8 +638,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       states) of every state normalised by the region; control factors
       only when the model is not affine in the control in that channel
       (its remainder beyond `AFFINE` = 1e-3 of ``g0 U``).
-    - ``K``: the nominal closed loop's fastest pole rate among the modes
-      that move the followed states (their eigenvector's share there, in
+    - ``K``: the nominal closed loop's fastest pole rate (the largest
+      ``|Re lambda|``, the rate a mode decays at; the step reads
+      ``|lambda|``) among the modes that move the followed states (their eigenvector's share there, in
       the region's units, at least `PARTICIPATION` = 1e-3 of its largest), the
       median of it at five times of the loop's run (1 when it has no
       linearisation): the plant is pulled onto the model as fast as the
