@@ -520,22 +520,15 @@ def test_a_state_that_serves_a_followed_one_is_named_with_the_row_it_serves():
     assert np.all(ours < theirs / 10)
 
 
-def test_a_state_not_followed_that_leaves_the_region_far_behind_is_named():
-    # x[1]' = x[1] - x[1]^3 + b + x[0] / 2 has two wells; the plant's bias
-    # (-1.5 against the model's 0.3) leaves it only the lower one.  The
-    # followed x[0] follows exactly, while x[1], left to the plant, ends at
-    # -1.38 against the model's 1.21: a silent wrong answer, now a problem
-    def bistable(bias):
-        def f(t, x, u, p):
-            return np.array([u[0] - x[0], x[1] - x[1] ** 3 + bias + x[0] / 2])
-        return f
+def integral_action_on_x0(model, plant, x0):
+    """`augment`'s loop of two states ``u -> x[0] -> x[1]`` under an LQR
+    that integrates ``x[0]`` (held at 0.5, ``x[1]`` at its start), and its
+    run over 20 s."""
     names = lambda s: [f"{s}[{i}]" for i in range(2)]     # noqa: E731
-    model = ct.nlsys(bistable(0.3), None, states=names('xn'),
-                     inputs=['un[0]'], outputs=names('xn'),
-                     name='nominal_model')
-    plant = ct.nlsys(bistable(-1.5), None, states=names('x'),
-                     inputs=['u[0]'], outputs=names('x'), name='plant')
-    x0 = np.array([0.5, max(np.roots([-1.0, 0.0, 1.0, 0.55]).real)])
+    model = ct.nlsys(model, None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model')
+    plant = ct.nlsys(plant, None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant')
     C = np.array([[1.0, 0.0]])
     gain, _, _ = ct.lqr(model.linearize(x0, [0.5]), np.eye(3), 1.0,
                         integral_action=C)
@@ -545,8 +538,21 @@ def test_a_state_not_followed_that_leaves_the_region_far_behind_is_named():
     loop = nac.augment(plant, model, ctrl, x0, T, U)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', nac.CompiledPathWarning)
-        resp = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
-                            step=loop.design.step)
+        return loop, nac.simulate(loop.sys, T, U, loop.initial_state(x0),
+                                  step=loop.design.step)
+
+
+def test_a_state_not_followed_that_leaves_the_region_far_behind_is_named():
+    # x[1]' = x[1] - x[1]^3 + b + x[0] / 2 has two wells; the plant's bias
+    # (-1.5 against the model's 0.3) leaves it only the lower one.  The
+    # followed x[0] follows exactly, while x[1], left to the plant, ends at
+    # -1.38 against the model's 1.21: a silent wrong answer, now a problem
+    def bistable(bias):
+        def f(t, x, u, p):
+            return np.array([u[0] - x[0], x[1] - x[1] ** 3 + bias + x[0] / 2])
+        return f
+    x0 = np.array([0.5, max(np.roots([-1.0, 0.0, 1.0, 0.55]).real)])
+    loop, resp = integral_action_on_x0(bistable(0.3), bistable(-1.5), x0)
     assert nac.signals(resp, 'x')[1, -1] < -1.0
     with pytest.warns(nac.FollowingWarning, match=r"x\[1\], not asked to "
                       r"follow, leaves the operating region far behind"):
@@ -568,23 +574,8 @@ def test_a_state_not_followed_that_strays_where_the_model_is_linear_is_noted():
         def f(t, x, u, p):
             return np.array([u[0] - x[0], bias + x[0] / 2 - x[1]])
         return f
-    names = lambda s: [f"{s}[{i}]" for i in range(2)]     # noqa: E731
-    model = ct.nlsys(lag(0.3), None, states=names('xn'), inputs=['un[0]'],
-                     outputs=names('xn'), name='nominal_model')
-    plant = ct.nlsys(lag(-1.5), None, states=names('x'), inputs=['u[0]'],
-                     outputs=names('x'), name='plant')
-    x0 = np.array([0.5, 0.55])
-    C = np.array([[1.0, 0.0]])
-    gain, _, _ = ct.lqr(model.linearize(x0, [0.5]), np.eye(3), 1.0,
-                        integral_action=C)
-    ctrl, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
-    T = np.linspace(0, 20, 2001)
-    U = [np.full(T.size, 0.5), np.full(T.size, x0[1]), np.full(T.size, 0.5)]
-    loop = nac.augment(plant, model, ctrl, x0, T, U)
+    loop, resp = integral_action_on_x0(lag(0.3), lag(-1.5), [0.5, 0.55])
     with warnings.catch_warnings():
-        warnings.simplefilter('ignore', nac.CompiledPathWarning)
-        resp = nac.simulate(loop.sys, T, U, loop.initial_state(x0),
-                            step=loop.design.step)
         warnings.simplefilter('error', nac.FollowingWarning)
         report = nac.following_report(resp, loop)
     assert nac.signals(resp, 'x')[1, -1] == pytest.approx(-1.25, abs=0.01)
