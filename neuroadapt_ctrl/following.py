@@ -347,6 +347,11 @@ PATH_POINTS = 9
 #: following tolerance (`rtol` of a state's range) is not judged
 BASELINE_FLOOR = 0.1
 
+#: Over the final window, an error whose second half peaks below this
+#: share of its first half, each quarter's peak below the last's, still
+#: decays (a steady ripple's halves differ by a few per cent)
+SETTLED = 0.9
+
 #: Over the final window, an error whose second half peaks above this
 #: many times its first half's grows (a steady ripple's halves differ by
 #: a few per cent)
@@ -557,6 +562,15 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         half = tail.size // 2
         change = tail[half:].max() / tail[:half].max() if half > 0 and \
             tail[:half].max() > 0 else 1.0
+        # a slow mode of the loop (a cruise control's 0.07 1/s after a
+        # hill): the peak of each quarter of the window below the last's,
+        # which a held error riding on a periodic command is not
+        quarters = [part.max() for part in np.array_split(tail, 4)
+                    if part.size] if tail.size >= 4 else []
+        slow = change < SETTLED and len(quarters) == 4 and all(
+            later < earlier for earlier, later in zip(quarters,
+                                                      quarters[1:]))
+        settled = 0.5 <= change <= GROWS and not slow
         if abs(error[i, -1] - along[i]) > abs(along[i]):
             slowest = np.max(poles.real) if poles is not None else np.nan
             text = (f"{head}.  The error lies outside range(g0), where no "
@@ -575,7 +589,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                              f"(rms {np.sqrt(np.mean(unmatched[i] ** 2)):.3g}) "
                              f"reaches the plant only through the slack "
                              f"coupling")
-                if 0.5 <= change <= GROWS and not limits:
+                if settled and not limits:
                     resting.append((i, len(problems)))
                 text += "; no remedy is known to this report"
             problems.append(text)
@@ -586,7 +600,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 trend = ("; it grows over the final window (by "
                          f"{change:.3g} times from its first half to its "
                          "second)")
-            elif change >= 0.5:
+            elif settled:
                 trend = ("; it has settled (over the final window it fell "
                          f"by less than half and grew by less than "
                          f"{GROWS - 1:.0%}): the loop holds it there, it is "
@@ -595,10 +609,18 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                              "in range(g0), the controls trade this channel "
                              "against the ones no control reaches"
                              if split.nslack else ""))
+            elif change >= 0.5:
+                half_time = float(np.ptp(resp.time[start:])) / 2
+                trend = (f"; it still decays, slowly: the final window's "
+                         f"second half peaks at {change:.0%} of its first, a "
+                         f"time constant of about "
+                         f"{half_time / np.log(1 / change):.3g} against the "
+                         f"window's {2 * half_time:.3g}: the run ends before "
+                         f"it settles")
             else:
                 trend = (": it is still decaying, the networks have not "
                          "learned the uncertainty there yet")
-            served = "" if limits or not 0.5 <= change <= GROWS else \
+            served = "" if limits or not settled else \
                 _served(split, resp.time[-1], x[:, -1],
                         signals(resp, 'u')[:, -1], params, i,
                         error[i, start:], unmatched[:, start:],
@@ -610,7 +632,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                     f"{final[i]:.3g} over the final {window:.0%}, settled, "
                     f"along range(g0)" + served)
                 continue
-            if not limits and 0.5 <= change <= GROWS:
+            if not limits and settled:
                 held_off.append(i)      # settled where the control reaches
             problems.append(
                 f"{head}.  The error lies along range(g0), which the "

@@ -737,3 +737,38 @@ def test_a_loop_that_follows_worse_than_the_baseline_over_the_run_is_named():
         nac.following_report(resp, loop, baseline=nac.simulate(
             case.sys, T[:501], np.array(U)[:, :501], case.X0,
             step=loop.design.step))
+
+
+def test_an_error_that_still_decays_slowly_is_not_read_as_settled():
+    # a car's speed (m/s) under a slow integral LQR (poles near -0.07 1/s),
+    # a hill at 30 s: over a run of 60 s the speed is still recovering at
+    # its end, which the report had read as "settled, the loop holds it
+    # there".  Run four times as long, it settles and follows
+    def car(drag, grade):
+        def f(t, x, u, p):
+            return np.array([2.0 * u[0] - drag * x[0] - grade * (t > 30)])
+        return f
+    model = ct.nlsys(car(0.02, 0.0), None, states=['xn[0]'],
+                     inputs=['un[0]'], outputs=['xn[0]'],
+                     name='nominal_model')
+    plant = ct.nlsys(car(0.025, 1.0), None, states=['x[0]'], inputs=['u[0]'],
+                     outputs=['x[0]'], name='plant')
+    C = np.array([[1.0]])
+    gain, _, _ = ct.lqr(model.linearize([25.0], [0.25]), np.diag([1.0, 0.1]),
+                        3000.0, integral_action=C)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
+
+    def report(span):
+        T = np.linspace(0, span, 20 * span + 1)
+        U = [np.where(T < 5, 20.0, 25.0), np.where(T < 5, 0.2, 0.25)]
+        loop = nac.augment(plant, model, ctrl, [20.0], T, U)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.CompiledPathWarning)
+            resp = nac.simulate(loop.sys, T, U, loop.initial_state([20.0]),
+                                step=loop.design.step)
+        return nac.following_report(resp, loop, warn=False)
+    short = report(60)
+    (text,) = short.problems
+    assert "it still decays, slowly" in text and "the run ends before it " \
+        "settles" in text and "settled (" not in text
+    assert report(240).ok
