@@ -640,9 +640,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       (its remainder beyond `AFFINE` = 1e-3 of ``g0 U``).
     - ``K``: the nominal closed loop's fastest pole rate (the largest
       ``|Re lambda|``, the rate a mode decays at; the step reads
-      ``|lambda|``) among the modes that move the followed states (their eigenvector's share there, in
-      the region's units, at least `PARTICIPATION` = 1e-3 of its largest), the
-      median of it at five times of the loop's run (1 when it has no
+      ``|lambda|``) among the modes that move the followed states (their
+      eigenvector's share there, in the region's units, at least
+      `PARTICIPATION` = 1e-3 of its largest), the median of it at five
+      times of the loop's run (1 when it has no
       linearisation): the plant is pulled onto the model as fast as the
       model's followed states move (a slower pull lets the plant lag it),
       whatever the unit of time; a mode they do not show (a motor's
