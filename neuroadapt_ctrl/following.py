@@ -349,8 +349,11 @@ BASELINE_FLOOR = 0.1
 
 #: Over the final window, an error whose second half peaks below this
 #: share of its first half, each quarter's peak below the last's, still
-#: decays (a steady ripple's halves differ by a few per cent)
+#: decays slowly (a steady ripple's halves differ by a few per cent)
 SETTLED = 0.9
+#: ... and whose quarters' successive ratios stay within this factor of
+#: each other, as an exponential's do
+STEADY_RATIO = 1.25
 
 #: Over the final window, an error whose second half peaks above this
 #: many times its first half's grows (a steady ripple's halves differ by
@@ -563,13 +566,16 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         change = tail[half:].max() / tail[:half].max() if half > 0 and \
             tail[:half].max() > 0 else 1.0
         # a slow mode of the loop (a cruise control's 0.07 1/s after a
-        # hill): the peak of each quarter of the window below the last's,
-        # which a held error riding on a periodic command is not
-        quarters = [part.max() for part in np.array_split(tail, 4)
-                    if part.size] if tail.size >= 4 else []
-        slow = change < SETTLED and len(quarters) == 4 and all(
-            later < earlier for earlier, later in zip(quarters,
-                                                      quarters[1:]))
+        # hill): each quarter of the window peaks below the last by about
+        # the same ratio, as an exponential does; a held error riding on a
+        # periodic command, seen over part of its period, falls faster and
+        # faster towards its zero
+        quarters = np.array([part.max() for part in np.array_split(tail, 4)]
+                            ) if tail.size >= 4 else np.zeros(0)
+        ratios = quarters[1:] / quarters[:-1] if quarters.size == 4 and \
+            np.all(quarters > 0) else np.ones(1)
+        slow = change < SETTLED and bool(np.all(ratios < 1)) and \
+            ratios.max() / ratios.min() < STEADY_RATIO
         settled = 0.5 <= change <= GROWS and not slow
         if abs(error[i, -1] - along[i]) > abs(along[i]):
             slowest = np.max(poles.real) if poles is not None else np.nan
