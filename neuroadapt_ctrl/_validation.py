@@ -14,6 +14,11 @@ import control as ct
 __all__ = []
 
 
+def state_names(indices):
+    """``x[0], x[2]`` for the state indices [0, 2]."""
+    return ", ".join(f"x[{i}]" for i in indices)
+
+
 def _short(value, limit=120):
     """A one-line rendering of `value` for error messages; never raises.
 

@@ -23,7 +23,8 @@ import scipy.linalg
 
 from ._validation import (_short, as_finite_array, continuous_system,
                           instance_of, positive_float,
-                          per_channel, state_indices, time_points)
+                          per_channel, state_indices, state_names,
+                          time_points)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .loop import (controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
@@ -114,11 +115,6 @@ class Design:
 
     def __str__(self):
         return "\n".join(self.lines)
-
-
-def _named(indices):
-    """``x[0], x[2]`` for the state indices [0, 2]."""
-    return ", ".join(f"x[{i}]" for i in indices)
 
 
 def _one_line(array):
@@ -327,7 +323,7 @@ def _following_gains(A, B, C, K, follow):
     c = -E @ np.linalg.solve(loop, B)
     if np.linalg.matrix_rank(c, tol=1e-9 * max(np.abs(c).max(), 1e-300)) \
             < k:
-        return (f"the controls cannot move {_named(follow)} at rest "
+        return (f"the controls cannot move {state_names(follow)} at rest "
                 f"independently")
     found = []
     for rate in float(np.min(np.abs(own.real))) * np.geomspace(0.01, 1, 41):
@@ -420,11 +416,11 @@ def _stable_integral(build, options, candidates, follow, m, x0, U, timepts,
             f"Jacobian: the approximate system and the learning, which "
             f"this linearisation leaves out, included)")
         return loop, held, (
-            f"following integral: zf' = x - xn on {_named(follow)}, its "
+            f"following integral: zf' = x - xn on {state_names(follow)}, its "
             f"-gain zf added to the control the solve inverts (gain "
             f"{_one_line(gains[:, 0] if len(follow) == 1 else gains)}): "
             f"no control reaches "
-            f"{_named(follow)} directly, so without it the plant may "
+            f"{state_names(follow)} directly, so without it the plant may "
             f"rest off the model there.  The following error then "
             f"settles at rate {decay:.3g} (poles "
             f"{np.array2string(np.sort(poles.real), precision=3)}), the "
@@ -790,10 +786,10 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         follow = _integrated_states(nominal_model, nominal_controller,
                                     region, p)
         lines.append(
-            f"follow: {_named(follow)}, the states the nominal controller "
+            f"follow: {state_names(follow)}, the states the nominal controller "
             f"integrates (its integral action holds them at their commands; "
             f"the others serve them)" if follow else
-            f"follow: {_named(range(n))}, every state (the nominal controller "
+            f"follow: {state_names(range(n))}, every state (the nominal controller "
             f"integrates none)")
         integrated = bool(follow)
         if follow and 'sigma' not in options:
@@ -807,7 +803,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     else:
         integrated = False
         follow = state_indices(follow, n, 'follow')
-        lines.append(f"follow: {_named(follow)}, as given")
+        lines.append(f"follow: {state_names(follow)}, as given")
     given_follow = not integrated and len(follow) < n
 
     # which channels the control reaches, and where it is affine in it
@@ -840,11 +836,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         if shaped is None:
             lines.append(f"slack: not the unit directions of the states "
                          f"not followed: the controls cannot move the "
-                         f"followed {_named(follow)} independently (g0 is "
+                         f"followed {state_names(follow)} independently (g0 is "
                          f"singular on their rows)")
         elif np.max(shaped[1].real) >= 0:
             lines.append(f"slack: not the unit directions of the states "
-                         f"not followed: with {_named(follow)} held on the "
+                         f"not followed: with {state_names(follow)} held on the "
                          f"model the other states would not settle "
                          f"(zero-dynamics poles "
                          f"{np.array2string(shaped[1].real, precision=3)})")
@@ -951,8 +947,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     elif shaped is not None:
         C, slack_poles = shaped
         rest = [i for i in range(n) if i not in follow]
-        lines.append(f"slack: C the unit directions of {_named(rest)}: the "
-                     f"followed {_named(follow)} follow exactly, the "
+        lines.append(f"slack: C the unit directions of {state_names(rest)}: the "
+                     f"followed {state_names(follow)} follow exactly, the "
                      f"others go where the plant's physics puts them (their "
                      f"zero-dynamics poles "
                      f"{np.array2string(slack_poles.real, precision=3)})")
@@ -988,13 +984,13 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 follow = tuple(i for i in follow if i not in off)
                 at = next(k for k, line in enumerate(lines)
                           if line.startswith("follow: "))
-                lines[at] = (f"follow: {_named(follow)} (the nominal "
-                             f"controller integrates none; {_named(off)}, "
+                lines[at] = (f"follow: {state_names(follow)} (the nominal "
+                             f"controller integrates none; {state_names(off)}, "
                              f"behind the control's chain, is left to the "
                              f"plant: see slack)")
                 lines.append(
                     f"slack: at a steady state the control's chain "
-                    f"{_named(chain)} follows exactly and {_named(off)} "
+                    f"{state_names(chain)} follows exactly and {state_names(off)} "
                     f"goes where the plant's physics puts it (a steady "
                     f"mismatch the plant cannot follow is left there: C "
                     f"contains that direction); slack poles "
@@ -1025,11 +1021,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                     at = next(k for k, line in enumerate(lines)
                               if line.startswith("follow: "))
                     lines[at] = (
-                        f"follow: {_named(follow)}, behind the control's "
-                        f"chain {_named(behind[0])}: held there by a "
+                        f"follow: {state_names(follow)}, behind the control's "
+                        f"chain {state_names(behind[0])}: held there by a "
                         f"following integral (the nominal controller "
                         f"integrates none; with the chain held on the model, "
-                        f"{_named(follow)} would settle slower than "
+                        f"{state_names(follow)} would settle slower than "
                         f"{SLOW_OWN:g} K); the chain goes where the plant's "
                         f"physics puts it")
     # a tenth of the fastest time constant the design sets (1 / Ka), in the
@@ -1129,7 +1125,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     elif isinstance(options.get('following_integral'), dict):
         held = options['following_integral']
         lines.append(f"following integral: as given, on "
-                     f"{_named(sorted(held))}")
+                     f"{state_names(sorted(held))}")
     elif 'following_integral' in options:
         lines.append("following integral: none (as given)")
     if options.get('on_failure', 'fallback') in ('fallback', 'warn') and \

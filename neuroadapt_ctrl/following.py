@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import control as ct
 
-from ._validation import _short, flag, positive_float, state_indices
+from ._validation import (_short, flag, positive_float, state_indices,
+                          state_names)
 from .analysis import _loop, _params, _signals_of, signals
 from .slack import _poles, score_slack
 
@@ -306,7 +307,7 @@ class FollowingReport:
         asked = self.scale.size if self.judged is None else \
             int(np.sum(self.judged))
         worse = "" if not self.worse else (
-            ", ".join(f"x[{i}]" for i in self.worse) + " follow"
+            state_names(self.worse) + " follow"
             + ("s" if len(self.worse) == 1 else "") + " worse than under "
             "the nominal controller alone; by the tolerance alone, ")
         lines.append(worse + ("the limits held the hedged nominal model back: "
@@ -318,7 +319,7 @@ class FollowingReport:
                       if not self.serving else
                       f"each of the {asked - len(self.serving)} states asked "
                       f"to follow that no other serves does; "
-                      + ", ".join(f"x[{i}]" for i in self.serving)
+                      + state_names(self.serving)
                       + " serve" + ("s" if len(self.serving) == 1 else "")
                       + " them")
                      if not lost else
@@ -411,10 +412,6 @@ def _versus(resp, baseline, split, error, start):
     return (np.vstack([ours.max(axis=1), theirs.max(axis=1)]),
             np.vstack([ours[:, start:].max(axis=1),
                        theirs[:, start:].max(axis=1)]))
-
-
-def _named_states(indices):
-    return ", ".join(f"x[{i}]" for i in indices)
 
 
 def _served(split, t, x, u, params, i, error, unmatched, followed, scale):
@@ -688,7 +685,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 f"combination of the errors per slack direction, so a state "
                 f"the plant needs off the model pulls it off too.  "
                 f"augment(..., follow={rest}) asks only "
-                f"{_named_states(rest)} to follow: augment then holds "
+                f"{state_names(rest)} to follow: augment then holds "
                 f"{'it' if len(rest) == 1 else 'them'} on the model at rest "
                 f"(loop.design says how), the others going where the "
                 f"plant's physics puts them")
@@ -794,11 +791,11 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
             what.append("xn, the hedged model, is held back by the limits "
                         "over the final window")
         if worse:
-            what.append(f"{', '.join(f'x[{i}]' for i in worse)} "
+            what.append(f"{state_names(worse)} "
                         f"follow{'s' if len(worse) == 1 else ''} worse than "
                         f"under the nominal controller alone (the baseline)")
         if strayed:
-            what.append(f"{', '.join(f'x[{i}]' for i in strayed)}, not "
+            what.append(f"{state_names(strayed)}, not "
                         f"asked to follow, leave{'s' if len(strayed) == 1 else ''}"
                         f" the operating region far behind")
         warnings.warn(f"{'; '.join(what)}; the report's .problems give the "
