@@ -6,6 +6,8 @@ The paper integrates with fixed-step fourth-order Runge-Kutta, ``dt = 0.01``.
 solve_ivp_kwargs={'step': 0.01})``.
 """
 
+import warnings
+
 import numpy as np
 from scipy.integrate import OdeSolver, DenseOutput
 
@@ -56,6 +58,32 @@ def rk4_step(fun, t, y, f, h):
     k4 = None if k3 is None else stage(h, k3)
     y_new = None if k4 is None else _rk4_combine(y, h, f, k2, k3, k4)
     return y_new if y_new is not None and all_finite(y_new) else None
+
+
+#: RK4 is stable for ``h |lambda| <= 2.785`` on the negative real axis
+#: (about 2.83 on the imaginary one): a step past it diverges on its own
+RK4_STABILITY = 2.785
+
+
+def fastest_rate(rhs, t, x):
+    """The largest ``|eigenvalue|`` of the loop's Jacobian at ``(t, x)``
+    (central differences), NaN where the right-hand side cannot be
+    evaluated there."""
+    x = np.asarray(x, dtype=float)
+    J = np.empty((x.size, x.size))
+    try:
+        with warnings.catch_warnings(), np.errstate(all='ignore'):
+            warnings.simplefilter('ignore')
+            for j in range(x.size):
+                h = 1e-6 * max(1.0, abs(x[j]))
+                e = np.zeros(x.size)
+                e[j] = h
+                J[:, j] = (np.asarray(rhs(t, x + e), dtype=float)
+                           - np.asarray(rhs(t, x - e), dtype=float)) / (2 * h)
+        return float(np.abs(np.linalg.eigvals(J)).max()) \
+            if np.all(np.isfinite(J)) else np.nan
+    except Exception:   # noqa: BLE001 - a failed solve at a probe
+        return np.nan
 
 
 class RK4(OdeSolver):
@@ -112,6 +140,20 @@ class RK4(OdeSolver):
                 f"span {abs(t_bound - t0):g} (t0 = {t0:g}, t_bound = "
                 f"{t_bound:g}), so the run would be one step; expected a "
                 f"step well below the span")
+        # one Jacobian, by differences: counted as such (njev), not as the
+        # steps' evaluations
+        rate = fastest_rate(self.fun_single, t0, self.y)
+        self.njev = 1
+        if step * rate > RK4_STABILITY:
+            # past it RK4 diverges on its own, and a short run ends on huge
+            # finite states with no error
+            raise ValueError(
+                f"step: RK4 with a fixed step={step:g}, and the system's "
+                f"fastest rate at the start is {rate:.3g} (the largest "
+                f"|eigenvalue| of its Jacobian), so step x rate = "
+                f"{step * rate:.3g} is past RK4's stability limit "
+                f"{RK4_STABILITY:g}: the integration itself diverges; try a "
+                f"smaller step, at most {RK4_STABILITY / rate:.3g}")
         self._h = step
         self.h_abs = step     # what OdeSolver.step_size reports
         self._t0 = t0

@@ -23,7 +23,7 @@ from ._validation import (_short, all_finite, as_finite_array, flag,
 from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .drivers import interpolate
-from .integrators import DEFAULT_STEP, RK4
+from .integrators import DEFAULT_STEP, RK4, RK4_STABILITY, fastest_rate
 from .solver import ControlSolveError
 
 __all__ = ['simulate']
@@ -271,7 +271,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     if options is None and chosen:
         # a step of the user's past RK4's stability at the start diverges
         # on its own, and a short run ends on huge finite states, no error
-        rate = _fastest_rate(rhs, T[0], X0)
+        rate = fastest_rate(rhs, T[0], X0)
         if step * rate > RK4_STABILITY:
             raise ct.ControlArgument(
                 f"step: RK4 with a fixed step={step:g}, and the loop's "
@@ -299,7 +299,7 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
                                                  t_eval)
     except ControlSolveError as exc:
         h = DEFAULT_STEP if step is None else float(step)
-        rate = _fastest_rate(rhs, T[0], X0) if options is None else np.nan
+        rate = fastest_rate(rhs, T[0], X0) if options is None else np.nan
         if h * rate > RK4_STABILITY:
             # the fixed step is the cause, not what the solve names
             raise ControlSolveError(
@@ -554,32 +554,6 @@ def _check_update(sys, t, x, u):
             f"sys: its update function returns {_short(dx)} (shape "
             f"{dx.shape}) at t = {t:.6g}, X0 = {_short(x)}; expected "
             f"{sys.nstates} numbers, one per state")
-
-
-#: RK4 is stable for ``h |lambda| <= 2.785`` on the negative real axis
-#: (about 2.83 on the imaginary one): a step past it diverges on its own
-RK4_STABILITY = 2.785
-
-
-def _fastest_rate(rhs, t, x):
-    """The largest ``|eigenvalue|`` of the loop's Jacobian at ``(t, x)``
-    (central differences), NaN where the right-hand side cannot be
-    evaluated there."""
-    x = np.asarray(x, dtype=float)
-    J = np.empty((x.size, x.size))
-    try:
-        with warnings.catch_warnings(), np.errstate(all='ignore'):
-            warnings.simplefilter('ignore')
-            for j in range(x.size):
-                h = 1e-6 * max(1.0, abs(x[j]))
-                e = np.zeros(x.size)
-                e[j] = h
-                J[:, j] = (np.asarray(rhs(t, x + e), dtype=float)
-                           - np.asarray(rhs(t, x - e), dtype=float)) / (2 * h)
-        return float(np.abs(np.linalg.eigvals(J)).max()) \
-            if np.all(np.isfinite(J)) else np.nan
-    except Exception:   # noqa: BLE001 - a failed solve at a probe
-        return np.nan
 
 
 class _RightHandSide:

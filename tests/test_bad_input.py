@@ -1714,6 +1714,13 @@ def test_a_step_past_rk4s_stability_is_refused_before_the_run(span, step):
                        rf"step={step:g}, .* past RK4's stability limit"):
         nac.simulate(loop.sys, np.linspace(0, span, 11), 0,
                      loop.initial_state([1.0, 1.0]), step=step)
+    # and through python-control, with nac.RK4 as its solver
+    with pytest.raises(ValueError, match=rf"step: RK4 with a fixed "
+                       rf"step={step:g}, .* past RK4's stability limit"):
+        ct.input_output_response(
+            loop.sys, np.linspace(0, span, 11), 0,
+            loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
+            solve_ivp_kwargs={'step': step})
 
 
 @pytest.mark.parametrize("x, u", [
