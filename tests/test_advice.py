@@ -9,6 +9,7 @@ package's string literals for advice and asserts that each is listed in
 """
 
 import ast
+import functools
 import pathlib
 import re
 import warnings
@@ -422,6 +423,20 @@ def test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs():
             nac.simulate(loop.sys, T, 0, loop.initial_state([1.0, 1.0]),
                          step=0.3)
     runs_to_the_end(loop, T, [1.0, 1.0], step=0.2)
+    # the same through python-control with nac.RK4, at the step it gives
+    for step in (0.3, 0.2):
+        run = functools.partial(
+            ct.input_output_response, loop.sys, T, 0,
+            loop.initial_state([1.0, 1.0]), solve_ivp_method=nac.RK4,
+            solve_ivp_kwargs={'step': step})
+        if step == 0.3:
+            with pytest.raises(ValueError, match=r"try a smaller step, at "
+                               r"most 0\.207"):
+                run()
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')
+                assert np.all(np.isfinite(run().states))
 
 
 def test_a_failed_solve_at_a_stable_step_is_not_blamed_on_the_step():
@@ -682,6 +697,8 @@ ADVICE = {
         'test_a_transfer_function_in_a_sampled_loop_as_a_statespace_works',
     ('simulate.py', "bound them with max_step"):
         'test_step_with_an_adaptive_method_max_step_bounds_it',
+    ('integrators.py', "try a smaller step"):
+        'test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs',
     ('simulate.py', "try a smaller step"):
         'test_a_step_past_rk4s_limit_is_named_and_a_smaller_step_runs',
     ('slack.py', "otherwise choose distinct poles"):
