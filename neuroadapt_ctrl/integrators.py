@@ -101,6 +101,12 @@ class RK4(OdeSolver):
         As for every `scipy.integrate.OdeSolver`.
     step : float
         The step size (positive), default 0.01, the paper's.
+    check_stability : bool
+        Refuse a `step` past RK4's stability limit at the start (step
+        times the largest ``|eigenvalue|`` of the Jacobian at ``(t0, y0)``,
+        by differences, above `RK4_STABILITY`): a short run there ends on
+        huge finite values with no error.  ``nac.simulate`` checks a step
+        it is given itself, and names a default one where a run fails.
     **extraneous
         Other `solve_ivp` options (``rtol``, ``atol``, ...) are ignored with
         a warning, as scipy's solvers do.
@@ -119,7 +125,7 @@ class RK4(OdeSolver):
     """
 
     def __init__(self, fun, t0, y0, t_bound, vectorized=False, step=DEFAULT_STEP,
-                 **extraneous):
+                 check_stability=True, **extraneous):
         if extraneous:      # scipy only warns; a misspelt step is a mistake
             raise TypeError(
                 f"RK4: unknown option {sorted(extraneous)[0]!r}; expected "
@@ -142,8 +148,9 @@ class RK4(OdeSolver):
                 f"step well below the span")
         # one Jacobian, by differences: counted as such (njev), not as the
         # steps' evaluations
-        rate = fastest_rate(self.fun_single, t0, self.y)
-        self.njev = 1
+        rate = fastest_rate(self.fun_single, t0, self.y) \
+            if check_stability else np.nan
+        self.njev = int(bool(check_stability))
         if step * rate > RK4_STABILITY:
             # past it RK4 diverges on its own, and a short run ends on huge
             # finite states with no error

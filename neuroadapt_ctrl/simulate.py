@@ -681,7 +681,8 @@ def _rk4(rhs, t0, y0, t_bound, step, t_eval):
     `known` the outputs read back at sampled step ends and the message None
     unless a step failed."""
     solver = RK4(rhs, float(t0), y0, float(t_bound),
-                 step=DEFAULT_STEP if step is None else step)
+                 step=DEFAULT_STEP if step is None else step,
+                 check_stability=False)     # simulate's own check, above
     times, states, known, first = [], [], {}, 0
     if t_eval[0] == solver.t:       # RK4 has just evaluated at (t0, y0)
         value = rhs.last_outputs(solver.t, solver.y)
