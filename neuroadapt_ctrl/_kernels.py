@@ -67,6 +67,8 @@ STALLED = 4 * np.finfo(float).eps
 HUGE = np.finfo(float).max
 
 _SOURCES = {}
+#: The primitives (`primitive`): numpy in Python, loops in compiled code
+_PRIMITIVES = {}
 
 
 def available():
@@ -85,6 +87,14 @@ def read_only(arrays):
     for array in arrays:
         array.flags.writeable = False
     return arrays
+
+
+def structure(tables):
+    """The networks' tables but `param` (``(nfactors, code, index,
+    size)``): fixed when a block is built, a compiled loop's constants; a
+    block's kernel puts `param` back in its place."""
+    nfactors, code, _, index, size = tables
+    return nfactors, code, index, size
 
 
 def newton_flag(newton):
@@ -117,6 +127,7 @@ def primitive(loops):
     compute the same sums, in the same order but for BLAS's blocking.
     """
     def register(fun):
+        _PRIMITIVES[fun.__name__] = fun
         if numba is not None:
             # numba's typing function takes the implementation's arguments
             arguments = ', '.join(inspect.signature(loops).parameters)
@@ -1218,7 +1229,8 @@ def _uncompiled():
     for name, fun in _SOURCES.items():
         namespace[name] = types.FunctionType(fun.__code__, namespace, name,
                                              fun.__defaults__)
-    return Kernels('plain', {name: namespace[name] for name in _SOURCES})
+    return Kernels('plain', {**_PRIMITIVES, **{name: namespace[name]
+                                               for name in _SOURCES}})
 
 
 #: The uncompiled kernels, for designs with Python objects (see above)
@@ -1226,7 +1238,8 @@ plain = _uncompiled()
 
 
 #: The compiled kernels (the plain functions themselves without numba)
-compiled = Kernels('compiled', {name: globals()[name] for name in _SOURCES})
+compiled = Kernels('compiled', {**_PRIMITIVES, **{
+    name: globals()[name] for name in _SOURCES}})
 
 
 def select(choice, python, what):

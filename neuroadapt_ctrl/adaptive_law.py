@@ -194,6 +194,11 @@ class _WeightUpdate:
         self.ix, self.ixa, self.iv = slice(0, n), slice(n, 2 * n), \
             slice(2 * n, ni)
 
+    def data(self, params):
+        """`weight_rates`' data."""
+        gamma, sigma = self.gains(params)
+        return gamma, sigma, tuple(self.options), self.tables[2]
+
     def __call__(self, t, W, inputs, params):
         ni, nw = self.ni, self.nw
         if inputs.shape != (ni,) or W.shape != (nw,):
@@ -202,15 +207,35 @@ class _WeightUpdate:
                 f"u, us{'' if self.enable is None else ', adapt'}"
                 f"{'' if self.freeze is None else ', solver_status'}), got "
                 f"{W.size} and {inputs.size}")
-        gamma, sigma = self.gains(params)
-        rates, valid = self.kernels.law_rates(
-            W, inputs, self.ix.stop, self.iv.stop - self.iv.start,
+        fault = np.zeros(1)
+        rates = weight_rates(
+            self.kernels, self.ix.stop, self.iv.stop - self.iv.start,
             -1 if self.enable is None else self.enable,
-            -1 if self.freeze is None else self.freeze, gamma, sigma,
-            *self.options, self.layout, self.tables, self.objects)
-        if not valid:
+            -1 if self.freeze is None else self.freeze, self.layout,
+            _kernels.structure(self.tables), self.objects, t, W, inputs,
+            self.data(params), fault)
+        if fault[0]:
             raise ct.ControlArgument(
                 f"{self.name}: input 'adapt' must be in [0, 1] (0 freezes "
                 f"the weights, 1 learns), got {inputs[self.enable]!r} at "
                 f"t = {t:g}")
         return rates
+
+
+def weight_rates(kernels, n, nv, enable, freeze, layout, structure, objects,
+                 t, W, inputs, data, fault):
+    """The weight rates (`_kernels.law_rates`) from the inputs ``[x, xa, u,
+    us, (adapt), (solver_status)]``; ``fault[0]`` set where ``adapt`` is
+    outside [0, 1].
+
+    The block's one function: the Python block calls it with its kernel
+    set, the compiled loop writes it in."""
+    gamma, sigma, options, param = data
+    emod, dead_zone, bound, tolerance = options
+    tables = (structure[0], structure[1], param, structure[2], structure[3])
+    rates, valid = kernels.law_rates(
+        W, inputs, n, nv, enable, freeze, gamma, sigma, emod, dead_zone,
+        bound, tolerance, layout, tables, objects)
+    if not valid:
+        fault[0] = 1.0
+    return rates

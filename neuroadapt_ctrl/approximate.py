@@ -177,50 +177,98 @@ class _ApproximateUpdate:
                 "U), the nominal loop or another block is not finite there")
 
     def __call__(self, t, xa, inputs, params):
+        return approximate_rates(self.checked, self.rate, self.ix.stop, t,
+                                 xa, inputs, (params, params), None)
+
+    def checked(self, t, xa, inputs, params, fault):
         self.check(t, xa, inputs, params)
-        return self.rate(t, xa, inputs, params)
 
     def check(self, t, xa, inputs, params):
         """The failure policy on the solve's status, and its history: what
         `rate` leaves out."""
         on_failure = self.on_failure
+        fault = np.zeros(1)
+        solve_check(_kernels.plain, self.ix.stop, self.istatus,
+                    on_failure in ('raise', 'warn'), t, xa, inputs,
+                    self.history.arrays(), fault)
         x = inputs[self.ix]
         status = inputs[self.istatus]
-        if status != CONVERGED:
+        if fault[0]:
             # a diverged loop cannot go on, whatever the policy
             if status == NONFINITE or on_failure == 'raise':
                 raise ControlSolveError(
                     self.message(int(status), t, x, inputs, params, xa))
-            if on_failure == 'warn':
-                warnings.warn(self.message(int(status), t, x, inputs, params),
-                              RuntimeWarning, stacklevel=3)
-            elif on_failure == 'fallback':
-                # once per run: the run is the history's (its first time)
-                run = self.history.meta[2] if self.history.count else -np.inf
-                if self.warned != run:
-                    self.warned = run
-                    warnings.warn(FallbackWarning(
-                        self.message(int(status), t, x, inputs, params)
-                        + "; the loop goes on on the safe control, the "
-                        "weights held until the solve recovers "
-                        "(nac.fallback_report(resp) lists the events)"),
-                        stacklevel=3)
-        elif t != self.history.last_t:
-            self.history.record(t, x, inputs[self.istatus + 1])
+            warnings.warn(self.message(int(status), t, x, inputs, params),
+                          RuntimeWarning, stacklevel=5)
+        elif status != CONVERGED and on_failure == 'fallback':
+            # once per run: the run is the history's (its first time)
+            run = self.history.meta[2] if self.history.count else -np.inf
+            if self.warned != run:
+                self.warned = run
+                warnings.warn(FallbackWarning(
+                    self.message(int(status), t, x, inputs, params)
+                    + "; the loop goes on on the safe control, the "
+                    "weights held until the solve recovers "
+                    "(nac.fallback_report(resp) lists the events)"),
+                    stacklevel=5)
 
-    def rate(self, t, xa, inputs, params):
-        """``Xa'``, without the failure policy."""
-        split = self.split
-        x, u, us = inputs[self.ix], inputs[self.iu], inputs[self.ius]
-        dhat = inputs[self.idhat]
+    def drift(self, t, x, params):
+        return np.asarray(self.split.f0(t, x, params), dtype=float)
+
+    def data(self, params, drift=None, control_map=None):
+        """`model_rate`'s data: the parameters of ``f0`` and ``G`` (packed
+        by `drift` and `control_map` for the compiled loop's) and ``Ka``."""
+        return (drift(params) if drift else params,
+                control_map(params) if control_map else params,
+                float(self.Ka))
+
+    def rate(self, t, x, xa, inputs, params):
+        """``Xa'`` at the plant's state `x` (which `inputs` carry too, but
+        for the sampled loop's flow), without the failure policy."""
         if not self.keep_residual:
-            applied = self.applied
-            return _kernels.plain.approximate_rate(
-                np.asarray(split.f0(t, x, params), dtype=float),
-                np.asarray(split.G(t, x, params))[:, :applied],
-                inputs[self.iu.start:self.iu.start + applied], dhat, x, xa,
-                self.Ka)
+            return model_rate(_kernels.plain, self.drift, self.split.G,
+                              self.ix.stop, self.applied, self.idhat.start,
+                              t, x, xa, inputs, self.data(params))
+        split = self.split
+        u, us = inputs[self.iu], inputs[self.ius]
+        dhat = inputs[self.idhat]
         known = split.f(t, x, u, params)
         if self.ns and not self.virtual_slack:
             known = known + split.slack(t, x, params) @ us
         return known + dhat + self.Ka * (x - xa)
+
+
+def solve_check(kernels, n, status_at, stops, t, xa, inputs, data, fault):
+    """The failure policy's test of the solve's status: ``fault[0]`` set
+    where the loop must stop (a non-finite solve, or `stops`: the policy
+    raises or warns); a converged solve recorded in the history (`data`,
+    `SolveHistory.arrays`).
+
+    One function for both paths: the Python block then raises or warns
+    with the cause, the compiled loop hands the point to it."""
+    meta, times, states, residuals, first = data
+    status = inputs[status_at]
+    if status != CONVERGED:
+        if status == NONFINITE or stops:
+            fault[0] = 1.0
+    elif t != meta[1]:
+        kernels.record_solve(meta, times, states, residuals, first, t,
+                             inputs[:n], inputs[status_at + 1])
+
+
+def model_rate(kernels, drift, control_map, n, applied, dhat_at, t, x, xa,
+               inputs, data):
+    """``f0(X) + G(X) V + dhat + Ka (X - Xa)`` (`_kernels.approximate_rate`)
+    with ``V`` and ``dhat`` from the approximate system's `inputs`; ``G``
+    its first `applied` columns (``g0`` alone with a virtual slack)."""
+    p0, pG, Ka = data
+    return kernels.approximate_rate(
+        drift(t, x, p0), control_map(t, x, pG)[:, :applied],
+        inputs[n:n + applied], inputs[dhat_at:dhat_at + n], x, xa, Ka)
+
+
+def approximate_rates(check, rate, n, t, xa, inputs, data, fault):
+    """The approximate system's update: the failure policy (`check`), then
+    its `rate` at the plant's state."""
+    check(t, xa, inputs, data[0], fault)
+    return rate(t, inputs[:n], xa, inputs, data[1])

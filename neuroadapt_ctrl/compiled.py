@@ -127,10 +127,14 @@ class Form:
     """
 
     def __init__(self, pack, fun=None, template=None, calls=None,
-                 faults=False, constants=None):
-        self.pack, self.fun, self.template = pack, fun, template
+                 faults=False, constants=None, kernel=None, literals=None):
         self.calls, self.faults = calls or {}, faults
         self.constants = constants or {}
+        if kernel is not None:      # a function of the library, written in
+            template = specialised(kernel, *self.calls,
+                                   constants=self.constants,
+                                   literals=literals)
+        self.pack, self.fun, self.template = pack, fun, template
 
 
 _RULES = {}
@@ -193,20 +197,45 @@ def _written_in(fun, argument, others=()):
     return node, ast.unparse
 
 
-def specialised(kernel, argument):
-    """The source of a kernel (a name in `_kernels`, or a function) taking
-    a function `argument`, as a template in which that argument is the
-    call ``{<argument>}``: numba cannot cache code that is handed a
-    function, so the function is written in."""
+def specialised(kernel, *arguments, constants=(), literals=None):
+    """The source of `kernel` (a name in `_kernels`, or a function) as a
+    template: its parameters named in `arguments` (functions it calls) and
+    `constants` (module globals) become fields ``{<name>}``, those in
+    `literals` (numbers, None) their values, and ``kernels`` the module's
+    kernels; the others are the form's own.  numba cannot cache code that
+    is handed a function, so the function is written in."""
     source = _kernels._SOURCES[kernel] if isinstance(kernel, str) else kernel
-    fun, unparse = _written_in(source, argument)
+    literals = literals or {}
+    fields = set(arguments) | set(constants)
+    fun, unparse = _written_in(source, None)
+    fun.args.args = [a for a in fun.args.args if a.arg not in fields
+                     and a.arg not in literals and a.arg != 'kernels']
     fun.name = '__name__'
+    if ast.get_docstring(fun) is not None:
+        fun.body = fun.body[1:] or [ast.Pass()]
     for node in ast.walk(fun):
-        if isinstance(node, ast.Name) and node.id == argument:
-            node.id = f'__{argument}__'
+        if isinstance(node, ast.Name) and node.id in fields:
+            node.id = f'__{node.id}__'
+    fun = _Literals(literals).visit(fun)
     text = unparse(fun).replace('{', '{{').replace('}', '}}')
-    return text.replace('__name__', '{name}').replace(
-        f'__{argument}__', '{' + argument + '}') + '\n'
+    for field in fields:
+        text = text.replace(f'__{field}__', '{' + field + '}')
+    return text.replace('__name__', '{name}') + '\n'
+
+
+class _Literals(ast.NodeTransformer):
+    """Names replaced by the values they stand for (sizes, flags)."""
+
+    def __init__(self, values):
+        self.values = values
+
+    def visit_Name(self, node):
+        if node.id not in self.values:
+            return node
+        value = self.values[node.id]
+        value = value if value is None or isinstance(value, bool) else \
+            int(value) if isinstance(value, (int, np.integer)) else float(value)
+        return ast.copy_location(ast.Constant(value), node)
 
 
 @functools.cache
@@ -344,19 +373,20 @@ TABLES = ("({structure}[0], {structure}[1], param, {structure}[2], "
 def _network_constants(fun):
     """A block's networks as module constants: the layout, and the tables
     but their parameters (`TABLES`)."""
-    nfactors, code, _, index, size = fun.tables
-    return {'layout': fun.layout, 'structure': (nfactors, code, index, size)}
+    return {'layout': fun.layout, 'structure': _kernels.structure(fun.tables)}
 
 
 def _register_blocks():
     from .actuator import _Actuator, _Hedged
-    from .adaptive_law import _WeightUpdate
-    from .approximate import _ApproximateUpdate
-    from .controller import _Solve
+    from .adaptive_law import _WeightUpdate, weight_rates
+    from .approximate import (_ApproximateUpdate, approximate_rates,
+                              model_rate, solve_check)
+    from .controller import _Solve, solve_outputs
     from .nominal import INPUT_MAPS, _DynamicInversion, _StateFeedback
     from .reference import _Reference, _Sinusoid
     from .sampled import (DampedWeightStep, DampedWeightUpdate, EulerStep,
-                          HeldRK4, KnownFlow, PredictedStep)
+                          HeldRK4, KnownFlow, PredictedStep, known_flow,
+                          predicted_step)
 
     @_rule(_Solve)
     def _solve(fun, what):
@@ -372,116 +402,57 @@ def _register_blocks():
             G = Form(lambda params: fun.constant_G, template=_CONSTANT)
         else:
             G = control_map_form(fun.split)
-        n, m, ns = fun.n, fun.m, fun.ns
-
         # sizes and the solver travel in data: written in, numba would
         # compile solve (and iterate) for them as literals, a second time
         # beside the Python path's
-        shape = (int(n), int(m), int(m + ns), fun.newton)
-
-        def pack(params):
-            p = fun.parse(params)
-            return (fstar.pack(p['nominal']), f0.pack(params), G.pack(params),
-                    p['K'], float(p['tol']), int(p['maxiter']), fun.Ginv,
-                    fun.winv, shape, fun.fallback, fun.Ka, fun.safe_gain,
-                    fun.tables[2])
-        return Form(pack, template=_template('''
-            def {name}(t, _, u, data):
-                pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback, \
-                    Ka, safe_gain, param = data
-                n, m, nv, newton = shape
-                if not kernels.finite(u):
-                    return kernels.unsolved(u, n, m, nv)
-                x = u[:{n}]
-                fstar = {model}(t, u[{n2}:{n3}], u[{n3}:{n3m}], pf)
-                return kernels.solve(
-                    u, fstar, {drift}(t, x, p0), {control_map}(t, x, pG),
-                    Ginv, winv, K, Ka, tol, maxiter, newton, fallback,
-                    safe_gain, {max_condition},
-                    m, {layout}, %s, None, None, None)
-            ''' % TABLES, n=n, n2=2 * n, n3=3 * n, n3m=3 * n + m,
-            max_condition=MAX_CONDITION),
+        return Form(
+            lambda params: fun.data(params, fstar.pack, f0.pack, G.pack),
+            kernel=solve_outputs,
             calls={'model': fstar, 'drift': f0, 'control_map': G},
-            constants=_network_constants(fun))
+            constants=_network_constants(fun),
+            literals={'n': fun.n, 'objects': None, 'known': None,
+                      'allocator': None, 'MAX_CONDITION': MAX_CONDITION})
 
-    def known_parts(update):
-        """The forms of ``f0`` and ``G`` an approximate system evaluates."""
+    def model_rate_form(update):
+        """The form of the approximate system's `rate` (`model_rate`)."""
         if update.keep_residual:
             raise NotCompilable("keep_residual=True evaluates the full "
                                 "known model")
         split = update.split
-        return form(split.f0, 'drift f0'), control_map_form(split), \
-            split.nstates, split.ninputs, split.nslack
+        f0, G = form(split.f0, 'drift f0'), control_map_form(split)
+        return Form(lambda params: update.data(params, f0.pack, G.pack),
+                    kernel=model_rate, calls={'drift': f0, 'control_map': G},
+                    literals={'n': split.nstates, 'applied': update.applied,
+                              'dhat_at': update.idhat.start})
 
-    def solve_check(update):
-        """The form of the approximate system's `check`: the failure
-        policy (a fault where the Python path raises or warns) and the
-        solve history."""
-        n, m, ns = update.split.nstates, update.split.ninputs, \
-            update.split.nslack
+    def solve_check_form(update):
+        """The form of the approximate system's `check` (`solve_check`):
+        a fault where the Python path raises or warns."""
         history = update.history
-        return Form(
-            lambda params: history.arrays(),
-            template=_template('''
-            def {name}(t, xa, inputs, data, fault):
-                meta, times, states, residuals, first = data
-                status = inputs[{status}]
-                if status != {converged}:
-                    if status == {nonfinite} or {stops}:
-                        fault[0] = 1.0      # the Python path raises or warns
-                elif t != meta[1]:
-                    kernels.record_solve(meta, times, states, residuals,
-                                         first, t, inputs[:{n}],
-                                         inputs[{status} + 1])
-            ''', n=n, status=2 * n + m + ns,
-                converged=_kernels.CONVERGED, nonfinite=_kernels.NONFINITE,
-                stops=update.on_failure in ('raise', 'warn')), faults=True)
+        return Form(lambda params: history.arrays(), kernel=solve_check,
+                    faults=True, literals={
+                        'n': update.ix.stop, 'status_at': update.istatus,
+                        'stops': update.on_failure in ('raise', 'warn'),
+                        'CONVERGED': _kernels.CONVERGED,
+                        'NONFINITE': _kernels.NONFINITE})
 
     @_rule(_ApproximateUpdate)
     def _approximate(fun, what):
-        f0, G, n, m, ns = known_parts(fun)
-        check = solve_check(fun)
-        return Form(
-            lambda params: (f0.pack(params), G.pack(params),
-                            check.pack(params), float(fun.Ka)),
-            template=_template('''
-            def {name}(t, xa, inputs, data, fault):
-                p0, pG, history, Ka = data
-                {check}(t, xa, inputs, history, fault)
-                x = inputs[:{n}]
-                return kernels.approximate_rate(
-                    {drift}(t, x, p0), {control_map}(t, x, pG)[:, :{applied}],
-                    inputs[{n}:{n} + {applied}], inputs[{dhat}:{status}], x,
-                    xa, Ka)
-            ''', n=n, dhat=n + m + ns, status=2 * n + m + ns,
-                applied=fun.applied),
-            calls={'drift': f0, 'control_map': G, 'check': check},
-            faults=True)
+        rate, check = model_rate_form(fun), solve_check_form(fun)
+        return Form(lambda params: (check.pack(params), rate.pack(params)),
+                    kernel=approximate_rates,
+                    calls={'check': check, 'rate': rate},
+                    literals={'n': fun.ix.stop}, faults=True)
 
     @_rule(_WeightUpdate)
     def _weight_update(fun, what):
         _check_kernels(fun)
-        n = fun.ix.stop
-        enable = fun.enable if fun.enable is not None else -1
-        freeze = fun.freeze if fun.freeze is not None else -1
-
-        def pack(params):
-            gamma, sigma = fun.gains(params)
-            return gamma, sigma, tuple(fun.options), fun.tables[2]
-        return Form(pack, template=_template('''
-            def {name}(t, W, inputs, data, fault):
-                gamma, sigma, options, param = data
-                emod, dead_zone, bound, tolerance = options
-                rates, valid = kernels.law_rates(
-                    W, inputs, {n}, {nv}, {enable}, {freeze}, gamma, sigma,
-                    emod, dead_zone, bound, tolerance, {layout}, %s,
-                    None)
-                if not valid:
-                    fault[0] = 1.0          # the Python path raises
-                return rates
-            ''' % TABLES, n=n, nv=fun.iv.stop - fun.iv.start, enable=enable,
-            freeze=freeze),
-            faults=True, constants=_network_constants(fun))
+        return Form(fun.data, kernel=weight_rates, faults=True,
+                    constants=_network_constants(fun), literals={
+                        'n': fun.ix.stop, 'nv': fun.iv.stop - fun.iv.start,
+                        'enable': -1 if fun.enable is None else fun.enable,
+                        'freeze': -1 if fun.freeze is None else fun.freeze,
+                        'objects': None})
 
     @_rule(_Actuator)
     def _actuator(fun, what):
@@ -532,36 +503,19 @@ def _register_blocks():
 
     @_rule(KnownFlow)
     def _known_flow(fun, what):
-        update = fun.update
-        f0, G, n, m, ns = known_parts(update)
-        return Form(
-            lambda params: (f0.pack(params), G.pack(params)),
-            template=_template('''
-            def {name}(t, y, inputs, data):
-                p0, pG = data
-                return kernels.approximate_rate(
-                    {drift}(t, y, p0), {control_map}(t, y, pG)[:, :{applied}],
-                    inputs[{n}:{n} + {applied}], inputs[{dhat}:{dhat} + {n}],
-                    y, y, 0.0)
-            ''', n=n, dhat=n + m + ns, applied=update.applied),
-            calls={'drift': f0, 'control_map': G})
+        rate = model_rate_form(fun.update)
+        return Form(rate.pack, kernel=known_flow, calls={'rate': rate})
 
     @_rule(PredictedStep)
     def _predicted_step(fun, what):
-        check, flow = solve_check(fun.update), form(fun.flow, what)
+        check, flow = solve_check_form(fun.update), form(fun.flow, what)
         # the decay (Ka) in data, not in the text: another gain compiles
         # nothing again
         return Form(
             lambda params: (check.pack(params), flow.pack(params),
                             float(fun.decay)),
-            template=_template('''
-            def {name}(t, xa, inputs, data, fault):
-                {check}(t, xa, inputs, data[0], fault)
-                x = inputs[:{n}]
-                return kernels.predicted_state({flow}(t, x, inputs, data[1]),
-                                               x, xa, data[2])
-            ''', n=fun.update.split.nstates),
-            calls={'check': check, 'flow': flow}, faults=True)
+            kernel=predicted_step, calls={'check': check, 'flow': flow},
+            literals={'n': fun.update.ix.stop}, faults=True)
 
     @_rule(EulerStep)
     def _euler_step(fun, what):

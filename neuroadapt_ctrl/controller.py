@@ -298,32 +298,72 @@ class _Solve:
         self.ix, self.ixn = slice(0, n), slice(2 * n, 3 * n)
         self.iun = slice(3 * n, 3 * n + m)
 
-    def __call__(self, t, x, u, params):
-        n, m, ns, ni, split = self.n, self.m, self.ns, self.ni, self.split
-        u = np.asarray(u, dtype=float)
-        if u.shape != (ni,):
-            raise ct.ControlDimension(
-                f"{self.name}: expected {ni} input values (x, xa, xn, un, W), "
-                f"got shape {u.shape}")
-        if not all_finite(u):
-            return _kernels.plain.unsolved(u, n, m, m + ns)
+    def data(self, params, model=None, drift=None, control_map=None):
+        """`solve_outputs`'s data: the parameters of the functions it calls
+        (`params` itself, or packed by `model`, `drift` and `control_map`
+        for the compiled loop's) and the solve's own."""
         p = self.parse(params)
+        n, m, ns = self.n, self.m, self.ns
+        return (model(p['nominal']) if model else p['nominal'],
+                drift(params) if drift else params,
+                control_map(params) if control_map else params, p['K'],
+                float(p['tol']), int(p['maxiter']), self.Ginv, self.winv,
+                (int(n), int(m), int(m + ns), self.newton), self.fallback,
+                self.Ka, self.safe_gain, self.tables[2])
+
+    # the functions the solve calls, their results checked (the compiled
+    # loop's are typed by numba)
+    def model(self, t, xn, un, params):
+        return _vector(self.nominal_rhs(t, xn, un, params), self.n,
+                       'nominal_model update f*(t, xn, un, params)')
+
+    def drift(self, t, x, params):
+        return _vector(self.split.f0(t, x, params), self.n,
+                       'split.f0(t, x, params)')
+
+    def control_map(self, t, x, params):
+        return self.constant_G if self.constant_G is not None \
+            else self.split.G(t, x, params)
+
+    def __call__(self, t, x, u, params):
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.ni,):
+            raise ct.ControlDimension(
+                f"{self.name}: expected {self.ni} input values (x, xa, xn, "
+                f"un, W), got shape {u.shape}")
         x = u[self.ix]
-        fstar = _vector(self.nominal_rhs(t, u[self.ixn], u[self.iun],
-                                         p['nominal']), n,
-                        'nominal_model update f*(t, xn, un, params)')
-        f0 = _vector(split.f0(t, x, params), n, 'split.f0(t, x, params)')
-        G = self.constant_G if self.constant_G is not None \
-            else split.G(t, x, params)
-        known = _KnownResidual(split, t, x, params) if self.keep_residual \
-            else None
-        allocator = None if self.lp is None else \
-            self.lp.at(t, x, np.asarray(G, dtype=float), params)
-        return self.kernels.solve(u, fstar, f0, G, self.Ginv, self.winv,
-                                  p['K'], self.Ka, p['tol'], p['maxiter'], self.newton,
-                                  self.fallback, self.safe_gain, MAX_CONDITION, m,
-                                  self.layout, self.tables,
-                                  self.objects, known, allocator)
+        known = _KnownResidual(self.split, t, x, params) \
+            if self.keep_residual and all_finite(u) else None
+        allocator = None
+        if self.lp is not None and all_finite(u):
+            allocator = self.lp.at(t, x, np.asarray(
+                self.control_map(t, x, params), dtype=float), params)
+        return solve_outputs(
+            self.kernels, self.model, self.drift, self.control_map, self.n,
+            self.layout, _kernels.structure(self.tables), self.objects, known,
+            allocator, t, None, u, self.data(params))
+
+
+def solve_outputs(kernels, model, drift, control_map, n, layout, structure,
+                  objects, known, allocator, t, _, u, data):
+    """The controller's outputs from its inputs ``u = [x, xa, xn, un, W]``:
+    the solve (`_kernels.solve`) of ``f*(Xn, Un)``, ``f0(X)`` and
+    ``G(X)``, or no solve where an input is not finite.
+
+    The block's one function: the Python block calls it with its own
+    functions and kernel set, the compiled loop writes them in."""
+    pf, p0, pG, K, tol, maxiter, Ginv, winv, shape, fallback, Ka, \
+        safe_gain, param = data
+    _, m, nv, newton = shape
+    if not kernels.finite(u):
+        return kernels.unsolved(u, n, m, nv)
+    x = u[:n]
+    fstar = model(t, u[2 * n:3 * n], u[3 * n:3 * n + m], pf)
+    tables = (structure[0], structure[1], param, structure[2], structure[3])
+    return kernels.solve(u, fstar, drift(t, x, p0), control_map(t, x, pG),
+                         Ginv, winv, K, Ka, tol, maxiter, newton, fallback,
+                         safe_gain, MAX_CONDITION, m, layout, tables, objects,
+                         known, allocator)
 
 
 class _KnownResidual:

@@ -100,9 +100,14 @@ class KnownFlow:
         self.update = update
 
     def __call__(self, t, y, inputs, params):
-        held = np.array(inputs, dtype=float)
-        held[self.update.ix] = y
-        return self.update.rate(t, y, held, params)
+        return known_flow(self.update.rate, t, y, np.asarray(
+            inputs, dtype=float), params)
+
+
+def known_flow(rate, t, y, inputs, data):
+    """`KnownFlow`'s rate: the approximate system's `rate` at ``X = Xa =
+    y``."""
+    return rate(t, y, y, inputs, data)
 
 
 class PredictedStep:
@@ -130,12 +135,20 @@ class PredictedStep:
         self.decay = 1.0 - update.Ka * dt
 
     def __call__(self, t, xa, inputs, params):
-        inputs = np.asarray(inputs, dtype=float)
-        self.update.check(t, xa, inputs, params)
-        x = inputs[self.update.ix]
-        return _kernels.plain.predicted_state(
-            self.flow(t, x, inputs, params), x, np.asarray(xa, dtype=float),
-            self.decay)
+        return predicted_step(
+            _kernels.plain, self.update.checked, self.flow,
+            self.update.ix.stop, t, np.asarray(xa, dtype=float),
+            np.asarray(inputs, dtype=float), (params, params, self.decay),
+            None)
+
+
+def predicted_step(kernels, check, flow, n, t, xa, inputs, data, fault):
+    """`PredictedStep`'s sample: the approximate system's `check`, then
+    ``Phi(X_k) - decay (X_k - Xa_k)`` (`_kernels.predicted_state`)."""
+    check(t, xa, inputs, data[0], fault)
+    x = inputs[:n]
+    return kernels.predicted_state(flow(t, x, inputs, data[1]), x, xa,
+                                   data[2])
 
 
 class DampedWeightStep:
