@@ -26,6 +26,7 @@ from ._validation import (_short, as_finite_array, continuous_system,
                           per_channel, state_indices, state_names,
                           time_points)
 from .basis import KroneckerBasis, SineFactor, TrigFactor
+from .integrators import central_jacobian
 from .loop import (controller_linearisation,
                    create_adaptive_loop, nominal_law_gain)
 from .model import known_model, split_model
@@ -453,16 +454,10 @@ def state_jacobian(sys, x, u, params, scale):
     """``df/dx`` of a system's update at ``(x, u)``: central differences,
     state ``i`` stepped by `JACOBIAN_STEP` times its `scale` (python-
     control's absolute 1e-6 is a million times a state in micrometres)."""
-    x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-    A = np.empty((x.size, x.size))
-    for i in range(x.size):
-        e = np.zeros(x.size)
-        e[i] = JACOBIAN_STEP * scale[i]
-        A[:, i] = (np.asarray(sys.dynamics(0.0, x + e, u, params=params),
-                              dtype=float)
-                   - np.asarray(sys.dynamics(0.0, x - e, u, params=params),
-                                dtype=float)) / (2 * e[i])
-    return A
+    u = np.asarray(u, dtype=float)
+    return central_jacobian(
+        lambda z: sys.dynamics(0.0, z, u, params=params), x,
+        JACOBIAN_STEP * np.asarray(scale, dtype=float))
 
 
 def _fastest_growth(model, g0, region, u0, params):

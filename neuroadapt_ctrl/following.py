@@ -17,6 +17,7 @@ import control as ct
 from ._validation import (_short, flag, positive_float, state_indices,
                           state_names)
 from .analysis import _loop, _params, _signals_of, signals
+from .integrators import central_jacobian
 from .slack import _poles, score_slack
 
 __all__ = ['following_error', 'slack_effort', 'uncertainty_split',
@@ -373,23 +374,21 @@ def _rate(split, t, x, u, params):
 def _column(split, t, x, u, params, i, scale):
     """``df/dx_i`` of the known model at ``(x, u)``, by central
     differences a millionth of `scale` wide."""
-    step = 1e-6 * scale
-    e = np.zeros(x.size)
-    e[i] = step
-    return (_rate(split, t, x + e, u, params)
-            - _rate(split, t, x - e, u, params)) / (2 * step)
+    # one column only: the rate along e_i (a probe elsewhere may fail)
+    unit = np.eye(x.size)[i]
+    return central_jacobian(
+        lambda d: _rate(split, t, x + d[0] * unit, u, params),
+        np.zeros(1), 1e-6 * scale)[:, 0]
 
 
 def _scaled_jacobian(split, t, x, u, params, region):
     """``[df/dx, df/du]`` of the known model at ``(x, u)``, in the region's
     units (each signal over its half-range)."""
     x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
-    A = np.column_stack([_column(split, t, x, u, params, i,
-                                 region.x_scale[i]) for i in range(x.size)])
-    B = np.column_stack([
-        (_rate(split, t, x, u + e, params) - _rate(split, t, x, u - e,
-                                                     params)) / (2 * e[j])
-        for j, e in enumerate(np.diag(1e-6 * region.u_scale))]) \
+    A = central_jacobian(lambda z: _rate(split, t, z, u, params), x,
+                         1e-6 * region.x_scale)
+    B = central_jacobian(lambda v: _rate(split, t, x, v, params), u,
+                         1e-6 * region.u_scale) \
         if u.size else np.zeros((x.size, 0))
     return np.hstack([A * region.x_scale, B * region.u_scale]) \
         / region.x_scale[:, None]

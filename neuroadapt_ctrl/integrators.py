@@ -65,21 +65,64 @@ def rk4_step(fun, t, y, f, h):
 RK4_STABILITY = 2.785
 
 
+def central_jacobian(fun, z, steps):
+    """``d fun / dz`` at `z` by central differences, coordinate ``j``
+    stepped by ``steps[j]``.
+
+    Shared by the package's difference Jacobians in Python; each caller
+    picks its steps (in its own states' units).
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(z) -> (m,)`` (or ``(m, N)`` for an ``(n, N)`` `z`).
+    z : array_like
+        ``(n,)``, or ``(n, N)``: `N` points at once, the same step along
+        each point's coordinate ``j``.
+    steps : array_like
+        ``(n,)`` positive steps, or one for all.
+
+    Returns
+    -------
+    ndarray
+        ``(m, n)`` (``(m, n, N)``): column ``j`` is ``(fun(z + h e_j) -
+        fun(z - h e_j)) / (2 h)``, ``h = steps[j]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> J = central_jacobian(lambda z: np.array([z[0] * z[1]]),
+    ...                      np.array([2.0, 3.0]), 1e-6)
+    >>> bool(np.allclose(J, [[3.0, 2.0]], rtol=1e-9))
+    True
+    """
+    z = np.asarray(z, dtype=float)
+    n = z.shape[0]
+    steps = np.broadcast_to(np.asarray(steps, dtype=float), (n,))
+    columns = []
+    for j in range(n):
+        # a step only in coordinate j, the same at every point
+        e = np.zeros((n,) + (1,) * (z.ndim - 1))
+        e[j] = steps[j]
+        columns.append((np.asarray(fun(z + e), dtype=float)
+                        - np.asarray(fun(z - e), dtype=float))
+                       / (2 * steps[j]))
+    if not columns:     # no coordinates: fun's size gives the rows
+        value = np.asarray(fun(z), dtype=float)
+        return np.empty(value.shape[:1] + (0,) + value.shape[1:])
+    return np.stack(columns, axis=1)
+
+
 def fastest_rate(rhs, t, x):
     """The largest ``|eigenvalue|`` of the loop's Jacobian at ``(t, x)``
     (central differences), NaN where the right-hand side cannot be
     evaluated there."""
     x = np.asarray(x, dtype=float)
-    J = np.empty((x.size, x.size))
     try:
         with warnings.catch_warnings(), np.errstate(all='ignore'):
             warnings.simplefilter('ignore')
-            for j in range(x.size):
-                h = 1e-6 * max(1.0, abs(x[j]))
-                e = np.zeros(x.size)
-                e[j] = h
-                J[:, j] = (np.asarray(rhs(t, x + e), dtype=float)
-                           - np.asarray(rhs(t, x - e), dtype=float)) / (2 * h)
+            J = central_jacobian(lambda z: rhs(t, z), x,
+                                 1e-6 * np.fmax(1.0, np.abs(x)))
         return float(np.abs(np.linalg.eigvals(J)).max()) \
             if np.all(np.isfinite(J)) else np.nan
     except Exception:   # noqa: BLE001 - a failed solve at a probe

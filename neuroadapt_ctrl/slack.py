@@ -30,6 +30,7 @@ import scipy.linalg
 import scipy.signal
 
 from ._validation import _short, as_finite_array, positive_float
+from .integrators import central_jacobian
 from .model import ModelSplit, _constant_or_callable, known_model
 from .solver import invert_control_map
 
@@ -193,10 +194,8 @@ class _Known:
         check_one_sided = getattr(self.g0, 'check_one_sided', None)
         if check_one_sided is not None:
             check_one_sided(0.0, x, p)
-        A = np.column_stack([
-            (np.asarray(f(0.0, x + dx, u, p), dtype=float)
-             - np.asarray(f(0.0, x - dx, u, p), dtype=float)) / (2 * h)
-            for dx in h * np.eye(self.n)])
+        A = central_jacobian(lambda z: f(0.0, z, u, p), x,
+                             np.full(self.n, h))
         B = self.g0(0.0, x, p)
         if self.derived and not np.all(np.isfinite(B)):
             raise ct.ControlArgument(

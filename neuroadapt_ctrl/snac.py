@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from ._memo import once_per_input
 from ._signals import static_system
+from .integrators import central_jacobian
 from .nominal import signal_names
 from ._validation import (_short, as_finite_array, positive_float,
                           positive_int)
@@ -237,13 +238,7 @@ class _VectorModel:
 
     def jac(self, X, U):
         """``df/dX`` at ``(X, U)``, central differences: (n, n, N)."""
-        eps = self.eps
-        cols = []
-        for j in range(self.n):
-            h = np.zeros((self.n, 1))
-            h[j] = eps
-            cols.append((self.f(X + h, U) - self.f(X - h, U)) / (2 * eps))
-        return np.stack(cols, axis=1)
+        return central_jacobian(lambda Z: self.f(Z, U), X, self.eps)
 
 
 def create_snac_controller(nominal_model, Q, R, region, dt=0.01, degree=7,

@@ -6,6 +6,7 @@ import control as ct
 from scipy.integrate import solve_ivp
 
 import neuroadapt_ctrl as nac
+from neuroadapt_ctrl.integrators import central_jacobian, fastest_rate
 
 
 def test_rk4_fourth_order_convergence():
@@ -56,3 +57,45 @@ def test_rk4_reports_divergence():
         sol = solve_ivp(lambda t, y: y ** 2, (0, 5), [10.0], method=nac.RK4,
                         step=0.1)
     assert not sol.success and 'non-finite state' in sol.message
+
+
+def _nonlinear(z):
+    return np.array([z[0] ** 2 * z[1], np.sin(z[1]) + z[2] ** 3,
+                     np.exp(z[0])])
+
+
+def _nonlinear_jacobian(z):
+    return np.array([[2 * z[0] * z[1], z[0] ** 2, 0.0],
+                     [0.0, np.cos(z[1]), 3 * z[2] ** 2],
+                     [np.exp(z[0]), 0.0, 0.0]])
+
+
+def test_central_jacobian_against_the_exact_one():
+    z = np.array([0.7, -1.3, 2.1])
+    exact = _nonlinear_jacobian(z)
+    # truncation ~h^2 and rounding ~1e-16 / h: both far below 1e-8, which
+    # a one-sided difference (error ~h) would miss
+    for steps in (1e-6, 1e-6 * np.array([1.0, 3.0, 0.5])):
+        J = central_jacobian(_nonlinear, z, steps)
+        np.testing.assert_allclose(J, exact, rtol=1e-8,
+                                   atol=1e-8 * np.abs(exact).max())
+    # points as columns: each point's Jacobian
+    Z = np.column_stack([z, -z, 2 * z])
+    J = central_jacobian(_nonlinear, Z, 1e-6)
+    assert J.shape == (3, 3, 3)
+    for k in range(3):
+        exact = _nonlinear_jacobian(Z[:, k])
+        np.testing.assert_allclose(J[:, :, k], exact, rtol=1e-8,
+                                   atol=1e-8 * np.abs(exact).max())
+
+
+def test_fastest_rate_is_nan_where_the_rhs_fails():
+    A = np.array([[-1.0, 2.0], [0.0, -3.0]])
+    assert fastest_rate(lambda t, x: A @ x, 0.0, [1.0, 2.0]) == \
+        pytest.approx(3.0, rel=1e-8)
+
+    def fails(t, x):
+        raise RuntimeError("no rate here")
+    assert np.isnan(fastest_rate(fails, 0.0, [1.0, 2.0]))
+    assert np.isnan(fastest_rate(lambda t, x: np.sqrt(x - 1.0), 0.0,
+                                 [1.0, 2.0]))
