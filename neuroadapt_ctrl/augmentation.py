@@ -340,6 +340,14 @@ def _following_gains(A, B, C, K, follow):
         found, key=lambda candidate: -candidate[0])]
 
 
+def _integral_decay(A, B, C, K, follow):
+    """The fastest decay rate a following integral on `follow` gives with
+    the slack matrix `C` (`_following_gains`), 0 where none is stable."""
+    found = _following_gains(A, B, C, K, follow)
+    return 0.0 if isinstance(found, str) else \
+        -float(np.max(found[0][1].real))
+
+
 #: A following integral is kept only where the whole loop's modes are damped
 #: at least this much (or as much as the nominal loop's least damped one)
 ZETA_MIN = 0.1
@@ -420,9 +428,9 @@ def _stable_integral(build, options, candidates, follow, m, x0, U, timepts,
             f"following integral: zf' = x - xn on {state_names(follow)}, its "
             f"-gain zf added to the control the solve inverts (gain "
             f"{_one_line(gains[:, 0] if len(follow) == 1 else gains)}): "
-            f"no control reaches "
-            f"{state_names(follow)} directly, so without it the plant may "
-            f"rest off the model there.  The following error then "
+            f"at rest the loop holds only one combination of the errors "
+            f"per control, so without it the plant may rest off the model "
+            f"on {state_names(follow)}.  The following error then "
             f"settles at rate {decay:.3g} (poles "
             f"{np.array2string(np.sort(poles.real), precision=3)}), the "
             f"fastest such gain gives (per unit of the model's time)"
@@ -953,7 +961,27 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
         N = scipy.linalg.null_space(B.T)
         own = np.linalg.eigvals(N.T @ A @ N)
-        if np.max(own.real) < -SLOW_OWN * K:
+        rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
+        poles = -rate * (1 + 0.25 * np.arange(n - m))
+        placed = None
+        if np.max(own.real) < -SLOW_OWN * K and len(follow) < n and (
+                integrated or given_follow) and not (
+                {'plant_integral', 'following_integral'} & set(options)):
+            # a following integral will hold the followed states, and it
+            # settles no faster than the directions left to the plant (a
+            # boost converter's voltage, held through its current: 157 1/s
+            # with C along null(g0^T) at K = 2030, its error 5.99 V over
+            # the run against 3.08 under the LQR alone; 645 1/s with the
+            # slack poles at -K, 1.77 V): the slack that lets it settle
+            # faster
+            placed = design_slack(nominal_model, x0=region.x_centre, u0=u0,
+                                  poles=poles, params=p,
+                                  state_scale=region.x_scale)
+            decays = [_integral_decay(A, B, slack_C, K, follow)
+                      for slack_C in (N, placed.C)]
+            if decays[1] <= decays[0]:
+                placed = None
+        if np.max(own.real) < -SLOW_OWN * K and placed is None:
             # the directions no control acts on settle by themselves: no
             # coupling, so the channels the control reaches follow exactly
             # and the others go where the plant's physics puts them
@@ -964,9 +992,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          f"{np.array2string(own.real, precision=3)}), so "
                          f"they are left to the plant and the reached "
                          f"channels follow uncoupled")
+        elif placed is not None:
+            slack_poles, C = placed.slack_poles[0], placed.C
+            lines.append(
+                f"slack: {n - m} slack pole(s) placed at "
+                f"{np.array2string(slack_poles.real, precision=3)}: the "
+                f"following integral on {state_names(follow)} settles at "
+                f"rate {decays[1]:.3g} with them, {decays[0]:.3g} with C "
+                f"along null(g0^T), where the directions no control acts on "
+                f"are left to the plant (poles "
+                f"{np.array2string(own.real, precision=3)})")
         else:
-            rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
-            poles = -rate * (1 + 0.25 * np.arange(n - m))
             behind = _behind_the_chain(A, B, reached, kinematic, on) \
                 if m == 1 and len(follow) == n else None
             kept, settles = (None, False) if behind is None else \

@@ -8,6 +8,7 @@ is steered out only through the coupling of the states (see `design_slack`).
 These helpers read that from a simulation.
 """
 
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -300,6 +301,14 @@ class FollowingReport:
                    and not self.judged[i] else "" if self.followed[i]
                    else "   serves another" if i in self.serving
                    else "   does not follow"))
+        if self.versus is not None:
+            lines.append("max |x-xn|  whole run    alone        final "
+                         "window alone (the baseline)")
+            lines += [f"{f'x[{i}]':<12}{self.versus[0, i]:<11.3g}  "
+                      f"{self.versus[1, i]:<11.3g}  "
+                      f"{self.versus_final[0, i]:<11.3g}  "
+                      f"{self.versus_final[1, i]:.3g}"
+                      for i in range(self.scale.size)]
         if self.slack_poles is not None:
             lines.append(f"max |us| {self.slack_max:.3g}; slack poles at the "
                          f"final state {_poles(self.slack_poles)}")
@@ -666,11 +675,32 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                     + "; no remedy is known to this report")
     design = getattr(loop, 'design', None)
     rest = [int(i) for i, _ in resting]
-    if design is not None and design.following_integral is None and \
-            rest and len(rest) <= split.ninputs and \
-            set(rest) < set(design.follow) and \
-            len(resting) + len(held_off) + len(serving) == \
-            int(np.sum(judged & ~followed)):
+    m = split.ninputs
+    alike = design is not None and design.following_integral is None and \
+        bool(rest) and len(resting) + len(held_off) + len(serving) == \
+        int(np.sum(judged & ~followed))
+    if alike and len(rest) > m:
+        # more states rest off the model than there are controls: at rest
+        # the loop holds one combination of the errors per control, and a
+        # mismatch no control reaches (a boost converter under a heavier
+        # load: its current held near the model's, its voltage 7.25 V off
+        # against 3.08 under the LQR alone) cannot rest on all of them.
+        # Asked for fewer, augment holds them with a following integral
+        # (follow=[1]: 4.8e-11 V late, 1.77 V over the run)
+        pick = sorted(rest, key=lambda i: -final[i] / scale[i])[:m]
+        for i, k in resting:
+            problems[k] = problems[k].replace(
+                "; no remedy is known to this report",
+                f"; it rests there: at rest the loop holds one combination "
+                f"of the errors per control, so of {state_names(rest)} at "
+                f"most {m} can rest on the model.  augment(..., "
+                f"follow={pick}) asks only {state_names(pick)} (the "
+                f"furthest off here, for its range; any {m} of them you "
+                f"need) to follow: augment then holds "
+                f"{'it' if m == 1 else 'them'} on the model at rest "
+                f"(loop.design says how), the others going where the "
+                f"plant's physics puts them")
+    elif alike and len(rest) <= m and set(rest) < set(design.follow):
         # at rest the loop holds only l^T (X - Xn) = 0, l orthogonal to C:
         # a state the plant needs off the model (a rudder against a
         # current; a turbine's pitch, its blades weaker) pulls these off
@@ -688,6 +718,13 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 f"{'it' if len(rest) == 1 else 'them'} on the model at rest "
                 f"(loop.design says how), the others going where the "
                 f"plant's physics puts them")
+    advised = {i for i, k in resting
+               if "no remedy is known" not in problems[k]}
+    for k, text in enumerate(problems):
+        state = re.match(r"x\[(\d+)\] follows worse", text)
+        if state and int(state.group(1)) in advised:
+            problems[k] = text.replace("; no remedy is known to this report",
+                                       "; its problem above says what to do")
     # a state not asked to follow may go where the plant's physics puts it,
     # but not far outside the region the loop was designed for: there the
     # plant works on another equilibrium (a boost converter's high-current

@@ -684,6 +684,66 @@ def test_a_state_pulled_off_by_an_actuator_held_off_is_held_when_asked_alone():
     assert held[0] < error[0] / 100
 
 
+def boost(load, resistance):
+    """An averaged boost converter (Vin 12 V, L 220 uH, C 470 uF): its
+    inductor current (A) and output voltage (V) under the duty (in [0, 1]),
+    a load of `load` ohm, an inductor of `resistance` ohm."""
+    def f(t, x, u, p):
+        current, voltage = x
+        return np.array([(12.0 - resistance * current
+                          - (1 - u[0]) * voltage) / 220e-6,
+                         ((1 - u[0]) * current - voltage / load) / 470e-6])
+    return f
+
+
+@pytest.mark.slow
+def test_more_states_resting_off_the_model_than_controls_one_is_held_when_asked():
+    # a boost converter regulated to 24 V by an LQR on its model; the plant's
+    # load is heavier (6 against 10 ohm) and its inductor has 0.1 ohm.
+    # Following both states with one duty, the current is held near the
+    # model's and the voltage rests 7 V off, worse than under the LQR alone.
+    # As the report says, the voltage asked alone follows (a following
+    # integral, the slack placed so that it settles fast), better than the
+    # LQR alone over the whole run
+    names = lambda s: [f"{s}[0]", f"{s}[1]"]     # noqa: E731
+    model = ct.nlsys(boost(10.0, 0.0), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(boost(6.0, 0.1), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1000.0,
+                                    xeq=[4.8, 24.0], ueq=[0.5])
+    T, x0 = np.linspace(0, 0.05, 5001), [3.0, 20.0]
+
+    def run(**keywords):
+        loop = nac.augment(plant, model, lqr, x0, T,
+                           input_limits=([0.0], [1.0]), **keywords)
+        case = loop.nominal_case(x0)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', nac.CompiledPathWarning)
+            resp = nac.simulate(loop.sys, T, 0, loop.initial_state(x0))
+            alone = nac.simulate(case.sys, T, 0, case.X0,
+                                 step=loop.design.step)
+        return loop, nac.following_report(resp, loop, baseline=alone,
+                                          warn=False)
+    _, report = run()
+    assert not report.ok and 1 in report.worse
+    advice = "augment(..., follow=[1]) asks only x[1]"
+    assert all(advice in text for text in report.problems
+               if "does not follow" in text)
+    assert report.versus[0, 1] > 2 * report.versus[1, 1]    # 7.25 V vs 3.08
+    assert any(text.startswith("x[1] follows worse") and
+               text.endswith("its problem above says what to do")
+               for text in report.problems)
+    # as it says
+    loop, held = run(follow=[1])
+    assert held.ok and not held.worse
+    assert held.versus_final[0, 1] < 1e-6 * 24                 # 4.8e-11 V
+    assert held.versus[0, 1] < 0.75 * held.versus[1, 1]       # 1.77 V vs 3.08
+    assert any(line.startswith("slack: 1 slack pole(s) placed")
+               for line in loop.design.lines)
+
+
 def crane(load, rope, friction):
     """A lab crane: a trolley of 1 kg on a rail (m, m/s) pulled by a force
     (N), its load (kg) swinging on a rope (m) by an angle (rad, rad/s)."""
