@@ -571,7 +571,11 @@ def _check_limits(limits, un):
                 f"u[{j}] from {low:.4g} to {high:.4g}, beyond the limits "
                 f"[{lower[j]:.4g}, {upper[j]:.4g}]: the plant will be "
                 f"clipped where the nominal model is not (the hedged model "
-                f"then sets xn){held}", UserWarning, stacklevel=3)
+                f"then sets xn){held}" + ("" if held else
+                f"; a nominal loop far beyond them can make the hedged loop "
+                f"diverge: a nominal controller that keeps u[{j}] within "
+                f"them on the model (a calmer design, as an LQR with a "
+                f"larger R) avoids it"), UserWarning, stacklevel=3)
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,

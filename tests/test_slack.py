@@ -696,24 +696,53 @@ def boost(load, resistance):
     return f
 
 
-@pytest.mark.slow
-def test_more_states_resting_off_the_model_than_controls_one_is_held_when_asked():
-    # a boost converter regulated to 24 V by an LQR on its model; the plant's
-    # load is heavier (6 against 10 ohm) and its inductor has 0.1 ohm.
-    # Following both states with one duty, the current is held near the
-    # model's and the voltage rests 7 V off, worse than under the LQR alone.
-    # As the report says, the voltage asked alone follows (a following
-    # integral, the slack placed so that it settles fast), better than the
-    # LQR alone over the whole run
+def boost_loop(R):
+    """A boost converter regulated to 24 V by an LQR (``Q = I``, `R`) on its
+    model; the plant's load is heavier (6 against 10 ohm) and its inductor
+    has 0.1 ohm: the model, the plant, the LQR, x0 and the time points."""
     names = lambda s: [f"{s}[0]", f"{s}[1]"]     # noqa: E731
     model = ct.nlsys(boost(10.0, 0.0), None, states=names('xn'),
                      inputs=['un[0]'], outputs=names('xn'),
                      name='nominal_model')
     plant = ct.nlsys(boost(6.0, 0.1), None, states=names('x'),
                      inputs=['u[0]'], outputs=names('x'), name='plant')
-    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1000.0,
+    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=R,
                                     xeq=[4.8, 24.0], ueq=[0.5])
-    T, x0 = np.linspace(0, 0.05, 5001), [3.0, 20.0]
+    return model, plant, lqr, [3.0, 20.0], np.linspace(0, 0.05, 5001)
+
+
+@pytest.mark.slow
+def test_a_nominal_loop_far_beyond_its_limits_is_named_and_a_calmer_one_runs():
+    # R = 1 asks the converter for a duty of 4.9: the warning says the
+    # hedged loop can diverge, and it does; R = 1000 keeps the duty within
+    # [0, 1] on the model: no warning, and the loop runs to the end
+    model, plant, lqr, x0, T = boost_loop(1.0)
+    limits = dict(input_limits=([0.0], [1.0]))
+    with pytest.warns(UserWarning, match=r"from 0.35\d+ to 4.9\d+, beyond the"
+                      r" limits .*a calmer design, as an LQR with a larger "
+                      r"R\) avoids it"):
+        loop = nac.augment(plant, model, lqr, x0, T, **limits)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        with pytest.raises(nac.ControlSolveError, match="diverged"):
+            nac.simulate(loop.sys, T, 0, loop.initial_state(x0))
+        model, plant, lqr, x0, T = boost_loop(1000.0)
+        warnings.simplefilter('error', UserWarning)
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        loop = nac.augment(plant, model, lqr, x0, T, **limits)
+        resp = nac.simulate(loop.sys, T, 0, loop.initial_state(x0))
+    assert resp.time[-1] == T[-1]
+    assert np.all(np.isfinite(nac.signals(resp, 'x')))
+
+
+@pytest.mark.slow
+def test_more_states_resting_off_the_model_than_controls_one_is_held_when_asked():
+    # the converter with the calmer LQR.  Following both states with one
+    # duty, the current is held near the model's and the voltage rests 7 V
+    # off, worse than under the LQR alone.  As the report says, the voltage
+    # asked alone follows (a following integral, the slack placed so that
+    # it settles fast), better than the LQR alone over the whole run
+    model, plant, lqr, x0, T = boost_loop(1000.0)
 
     def run(**keywords):
         loop = nac.augment(plant, model, lqr, x0, T,
