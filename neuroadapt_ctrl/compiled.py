@@ -9,10 +9,11 @@ of the user's functions (`fingerprint`), and imported, so numba
 caches its compiled code on disk: a second process (a sweep's worker, the
 next session) loads it instead of compiling.
 
-A block's compiled form is the source of a function ``(t, x, u, data)``
-that calls the same kernels (`_kernels`) as the block's Python function,
-with ``pack(params) -> data``, the block's parameters as numbers, read
-once per simulation.  Forms come from the block's functions by the rules
+A block's compiled form is the source of a function ``(t, x, u, data)``:
+the block's own function (the one its Python block calls, with Python
+callables and a kernel set) with the functions it calls and its sizes
+written in (`specialised`), and ``pack(params) -> data``, the block's
+parameters as numbers, read once per simulation.  Forms come from the block's functions by the rules
 below (one per kind of library block and wrapper; `compilable` user
 functions are compiled as they are); a block without one is named by
 `NotCompilable`.
@@ -112,7 +113,9 @@ class CompiledPathWarning(UserWarning):
 
 class Form:
     """A compiled form: ``pack(params) -> data`` and either `fun` (a user
-    function, compiled as it is) or `template`, the source of a function
+    function, compiled as it is), `kernel` (a block's function, the one its
+    Python block calls, written in by `specialised` with `calls`,
+    `constants` and `literals`) or `template`, the source of a function
     with ``{name}`` and one field per entry of `calls` (the forms it
     calls) and of `constants`.
 
