@@ -679,45 +679,37 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     alike = design is not None and design.following_integral is None and \
         bool(rest) and len(resting) + len(held_off) + len(serving) == \
         int(np.sum(judged & ~followed))
+    # at rest the loop holds one combination of the errors per control
+    # (l^T (X - Xn) = 0, l orthogonal to C).  A state the plant needs off
+    # the model (a rudder against a current; a turbine's pitch, its blades
+    # weaker) pulls these off with it; and more states than controls cannot
+    # all rest on it under a mismatch no control reaches (a boost converter
+    # under a heavier load: its current held near the model's, its voltage
+    # 7.25 V off against 3.08 under the LQR alone).  Asked for at most as
+    # many as controls, augment holds them with a following integral (or a
+    # slack shaped on them), the others left to the plant (the voltage:
+    # 4.8e-11 V late, 1.77 V over the run)
+    advice = None
     if alike and len(rest) > m:
-        # more states rest off the model than there are controls: at rest
-        # the loop holds one combination of the errors per control, and a
-        # mismatch no control reaches (a boost converter under a heavier
-        # load: its current held near the model's, its voltage 7.25 V off
-        # against 3.08 under the LQR alone) cannot rest on all of them.
-        # Asked for fewer, augment holds them with a following integral
-        # (follow=[1]: 4.8e-11 V late, 1.77 V over the run)
         pick = sorted(rest, key=lambda i: -final[i] / scale[i])[:m]
-        for i, k in resting:
-            problems[k] = problems[k].replace(
-                "; no remedy is known to this report",
-                f"; it rests there: at rest the loop holds one combination "
-                f"of the errors per control, so of {state_names(rest)} at "
-                f"most {m} can rest on the model.  augment(..., "
-                f"follow={pick}) asks only {state_names(pick)} (the "
-                f"furthest off here, for its range; any {m} of them you "
-                f"need) to follow: augment then holds "
-                f"{'it' if m == 1 else 'them'} on the model at rest "
-                f"(loop.design says how), the others going where the "
-                f"plant's physics puts them")
-    elif alike and len(rest) <= m and set(rest) < set(design.follow):
-        # at rest the loop holds only l^T (X - Xn) = 0, l orthogonal to C:
-        # a state the plant needs off the model (a rudder against a
-        # current; a turbine's pitch, its blades weaker) pulls these off
-        # with it.  Asked alone, augment holds them with a following
-        # integral (or a slack shaped on them), the others left to the
-        # plant
+        advice = (f"so of {state_names(rest)} at most {m} can rest on the "
+                  f"model.  augment(..., follow={pick}) asks only "
+                  f"{state_names(pick)} (the furthest off here, for its "
+                  f"range; any {m} of them you need) to follow", len(pick))
+    elif alike and set(rest) < set(design.follow):
+        advice = (f"so a state the plant needs off the model pulls it off "
+                  f"too.  augment(..., follow={rest}) asks only "
+                  f"{state_names(rest)} to follow", len(rest))
+    if advice is not None:
+        text, count = advice
         for i, k in resting:
             problems[k] = problems[k].replace(
                 "; no remedy is known to this report",
                 f"; it rests there: at rest the loop holds only one "
-                f"combination of the errors per slack direction, so a state "
-                f"the plant needs off the model pulls it off too.  "
-                f"augment(..., follow={rest}) asks only "
-                f"{state_names(rest)} to follow: augment then holds "
-                f"{'it' if len(rest) == 1 else 'them'} on the model at rest "
-                f"(loop.design says how), the others going where the "
-                f"plant's physics puts them")
+                f"combination of the errors per control, {text}: augment "
+                f"then holds {'it' if count == 1 else 'them'} on the model "
+                f"at rest (loop.design says how), the others going where "
+                f"the plant's physics puts them")
     advised = {i for i, k in resting
                if "no remedy is known" not in problems[k]}
     for k, text in enumerate(problems):
