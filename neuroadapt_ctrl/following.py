@@ -764,12 +764,20 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
                 f"works where the design does not hold (on another "
                 f"equilibrium, or drifting); no remedy is known to this "
                 f"report")
-    notes = served_notes + [f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} "
-             f"over the final {window:.0%}" + (
-                 ", within the tolerance all the same"
-                 if followed[i] else
-                 ", beyond the tolerance (not judged)") + far.get(i, "")
-             for i in np.flatnonzero(~judged) if i not in strayed]
+    # where a state left to the plant must follow after all (a flexible
+    # joint's link, behind the motor: 0.018 rad off at rest), asked alone
+    # augment holds it with a following integral (1e-9 rad)
+    ask = "" if design is None else (
+        "; where it must follow, augment(..., follow=[{}]) holds it on the "
+        "model at rest (a following integral), the states then not asked "
+        "going where the plant's physics puts them")
+    notes = served_notes + [
+        f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} over "
+        f"the final {window:.0%}" + (
+            ", within the tolerance all the same" if followed[i] else
+            ", beyond the tolerance (not judged)" + ask.format(i))
+        + far.get(i, "")
+        for i in np.flatnonzero(~judged) if i not in strayed]
     # the loop's xn is not the nominal run where the loop moves it
     names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]
     if 'plant_integral' in names:

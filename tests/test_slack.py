@@ -773,6 +773,41 @@ def test_more_states_resting_off_the_model_than_controls_one_is_held_when_asked(
                for line in loop.design.lines)
 
 
+def flexible_joint(k):
+    """Spong's single link on a flexible joint (I = J = 1 kg m^2, MgL = 10
+    N m, stiffness `k` N m/rad): link angle and rate, motor angle and rate
+    (rad, rad/s) under the motor torque (N m)."""
+    def f(t, x, u, p):
+        spring = k * (x[0] - x[2])
+        return np.array([x[1], -10.0 * np.sin(x[0]) - spring, x[3],
+                         spring + u[0]])
+    return f
+
+
+@pytest.mark.slow
+def test_a_state_left_to_the_plant_is_held_when_asked():
+    # the joint 30 % softer than its model's, the link commanded to 0.5
+    # rad under an LQR: augment leaves the link, behind the motor's chain,
+    # to the plant, and it rests 0.02 rad off.  As the note says, asked
+    # alone it follows
+    torque = 10.0 * np.sin(0.5)
+    T = np.linspace(0, 15, 1501)
+    step = np.where(T < 1, 0.0, 1.0)
+    U = [0.5 * step, 0 * T, (0.5 + torque / 100.0) * step, 0 * T,
+         torque * step]
+    (report, error), (alone, held) = held_when_asked_alone(
+        flexible_joint(100.0), flexible_joint(70.0),
+        np.diag([400.0, 4.0, 400.0, 4.0]), 0.01, [0, 0, 0, 0], T, U,
+        ([0, 0, 0, 0], [0]), 10, [0])
+    assert report.ok and 0 not in report.judged.nonzero()[0]
+    (note,) = [text for text in report.notes if text.startswith("x[0]")]
+    assert "augment(..., follow=[0]) holds it on the model at rest" in note
+    assert error[0] > 5e-3
+    # as it says
+    assert alone.ok and not alone.problems
+    assert held[0] < error[0] / 1000
+
+
 def crane(load, rope, friction):
     """A lab crane: a trolley of 1 kg on a rail (m, m/s) pulled by a force
     (N), its load (kg) swinging on a rope (m) by an angle (rad, rad/s)."""
