@@ -560,6 +560,11 @@ def _check_limits(limits, un):
         low, high = float(un[j].min()), float(un[j].max())
         if low < lower[j] or high > upper[j]:
             last = float(un[j, -1])
+            # a boost converter's duty asked up to 4.9 against [0, 1]: the
+            # hedged loop diverged, and a calmer LQR ran; two tanks' pump
+            # asked 1.6 times its top: the loop followed, and a calmer LQR,
+            # slower, followed worse than the LQR alone
+            far = max(lower[j] - low, high - upper[j]) > upper[j] - lower[j]
             # where the run ends outside the limits, no transient is to
             # blame: the command itself needs more than the actuator has
             held = "" if lower[j] <= last <= upper[j] else (
@@ -571,11 +576,12 @@ def _check_limits(limits, un):
                 f"u[{j}] from {low:.4g} to {high:.4g}, beyond the limits "
                 f"[{lower[j]:.4g}, {upper[j]:.4g}]: the plant will be "
                 f"clipped where the nominal model is not (the hedged model "
-                f"then sets xn){held}" + ("" if held else
-                f"; a nominal loop far beyond them can make the hedged loop "
-                f"diverge: a nominal controller that keeps u[{j}] within "
-                f"them on the model (a calmer design, as an LQR with a "
-                f"larger R) avoids it"), UserWarning, stacklevel=3)
+                f"then sets xn){held}" + ("" if held or not far else
+                f"; a nominal loop beyond them by more than their span can "
+                f"make the hedged loop diverge: a nominal controller that "
+                f"keeps u[{j}] within them on the model (a calmer design, "
+                f"as an LQR with a larger R) avoids it"), UserWarning,
+                stacklevel=3)
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,

@@ -735,6 +735,34 @@ def test_a_nominal_loop_far_beyond_its_limits_is_named_and_a_calmer_one_runs():
     assert np.all(np.isfinite(nac.signals(resp, 'x')))
 
 
+def test_a_nominal_loop_a_little_beyond_its_limits_is_named_without_advice():
+    # two cascaded tanks, the lower level held at 0.2 m by an integral-action
+    # LQR whose pump asks 1.6 times its top on the model: named, but no
+    # calmer design is advised (the loop follows; a calmer one, slower,
+    # followed worse than the LQR alone)
+    def tanks(t, x, u, p):
+        out = 5e-5 * np.sqrt(2 * 9.81 * np.maximum(x, 0.0))
+        return np.array([u[0] - out[0], out[0] - out[1]]) / 0.0154
+    model = ct.nlsys(tanks, None, states=['xn[0]', 'xn[1]'],
+                     inputs=['un[0]'], outputs=['xn[0]', 'xn[1]'],
+                     name='nominal_model')
+    trim = 5e-5 * np.sqrt(2 * 9.81 * 0.2)
+    linear = model.linearize([0.2, 0.2], [trim])
+    augmented = ct.ss(np.block([[linear.A, np.zeros((2, 1))],
+                                [np.array([[0.0, 1.0, 0.0]])]]),
+                      np.vstack([linear.B, [[0.0]]]), np.eye(3), 0)
+    gain, _, _ = ct.lqr(augmented, np.diag([100.0, 100.0, 0.04]), 1e8)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain,
+                                          integral_action=np.array([[0, 1]]))
+    T = np.linspace(0, 1500, 3001)
+    with pytest.warns(UserWarning, match="beyond the limits") as caught:
+        nac.augment(model.copy(name='plant'), model, ctrl, [0.1, 0.1], T,
+                    [0.2, 0.2, trim], input_limits=([0.0], [2e-4]))
+    (text,) = [str(w.message) for w in caught
+               if "beyond the limits" in str(w.message)]
+    assert "to 0.0003" in text and "a calmer design" not in text
+
+
 @pytest.mark.slow
 def test_more_states_resting_off_the_model_than_controls_one_is_held_when_asked():
     # the converter with the calmer LQR.  Following both states with one
