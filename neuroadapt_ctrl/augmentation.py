@@ -548,14 +548,18 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
 def _check_limits(limits, un):
     """Warn where the nominal loop on its own model asks for controls
     beyond constant `limits` (the region and the gains come from that run;
-    the plant will be clipped where the model is not)."""
+    the plant will be clipped where the model is not); ``(lower, upper)``,
+    or None for no constant limits."""
     if limits is None or callable(limits):
-        return
+        return None
     try:
         lower, upper = (np.broadcast_to(np.asarray(b, dtype=float),
                                         (un.shape[0],)) for b in limits)
     except (TypeError, ValueError):
-        return      # create_adaptive_loop names the argument
+        return None     # create_adaptive_loop names the argument
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or \
+            np.any(lower > upper):
+        return None     # create_adaptive_loop names the argument
     for j in range(un.shape[0]):
         low, high = float(un[j].min()), float(un[j].max())
         if low < lower[j] or high > upper[j]:
@@ -582,6 +586,7 @@ def _check_limits(limits, un):
                 f"keeps u[{j}] within them on the model (a calmer design, "
                 f"as an LQR with a larger R) avoids it"), UserWarning,
                 stacklevel=3)
+    return lower, upper
 
 
 def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
@@ -768,12 +773,20 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     lines = []
     nominal, run = nominal_run(nominal_model, nominal_controller, x0,
                                timepts, U, params)
-    _check_limits(options.get('input_limits'), np.atleast_2d(run.outputs)[n:])
+    limits = options.get('input_limits')
+    asked = np.atleast_2d(run.outputs)[n:]
+    bounds = _check_limits(limits, asked)
     if region is None:
+        # the controls the plant can receive: a pump asked twice its top
+        # had put the split's operating input above it
+        received = asked if bounds is None else np.clip(
+            asked, bounds[0][:, None], bounds[1][:, None])
         region = OperatingRegion.from_trajectory(
-            np.atleast_2d(run.outputs)[:n], np.atleast_2d(run.outputs)[n:])
+            np.atleast_2d(run.outputs)[:n], received)
         lines.append("region: the nominal loop's run from x0 (centre, "
-                     "half-range per signal)")
+                     "half-range per signal" + (
+                         ", the controls clipped to input_limits"
+                         if np.any(received != asked) else "") + ")")
     else:
         region = _given_region(region, n, m)
         lines.append("region: as given")
