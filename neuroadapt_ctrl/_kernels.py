@@ -1112,17 +1112,6 @@ def record_solve(meta, times, states, residuals, first_state, t, x, residual):
 
 
 @kernel(cache=False)
-def central_difference(f, t, x, u0, steps, eps, params):
-    """``g0 = df/dU (X, U0)`` by central differences, column ``j`` with the
-    step ``steps[j]`` (``eps e_j``); `f` is ``f(t, x, u, params)``."""
-    g0 = np.empty((x.size, steps.shape[0]))
-    for j in range(steps.shape[0]):
-        g0[:, j] = (f(t, x, u0 + steps[j], params)
-                    - f(t, x, u0 - steps[j], params)) / (2 * eps)
-    return g0
-
-
-@kernel(cache=False)
 def affine_rows(rows, t, x, u_zero, probes, probe, params):
     """Dynamic inversion's rows ``rows(t, x, u, params)`` as ``q + B w``
     in the coordinates ``w`` of the input map: ``q`` at `u_zero` (``w =

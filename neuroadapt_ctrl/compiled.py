@@ -204,9 +204,11 @@ def specialised(kernel, *arguments, constants=(), literals=None):
     """The source of `kernel` (a name in `_kernels`, or a function) as a
     template: its parameters named in `arguments` (functions it calls) and
     `constants` (module globals) become fields ``{<name>}``, those in
-    `literals` (numbers, None) their values, and ``kernels`` the module's
-    kernels; the others are the form's own.  numba cannot cache code that
-    is handed a function, so the function is written in."""
+    `literals` (numbers, flags, None) their values, and ``kernels`` the
+    module's kernels; the others are the form's own.  numba cannot cache
+    code that is handed a function, so the function is written in.  An
+    ``if`` on a literal keeps the branch taken only: the other may call a
+    function the form has none of."""
     source = _kernels._SOURCES[kernel] if isinstance(kernel, str) else kernel
     literals = literals or {}
     fields = set(arguments) | set(constants)
@@ -220,6 +222,9 @@ def specialised(kernel, *arguments, constants=(), literals=None):
         if isinstance(node, ast.Name) and node.id in fields:
             node.id = f'__{node.id}__'
     fun = _Literals(literals).visit(fun)
+    for node in ast.walk(fun):
+        if isinstance(getattr(node, 'body', None), list) and not node.body:
+            node.body = [ast.Pass()]
     text = unparse(fun).replace('{', '{{').replace('}', '}}')
     for field in fields:
         text = text.replace(f'__{field}__', '{' + field + '}')
@@ -239,6 +244,21 @@ class _Literals(ast.NodeTransformer):
         value = value if value is None or isinstance(value, bool) else \
             int(value) if isinstance(value, (int, np.integer)) else float(value)
         return ast.copy_location(ast.Constant(value), node)
+
+    def visit_If(self, node):
+        node = self.generic_visit(node)
+        if not all(isinstance(part, _CONSTANT_TEST)
+                   for part in ast.walk(node.test)):
+            return node
+        test = ast.fix_missing_locations(ast.Expression(node.test))
+        return node.body if eval(compile(test, '<literal>', 'eval'), {}) \
+            else node.orelse
+
+
+#: What a test of literals alone is made of (`_Literals.visit_If`)
+_CONSTANT_TEST = (ast.Constant, ast.UnaryOp, ast.BoolOp, ast.Compare,
+                  ast.BinOp, ast.unaryop, ast.boolop, ast.cmpop, ast.operator,
+                  ast.expr_context)
 
 
 @functools.cache
@@ -276,7 +296,8 @@ def _passing(inner, pack):
 
 def _register_wrappers():
     from ._user_blocks import _UserFunction
-    from .model import _Constant, _ControlMap, _Drift, _KnownModel, _Reading
+    from .model import (_Constant, _ControlMap, _Drift, _KnownModel,
+                        _Reading, affine_drift, central_difference)
 
     @_rule(_UserFunction)
     def _user_function(fun, what):
@@ -297,61 +318,44 @@ def _register_wrappers():
     @_rule(_Drift)
     def _drift(fun, what):
         f = form(fun.f, what)
-        u0 = np.ascontiguousarray(fun.zero, dtype=float)
-        if fun.g0 is None:
-            return Form(lambda params: (f.pack(params), u0),
-                        template=_template('''
-                def {name}(t, x, data):
-                    return {model}(t, x, data[1], data[0])
-                '''), calls={'model': f})
+        if fun.g0 is None:      # U0 = 0: no g0 to call
+            return Form(lambda params: fun.data(params, f.pack),
+                        kernel=affine_drift, calls={'model': f},
+                        literals={'g0': None, 'shifted': False})
         g0 = form(fun.g0, 'g0')
-        return Form(lambda params: (f.pack(params), u0, g0.pack(params)),
-                    template=_template('''
-            def {name}(t, x, data):
-                return {model}(t, x, data[1], data[0]) \\
-                    - {g0}(t, x, data[2]) @ data[1]
-            '''), calls={'model': f, 'g0': g0})
+        return Form(lambda params: fun.data(params, f.pack, g0.pack),
+                    kernel=affine_drift, calls={'model': f, 'g0': g0},
+                    literals={'shifted': True})
 
     @_rule(_Constant)
     def _constant(fun, what):
-        matrix = np.ascontiguousarray(fun.matrix, dtype=float)
-        return Form(lambda params: matrix, template=_CONSTANT)
+        return constant_form(np.ascontiguousarray(fun.matrix, dtype=float))
 
     @_rule(_ControlMap)
     def _control_map(fun, what):
         f = form(fun.f, what)
-        steps, eps = np.asarray(fun.steps, dtype=float), float(fun.eps)
-        difference = Form(None, template=specialised('central_difference',
-                                                     'f'), calls={'f': f})
-        u0 = np.ascontiguousarray(fun.u0, dtype=float)
-        return Form(lambda params: (f.pack(params), u0, steps, eps),
-                    template=_template('''
-            def {name}(t, x, data):
-                return {difference}(t, x, data[1], data[2], data[3], data[0])
-            '''), calls={'difference': difference})
+        return Form(lambda params: fun.data(params, f.pack),
+                    kernel=central_difference, calls={'model': f})
 
 
-_CONSTANT = _template('''
-    def {name}(t, x, data):
-        return data
-    ''')
+def constant_form(value):
+    """The form of a constant `value` (in data: `constant_value`)."""
+    from .model import constant_value
+    return Form(lambda params: value, kernel=constant_value)
 
 
 def control_map_form(split):
-    """The form of ``G(t, x) = [g0(X) C(X)]`` of a split."""
+    """The form of ``G(t, x) = [g0(X) C(X)]`` of a split
+    (`model.control_map`; ``g0``'s own without slack)."""
+    from .model import control_map
     g0 = form(split.g0, 'g0')
-    n, m, ns = split.nstates, split.ninputs, split.nslack
-    if not ns:
+    if not split.nslack:
         return g0
     C = form(split.slack, 'slack matrix')
     return Form(lambda params: (g0.pack(params), C.pack(params)),
-                template=_template('''
-        def {name}(t, x, data):
-            G = np.empty(({n}, {columns}))
-            G[:, :{m}] = {g0}(t, x, data[0])
-            G[:, {m}:] = {slack}(t, x, data[1])
-            return G
-        ''', n=n, m=m, columns=m + ns), calls={'g0': g0, 'slack': C})
+                kernel=control_map, calls={'g0': g0, 'slack': C},
+                literals={'n': split.nstates, 'm': split.ninputs,
+                          'ns': split.nslack})
 
 
 # --- the library's blocks ----------------------------------------------------
@@ -402,7 +406,7 @@ def _register_blocks():
         fstar = form(fun.nominal_rhs, 'nominal model')
         f0 = form(fun.split.f0, 'drift f0')
         if fun.constant_G is not None:
-            G = Form(lambda params: fun.constant_G, template=_CONSTANT)
+            G = constant_form(fun.constant_G)
         else:
             G = control_map_form(fun.split)
         # sizes and the solver travel in data: written in, numba would
@@ -468,8 +472,8 @@ def _register_blocks():
         lower, upper = (np.ascontiguousarray(b, dtype=float)
                         for b in fun.limits)
         hedged = fun.gain is not None
-        gain = form(fun.gain.split.g0, 'g0') if hedged else Form(
-            lambda params: np.zeros((0, fun.m)), template=_CONSTANT)
+        gain = form(fun.gain.split.g0, 'g0') if hedged else constant_form(
+            np.zeros((0, fun.m)))
         outputs = Form(None, template=specialised('actuator_outputs', 'g0'),
                        calls={'g0': gain})
         return Form(lambda params: (lower, upper, gain.pack(params)),
@@ -642,11 +646,13 @@ def _register_blocks():
             ''', size=int(fun.size)))
 
 
-_LINEAR = _template('''
-    def {name}(t, x, u, data):
-        M, N = data
-        return kernels.matvec(M, x) + kernels.matvec(N, u)
-    ''')
+def linear_map(kernels, t, x, u, data):
+    """``M x + N u``: a StateSpace block's state rates (``data = (A, B)``)
+    or outputs (``(C, D)``), the compiled form of what python-control
+    evaluates itself on the Python path."""
+    M, N = data
+    return kernels.matvec(M, x) + kernels.matvec(N, u)
+
 
 _registered = []
 
@@ -666,8 +672,8 @@ def block_forms(block):
     if isinstance(linear, ct.StateSpace):
         A, B, C, D = (np.ascontiguousarray(M, dtype=float)
                       for M in (linear.A, linear.B, linear.C, linear.D))
-        return (Form(lambda params: (C, D), template=_LINEAR),
-                Form(lambda params: (A, B), template=_LINEAR)
+        return (Form(lambda params: (C, D), kernel=linear_map),
+                Form(lambda params: (A, B), kernel=linear_map)
                 if block.nstates else None)
     if not isinstance(block, ct.NonlinearIOSystem) or isinstance(
             block, ct.InterconnectedSystem):

@@ -40,7 +40,15 @@ class _Constant:
         self.matrix = matrix
 
     def __call__(self, t, x, params):
-        return self.matrix
+        return constant_value(t, x, self.matrix)
+
+
+def constant_value(t, x, data):
+    """A constant's value (`_Constant`), its data at every state.
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    return data
 
 
 class ModelSplit:
@@ -134,19 +142,26 @@ class ModelSplit:
     def G(self, t, x, params):
         """The control map ``[g0(X)  C(X)]``: square, or ``g0`` (wide) when
         over-actuated."""
+        return control_map(self.checked_g0, self.checked_slack, self.nstates,
+                           self.ninputs, self.nslack, t, x, (params, params))
+
+    # the functions `control_map` calls, their shapes checked (the compiled
+    # loop's are typed by numba)
+    def checked_g0(self, t, x, params):
         g0 = np.asarray(self.g0(t, x, params), dtype=float)
         if g0.shape != (self.nstates, self.ninputs):
             raise ct.ControlDimension(
                 f"g0(t, x, params): expected shape "
                 f"{(self.nstates, self.ninputs)}, got shape {g0.shape}")
-        if not self.nslack:
-            return np.ascontiguousarray(g0)
+        return np.ascontiguousarray(g0)
+
+    def checked_slack(self, t, x, params):
         C = np.asarray(self.slack(t, x, params), dtype=float)
         if C.shape != (self.nstates, self.nslack):
             raise ct.ControlDimension(
                 f"slack C(t, x, params): expected shape "
                 f"{(self.nstates, self.nslack)}, got shape {C.shape}")
-        return np.concatenate((g0, C), axis=1)
+        return C
 
     def residual(self, t, x, u, params):
         """Non-affine remainder ``f(X, U) - f0(X) - g0(X) U`` of the known model."""
@@ -269,6 +284,21 @@ class ModelSplit:
         if self.f is not None:
             as_finite_array(self.f(t, x, np.zeros(self.ninputs), params),
                             'f(t, x, u, params)', (self.nstates,))
+
+
+def control_map(g0, slack, n, m, ns, t, x, data):
+    """``G(X) = [g0(X) C(X)]`` (`ModelSplit.G`): ``g0`` alone without
+    slack controls (square or over-actuated), `data` the parameters of
+    `g0` and `slack`.
+
+    The split's one function: `ModelSplit.G` calls it with its checked
+    functions, the compiled loop writes it in."""
+    if not ns:
+        return g0(t, x, data[0])
+    G = np.empty((n, m + ns))
+    G[:, :m] = g0(t, x, data[0])
+    G[:, m:] = slack(t, x, data[1])
+    return G
 
 
 def split_model(sys, slack=None, g0=None, eps=1e-6, u0=None):
@@ -397,10 +427,33 @@ class _Drift:
         self.f, self.zero, self.g0 = f, u0, g0
 
     def __call__(self, t, x, params):
-        value = self.f(t, x, self.zero, params)
+        return affine_drift(self.f, self.gain, self.g0 is not None, t, x,
+                            self.data(params))
+
+    def gain(self, t, x, params):
+        return np.asarray(self.g0(t, x, params))
+
+    def data(self, params, model=None, gain=None):
+        """`affine_drift`'s data: the parameters of ``f`` (and of ``g0``
+        where ``U0`` is not zero; packed by `model` and `gain` for the
+        compiled loop's) and ``U0``."""
+        data = (model(params) if model else params, self.zero)
         if self.g0 is None:
-            return value
-        return value - np.asarray(self.g0(t, x, params)) @ self.zero
+            return data
+        return data + (gain(params) if gain else params,)
+
+
+def affine_drift(model, g0, shifted, t, x, data):
+    """``f0(X) = f(X, U0) - g0(X) U0`` (`_Drift`), ``f(X, U0)`` alone where
+    not `shifted` (``U0 = 0``, no `g0`); ``data = (params, U0[, params of
+    g0])``.
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    value = model(t, x, data[1], data[0])
+    if shifted:
+        value = value - g0(t, x, data[2]) @ data[1]
+    return value
 
 
 #: A column of g0 at most this (relative to max(1, |G|)) counts as zero
@@ -414,9 +467,14 @@ class _ControlMap:
         self.f, self.steps, self.eps, self.u0 = f, steps, eps, u0
 
     def __call__(self, t, x, params):
-        return _kernels.plain.central_difference(
-            self.f, t, np.asarray(x, dtype=float), self.u0, self.steps,
-            self.eps, params)
+        return central_difference(self.f, t, np.asarray(x, dtype=float),
+                                  self.data(params))
+
+    def data(self, params, model=None):
+        """`central_difference`'s data: the parameters of ``f`` (packed by
+        `model` for the compiled loop's), ``U0``, the steps and ``eps``."""
+        return (model(params) if model else params, self.u0, self.steps,
+                float(self.eps))
 
     def check_one_sided(self, t, x, params):
         """Raise when the forward and backward differences at ``U = 0``
@@ -461,6 +519,21 @@ class _ControlMap:
                     f"it where the plant operates, split_model(sys, u0=...) "
                     f"(the input that holds its operating point), or pass "
                     f"the derivative you mean: split_model(sys, g0=...)")
+
+
+def central_difference(model, t, x, data):
+    """``g0 = df/dU (X, U0)`` by central differences (`_ControlMap`),
+    column ``j`` with the step ``steps[j]`` (``eps e_j``); `model` is ``f(t,
+    x, u, params)`` and ``data = (params, U0, steps, eps)``.
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    params, u0, steps, eps = data
+    g0 = np.empty((x.size, steps.shape[0]))
+    for j in range(steps.shape[0]):
+        g0[:, j] = (model(t, x, u0 + steps[j], params)
+                    - model(t, x, u0 - steps[j], params)) / (2 * eps)
+    return g0
 
 
 def control_case(split, networks):
