@@ -1124,33 +1124,6 @@ def affine_rows(rows, t, x, u_zero, probes, probe, params):
     return q, B
 
 
-@kernel(cache=False)
-def actuator_outputs(g0, t, x, u, lower, upper, nhedge, params):
-    """The actuator's outputs ``[ua, u - ua, h]``: `u` clipped to ``[lower,
-    upper]``, the excess, and (`nhedge` entries, zero or ``x.size``) the
-    hedge ``h = known(X, U) - known(X, Ua) = g0(X) (U - Ua)`` of the affine
-    known part, `g0` ``g0(t, x, params)`` called only when a control is
-    clipped."""
-    m = u.size
-    out = np.zeros(2 * m + nhedge)
-    clipped = False
-    for j in range(m):
-        applied = min(max(u[j], lower[j]), upper[j])
-        out[j] = applied
-        out[m + j] = u[j] - applied
-        clipped = clipped or applied != u[j]
-    if clipped and nhedge > 0:
-        out[2 * m:] = matvec(g0(t, x, params), out[m:2 * m])
-    return out
-
-
-@kernel(cache=False)
-def hedged_rates(model, t, x, u, m, params):
-    """The hedged nominal model's rates ``f*(Xn, Un) - h``, `u` its inputs
-    ``[Un, h]`` and `model` ``f*(t, xn, un, params)``."""
-    return model(t, x, u[:m], params) - u[m:]
-
-
 @kernel
 def state_feedback(ueq, gain, xd, xeq):
     """``u = ueq - gain (xd - xeq)``."""

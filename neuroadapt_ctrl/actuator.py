@@ -85,14 +85,21 @@ class _Actuator:
                 f"x = {_short(x)}")
         return lower, upper
 
+    def data(self, params, gain=None, bounds=None):
+        """`actuator_outputs`' data: the bounds (the fixed limits, or
+        `bounds` where they are a function of the state) and the parameters
+        of the hedge's ``g0`` (packed by `gain` for the compiled loop's)."""
+        lower, upper = self.limits if bounds is None else bounds
+        return lower, upper, gain(params) if gain else params
+
     def __call__(self, t, states, inputs, params):
         m, n = self.m, self.n
         inputs = np.asarray(inputs, dtype=float)
         u, x = inputs[:m], inputs[m:]
-        lower, upper = self.bounds(t, x, params)
-        out = _kernels.plain.actuator_outputs(
-            self.gain, t, x, u, lower, upper,
-            n if self.gain is not None else 0, params)
+        out = actuator_outputs(
+            _kernels.plain, self.gain, m, n if self.gain is not None else 0,
+            t, states, inputs,
+            self.data(params, bounds=self.bounds(t, x, params)))
         if self.known is None:
             return out
         ua = out[:m]
@@ -100,6 +107,29 @@ class _Actuator:
             np.asarray(self.known(t, x, u, params), float)
             - np.asarray(self.known(t, x, ua, params), float))
         return np.concatenate([out, hedge])
+
+
+def actuator_outputs(kernels, g0, m, nhedge, t, _, inputs, data):
+    """The actuator's outputs ``[ua, u - ua, h]`` from its inputs ``[u,
+    x]``: ``u`` clipped to ``[lower, upper]``, the excess, and (`nhedge`
+    entries, zero or ``x.size``) the hedge ``h = known(X, U) - known(X, Ua)
+    = g0(X) (U - Ua)`` of the affine known part, `g0` called only when a
+    control is clipped; ``data = (lower, upper, params of g0)``.
+
+    The block's one function: the Python block calls it with its kernel
+    set, the compiled loop writes it in."""
+    lower, upper, params = data
+    u, x = inputs[:m], inputs[m:]
+    out = np.zeros(2 * m + nhedge)
+    clipped = False
+    for j in range(m):
+        applied = min(max(u[j], lower[j]), upper[j])
+        out[j] = applied
+        out[m + j] = u[j] - applied
+        clipped = clipped or applied != u[j]
+    if clipped and nhedge > 0:
+        out[2 * m:] = kernels.matvec(g0(t, x, params), out[m:2 * m])
+    return out
 
 
 class _HedgeGain:
@@ -171,8 +201,8 @@ class _Hedged:
 
     def __call__(self, t, x, u, params):
         try:
-            return _kernels.plain.hedged_rates(self.model, t, x, np.asarray(
-                u, dtype=float), self.m, params)
+            return hedged_rates(self.model, self.m, t, x,
+                                np.asarray(u, dtype=float), params)
         except ControlSolveError as error:
             # the function is the user's model, but what diverged is the
             # loop under the limits (an aircraft's: its integrators wound up)
@@ -184,6 +214,16 @@ class _Hedged:
 
     def model(self, t, x, u, params):
         return np.asarray(self.updfcn(t, x, u, params), dtype=float)
+
+
+def hedged_rates(model, m, t, x, u, data):
+    """The hedged nominal model's rates ``f*(Xn, Un) - h``, `u` its inputs
+    ``[Un, h]``, `model` ``f*(t, xn, un, params)`` and `data` its
+    parameters.
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    return model(t, x, u[:m], data) - u[m:]
 
 
 def hedged_model(nominal_model):

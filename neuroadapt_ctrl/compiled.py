@@ -384,7 +384,7 @@ def _network_constants(fun):
 
 
 def _register_blocks():
-    from .actuator import _Actuator, _Hedged
+    from .actuator import _Actuator, _Hedged, actuator_outputs, hedged_rates
     from .adaptive_law import _WeightUpdate, weight_rates
     from .approximate import (_ApproximateUpdate, approximate_rates,
                               model_rate, solve_check)
@@ -392,8 +392,9 @@ def _register_blocks():
     from .nominal import INPUT_MAPS, _DynamicInversion, _StateFeedback
     from .reference import _Reference, _Sinusoid
     from .sampled import (DampedWeightStep, DampedWeightUpdate, EulerStep,
-                          HeldRK4, KnownFlow, PredictedStep, known_flow,
-                          predicted_step)
+                          HeldRK4, KnownFlow, PredictedStep,
+                          damped_weight_step, euler_step, known_flow,
+                          predicted_step, stored_step)
 
     @_rule(_Solve)
     def _solve(fun, what):
@@ -469,30 +470,18 @@ def _register_blocks():
         if fun.known is not None:
             raise NotCompilable("keep_residual=True hedges with the full "
                                 "known model")
-        lower, upper = (np.ascontiguousarray(b, dtype=float)
-                        for b in fun.limits)
         hedged = fun.gain is not None
         gain = form(fun.gain.split.g0, 'g0') if hedged else constant_form(
             np.zeros((0, fun.m)))
-        outputs = Form(None, template=specialised('actuator_outputs', 'g0'),
-                       calls={'g0': gain})
-        return Form(lambda params: (lower, upper, gain.pack(params)),
-                    template=_template('''
-            def {name}(t, _, inputs, data):
-                return {outputs}(t, inputs[{m}:], inputs[:{m}], data[0],
-                                 data[1], {nhedge}, data[2])
-            ''', m=fun.m, nhedge=fun.n if hedged else 0),
-            calls={'outputs': outputs})
+        return Form(lambda params: fun.data(params, gain.pack),
+                    kernel=actuator_outputs, calls={'g0': gain},
+                    literals={'m': fun.m, 'nhedge': fun.n if hedged else 0})
 
     @_rule(_Hedged)
     def _hedged(fun, what):
         model = form(fun.updfcn, what)
-        rates = Form(None, template=specialised('hedged_rates', 'model'),
-                     calls={'model': model})
-        return Form(model.pack, template=_template('''
-            def {name}(t, x, u, data):
-                return {rates}(t, x, u, {m}, data)
-            ''', m=fun.m), calls={'rates': rates})
+        return Form(model.pack, kernel=hedged_rates, calls={'model': model},
+                    literals={'m': fun.m})
 
     @_rule(HeldRK4)
     def _held_rk4(fun, what):
@@ -500,13 +489,9 @@ def _register_blocks():
         if rate.faults:
             raise NotCompilable("its rate has faults to report, which a "
                                 "sample's RK4 does not pass on")
-        step = Form(None, template=specialised(drivers.held_rk4, 'rate'),
-                    calls={'rate': rate})
-        return Form(rate.pack, template=_template('''
-            def {name}(t, x, u, data):
-                return {step}(t, x, u, data, {dt}, {substeps})
-            ''', dt=float(fun.dt), substeps=int(fun.substeps)),
-            calls={'step': step})
+        return Form(rate.pack, kernel=drivers.held_rk4, calls={'rate': rate},
+                    literals={'dt': float(fun.dt),
+                              'substeps': int(fun.substeps)})
 
     @_rule(KnownFlow)
     def _known_flow(fun, what):
@@ -527,48 +512,30 @@ def _register_blocks():
     @_rule(EulerStep)
     def _euler_step(fun, what):
         rate = form(fun.fun, what)
-        fault = ", fault" if rate.faults else ""
-        return Form(lambda params: (rate.pack(params), float(fun.step)),
-                    template=_template('''
-            def {name}(t, x, u, data%s):
-                return kernels.euler_update(x, data[1],
-                                            {rate}(t, x, u, data[0]%s))
-            ''' % (fault, fault)), calls={'rate': rate}, faults=rate.faults)
+        # a rate without faults is called without `fault`, as is the step
+        literals = {'faults': True} if rate.faults else {'faults': False,
+                                                         'fault': None}
+        return Form(lambda params: fun.data(params, rate.pack),
+                    kernel=euler_step, calls={'rate': rate},
+                    literals=literals, faults=rate.faults)
 
     @_rule(DampedWeightStep)
     def _damped_weight_step(fun, what):
         law = fun.rate
         _check_kernels(law)
         rate = form(law, what)
-
-        def pack(params):
-            gamma, _ = law.gains(params)
-            return (rate.pack(params), np.asarray(gamma, dtype=float),
-                    law.tables[2], float(fun.Ka))
-        return Form(pack, template=_template('''
-            def {name}(t, state, u, data, fault):
-                param = data[2]
-                inputs = kernels.blended_law_inputs(
-                    state, u, {nw}, {n}, {nv}, data[3], data[1], {layout},
-                    %s, None)
-                return kernels.euler_update(
-                    state[:{nw}], {dt},
-                    {rate}(t - {dt}, state[:{nw}], inputs, data[0], fault))
-            ''' % TABLES, nw=int(fun.nw), n=int(fun.n), nv=int(fun.m + fun.ns),
-            dt=float(fun.dt)),
-            calls={'rate': rate}, faults=True, constants=_network_constants(law))
+        return Form(lambda params: fun.data(params, rate.pack),
+                    kernel=damped_weight_step, calls={'rate': rate},
+                    faults=True, constants=_network_constants(law),
+                    literals={'nw': fun.nw, 'n': fun.n,
+                              'nv': fun.m + fun.ns, 'dt': float(fun.dt),
+                              'objects': None})
 
     @_rule(DampedWeightUpdate)
     def _damped_weight_update(fun, what):
         step = form(fun.step, what)
-        nw = int(fun.step.nw)
-        return Form(step.pack, template=_template('''
-            def {name}(t, state, u, data, fault):
-                out = np.empty(state.size)
-                out[:{nw}] = {step}(t, state, u, data, fault)
-                out[{nw}:] = u
-                return out
-            ''', nw=nw), calls={'step': step}, faults=True)
+        return Form(step.pack, kernel=stored_step, calls={'step': step},
+                    literals={'nw': fun.step.nw}, faults=True)
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):

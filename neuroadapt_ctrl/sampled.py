@@ -67,7 +67,7 @@ def check_period(dt):
 
 class HeldRK4:
     """One sample of ``x' = f(t, x, u)`` with ``u`` held: RK4 substeps
-    (`drivers.held_rk4`)."""
+    (`drivers.held_rk4`, which the compiled loop writes in)."""
 
     def __init__(self, fun, dt, substeps):
         self.fun, self.dt, self.substeps = fun, dt, substeps
@@ -87,9 +87,31 @@ class EulerStep:
         self.fun, self.step = fun, step
 
     def __call__(self, t, x, u, params):
-        return _kernels.plain.euler_update(
-            np.asarray(x, dtype=float), self.step,
-            np.asarray(self.fun(t, x, u, params), dtype=float))
+        return euler_step(_kernels.plain, self.rate, False, t,
+                          np.asarray(x, dtype=float), u, self.data(params),
+                          None)
+
+    def rate(self, t, x, u, params):
+        return np.asarray(self.fun(t, x, u, params), dtype=float)
+
+    def data(self, params, rate=None):
+        """`euler_step`'s data: the parameters of ``f`` (packed by `rate`
+        for the compiled loop's) and the step."""
+        return rate(params) if rate else params, float(self.step)
+
+
+def euler_step(kernels, rate, faults, t, x, u, data, fault):
+    """`EulerStep`'s sample, ``x + step rate(t, x, u)``
+    (`_kernels.euler_update`), ``data = (params of rate, step)``; `rate`
+    is handed `fault` where it `faults` (sets ``fault[0]``).
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    if faults:
+        value = rate(t, x, u, data[0], fault)
+    else:
+        value = rate(t, x, u, data[0])
+    return kernels.euler_update(x, data[1], value)
 
 
 class KnownFlow:
@@ -173,16 +195,40 @@ class DampedWeightStep:
 
     def __call__(self, t, state, u, params):
         """``W_j``, the law's output at sample ``j``."""
-        nw, n, law = self.nw, self.n, self.rate
-        state, u = np.asarray(state, dtype=float), np.asarray(u, dtype=float)
-        gamma, _ = law.gains(params)
-        inputs = law.kernels.blended_law_inputs(
-            state, u, nw, n, self.m + self.ns, self.Ka,
-            np.asarray(gamma, dtype=float), law.layout, law.tables,
-            law.objects)
-        W = state[:nw]
-        return law.kernels.euler_update(W, self.dt, np.asarray(
-            law(t - self.dt, W, inputs, params), dtype=float))
+        law = self.rate
+        return damped_weight_step(
+            law.kernels, self.law_rate, self.nw, self.n, self.m + self.ns,
+            self.dt, law.layout, _kernels.structure(law.tables), law.objects,
+            t, np.asarray(state, dtype=float), np.asarray(u, dtype=float),
+            self.data(params), None)
+
+    def law_rate(self, t, W, inputs, params, fault):
+        return np.asarray(self.rate(t, W, inputs, params), dtype=float)
+
+    def data(self, params, rate=None):
+        """`damped_weight_step`'s data: the parameters of the law (packed
+        by `rate` for the compiled loop's), its ``gamma``, the networks'
+        factors' parameters and ``Ka``."""
+        gamma, _ = self.rate.gains(params)
+        return (rate(params) if rate else params,
+                np.asarray(gamma, dtype=float), self.rate.tables[2],
+                float(self.Ka))
+
+
+def damped_weight_step(kernels, rate, nw, n, nv, dt, layout, structure,
+                       objects, t, state, u, data, fault):
+    """`DampedWeightStep`'s ``W_j = W_{j-1} + dt rate(W_{j-1}, inputs)``
+    (`_kernels.euler_update`), the law's `rate` on the inputs of sample ``j
+    - 1`` blended with those of ``j`` (`_kernels.blended_law_inputs`).
+
+    The block's one function: the Python block calls it with its law's
+    kernel set, the compiled loop writes it in."""
+    p, gamma, param, Ka = data
+    tables = (structure[0], structure[1], param, structure[2], structure[3])
+    inputs = kernels.blended_law_inputs(state, u, nw, n, nv, Ka, gamma,
+                                        layout, tables, objects)
+    return kernels.euler_update(state[:nw], dt,
+                                rate(t - dt, state[:nw], inputs, p, fault))
 
 
 class DampedWeightUpdate:
@@ -192,8 +238,24 @@ class DampedWeightUpdate:
         self.step, self.output = step, output
 
     def __call__(self, t, state, u, params):
-        return np.concatenate([self.output(t, state, u, params),
-                               np.asarray(u, dtype=float)])
+        return stored_step(self.stepped, self.step.nw, t,
+                           np.asarray(state, dtype=float),
+                           np.asarray(u, dtype=float), params, None)
+
+    def stepped(self, t, state, u, params, fault):
+        return self.output(t, state, u, params)
+
+
+def stored_step(step, nw, t, state, u, data, fault):
+    """`DampedWeightUpdate`'s ``[W_j, inputs of sample j]``, ``W_j`` the
+    `step`'s.
+
+    The block's one function: the Python block calls it, the compiled loop
+    writes it in."""
+    out = np.empty(state.size)
+    out[:nw] = step(t, state, u, data, fault)
+    out[nw:] = u
+    return out
 
 
 def sampled_law(law, dt, weight_step, networks, m, ns, Ka):
