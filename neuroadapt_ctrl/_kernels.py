@@ -1111,19 +1111,6 @@ def record_solve(meta, times, states, residuals, first_state, t, x, residual):
     meta[1] = t
 
 
-@kernel(cache=False)
-def affine_rows(rows, t, x, u_zero, probes, probe, params):
-    """Dynamic inversion's rows ``rows(t, x, u, params)`` as ``q + B w``
-    in the coordinates ``w`` of the input map: ``q`` at `u_zero` (``w =
-    0``) and column ``k`` of ``B`` the difference quotient at ``probes[k]``
-    (``w = probe e_k``), exact when the rows are affine in ``w``."""
-    q = rows(t, x, u_zero, params)
-    B = np.empty((q.size, len(probes)))
-    for k in range(len(probes)):
-        B[:, k] = (rows(t, x, probes[k], params) - q) / probe
-    return q, B
-
-
 @kernel
 def state_feedback(ueq, gain, xd, xeq):
     """``u = ueq - gain (xd - xeq)``."""

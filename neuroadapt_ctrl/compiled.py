@@ -13,10 +13,11 @@ A block's compiled form is the source of a function ``(t, x, u, data)``:
 the block's own function (the one its Python block calls, with Python
 callables and a kernel set) with the functions it calls and its sizes
 written in (`specialised`), and ``pack(params) -> data``, the block's
-parameters as numbers, read once per simulation.  Forms come from the block's functions by the rules
-below (one per kind of library block and wrapper; `compilable` user
-functions are compiled as they are); a block without one is named by
-`NotCompilable`.
+parameters as numbers, read once per simulation (the block's own `data`,
+with the packs of the forms it calls).  Forms come from the block's
+functions by the rules below (one per kind of library block and wrapper;
+`compilable` user functions are compiled as they are); a block without
+one is named by `NotCompilable`.
 
 Faults: what the Python path raises or warns about (a failed solve, an
 ``adapt`` input outside [0, 1]) is not raised in compiled code.  A form
@@ -173,15 +174,6 @@ def form(fun, what):
 def _then(pack, mapping):
     """``params -> pack(mapping(params))``."""
     return lambda params: pack(mapping(params))
-
-
-def _template(text, **constants):
-    """A template with its constants filled in (``{name}`` and the calls
-    stay fields)."""
-    text = textwrap.dedent(text).strip('\n') + '\n'
-    for key, value in constants.items():
-        text = text.replace('{' + key + '}', repr(value))
-    return text
 
 
 def _written_in(fun, argument, others=()):
@@ -370,16 +362,12 @@ def _check_kernels(fun):
         raise NotCompilable("it was built with compiled=False")
 
 
-#: The networks' tables in a template: the structure a module constant, the
-#: factors' parameters (offsets, scales, centres: the operating region's)
-#: ``param`` from data, so that another region compiles nothing again
-TABLES = ("({structure}[0], {structure}[1], param, {structure}[2], "
-          "{structure}[3])")
-
-
 def _network_constants(fun):
     """A block's networks as module constants: the layout, and the tables
-    but their parameters (`TABLES`)."""
+    but their parameters (`_kernels.structure`).  The factors' parameters
+    (offsets, scales, centres: the operating region's) stay in data, so
+    that another region compiles nothing again; a block's kernel puts them
+    back in the tables."""
     return {'layout': fun.layout, 'structure': _kernels.structure(fun.tables)}
 
 
@@ -389,8 +377,10 @@ def _register_blocks():
     from .approximate import (_ApproximateUpdate, approximate_rates,
                               model_rate, solve_check)
     from .controller import _Solve, solve_outputs
-    from .nominal import INPUT_MAPS, _DynamicInversion, _StateFeedback
-    from .reference import _Reference, _Sinusoid
+    from .nominal import (INPUT_MAPS, _DynamicInversion, _StateFeedback,
+                          feedback_control, inverted_outputs, tanh_inverse,
+                          velocity_rows)
+    from .reference import _Reference, sinusoid_signals
     from .sampled import (DampedWeightStep, DampedWeightUpdate, EulerStep,
                           HeldRK4, KnownFlow, PredictedStep,
                           damped_weight_step, euler_step, known_flow,
@@ -539,15 +529,7 @@ def _register_blocks():
 
     @_rule(_StateFeedback)
     def _state_feedback(fun, what):
-        gain = np.ascontiguousarray(fun.gain, dtype=float)
-        ueq = np.asarray(fun.ueq, dtype=float).reshape(-1)
-        xeq = np.asarray(fun.xeq, dtype=float).reshape(-1) * np.ones(
-            gain.shape[1])
-        return Form(lambda params: (ueq, gain, xeq), template=_template('''
-            def {name}(t, x, u, data):
-                ueq, gain, xeq = data
-                return kernels.state_feedback(ueq, gain, u, xeq)
-            '''))
+        return Form(fun.data, kernel=feedback_control)
 
     @_rule(_DynamicInversion)
     def _dynamic_inversion(fun, what):
@@ -556,61 +538,23 @@ def _register_blocks():
                 "only input_map='tanh' has a compiled form (its Newton "
                 "solve and user maps call Python)")
         model = form(fun.velocity_rows.rhs, 'nominal model')
-        n, m = fun.n, fun.m
-        u_zero = np.asarray(fun.u_zero, dtype=float)
-        probes = np.array(fun.u_probes, dtype=float)
-        pos, vel = np.asarray(fun.pos), np.asarray(fun.vel)
-        rows = Form(None, template=_template('''
-            def {name}(t, x, u, data):
-                return {model}(t, x, u, data[0])[data[1]]
-            '''), calls={'model': model})
-        affine = Form(None, template=specialised('affine_rows', 'rows'),
-                      calls={'rows': rows})
-
-        def pack(params):
-            return ((model.pack(fun.merged(params)), vel), fun.Kp, fun.Kd,
-                    pos, vel, u_zero, probes, float(fun.probe),
-                    float(fun.limit))
-        return Form(pack, template=_template('''
-            def {name}(t, _, inputs, data):
-                p, Kp, Kd, pos, vel, u_zero, probes, probe, limit = data
-                x = inputs[:{n}]
-                desired = kernels.tracking_demand(
-                    x, inputs[{n}:{nm}], inputs[{nm}:{n2m}],
-                    inputs[{n2m}:{n3m}], pos, vel, Kp, Kd)
-                q, B = {affine}(t, x, u_zero, probes, probe, p)
-                w, clipped = kernels.affine_inverse(q, B, desired, limit,
-                                                    {max_condition})
-                u = np.arctanh(w)
-                out = np.empty({m} + 2)
-                out[:{m}] = u
-                out[{m}] = clipped
-                out[{m} + 1] = np.max(np.abs({rows}(t, x, u, p) - desired))
-                return out
-            ''', n=n, m=m, nm=n + m, n2m=n + 2 * m, n3m=n + 3 * m,
-            max_condition=MAX_CONDITION),
-            calls={'rows': rows, 'affine': affine})
+        rows = Form(None, kernel=velocity_rows, calls={'model': model})
+        rows_data = functools.partial(fun.velocity_rows.data,
+                                      model=model.pack)
+        return Form(lambda params: fun.data(params, rows_data),
+                    kernel=inverted_outputs,
+                    calls={'rows': rows,
+                           'inverse': Form(None, kernel=tanh_inverse)},
+                    literals={'n': fun.n, 'm': fun.m,
+                              'MAX_CONDITION': MAX_CONDITION})
 
     @_rule(_Reference)
     def _reference(fun, what):
-        parts = (fun.r, fun.rdot, fun.rddot)
-        if not all(isinstance(part, _Sinusoid) and part.order == order
-                   for order, part in enumerate(parts)):
+        if fun.sinusoid is None:
             raise NotCompilable("only create_sinusoid_reference has a "
                                 "compiled form (r(t) is a Python function)")
-        amplitude = np.asarray(fun.r.amplitude, dtype=float) * np.ones(
-            fun.size)
-        omega = float(fun.r.omega)
-        return Form(lambda params: (amplitude, omega), template=_template('''
-            def {name}(t, x, u, data):
-                amplitude, omega = data
-                out = np.empty(3 * {size})
-                for order in range(3):
-                    for k in range({size}):
-                        out[order * {size} + k] = kernels.sinusoid(
-                            amplitude[k], omega, order, t)
-                return out
-            ''', size=int(fun.size)))
+        return Form(fun.data, kernel=sinusoid_signals,
+                    literals={'size': fun.size})
 
 
 def linear_map(kernels, t, x, u, data):

@@ -245,8 +245,9 @@ def create_dynamic_inversion_controller(
     u_zero = u_probes = None
     if input_map is not None:
         # the controls at w = 0 and w = probe e_k do not depend on the state
-        u_zero = inverse(np.zeros(m))
-        u_probes = [inverse(probe * e) for e in np.eye(m)]
+        u_zero = np.asarray(inverse(np.zeros(m)), dtype=float)
+        u_probes = np.array([inverse(probe * e) for e in np.eye(m)],
+                            dtype=float)
     output = once_per_input(_DynamicInversion(   # asked several times a step
         n, m, pos, vel, Kp, Kd, input_map, inverse, u_zero, u_probes, probe,
         limit, tol, maxiter, velocity_rows, merged))
@@ -290,11 +291,29 @@ class _StateFeedback:
     """``u = ueq - gain (xd - xeq)``."""
 
     def __init__(self, ueq, gain, xeq):
-        self.ueq, self.gain, self.xeq = ueq, gain, xeq
+        self.gain = np.ascontiguousarray(gain, dtype=float)
+        self.ueq = np.asarray(ueq, dtype=float).reshape(-1)
+        self.xeq = np.asarray(xeq, dtype=float).reshape(-1) * np.ones(
+            self.gain.shape[1])
 
     def __call__(self, t, x, xd, params):
-        return _kernels.plain.state_feedback(
-            self.ueq, self.gain, np.asarray(xd, dtype=float), self.xeq)
+        return feedback_control(_kernels.plain, t, x,
+                                np.asarray(xd, dtype=float),
+                                self.data(params))
+
+    def data(self, params):
+        """`feedback_control`'s data: ``ueq``, the gain and ``xeq``."""
+        return self.ueq, self.gain, self.xeq
+
+
+def feedback_control(kernels, t, x, xd, data):
+    """`_StateFeedback`'s ``u = ueq - gain (xd - xeq)``
+    (`_kernels.state_feedback`), ``data = (ueq, gain, xeq)``.
+
+    The block's one function: the Python block calls it with its kernel
+    set, the compiled loop writes it in."""
+    ueq, gain, xeq = data
+    return kernels.state_feedback(ueq, gain, xd, xeq)
 
 
 class _VelocityRows:
@@ -304,7 +323,24 @@ class _VelocityRows:
         self.rhs, self.vel = rhs, vel
 
     def __call__(self, t, x, u, params):
-        return np.asarray(self.rhs(t, x, u, params), dtype=float)[self.vel]
+        return velocity_rows(self.model, t, x, u, self.data(params))
+
+    def model(self, t, x, u, params):
+        return np.asarray(self.rhs(t, x, u, params), dtype=float)
+
+    def data(self, params, model=None):
+        """`velocity_rows`' data: the model's parameters (packed by `model`
+        for the compiled loop's) and the velocities' indices."""
+        return model(params) if model else params, self.vel
+
+
+def velocity_rows(model, t, x, u, data):
+    """The velocity rows ``f*(t, x, u)[vel]`` of the nominal model's
+    right-hand side `model`, ``data = (params, vel)``.
+
+    The rows' one function: `_VelocityRows` calls it, the compiled loop
+    writes it in."""
+    return model(t, x, u, data[0])[data[1]]
 
 
 class _DynamicInversion:
@@ -323,30 +359,68 @@ class _DynamicInversion:
         self.ird, self.irdd = slice(n + m, n + 2 * m), \
             slice(n + 2 * m, n + 3 * m)
 
+    def data(self, params, rows=None):
+        """`inverted_outputs`' data: the velocity rows' parameters (the
+        nominal model's merged with its defaults, packed by `rows` for the
+        compiled loop's), the gains, the pairs, and the input map's probes
+        and limit."""
+        params = self.merged(params)
+        return (rows(params) if rows else params, self.Kp, self.Kd, self.pos,
+                self.vel, self.u_zero, self.u_probes, float(self.probe),
+                float(self.limit))
+
     def __call__(self, t, _, inputs, params):
-        n, m, vel, pos = self.n, self.m, self.vel, self.pos
-        velocity_rows, probe, limit = self.velocity_rows, self.probe, \
-            self.limit
+        if self.input_map is not None:
+            # compiled kernels where numba is: the Gauss-Jordan solve is
+            # slow in Python, and this is called at every evaluation
+            return inverted_outputs(
+                _kernels.compiled, self.velocity_rows, self.inverse, self.n,
+                self.m, t, _, inputs, self.data(params))
+        # no input map: Newton's method on u, in Python
+        n, m, velocity_rows = self.n, self.m, self.velocity_rows
         params = self.merged(params)
         x, r, rdot, rddot = inputs[:n], inputs[self.ir], inputs[self.ird], \
             inputs[self.irdd]
         desired = _kernels.plain.tracking_demand(
-            x, r, rdot, rddot, pos, vel, self.Kp, self.Kd)
-        clipped = 0
-        if self.input_map is not None:
-            # The rows are affine in w = forward(u): q + B w
-            q, B = _kernels.plain.affine_rows(
-                velocity_rows, t, x, self.u_zero, self.u_probes, probe, params)
-            # compiled where numba is: the Gauss-Jordan solve is slow in
-            # Python, and this is called at every evaluation
-            w, clipped = _kernels.compiled.affine_inverse(
-                q, B, desired, limit, MAX_CONDITION)
-            u = self.inverse(w)
-        else:
-            u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
-                        np.zeros(m), self.tol, self.maxiter)
+            x, r, rdot, rddot, self.pos, self.vel, self.Kp, self.Kd)
+        u = _newton(lambda v: velocity_rows(t, x, v, params) - desired,
+                    np.zeros(m), self.tol, self.maxiter)
         residual = np.abs(velocity_rows(t, x, u, params) - desired).max()
-        return np.concatenate([u, [clipped, residual]])
+        return np.concatenate([u, [0, residual]])
+
+
+def inverted_outputs(kernels, rows, inverse, n, m, t, _, inputs, data):
+    """Dynamic inversion's outputs ``[u, clipped, residual]`` through an
+    input map: the velocity `rows` are affine in ``w = forward(u)``, ``q +
+    B w``, ``q`` at ``u_zero`` (``w = 0``) and column ``k`` of ``B`` the
+    difference quotient at ``probes[k]`` (``w = probe e_k``); ``w`` meets
+    the demand (`_kernels.tracking_demand`) clipped to ``|w| <= limit``
+    (`_kernels.affine_inverse`), and ``u = inverse(w)``.
+
+    The block's one function where it has an input map: the Python block
+    calls it, the compiled loop writes it in (for 'tanh')."""
+    p, Kp, Kd, pos, vel, u_zero, probes, probe, limit = data
+    x = inputs[:n]
+    desired = kernels.tracking_demand(
+        x, inputs[n:n + m], inputs[n + m:n + 2 * m],
+        inputs[n + 2 * m:n + 3 * m], pos, vel, Kp, Kd)
+    q = rows(t, x, u_zero, p)
+    B = np.empty((q.size, m))
+    for k in range(m):
+        B[:, k] = (rows(t, x, probes[k], p) - q) / probe
+    w, clipped = kernels.affine_inverse(q, B, desired, limit, MAX_CONDITION)
+    u = inverse(w)
+    out = np.empty(m + 2)
+    out[:m] = u
+    out[m] = clipped
+    out[m + 1] = np.max(np.abs(rows(t, x, u, p) - desired))
+    return out
+
+
+def tanh_inverse(w):
+    """``arctanh(w)``: the inverse of input_map='tanh', as the compiled loop
+    writes it in."""
+    return np.arctanh(w)
 
 
 def _margin(clip):

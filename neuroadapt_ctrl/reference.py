@@ -128,6 +128,12 @@ class _Reference:
     def __init__(self, r, rdot, rddot, size, h):
         self.r, self.rdot, self.rddot = r, rdot, rddot
         self.size, self.h = size, h
+        self.sinusoid = _sinusoid(r, rdot, rddot, size)
+
+    def data(self, params):
+        """`sinusoid_signals`' data (a sinusoid's reference only): the
+        amplitude per channel and the angular frequency."""
+        return self.sinusoid
 
     def _sized(self, fun, what, t):
         value = np.asarray(fun(t), dtype=float)
@@ -157,7 +163,12 @@ class _Reference:
 
     def __call__(self, t, x, u, params):
         size = self.size
-        y = np.concatenate([self.value(t), self.first(t), self.second(t)])
+        if self.sinusoid is not None:
+            y = sinusoid_signals(_kernels.plain, size, t, x, u,
+                                 self.data(params))
+        else:
+            y = np.concatenate([self.value(t), self.first(t),
+                                self.second(t)])
         if not all_finite(y):
             # the cause, here, rather than a NaN state somewhere downstream
             raise ct.ControlArgument(
@@ -165,3 +176,33 @@ class _Reference:
                 f"R = {_short(y[:size])}, R' = {_short(y[size:2 * size])}, "
                 f"R'' = {_short(y[2 * size:])} at t = {t!r}")
         return y
+
+
+def _sinusoid(r, rdot, rddot, size):
+    """``(amplitude per channel, omega)`` where `r`, `rdot` and `rddot` are
+    one sinusoid and its derivatives (`create_sinusoid_reference`), else
+    None."""
+    parts = (r, rdot, rddot)
+    if not all(isinstance(part, _Sinusoid) and part.order == order
+               and part.omega == r.omega
+               and np.array_equal(part.amplitude, r.amplitude)
+               for order, part in enumerate(parts)):
+        return None
+    return np.asarray(r.amplitude, dtype=float) * np.ones(size), \
+        float(r.omega)
+
+
+def sinusoid_signals(kernels, size, t, x, u, data):
+    """``[R, R', R'']`` of the sinusoid ``amplitude sin(omega t)`` on each
+    of `size` channels (`_kernels.sinusoid`), ``data = (amplitude,
+    omega)``.
+
+    A sinusoid's reference block's one function: the Python block calls
+    it, the compiled loop writes it in."""
+    amplitude, omega = data
+    out = np.empty(3 * size)
+    for order in range(3):
+        for k in range(size):
+            out[order * size + k] = kernels.sinusoid(amplitude[k], omega,
+                                                     order, t)
+    return out
