@@ -355,7 +355,10 @@ def split_model(sys, slack=None, g0=None, eps=1e-6, u0=None):
     """
     u0 = operating_input(u0, sys)
     f, g0 = known_model(sys, g0, eps, u0)
-    f0 = _Drift(f, u0, g0 if np.any(u0) else None)
+    # the drift calls g0: a matrix given is made a function of the state
+    shifted = _constant_or_callable(g0, 'g0', (sys.nstates, sys.ninputs))[0] \
+        if np.any(u0) else None
+    f0 = _Drift(f, u0, shifted)
     return ModelSplit(f0, g0, sys.nstates, sys.ninputs, slack=slack, f=f)
 
 

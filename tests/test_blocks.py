@@ -86,6 +86,17 @@ def test_split_model_uses_given_g0_and_params():
     assert split.f(0, [0.0], [1.0], {})[0] == 2.0
 
 
+def test_split_model_at_an_operating_input_with_a_given_g0_matrix():
+    # f0 = f(X, U0) - g0 U0 with the matrix given: the drift calls it
+    sys = ct.nlsys(lambda t, x, u, p: [-x[0] + 2.0 * u[0] + u[0] ** 2], None,
+                   states=1, inputs=1)
+    split = nac.split_model(sys, g0=[[4.0]], u0=[1.0])
+    assert split.G_is_constant
+    np.testing.assert_allclose(split.f0(0, [0.5], {}), [-0.5 + 3.0 - 4.0])
+    np.testing.assert_allclose(split.f0(0, [0.5], {}) + split.g0(
+        0, [0.5], {}) @ [1.0], sys.updfcn(0, [0.5], [1.0], {}))
+
+
 def test_control_case_detects_the_four_cases():
     square = nac.ModelSplit(lambda t, x, p: x, np.eye(2), 2, 2)
     slack = nac.ModelSplit(lambda t, x, p: x, [[0.0], [1.0]], 2, 1,
