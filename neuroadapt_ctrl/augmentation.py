@@ -444,7 +444,8 @@ def _stable_integral(build, options, candidates, follow, m, x0, U, timepts,
 @dataclass(frozen=True)
 class _Rates:
     """The nominal closed loop's rates at a few times of its run: per time,
-    the fastest ``|Re|`` of the modes that move the followed states (`K`)
+    the fastest ``sqrt(|Re lambda| |lambda|)`` of the modes that move the
+    followed states (`K`) and their median (`middle`, the slack poles)
     and the fastest ``|lambda|`` of all (the step), with the model's state
     that mode moves most (in the region's units) at the time it is
     fastest."""
@@ -452,6 +453,7 @@ class _Rates:
     fastest: np.ndarray
     largest: np.ndarray
     largest_state: int = None
+    middle: np.ndarray = None
 
 
 #: A Jacobian's difference step, in units of each state's scale
@@ -521,7 +523,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
-    fastest, largest = [], []
+    fastest, largest, middle = [], [], []
     largest_state, top = None, -1.0
     follow = list(follow)
     for values, vectors in modes:
@@ -531,10 +533,16 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
         share = participation(vectors, n, scale)
         moves = share[follow].max(axis=0) >= \
             PARTICIPATION * np.maximum(share.max(axis=0), 1e-300)
-        rate = np.abs(values.real)
+        # a mode's pull: the geometric mean of its decay rate and |lambda|.
+        # At the decay rate alone the plant lags a lightly damped loop's
+        # swing (a crane: x late 0.018 m, against 0.0038 under its LQR
+        # alone); at |lambda| the pull outruns the transient and excites it
+        # (its speed over the run 2.3 m/s, against 1.0)
+        rate = np.sqrt(np.abs(values.real) * np.abs(values))
         if not (ok & moves).any():
             continue
         fastest.append(rate[ok & moves].max())
+        middle.append(np.median(rate[ok & moves]))
         largest.append(np.abs(values[ok]).max())
         k = int(np.argmax(np.where(ok, np.abs(values), -1.0)))
         if largest[-1] > top:
@@ -542,7 +550,8 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     fastest = np.array(fastest)
     if not fastest.size:
         return None
-    return _Rates(fastest, np.array(largest), largest_state)
+    return _Rates(fastest, np.array(largest), largest_state,
+                  np.array(middle))
 
 
 def _check_limits(limits, un):
@@ -653,8 +662,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       only when the model is not affine in the control in that channel
       (its remainder beyond `AFFINE` = 1e-3 of ``g0 U``).
     - ``K``: the nominal closed loop's fastest pole rate (the largest
-      ``|Re lambda|``, the rate a mode decays at; the step reads
-      ``|lambda|``) among the modes that move the followed states (their
+      ``sqrt(|Re lambda| |lambda|)``: a real pole's rate; for a lightly
+      damped pair, between the rate it decays at, which lets the plant lag
+      its swing, and its ``|lambda|``, which pulls harder than its
+      transient needs and excites it; the step reads ``|lambda|``) among
+      the modes that move the followed states (their
       eigenvector's share there, in the region's units, at least
       `PARTICIPATION` = 1e-3 of its largest), the median of it at five
       times of the loop's run (1 when it has no
@@ -709,8 +721,15 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       coupling, the channels the control reaches follow and the others go
       where the plant's physics puts them.  Otherwise (a chain of
       integrators, an unstable mode) `design_slack` at the centre, its
-      poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
-      model's fastest instability.  There, with one control and every
+      poles ``-r (1, 1.25, ...)`` with ``r`` the nominal loop's median
+      pole rate among the modes that move the followed states (``K``
+      times its ratio to the fastest, so that a given ``K`` moves it):
+      the directions no control acts on are pulled onto the model as fast
+      as the nominal loop itself moves them.  Faster, the plant's
+      transient there outgrows the LQR's (a Furuta pendulum: its arm's
+      rate 0.22 rad/s off the model over the run with them at the fastest
+      pole rate, against 0.16 under the LQR alone; 0.11 at the median);
+      slower, it leaves a tail.  There, with one control and every
       state followed, the steady errors off the control's chain (the rows
       ``g0`` reaches and their integrators) at which the model's
       linearisation can rest, a mismatch sitting in a network's row, go
@@ -913,12 +932,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
 
     # gains from the nominal loop's rates (no unit of time assumed)
     rates = _rates(nominal, run, n, follow, region.x_scale, params)
+    K_given = K is not None
     if K is None:
         K = float(np.median(rates.fastest)) if rates is not None else 1.0
         among = "" if len(follow) == n else \
             "among the modes that move the followed states "
         lines.append(f"K = {K:.3g}: the nominal loop's fastest pole rate "
-                     f"{among}(median along its run)" if rates is not None
+                     f"sqrt(|Re lambda| |lambda|) {among}(median along its "
+                     f"run)" if rates is not None
                      else "K = 1: the nominal loop has no linearisation")
         dt, delayed = options.get('dt'), options.get('delay') == 1
         if dt is not None and K > following_rate_bound(check_period(dt),
@@ -984,7 +1005,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
         N = scipy.linalg.null_space(B.T)
         own = np.linalg.eigvals(N.T @ A @ N)
-        rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
+        rate = K if rates is None else K * float(
+            np.median(rates.middle) / np.median(rates.fastest))
         poles = -rate * (1 + 0.25 * np.arange(n - m))
         placed = None
         if np.max(own.real) < -SLOW_OWN * K and len(follow) < n and (
@@ -1056,8 +1078,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 slack_poles, C = design.slack_poles[0], design.C
                 lines.append(
                     f"slack: {n - m} slack pole(s) placed at "
-                    f"{np.array2string(slack_poles.real, precision=3)} "
-                    f"(the directions no control acts on do not settle "
+                    f"{np.array2string(slack_poles.real, precision=3)}, "
+                    f"from -{rate:.3g}, the nominal loop's median pole "
+                    f"rate" + (" scaled by K's ratio to its fastest"
+                               if K_given else "")
+                    + " (the directions no control acts on do not settle "
                     f"faster than {SLOW_OWN:g} K = {SLOW_OWN * K:.3g} by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")

@@ -771,12 +771,23 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
         "; where it must follow, augment(..., follow=[{}]) holds it on the "
         "model at rest (a following integral), the states then not asked "
         "going where the plant's physics puts them")
+    # a state left to the plant is not judged, but where it strays from
+    # the model more than under the nominal controller alone (a DC motor's
+    # current, 5.35 A against 2.44) the user who compares the two needs to
+    # know
+    further = {} if versus is None else {
+        int(i): f"; over the whole run it strays {versus[0, i]:.3g} from "
+                f"the model, against {versus[1, i]:.3g} under the nominal "
+                f"controller alone"
+        for i in np.flatnonzero(~judged)
+        if versus[0, i] > versus[1, i]
+        and versus[0, i] > BASELINE_FLOOR * rtol * scale[i]}
     notes = served_notes + [
         f"x[{i}] is not asked to follow: max |x - xn| = {final[i]:.3g} over "
         f"the final {window:.0%}" + (
             ", within the tolerance all the same" if followed[i] else
             ", beyond the tolerance (not judged)" + ask.format(i))
-        + far.get(i, "")
+        + far.get(i, "") + further.get(int(i), "")
         for i in np.flatnonzero(~judged) if i not in strayed]
     # the loop's xn is not the nominal run where the loop moves it
     names = [sys.name for sys in getattr(_loop(loop).diagram, 'syslist', ())]

@@ -1488,3 +1488,145 @@ def test_a_hedged_model_the_limits_hold_back_is_not_read_as_following():
         warnings.simplefilter('error', nac.FollowingWarning)
         clean = nac.following_report(*reports[3.0])
     assert clean.ok and not clean.held_back
+
+
+def dc_motor(J, b, R, load):
+    """A DC motor servo (Kt = Ke = 0.05, L = 1.5 mH) of inertia `J` kg m^2,
+    friction `b` N m s, winding `R` ohm under a load torque `load` N m:
+    angle, speed and current (rad, rad/s, A) under the voltage (V)."""
+    def f(t, x, u, p):
+        return np.array([x[1], (0.05 * x[2] - b * x[1] - load) / J,
+                         (u[0] - R * x[2] - 0.05 * x[1]) / 1.5e-3])
+    return f
+
+
+@pytest.mark.slow
+def test_a_state_left_to_the_plant_that_strays_more_than_alone_is_noted():
+    # an integral LQR on the angle: augment holds the angle, the current is
+    # left to the plant, whose heavier rotor and load need more of it than
+    # the model's.  The note says so, with the two runs' figures
+    names = lambda s: [f"{s}[{i}]" for i in range(3)]     # noqa: E731
+    model = nac.compilable_system(
+        dc_motor(2e-4, 1e-4, 1.2, 0.0), states=names('xn'), inputs=['un[0]'],
+        outputs=names('xn'), name='nominal_model')
+    plant = nac.compilable_system(
+        dc_motor(3e-4, 3e-4, 1.5, 0.02), states=names('x'), inputs=['u[0]'],
+        outputs=names('x'), name='plant')
+    C = np.array([[1.0, 0.0, 0.0]])
+    gain, _, _ = ct.lqr(model.linearize([0, 0, 0], [0]),
+                        np.diag([100.0, 0.0, 0.0, 1000.0]), 1.0,
+                        integral_action=C)
+    pi, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
+    T = np.linspace(0, 0.5, 501)
+    U = [np.where(T < 0.1, 0.0, 1.0), 0 * T, 0 * T, 0 * T]
+    loop = nac.augment(plant, model, pi, [0, 0, 0], T, U)
+    assert tuple(loop.design.follow) == (0,)
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0, 0, 0]))
+    case = loop.nominal_case([0, 0, 0])
+    alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    report = nac.following_report(resp, loop, baseline=alone)
+    xn = nac.signals(resp, 'xn')
+    ours = np.abs(nac.signal(resp, 'x[2]') - xn[2]).max()
+    theirs = np.abs(nac.signal(alone, 'x[2]') - xn[2]).max()
+    assert ours > theirs
+    note, = [n for n in report.notes if n.startswith("x[2]")]
+    assert f"over the whole run it strays {ours:.3g} from the model, " \
+        f"against {theirs:.3g} under the nominal controller alone" in note
+
+
+def crane(t, x, u, p):
+    """A gantry crane: trolley position and speed, rope angle and rate (m,
+    m/s, rad, rad/s) under the trolley force (N); ``p = [M, m, l, b, Fc]``,
+    trolley and load masses (kg), rope length (m), viscous (N s/m) and
+    Coulomb (N, smoothed at 0.05 m/s) friction."""
+    M, m, length, b, coulomb = p[0], p[1], p[2], p[3], p[4]
+    s, c = math.sin(x[2]), math.cos(x[2])
+    push = u[0] - b * x[1] - coulomb * math.tanh(x[1] / 0.05) \
+        + m * length * x[3] * x[3] * s
+    den = M + m * s * s
+    return np.array([x[1], (push + m * 9.81 * s * c) / den, x[3],
+                     (-(M + m) * 9.81 * s - c * push) / (length * den)])
+
+
+@pytest.mark.slow
+def test_a_lightly_damped_nominal_loop_sets_K_between_its_decay_and_its_swing():
+    # an industrial crane's LQR swings at 2.4 rad/s and decays at 0.5 1/s:
+    # K = sqrt(0.5 x 2.4).  Pulled at the decay rate alone, its trolley
+    # ended further off the model than under the LQR alone; at |lambda|,
+    # the transient outgrew the LQR's.  Here the plant follows better than
+    # under the LQR alone over the whole run and over the final window
+    names = lambda s: [f"{s}[{i}]" for i in range(4)]     # noqa: E731
+    nominal = nac.compilable_system(
+        crane, params={'M': 1000.0, 'm': 5000.0, 'l': 10.0, 'b': 500.0,
+                       'Fc': 0.0},
+        states=names('xn'), inputs=['un[0]'], outputs=names('xn'),
+        name='nominal_model')
+    plant = nac.compilable_system(
+        crane, params={'M': 1000.0, 'm': 8000.0, 'l': 12.0, 'b': 1000.0,
+                       'Fc': 500.0},
+        states=names('x'), inputs=['u[0]'], outputs=names('x'),
+        name='plant')
+    lin = nominal.linearize([0, 0, 0, 0], [0])
+    gain, _, poles = ct.lqr(lin, np.diag([1.0, 1.0, 10.0, 1.0]), 1e-6)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain)
+    T = np.linspace(0, 60, 3001)
+    U = [10 * np.ones_like(T), 0 * T, 0 * T, 0 * T, 0 * T]
+    loop = nac.augment(plant, nominal, ctrl, [0, 0, 0, 0], T, U)
+    swing = poles[np.argmax(np.abs(poles.real))]
+    assert loop.design.K == pytest.approx(
+        math.sqrt(abs(swing.real) * abs(swing)), rel=0.05)
+    resp = nac.simulate(loop.sys, T, U, loop.initial_state([0, 0, 0, 0]))
+    case = loop.nominal_case([0, 0, 0, 0])
+    alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    report = nac.following_report(resp, loop, baseline=alone)
+    assert report.ok and report.worse == ()
+    ours, theirs = report.versus
+    assert np.all(ours < theirs)
+
+
+def furuta(t, x, u, p):
+    """A rotary inverted pendulum with the Quanser QUBE-Servo 2's published
+    values: arm and pendulum angles (0 upright) and rates (rad, rad/s) under
+    the motor voltage (V, back-EMF included); ``p = [mp, Dp]``, the
+    pendulum's mass (kg) and its joint's viscous friction (N m s/rad)."""
+    jp = p[0] * 0.129 ** 2 / 3.0
+    b = p[0] * 0.0645 * 0.085
+    s, c = math.sin(x[1]), math.cos(x[1])
+    m11 = 0.095 * 0.085 ** 2 / 3.0 + 4.6e-6 + p[0] * 0.085 ** 2 + jp * s * s
+    torque = 0.042 * (u[0] - 0.042 * x[2]) / 8.4
+    r1 = torque - 2.0 * jp * s * c * x[3] * x[2] + b * s * x[3] * x[3]
+    r2 = -p[1] * x[3] + jp * s * c * x[2] * x[2] + p[0] * 9.81 * 0.0645 * s
+    det = m11 * jp - (b * c) ** 2
+    return np.array([x[2], x[3], (jp * r1 - b * c * r2) / det,
+                     (m11 * r2 - b * c * r1) / det])
+
+
+@pytest.mark.slow
+def test_the_slack_poles_sit_at_the_nominal_loops_median_rate():
+    # the pendulum 30 % heavier and with a joint friction its model lacks,
+    # under an LQR with poles at -29, -7.9 +- 2.7j and -2.3: with the slack
+    # poles from its fastest rate the arm's transient outgrew the LQR's
+    # (0.22 rad/s over the run, against 0.16); from its median every state
+    # follows better than under the LQR alone
+    names = lambda s: [f"{s}[{i}]" for i in range(4)]     # noqa: E731
+    nominal = nac.compilable_system(
+        furuta, params={'mp': 0.024, 'Dp': 0.0}, states=names('xn'),
+        inputs=['un[0]'], outputs=names('xn'), name='nominal_model')
+    plant = nac.compilable_system(
+        furuta, params={'mp': 1.3 * 0.024, 'Dp': 1e-4}, states=names('x'),
+        inputs=['u[0]'], outputs=names('x'), name='plant')
+    gain, _, poles = ct.lqr(nominal.linearize(np.zeros(4), [0.0]),
+                            np.diag([5.0, 1.0, 1.0, 1.0]), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(nominal, gain)
+    x0, T = [0.0, 0.1, 0.0, 0.0], np.linspace(0, 3, 3001)
+    loop = nac.augment(plant, nominal, ctrl, x0, T)
+    rates = np.sort(np.sqrt(np.abs(poles.real) * np.abs(poles)))
+    assert -loop.design.slack_poles.real.max() == pytest.approx(
+        np.median(rates) * loop.design.K / rates[-1], rel=0.05)
+    resp = nac.simulate(loop.sys, T, 0.0, loop.initial_state(x0))
+    case = loop.nominal_case(x0)
+    alone = nac.simulate(case.sys, T, 0.0, case.X0, step=loop.design.step)
+    report = nac.following_report(resp, loop, baseline=alone)
+    assert report.ok and report.worse == ()
+    ours, theirs = report.versus
+    assert np.all(ours < theirs)
