@@ -723,7 +723,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       integrators, an unstable mode) `design_slack` at the centre, its
       poles ``-r (1, 1.25, ...)`` with ``r`` the nominal loop's median
       pole rate among the modes that move the followed states (``K``
-      times its ratio to the fastest, so that a given ``K`` moves it):
+      times its ratio to the fastest, so that a given ``K`` moves it), or
+      the growth of the directions no control acts on where that is
+      faster (a reactor's, 3.45 1/min, at a quarter of its ``K``):
       the directions no control acts on are pulled onto the model as fast
       as the nominal loop itself moves them.  Faster, the plant's
       transient there outgrows the LQR's (a Furuta pendulum: its arm's
@@ -1005,8 +1007,14 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
         N = scipy.linalg.null_space(B.T)
         own = np.linalg.eigvals(N.T @ A @ N)
-        rate = K if rates is None else K * float(
+        # the nominal loop's median rate, but outrunning the directions no
+        # control acts on where they grow (a reactor's 3.45 1/min)
+        middle = K if rates is None else K * float(
             np.median(rates.middle) / np.median(rates.fastest))
+        rate = max(middle, float(np.max(own.real)))
+        rate_source = "the growth of the directions no control acts on" \
+            if rate > middle else "the nominal loop's median pole rate" + (
+                " scaled by K's ratio to its fastest" if K_given else "")
         poles = -rate * (1 + 0.25 * np.arange(n - m))
         placed = None
         if np.max(own.real) < -SLOW_OWN * K and len(follow) < n and (
@@ -1079,10 +1087,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 lines.append(
                     f"slack: {n - m} slack pole(s) placed at "
                     f"{np.array2string(slack_poles.real, precision=3)}, "
-                    f"from -{rate:.3g}, the nominal loop's median pole "
-                    f"rate" + (" scaled by K's ratio to its fastest"
-                               if K_given else "")
-                    + " (the directions no control acts on do not settle "
+                    f"from -{rate:.3g}, {rate_source} (the directions no "
+                    f"control acts on do not settle "
                     f"faster than {SLOW_OWN:g} K = {SLOW_OWN * K:.3g} by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")
