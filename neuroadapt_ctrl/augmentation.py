@@ -445,7 +445,7 @@ def _stable_integral(build, options, candidates, follow, m, x0, U, timepts,
 class _Rates:
     """The nominal closed loop's rates at a few times of its run: per time,
     the fastest ``sqrt(|Re lambda| |lambda|)`` of the modes that move the
-    followed states (`K`) and their median (`middle`, the slack poles)
+    followed states (`K`)
     and the fastest ``|lambda|`` of all (the step), with the model's state
     that mode moves most (in the region's units) at the time it is
     fastest."""
@@ -453,7 +453,6 @@ class _Rates:
     fastest: np.ndarray
     largest: np.ndarray
     largest_state: int = None
-    middle: np.ndarray = None
 
 
 #: A Jacobian's difference step, in units of each state's scale
@@ -523,7 +522,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
             for k in np.linspace(0, states.shape[1] - 1, count).astype(int)]
     except Exception:   # noqa: BLE001 - no linearisation: no rate rule
         return None
-    fastest, largest, middle = [], [], []
+    fastest, largest = [], []
     largest_state, top = None, -1.0
     follow = list(follow)
     for values, vectors in modes:
@@ -542,7 +541,6 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
         if not (ok & moves).any():
             continue
         fastest.append(rate[ok & moves].max())
-        middle.append(np.median(rate[ok & moves]))
         largest.append(np.abs(values[ok]).max())
         k = int(np.argmax(np.where(ok, np.abs(values), -1.0)))
         if largest[-1] > top:
@@ -550,8 +548,7 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     fastest = np.array(fastest)
     if not fastest.size:
         return None
-    return _Rates(fastest, np.array(largest), largest_state,
-                  np.array(middle))
+    return _Rates(fastest, np.array(largest), largest_state)
 
 
 def _check_limits(limits, un):
@@ -721,17 +718,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       coupling, the channels the control reaches follow and the others go
       where the plant's physics puts them.  Otherwise (a chain of
       integrators, an unstable mode) `design_slack` at the centre, its
-      poles ``-r (1, 1.25, ...)`` with ``r`` the nominal loop's median
-      pole rate among the modes that move the followed states (``K``
-      times its ratio to the fastest, so that a given ``K`` moves it), or
-      the growth of the directions no control acts on where that is
-      faster (a reactor's, 3.45 1/min, at a quarter of its ``K``):
-      the directions no control acts on are pulled onto the model as fast
-      as the nominal loop itself moves them.  Faster, the plant's
-      transient there outgrows the LQR's (a Furuta pendulum: its arm's
-      rate 0.22 rad/s off the model over the run with them at the fastest
-      pole rate, against 0.16 under the LQR alone; 0.11 at the median);
-      slower, it leaves a tail.  There, with one control and every
+      poles ``-r (1, 1.25, ...)`` with ``r`` the larger of ``K`` and the
+      model's fastest instability.  There, with one control and every
       state followed, the steady errors off the control's chain (the rows
       ``g0`` reaches and their integrators) at which the model's
       linearisation can rest, a mismatch sitting in a network's row, go
@@ -934,7 +922,6 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
 
     # gains from the nominal loop's rates (no unit of time assumed)
     rates = _rates(nominal, run, n, follow, region.x_scale, params)
-    K_given = K is not None
     if K is None:
         K = float(np.median(rates.fastest)) if rates is not None else 1.0
         among = "" if len(follow) == n else \
@@ -1007,14 +994,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         B = np.asarray(g0(0.0, region.x_centre, p), dtype=float)
         N = scipy.linalg.null_space(B.T)
         own = np.linalg.eigvals(N.T @ A @ N)
-        # the nominal loop's median rate, but outrunning the directions no
-        # control acts on where they grow (a reactor's 3.45 1/min)
-        middle = K if rates is None else K * float(
-            np.median(rates.middle) / np.median(rates.fastest))
-        rate = max(middle, float(np.max(own.real)))
-        rate_source = "the growth of the directions no control acts on" \
-            if rate > middle else "the nominal loop's median pole rate" + (
-                " scaled by K's ratio to its fastest" if K_given else "")
+        rate = max(K, float(np.max(np.linalg.eigvals(A).real)))
         poles = -rate * (1 + 0.25 * np.arange(n - m))
         placed = None
         if np.max(own.real) < -SLOW_OWN * K and len(follow) < n and (
@@ -1086,9 +1066,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 slack_poles, C = design.slack_poles[0], design.C
                 lines.append(
                     f"slack: {n - m} slack pole(s) placed at "
-                    f"{np.array2string(slack_poles.real, precision=3)}, "
-                    f"from -{rate:.3g}, {rate_source} (the directions no "
-                    f"control acts on do not settle "
+                    f"{np.array2string(slack_poles.real, precision=3)} "
+                    f"(the directions no control acts on do not settle "
                     f"faster than {SLOW_OWN:g} K = {SLOW_OWN * K:.3g} by "
                     f"themselves: poles "
                     f"{np.array2string(own.real, precision=3)})")
