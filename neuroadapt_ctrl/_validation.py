@@ -467,6 +467,16 @@ def continuous_system(sys, name, why=None):
     return sys
 
 
+def ragged_hint(error):
+    """The hint for numpy's error on a list that holds an array, as a model
+    writing ``[x[1], -x[0] + u]`` with ``u`` the input vector ("" for
+    another error)."""
+    text = str(error)
+    return ("; a list holding an array (as [x[1], -x[0] + u]) is ragged: "
+            "index the input (u[0])") if "sequence" in text or \
+        "inhomogeneous" in text else ""
+
+
 def check_state_output(sys, name, n, m):
     """A plant or nominal model: continuous time, n states, m inputs, y = x.
 
@@ -491,6 +501,10 @@ def check_state_output(sys, name, n, m):
                 rates = np.shape(sys.updfcn(0.0, x, np.zeros(m), sys.params))
         except ArithmeticError:
             continue
+        except ValueError as error:
+            raise ct.ControlArgument(
+                f"{name}: its update function returns no array of {n} "
+                f"values ({str(error)[:80]}){ragged_hint(error)}") from error
         if int(np.prod(rates)) != n:
             raise ct.ControlDimension(
                 f"{name}: its update function returns {int(np.prod(rates))} "

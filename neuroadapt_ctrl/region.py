@@ -11,7 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import control as ct
 
-from ._validation import as_finite_array, nonnegative_int, time_points
+from ._validation import (_short, as_finite_array, nonnegative_int,
+                          ragged_hint, time_points)
 from .simulate import _inputs
 
 __all__ = ['OperatingRegion', 'nominal_region']
@@ -196,6 +197,67 @@ RUN_RTOL = 1e-6
 SIZING_RTOL = 1e-3
 
 
+def _evaluated(what, function, t, x, u, expected):
+    """``function(t, x, u)`` as a float array of `expected` shape, or a
+    ControlArgument naming `what`: a NaN there would stall the nominal run's
+    solver without a word, and a wrong shape fail deep in numpy."""
+    at = (f"at t = {t:g}, x = {np.array2string(np.asarray(x), precision=4)}"
+          f", u = {np.array2string(np.asarray(u), precision=4)}")
+    try:
+        value = np.asarray(function(t, x, u), dtype=float)
+    except Exception as error:  # noqa: BLE001 - the user's function, named
+        raise ct.ControlArgument(
+            f"{what} failed {at}: {type(error).__name__}: "
+            f"{str(error)[:80]}{ragged_hint(error)}") from error
+    if value.shape != expected:
+        raise ct.ControlArgument(
+            f"{what} returned shape {value.shape} {at}; expected "
+            f"{expected}")
+    if not np.all(np.isfinite(value)):
+        raise ct.ControlArgument(
+            f"{what} returned non-finite values {_short(value)} {at}")
+    return value
+
+
+def _check_first_evaluation(loop, nominal_model, nominal_controller, t, X0,
+                            u, params):
+    """Evaluate the nominal loop's blocks once at the start, each named
+    where it fails: the model's update function (at the controller's
+    first output), the controller's output and update functions."""
+    n, m = nominal_model.nstates, nominal_model.ninputs
+    x0 = X0[:n]
+    y = _evaluated("nominal_model: its output function",
+                   lambda t, x, v: nominal_model.output(t, x, v,
+                                                        params=params),
+                   t, x0, np.zeros(m), (nominal_model.noutputs,))
+    try:
+        outputs = _evaluated(
+            "nominal_controller: the nominal loop's outputs (the model's "
+            "output and the controller's)", lambda t, x, v: loop.output(
+                t, x, v, params=params), t, X0, u, (loop.noutputs,))
+    except ct.ControlArgument:
+        # python-control reads a static controller's NaN as an "algebraic
+        # loop": its output function alone, at the model's output and the
+        # loop's inputs, names the cause
+        read, given = dict(zip(nominal_model.output_labels, y)), iter(u)
+        inputs = np.array([read[label] if label in read else next(given, 0.0)
+                           for label in nominal_controller.input_labels])
+        _evaluated("nominal_controller: its output function",
+                   lambda t, x, v: nominal_controller.output(
+                       t, x, v, params=params), t,
+                   np.zeros(nominal_controller.nstates), inputs,
+                   (nominal_controller.noutputs,))
+        raise
+    un = outputs[nominal_model.noutputs:nominal_model.noutputs + m]
+    _evaluated("nominal_model: its update function (at the controller's "
+               "output)", lambda t, x, v: nominal_model.dynamics(
+                   t, x, v, params=params), t, x0, un, (n,))
+    if nominal_controller.nstates:
+        _evaluated("nominal_controller: its update function", lambda t, x, v:
+                   loop.dynamics(t, x, v, params=params), t, X0, u,
+                   (loop.nstates,))
+
+
 def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
                 params=None):
     """The nominal loop (`nominal_loop`) and its run from `x0` over
@@ -214,6 +276,8 @@ def nominal_run(nominal_model, nominal_controller, x0, timepts, U=0.0,
         raise ct.ControlArgument(
             f"params: expected a dict of parameter values, got {params!r}")
     p = params or {}
+    _check_first_evaluation(loop, nominal_model, nominal_controller,
+                            timepts[0], X0, U[:, 0], p)
     method = 'RK45'
     try:
         u0 = U[:, 0]

@@ -2000,3 +2000,66 @@ def test_a_nan_safe_gain_is_called_not_finite(value, error, match):
     with pytest.raises(error, match=match):
         nac.create_adaptive_loop(plant, nominal, lqr, networks, slack=C,
                                  safe_gain=value)
+
+
+# --- the nominal loop's first evaluation, in augment ---------------------------
+
+def spring(rhs, prefix, u_name, name):
+    """A mass on a spring (x, v) whose update function is `rhs`."""
+    return ct.nlsys(rhs, None, states=[f'{prefix}[0]', f'{prefix}[1]'],
+                    inputs=[u_name], outputs=[f'{prefix}[0]', f'{prefix}[1]'],
+                    name=name)
+
+
+def spring_rhs(t, x, u, p):
+    return np.array([x[1], -4.0 * x[0] - 0.5 * x[1] + u[0]])
+
+
+def spring_loop(model_rhs=spring_rhs, plant_rhs=spring_rhs, controller=None):
+    model = spring(model_rhs, 'xn', 'un[0]', 'nominal_model')
+    plant = spring(plant_rhs, 'x', 'u[0]', 'plant')
+    lqr = controller or nac.create_lqr_controller(
+        spring(spring_rhs, 'xn', 'un[0]', 'nominal_model'), Q=np.eye(2),
+        R=1.0)
+    return plant, model, lqr
+
+
+@pytest.mark.parametrize("where, rhs, match", [
+    # a NaN at x0 had stalled the nominal run's solver without a word
+    ('model', lambda t, x, u, p: np.array([x[1], np.sqrt(x[0] - 1.0) + u[0]]),
+     r"nominal_model: its update function .*returned non-finite values "
+     r"\[ 0\. nan\] at t = 0, x = \[0\.5 0\. \]"),
+    ('model', lambda t, x, u, p: np.array([x[1], -x[0], u[0]]),
+     r"nominal_model: its update function .*returned shape \(3,\) .*"
+     r"expected \(2,\)"),
+    ('model', lambda t, x, u, p: [x[1], -4.0 * x[0] + u],
+     r"nominal_model: its update function .*failed .*ValueError.* a list "
+     r"holding an array .*is ragged: index the input \(u\[0\]\)"),
+    ('plant', lambda t, x, u, p: [x[1], -4.0 * x[0] + u],
+     r"plant: its update function returns no array of 2 values .*a list "
+     r"holding an array .*index the input \(u\[0\]\)"),
+])
+@pytest.mark.filterwarnings("ignore:invalid value encountered")
+def test_a_model_that_fails_at_the_start_is_named(where, rhs, match):
+    plant, model, lqr = spring_loop(
+        **{'model_rhs' if where == 'model' else 'plant_rhs': rhs})
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101))
+
+
+@pytest.mark.parametrize("output, match", [
+    # python-control reads a static controller's NaN as "algebraic loop"
+    (lambda t, x, u, p: np.array([np.nan]),
+     r"nominal_controller: its output function returned non-finite values "
+     r"\[nan\] at t = 0, x = \[\], u = \[0\.5 0\. \]"),
+    (lambda t, x, u, p: np.array([-u[0], -u[1]]),
+     r"nominal_controller: its output function returned shape \(2,\) .*"
+     r"expected \(1,\)"),
+])
+def test_a_nominal_controller_that_fails_at_the_start_is_named(output, match):
+    controller = ct.nlsys(None, output, inputs=['xn[0]', 'xn[1]'],
+                          outputs=['un[0]'], name='ctrl')
+    plant, model, _ = spring_loop()
+    with pytest.raises(ct.ControlArgument, match=match):
+        nac.augment(plant, model, controller, [0.5, 0.0],
+                    np.linspace(0, 1, 101))
