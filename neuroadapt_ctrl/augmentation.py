@@ -780,6 +780,22 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 f"input_limits, dt, ...; see help(nac.augment))")
     x0 = as_finite_array(x0, 'x0', (n,))
     lines = []
+    if isinstance(params, dict) and params:
+        # the nominal loop passes each key to all its blocks, as python-
+        # control does: a key none of them reads (a typo, a '<block>.<name>'
+        # key of the adaptive loop's) would change nothing, silently
+        known = set(nominal_model.params) | set(nominal_controller.params)
+        for key in params:
+            if key not in known:
+                raise ct.ControlArgument(
+                    f"params: {key!r} is no parameter of the nominal model or "
+                    f"the nominal controller (theirs: {sorted(known)}); "
+                    f"augment's params are the nominal loop's, by name")
+        lines.append(
+            f"params: the nominal run and the design at {params}; the loop's "
+            f"blocks keep their own values unless nac.simulate is given them "
+            f"('<block name>.<parameter>', as '{nominal_model.name}."
+            f"{next(iter(params))}')")
     nominal, run = nominal_run(nominal_model, nominal_controller, x0,
                                timepts, U, params)
     limits = options.get('input_limits')

@@ -2063,3 +2063,27 @@ def test_a_nominal_controller_that_fails_at_the_start_is_named(output, match):
     with pytest.raises(ct.ControlArgument, match=match):
         nac.augment(plant, model, controller, [0.5, 0.0],
                     np.linspace(0, 1, 101))
+
+
+def test_augments_params_are_the_nominal_loops_by_name():
+    # a key no block of the nominal loop reads had changed nothing, silently
+    def rhs(t, x, u, p):
+        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
+    model = ct.nlsys(rhs, None, states=['xn[0]', 'xn[1]'], inputs=['un[0]'],
+                     outputs=['xn[0]', 'xn[1]'], name='nominal_model',
+                     params={'m': 1.0, 'k': 4.0})
+    plant = ct.nlsys(rhs, None, states=['x[0]', 'x[1]'], inputs=['u[0]'],
+                     outputs=['x[0]', 'x[1]'], name='plant',
+                     params={'m': 1.5, 'k': 4.0})
+    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    T = np.linspace(0, 1, 101)
+    for key in ('mm', 'nominal_model.m'):
+        with pytest.raises(ct.ControlArgument, match=rf"params: '{key}' is no "
+                           r"parameter of the nominal model or the nominal "
+                           r"controller \(theirs: \['k', 'm'\]\)"):
+            nac.augment(plant, model, lqr, [0.5, 0.0], T, params={key: 2.0})
+    loop = nac.augment(plant, model, lqr, [0.5, 0.0], T, params={'m': 2.0})
+    assert "params: the nominal run and the design at {'m': 2.0}; the " \
+        "loop's blocks keep their own values unless nac.simulate is given " \
+        "them ('<block name>.<parameter>', as 'nominal_model.m')" in \
+        str(loop.design)
