@@ -938,6 +938,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
 
     # gains from the nominal loop's rates (no unit of time assumed)
     rates = _rates(nominal, run, n, follow, region.x_scale, params)
+    gains_given = K is not None or Ka is not None
     if K is None:
         K = float(np.median(rates.fastest)) if rates is not None else 1.0
         among = "" if len(follow) == n else \
@@ -1172,6 +1173,19 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
         lines.append(f"step: RK4 steps of at most {step:.3g} "
                      f"(nac.simulate(loop.sys, ...) takes it unless given "
                      f"another)")
+        span = float(np.ptp(np.asarray(timepts, dtype=float)))
+        if gains_given and span / step > STIFF_STEPS and \
+                options.get('dt') is None:
+            # K = 1e6 on a spring of 1 1/s: 4e7 steps, a run of hours in
+            # Python with no word why
+            fastest = "" if rates is None else (
+                f", against the nominal loop's fastest pole rate "
+                f"{float(np.median(rates.fastest)):.3g}")
+            warnings.warn(
+                f"step: the gains given (K = {K:.3g}, Ka = {Ka:.3g}{fastest}) "
+                f"set RK4's step to {step:.3g}, a tenth of 1 / Ka: "
+                f"{span / step:.3g} steps over the span of {span:.3g}, which "
+                f"can take hours", UserWarning, stacklevel=2)
     if options.get('dt') is not None:   # a sampled loop: its own steps
         lines = [line for line in lines if not line.startswith("step: ")]
     split = split_model(nominal_model, slack=C, u0=u0)

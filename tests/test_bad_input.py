@@ -2087,3 +2087,17 @@ def test_augments_params_are_the_nominal_loops_by_name():
         "loop's blocks keep their own values unless nac.simulate is given " \
         "them ('<block name>.<parameter>', as 'nominal_model.m')" in \
         str(loop.design)
+
+
+def test_a_gain_given_far_beyond_the_loops_rates_warns_of_its_steps():
+    # K = 1e6 on a spring whose LQR moves at about 1 1/s: a step of 2.5e-8
+    # and 4e7 RK4 steps, a run of hours with no word why
+    plant, model, lqr = spring_loop()
+    T = np.linspace(0, 1, 101)
+    with pytest.warns(UserWarning, match=r"step: the gains given \(K = 1e\+06,"
+                      r" Ka = 4e\+06, against the nominal loop's fastest pole "
+                      r"rate .*\) set RK4's step to 2\.5e-08.*4e\+07 steps"):
+        nac.augment(plant, model, lqr, [0.5, 0.0], T, K=1e6)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        nac.augment(plant, model, lqr, [0.5, 0.0], T)
