@@ -414,8 +414,27 @@ def _versus(resp, baseline, split, error, start):
         raise ct.ControlArgument(
             "baseline: expected a run of the nominal controller alone "
             "(loop.nominal_case) on the same time points as resp")
+    labels = [str(label) for label in getattr(baseline, 'output_labels', ())]
+    expected = ("expected a run of the nominal controller alone on the plant "
+                "(loop.nominal_case)")
+    if not any(re.fullmatch(r"x\[\d+\]", label) for label in labels):
+        raise ct.ControlArgument(
+            f"baseline: no signals x[i] (its outputs: {_short(labels)}); "
+            f"{expected}: a loop.model_case run is the reference xn, not a "
+            f"baseline")
+    if any(label.startswith('xn[') for label in labels):
+        raise ct.ControlArgument(
+            f"baseline: a run of an adaptive loop (it has signals xn[i]); "
+            f"{expected}")
     x = _of_loop(baseline, split, 'x')
     xn = _of_loop(resp, split, 'xn')
+    first = _of_loop(resp, split, 'x')[:, 0]
+    if not np.allclose(x[:, 0], first, rtol=1e-6,
+                       atol=1e-9 * max(1.0, float(np.abs(first).max()))):
+        raise ct.ControlArgument(
+            f"baseline: starts at x = {np.array2string(x[:, 0], precision=4)}"
+            f", resp at {np.array2string(first, precision=4)}; {expected} "
+            f"from the same initial state")
     ours, theirs = np.abs(error), np.abs(x - xn)
     return (np.vstack([ours.max(axis=1), theirs.max(axis=1)]),
             np.vstack([ours[:, start:].max(axis=1),

@@ -2101,3 +2101,28 @@ def test_a_gain_given_far_beyond_the_loops_rates_warns_of_its_steps():
     with warnings.catch_warnings():
         warnings.simplefilter('error')
         nac.augment(plant, model, lqr, [0.5, 0.0], T)
+
+
+def test_a_baseline_that_is_not_the_nominal_controller_alone_is_named():
+    # a model_case run had been blamed on resp; the adaptive run itself and
+    # a run from another state had been compared as if baselines
+    plant, model, lqr = spring_loop()
+    T, x0 = np.linspace(0, 1, 101), [0.5, 0.0]
+    loop = nac.augment(plant, model, lqr, x0, T)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, 0.0, loop.initial_state(x0))
+        runs = {name: nac.simulate(case.sys, T, 0.0, case.X0) for name, case
+                in (('model', loop.model_case(x0)),
+                    ('elsewhere', loop.nominal_case([0.1, 0.0])))}
+    for baseline, match in (
+            (runs['model'], r"baseline: no signals x\[i\] \(its outputs: "
+             r"\['xn\[0\]', 'xn\[1\]', 'un\[0\]'\]\); expected a run of the "
+             r"nominal controller alone on the plant \(loop.nominal_case\): a"
+             r" loop.model_case run is the reference xn, not a baseline"),
+            (resp, r"baseline: a run of an adaptive loop \(it has signals "
+             r"xn\[i\]\)"),
+            (runs['elsewhere'], r"baseline: starts at x = \[0\.1 0\. \], "
+             r"resp at \[0\.5 0\. \]; .*from the same initial state")):
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.following_report(resp, loop, baseline=baseline, warn=False)
