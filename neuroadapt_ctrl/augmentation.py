@@ -551,6 +551,43 @@ def _rates(loop, resp, n, follow, scale, params, count=5):
     return _Rates(fastest, np.array(largest), largest_state)
 
 
+#: A nominal run whose last tenth peaks beyond this many times its first
+#: half's, with its linearisation unstable there, is diverging
+GROWTH = 10.0
+
+
+def _check_settles(loop, resp, params):
+    """Warn where the nominal loop grows away (an LQR of another model: the
+    run is finite, and the region, the split and the gains would be taken
+    from a divergence): its last tenth peaks beyond `GROWTH` times its
+    first half, and its linearisation at the end has an unstable pole."""
+    states = np.atleast_2d(resp.states)
+    k = states.shape[1]
+    if k < 10:
+        return
+    early = np.abs(states[:, :k // 2]).max()
+    late = np.abs(states[:, -(k // 10):]).max()
+    if not late > GROWTH * early:
+        return
+    inputs = np.atleast_2d(resp.inputs) if loop.ninputs else np.zeros((0, k))
+    try:
+        scale = np.fmax(np.abs(states[:, -1]), 1e-6)
+        poles = np.linalg.eigvals(state_jacobian(
+            loop, states[:, -1], inputs[:, -1], params or {}, scale))
+    except Exception:   # noqa: BLE001 - no linearisation: no judgement
+        return
+    top = poles[np.argmax(poles.real)]
+    if top.real > 1e-3 * np.abs(poles).max():
+        warnings.warn(
+            f"nominal_controller: the nominal loop grows away from x0 "
+            f"(|x| {early:.3g} over the first half of timepts, {late:.3g} "
+            f"over the last tenth) and its linearisation at the end has a "
+            f"pole at {top:.3g}: the controller does not stabilise the "
+            f"nominal model, and the region and the gains come from that "
+            f"run; it must stabilise the nominal model before it can be "
+            f"augmented", UserWarning, stacklevel=3)
+
+
 def _check_limits(limits, un):
     """Warn where the nominal loop on its own model asks for controls
     beyond constant `limits` (the region and the gains come from that run;
@@ -798,6 +835,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"{next(iter(params))}')")
     nominal, run = nominal_run(nominal_model, nominal_controller, x0,
                                timepts, U, params)
+    _check_settles(nominal, run, params)
     limits = options.get('input_limits')
     asked = np.atleast_2d(run.outputs)[n:]
     bounds = _check_limits(limits, asked)

@@ -2126,3 +2126,17 @@ def test_a_baseline_that_is_not_the_nominal_controller_alone_is_named():
              r"resp at \[0\.5 0\. \]; .*from the same initial state")):
         with pytest.raises(ct.ControlArgument, match=match):
             nac.following_report(resp, loop, baseline=baseline, warn=False)
+
+
+def test_a_nominal_loop_that_grows_away_is_named():
+    # an LQR designed on another model leaves this one unstable (about +9.6
+    # 1/s at the end): the run stays finite over a second, and the region
+    # and the gains had been taken from it without a word
+    def unstable(t, x, u, p):
+        return np.array([x[1], 100.0 * x[0] + u[0]])
+    plant, model, lqr = spring_loop(model_rhs=unstable, plant_rhs=unstable)
+    with pytest.warns(UserWarning, match=r"nominal_controller: the nominal "
+                      r"loop grows away from x0 .* and its linearisation at "
+                      r"the end has a pole at 9\.\d+: the controller does not "
+                      r"stabilise the nominal model"):
+        nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101))
