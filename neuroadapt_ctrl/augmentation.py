@@ -34,7 +34,7 @@ from .networks import ChannelNetworks
 from .region import OperatingRegion, nominal_run
 from .sampled import check_period, following_rate_bound
 from .simulate import _inputs
-from .slack import design_slack, score_slack
+from .slack import check_slack_poles, design_slack, score_slack
 
 __all__ = ['augment', 'Design']
 
@@ -1227,6 +1227,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     if options.get('dt') is not None:   # a sampled loop: its own steps
         lines = [line for line in lines if not line.startswith("step: ")]
     split = split_model(nominal_model, slack=C, u0=u0)
+    if n > m and slack is not None:     # a C of one's own, as the loop's
+        check_slack_poles(split, region.x_centre, u0, p, stacklevel=3)
     held = None
     candidates = None
     if (integrated or given_follow) and len(follow) < n and n > m and \

@@ -33,7 +33,7 @@ from .networks import ChannelNetworks
 from .sampled import (WEIGHT_STEPS, check_correction, check_learning_rate,
                       check_period, exact_hold, sampled_approximate,
                       sampled_block, sampled_law)
-from .slack import score_slack
+from .slack import check_slack_poles
 
 __all__ = ['AdaptiveLoop', 'create_adaptive_loop']
 
@@ -370,28 +370,6 @@ class _Unprefixed:
         return {**params, **{key[n:]: value for key, value in params.items()
                              if isinstance(key, str)
                              and key.startswith(self.prefix)}}
-
-
-def _check_slack_poles(split):
-    """Warn when the slack matrix puts a slack pole off the left half-plane
-    at ``X = 0``: the loop builds, and fails later in the solve, which is
-    no place to find the cause."""
-    try:
-        with np.errstate(all='ignore'):
-            poles = score_slack(split).slack_poles[0]
-    except Exception:   # noqa: BLE001 - the model's or C's, raised elsewhere
-        return
-    if np.all(np.isfinite(poles)) and poles.real.max() >= 0:
-        worst = poles[np.argmax(poles.real)]
-        warnings.warn(
-            f"slack: C puts a slack pole at {worst:.3g} at X = 0, U = 0 (a "
-            f"non-negative real part): the following error X - Xn "
-            f"{'grows' if worst.real > 0 else 'does not decay'} along the "
-            f"direction(s) no control acts on, and the control solve may "
-            f"fail later; change C's direction (a sign, say) or let "
-            f"nac.design_slack(nominal_model) place the poles "
-            f"(nac.score_slack scores a C over a region)", UserWarning,
-            stacklevel=3)
 
 
 def _check_slack_channels(split, networks):
@@ -1070,7 +1048,7 @@ def create_adaptive_loop(
             _Unprefixed(f"{nominal_model.name}.")))
     n, m, ns = split.nstates, split.ninputs, split.nslack
     if ns and not given_split:      # a split of one's own was designed
-        _check_slack_poles(split)
+        check_slack_poles(split)
     check_state_output(given[1], 'nominal_model', n, m)
     if not isinstance(nominal_controller, ct.InputOutputSystem):
         raise ct.ControlArgument(

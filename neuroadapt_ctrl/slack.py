@@ -691,3 +691,29 @@ def _region_points(region, n, x0=None):
         from scipy.stats import qmc
         unit = qmc.Halton(n, scramble=False).random(MAX_GRID)
     return lower + unit * (upper - lower)
+
+
+def check_slack_poles(split, x0=0.0, u0=0.0, params=None, stacklevel=3):
+    """Warn when the slack matrix puts a slack pole off the left half-plane
+    at ``(x0, u0)``: the loop builds, and fails later in the solve, which is
+    no place to find the cause."""
+    try:
+        with np.errstate(all='ignore'):
+            poles = score_slack(split, x0=x0, u0=u0,
+                                params=params).slack_poles[0]
+    except Exception:   # noqa: BLE001 - the model's or C's, raised elsewhere
+        return
+    if np.all(np.isfinite(poles)) and poles.real.max() >= 0:
+        worst = poles[np.argmax(poles.real)]
+        at = "X = 0, U = 0" if not (np.any(x0) or np.any(u0)) else (
+            f"X = {np.array2string(np.atleast_1d(x0), precision=4)}, U = "
+            f"{np.array2string(np.atleast_1d(u0), precision=4)}")
+        warnings.warn(
+            f"slack: C puts a slack pole at {worst:.3g} at {at} (a "
+            f"non-negative real part): the following error X - Xn "
+            f"{'grows' if worst.real > 0 else 'does not decay'} along the "
+            f"direction(s) no control acts on, and the control solve may "
+            f"fail later; change C's direction (a sign, say) or let "
+            f"nac.design_slack(nominal_model) place the poles "
+            f"(nac.score_slack scores a C over a region)", UserWarning,
+            stacklevel=stacklevel)

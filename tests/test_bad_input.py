@@ -2140,3 +2140,12 @@ def test_a_nominal_loop_that_grows_away_is_named():
                       r"the end has a pole at 9\.\d+: the controller does not "
                       r"stabilise the nominal model"):
         nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101))
+
+
+def test_augment_with_a_slack_matrix_of_unstable_poles_warns():
+    # create_adaptive_loop warned of it; augment, with the same C, had not
+    plant, model, lqr = spring_loop()
+    with pytest.warns(UserWarning, match=r"slack: C puts a slack pole at 1 at "
+                      r"X = \[.*\], U = \[.*\] \(a non-negative real part\)"):
+        nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101),
+                    slack=[[10.0], [10.0]])
