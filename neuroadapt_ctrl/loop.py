@@ -122,7 +122,9 @@ adaptive_law : NonlinearIOSystem
             Name of the system.
         **others : array_like
             States of the nominal controller or reference block, by system
-            name; default zero.
+            name (or as ``nominal_controller=`` and ``reference=``, whatever
+            their names: python-control names a controller ``sys[4]``);
+            default zero.
 
         Returns
         -------
@@ -153,7 +155,7 @@ adaptive_law : NonlinearIOSystem
         given = {self.plant.name: x0}
         if 'delay' not in others:
             given.update(_in_flight(blocks, self.split, x0, self.sys.params))
-        return Case(sys, _stacked_states(blocks, given, others,
+        return Case(sys, _stacked_states(blocks, given, self._by_name(others),
                                          'nominal_case'))
 
     def model_case(self, x0, name='model', **others):
@@ -175,7 +177,9 @@ adaptive_law : NonlinearIOSystem
             Name of the system.
         **others : array_like
             States of the nominal controller or reference block, by system
-            name; default zero.
+            name (or as ``nominal_controller=`` and ``reference=``, whatever
+            their names: python-control names a controller ``sys[4]``);
+            default zero.
 
         Returns
         -------
@@ -204,7 +208,21 @@ adaptive_law : NonlinearIOSystem
             x0, 'x0', (self.split.nstates,))}
         blocks = [self.nominal_model, self.nominal_controller] + (
             [self.reference] if self.reference is not None else [])
-        return Case(sys, _stacked_states(blocks, given, others, 'model_case'))
+        return Case(sys, _stacked_states(blocks, given, self._by_name(others), 'model_case'))
+
+    def _by_name(self, others):
+        """`others` with ``nominal_controller`` and ``reference`` keyed by
+        those blocks' names."""
+        others = dict(others)
+        for role in ('nominal_controller', 'reference'):
+            block = getattr(self, role)
+            if role in others and block is not None and block.name != role:
+                if block.name in others:
+                    raise TypeError(
+                        f"got the {role}'s state twice (as {role} and as "
+                        f"{block.name!r})")
+                others[block.name] = others.pop(role)
+        return others
 
     def initial_state(self, x0, xd0=None, xa0=None, W0=None, **others):
         """Initial state of the closed loop, block by block.
@@ -220,7 +238,9 @@ adaptive_law : NonlinearIOSystem
             Flat weights; default zero.
         **others : array_like
             States of the nominal controller or reference block, by system
-            name; default zero.
+            name (or as ``nominal_controller=`` and ``reference=``, whatever
+            their names: python-control names a controller ``sys[4]``);
+            default zero.
 
         Returns
         -------
@@ -250,7 +270,7 @@ adaptive_law : NonlinearIOSystem
         if 'delay' not in others:
             given.update(_in_flight(self._blocks, self.split, x0,
                                     self.sys.params))
-        return _stacked_states(self._blocks, given, others, 'initial_state')
+        return _stacked_states(self._blocks, given, self._by_name(others), 'initial_state')
 
     def state_scale(self, x_scale, rest):
         """A size per state of ``sys``, in its order: `x_scale` (one per

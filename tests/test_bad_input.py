@@ -2149,3 +2149,29 @@ def test_augment_with_a_slack_matrix_of_unstable_poles_warns():
                       r"X = \[.*\], U = \[.*\] \(a non-negative real part\)"):
         nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101),
                     slack=[[10.0], [10.0]])
+
+
+def test_the_nominal_controllers_state_is_given_by_its_role():
+    # python-control names an integral-action controller 'sys[4]' or so:
+    # initial_state(x0, nominal_controller=...) had been refused
+    plant, model, _ = spring_loop()
+    C = np.array([[1.0, 0.0]])
+    gain, _, _ = ct.lqr(model.linearize([0, 0], [0]), np.eye(3), 1.0,
+                        integral_action=C)
+    pi, _ = ct.create_statefbk_iosystem(model, gain, integral_action=C)
+    T = np.linspace(0, 1, 101)
+    U = [0.2 + 0 * T, 0 * T, 0.8 + 0 * T]
+    loop = nac.augment(plant, model, pi, [0.0, 0.0], T, U)
+    by_name = {pi.name: [0.3]}
+    assert np.array_equal(
+        loop.initial_state([0.0, 0.0], nominal_controller=[0.3]),
+        loop.initial_state([0.0, 0.0], **by_name))
+    assert np.array_equal(
+        loop.nominal_case([0.0, 0.0], nominal_controller=[0.3]).X0,
+        loop.nominal_case([0.0, 0.0], **by_name).X0)
+    assert not np.array_equal(
+        loop.initial_state([0.0, 0.0], nominal_controller=[0.3]),
+        loop.initial_state([0.0, 0.0]))
+    with pytest.raises(TypeError, match=r"got the nominal_controller's state "
+                       r"twice"):
+        loop.initial_state([0.0, 0.0], nominal_controller=[0.3], **by_name)
