@@ -959,6 +959,17 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          f"{kinematic[i][1]:.4g} x[{kinematic[i][0]}], a "
                          f"kinematic row: nothing to learn)")
     if not any(reached):
+        if remainder.max() > 0 and options.get('input_limits') is None:
+            # a model that clips its input where the nominal loop asks for
+            # more: flat at U0, so g0 is zero there, though not elsewhere
+            raise ct.ControlArgument(
+                f"nominal_model: g0 is zero over the region at the operating "
+                f"input U0 = {np.array2string(u0, precision=4)} (the centre "
+                f"of the controls the nominal loop asks for), yet the model "
+                f"responds to the controls elsewhere in the region: it "
+                f"clips or saturates them before U0 (the nominal loop asks "
+                f"beyond that); input_limits= with those bounds clips the "
+                f"region's controls to them")
         raise ct.ControlArgument(
             "nominal_model: g0 is zero over the region; no control reaches "
             "any state")

@@ -2175,3 +2175,29 @@ def test_the_nominal_controllers_state_is_given_by_its_role():
     with pytest.raises(TypeError, match=r"got the nominal_controller's state "
                        r"twice"):
         loop.initial_state([0.0, 0.0], nominal_controller=[0.3], **by_name)
+
+
+def test_a_model_that_clips_before_the_operating_input_is_named():
+    # the nominal loop asks up to 0.53 of a model that clips at 0.2: flat
+    # at the operating input, g0 was "zero over the region", with no word
+    # of the clip.  With its bounds as input_limits the loop builds and runs
+    def clipped(t, x, u, p):
+        return np.array([x[1], -4.0 * x[0] - 0.5 * x[1]
+                         + np.clip(u[0], -0.2, 0.2)])
+    plant, model, lqr = spring_loop(model_rhs=clipped, plant_rhs=clipped)
+    lqr = nac.create_lqr_controller(spring(spring_rhs, 'xn', 'un[0]',
+                                           'nominal_model'),
+                                    Q=np.eye(2) * 100, R=1.0)
+    T = np.linspace(0, 1, 101)
+    with pytest.raises(ct.ControlArgument, match=r"nominal_model: g0 is zero "
+                       r"over the region at the operating input U0 = .*it "
+                       r"clips or saturates them before U0.*input_limits= "
+                       r"with those bounds"):
+        nac.augment(plant, model, lqr, [0.5, 0.0], T)
+    with pytest.warns(UserWarning, match="input_limits: the nominal loop"):
+        loop = nac.augment(plant, model, lqr, [0.5, 0.0], T,
+                           input_limits=([-0.2], [0.2]))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = nac.simulate(loop.sys, T, 0.0, loop.initial_state([0.5, 0.0]))
+    assert np.all(np.isfinite(resp.states))
