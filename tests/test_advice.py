@@ -670,7 +670,7 @@ ADVICE = {
         'test_fuse_of_a_loop_its_system_works',
     ('loop.py', "give dt (the sample period) too"):
         'test_a_computation_delay_applies_the_last_samples_control',
-    ('loop.py', "change C's direction (a sign, say)"):
+    ('slack.py', "change C's direction (a sign, say)"):
         'test_loop_slack_pole_warning_a_sign_of_C_removes_it',
     ('loop.py', "give the slack matrix in split, not both"):
         'test_loop_slack_and_split_the_slack_in_split_builds',
