@@ -19,6 +19,7 @@ from ._validation import (_short, flag, positive_float, state_indices,
                           state_names)
 from .analysis import _loop, _params, _signals_of, signals
 from .integrators import central_jacobian
+from .region import STRAY
 from .slack import _poles, score_slack
 
 __all__ = ['following_error', 'slack_effort', 'uncertainty_split',
@@ -341,10 +342,6 @@ class FollowingReport:
 #: The share of the final window with a control at its limit from which
 #: the hedged model counts as held back (`FollowingReport.held_back`)
 HELD_BACK = 0.1
-#: A state not asked to follow that the plant takes farther from the
-#: region's centre than this many half-ranges and the centre's own size
-#: has left the region the loop was designed for
-STRAY = 3.0
 
 #: A state not asked to follow is beyond the design's region only where
 #: the model's linearisation on the way there (`PATH_POINTS` points from
@@ -743,9 +740,7 @@ def following_report(resp, loop, rtol=0.01, window=0.1, params=None,
     region = getattr(getattr(loop, 'design', None), 'region', None)
     strayed, far = [], {}
     if region is not None:
-        centre, size = region.x_centre[:, None], region.x_scale[:, None]
-        reach = np.abs(x[:, start:] - centre) - (STRAY * size
-                                                 + np.abs(centre))
+        reach = region.beyond(x[:, start:].T).T
         u = signals(resp, 'u')
         for i in np.flatnonzero(~judged & (reach.max(axis=1) > 0)):
             k = start + int(np.argmax(reach[i]))

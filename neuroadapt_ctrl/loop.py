@@ -254,6 +254,19 @@ adaptive_law : NonlinearIOSystem
         """
         n = self.split.nstates
         x0 = as_finite_array(x0, 'x0', (n,))
+        region = getattr(self.design, 'region', None)
+        if region is not None and np.any(region.beyond(x0) > 0):
+            # the split, the gains and the networks' scales were taken in
+            # the region: from far outside it the plant had ended 25 times
+            # further off the model, the reports clean
+            far = np.flatnonzero(region.beyond(x0) > 0)
+            warnings.warn(
+                f"x0: {', '.join(f'x[{i}] = {x0[i]:.4g}' for i in far)} lies "
+                f"far outside the operating region the loop was designed in ("
+                + ", ".join(f"x[{i}]: {region.x_centre[i]:.4g} +- "
+                            f"{region.x_scale[i]:.3g}" for i in far)
+                + "): its split, gains and networks' scales were taken "
+                "there", UserWarning, stacklevel=2)
         self.split.check(0.0, x0, self.sys.params)
         given = {
             self.plant.name: x0,

@@ -24,6 +24,11 @@ __all__ = ['OperatingRegion', 'nominal_region']
 SIZE_SHARE = 0.01
 
 
+#: A state farther from the region's centre than this many half-ranges and
+#: the centre's own size has left the region a design was taken in
+STRAY = 3.0
+
+
 @dataclass(frozen=True)
 class OperatingRegion:
     """Centres and half-ranges of the states and the controls.
@@ -113,6 +118,13 @@ class OperatingRegion:
                 f"{x.shape} and {u.shape}")
         return cls.from_bounds((x.min(axis=1), x.max(axis=1)),
                                (u.min(axis=1), u.max(axis=1)))
+
+    def beyond(self, x):
+        """How far each state of `x` lies beyond the region: its distance
+        from the centre past `STRAY` half-ranges and the centre's own size
+        (positive where it has left the region a design was taken in)."""
+        return np.abs(np.asarray(x, dtype=float) - self.x_centre) - (
+            STRAY * self.x_scale + np.abs(self.x_centre))
 
     def samples(self, count=64):
         """The centre and `count` points drawn uniformly over the box

@@ -2201,3 +2201,16 @@ def test_a_model_that_clips_before_the_operating_input_is_named():
         warnings.simplefilter('ignore', nac.CompiledPathWarning)
         resp = nac.simulate(loop.sys, T, 0.0, loop.initial_state([0.5, 0.0]))
     assert np.all(np.isfinite(resp.states))
+
+
+def test_an_initial_state_far_outside_the_design_region_warns():
+    plant, model, lqr = spring_loop()
+    loop = nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101))
+    with pytest.warns(UserWarning, match=r"x0: x\[0\] = 100 lies far outside "
+                      r"the operating region the loop was designed in \(x\[0\]"
+                      r": 0\.\d+ \+- 0\.\d+\)"):
+        loop.initial_state([100.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        loop.initial_state([0.5, 0.0])
+        loop.initial_state([0.4, 0.05])
