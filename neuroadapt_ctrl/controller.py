@@ -270,13 +270,15 @@ class _Parameters:
                         f"params: {key!r} reaches no block as given: inside "
                         f"the loop it is keyed {keyed} ('<block "
                         f"name>.<parameter>')", UserWarning, stacklevel=2)
+        # checked where an affine solve does not iterate too: a bad value
+        # is the user's mistake whichever solve reads it
+        maxiter = positive_int(
+            params.get('nac_maxiter', defaults['nac_maxiter']), 'nac_maxiter')
         return dict(
             K=gain_matrix(params.get('nac_K', defaults['nac_K']), 'nac_K', n),
             tol=relative_tolerance(params.get('nac_tol', defaults['nac_tol']),
                                    'nac_tol'),
-            maxiter=positive_int(
-                params.get('nac_maxiter', defaults['nac_maxiter']),
-                'nac_maxiter') if self.iterative else 1,
+            maxiter=maxiter if self.iterative else 1,
             nominal={**self.nominal_params, **params})
 
 

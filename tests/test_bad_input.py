@@ -2214,3 +2214,17 @@ def test_an_initial_state_far_outside_the_design_region_warns():
         warnings.simplefilter('error')
         loop.initial_state([0.5, 0.0])
         loop.initial_state([0.4, 0.05])
+
+
+@pytest.mark.parametrize("value", [0, -1, 1.5, True])
+def test_a_bad_iteration_limit_is_named_on_an_affine_loop_too(value):
+    # a non-affine loop refused it; an affine one, whose solve does not
+    # iterate, had taken it silently
+    plant, model, lqr = spring_loop()
+    T = np.linspace(0, 1, 101)
+    loop = nac.augment(plant, model, lqr, [0.5, 0.0], T)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        with pytest.raises(ct.ControlArgument, match=r"nac_maxiter"):
+            nac.simulate(loop.sys, T, 0.0, loop.initial_state([0.5, 0.0]),
+                         params={'nac_maxiter': value})
