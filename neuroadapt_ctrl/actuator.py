@@ -24,7 +24,7 @@ from .solver import ControlSolveError
 __all__ = ['create_actuator', 'saturation_report', 'SaturationReport']
 
 
-def _limits(value, name, m):
+def input_bounds(value, name, m):
     """(lower, upper) arrays of length m, lower < upper, inf allowed."""
     if callable(value):
         return callable_of(value, name, f"{name}(t, x, params)")
@@ -35,7 +35,9 @@ def _limits(value, name, m):
     bounds = []
     for k, bound in enumerate(value):
         try:
-            arr = np.asarray(bound, dtype=float)
+            # text and True are no bounds: '-1' or True would be a guess
+            arr = np.asarray(bound, dtype=float) if np.asarray(
+                bound).dtype.kind in 'iuf' else None
         except (TypeError, ValueError):
             arr = None
         if arr is None or np.isnan(arr).any() or arr.ndim > 1 \
@@ -178,7 +180,7 @@ def create_actuator(input_limits, ninputs, nstates, split=None,
     array([2., 1.])
     """
     m, n = int(ninputs), int(nstates)
-    limits = _limits(input_limits, 'input_limits', m)
+    limits = input_bounds(input_limits, 'input_limits', m)
     flag(keep_residual, 'keep_residual')
     gain = known = None
     outputs = labels('ua', m) + labels('u_excess', m)

@@ -88,7 +88,7 @@ def parse_allocation(value, nstates, ninputs, input_limits=None,
     ``input_limits``; default `input_limits`, else none).  Returns an
     `Allocation`, or None.
     """
-    from .actuator import _limits
+    from .actuator import input_bounds
     n, m = nstates, ninputs
     if value is None:
         if m > n:
@@ -127,7 +127,7 @@ def parse_allocation(value, nstates, ninputs, input_limits=None,
     eps = positive_float(options.get('eps', LP_EPS), f"{name} eps")
     bounds = options.get('bounds', input_limits)
     if bounds is not None:
-        bounds = _limits(bounds, f"{name} bounds", m)
+        bounds = input_bounds(bounds, f"{name} bounds", m)
     return Allocation(method, weights, eps, bounds)
 
 
@@ -306,14 +306,14 @@ def allocate_lp(G, r, lower=-np.inf, upper=np.inf, weights=None, eps=LP_EPS):
     >>> nac.allocate_lp(G, [5.0], -1.0, 1.0).round(9)      # beyond the bounds
     array([1., 1., 1.])
     """
-    from .actuator import _limits
+    from .actuator import input_bounds
     G = as_finite_array(G, 'G')
     if G.ndim != 2:
         raise ct.ControlDimension(
             f"G: expected an (n, m) matrix, got shape {G.shape}")
     n, m = G.shape
     r = as_finite_array(r, 'r', (n,))
-    lower, upper = _limits((lower, upper), 'bounds', m)
+    lower, upper = input_bounds((lower, upper), 'bounds', m)
     w = _weights(1.0 if weights is None else weights, m, 'weights')
     lp = _LinearProgram(n, m, w, positive_float(eps, 'eps'))
     return lp(G, r, lower, upper)

@@ -25,6 +25,7 @@ from ._validation import (_short, as_finite_array, continuous_system,
                           instance_of, positive_float,
                           per_channel, state_indices, state_names,
                           time_points)
+from .actuator import input_bounds
 from .basis import KroneckerBasis, SineFactor, TrigFactor
 from .integrators import central_jacobian
 from .loop import (controller_linearisation,
@@ -595,14 +596,8 @@ def _check_limits(limits, un):
     or None for no constant limits."""
     if limits is None or callable(limits):
         return None
-    try:
-        lower, upper = (np.broadcast_to(np.asarray(b, dtype=float),
-                                        (un.shape[0],)) for b in limits)
-    except (TypeError, ValueError):
-        return None     # create_adaptive_loop names the argument
-    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or \
-            np.any(lower > upper):
-        return None     # create_adaptive_loop names the argument
+    # checked as the actuator checks them, before any warning of them
+    lower, upper = input_bounds(limits, 'input_limits', un.shape[0])
     for j in range(un.shape[0]):
         low, high = float(un[j].min()), float(un[j].max())
         if low < lower[j] or high > upper[j]:

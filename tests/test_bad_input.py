@@ -2228,3 +2228,20 @@ def test_a_bad_iteration_limit_is_named_on_an_affine_loop_too(value):
         with pytest.raises(ct.ControlArgument, match=r"nac_maxiter"):
             nac.simulate(loop.sys, T, 0.0, loop.initial_state([0.5, 0.0]),
                          params={'nac_maxiter': value})
+
+
+@pytest.mark.parametrize("limits, match", [
+    # text had been read as numbers; equal bounds had warned of limits
+    # [0, 0] before being refused
+    (('-1', '1'), r"input_limits\[0\]: expected a number or 1 numbers"),
+    ((True, 2.0), r"input_limits\[0\]: expected a number or 1 numbers"),
+    ((0.0, 0.0), r"input_limits: expected lower < upper"),
+])
+def test_augments_input_limits_are_checked_before_they_are_read(limits,
+                                                                 match):
+    plant, model, lqr = spring_loop()
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        with pytest.raises(ct.ControlArgument, match=match):
+            nac.augment(plant, model, lqr, [0.5, 0.0],
+                        np.linspace(0, 1, 101), input_limits=limits)
