@@ -57,13 +57,16 @@ class Case:
         # python-control pads a short X0 with zeros: refuse it here
         object.__setattr__(self, 'X0', initial_state(self.X0, 'X0', self.sys))
 
-    def simulate(self, timepts, **kwargs):
+    def simulate(self, timepts, U=0.0, **kwargs):
         """Shorthand for `ct.input_output_response` of this case.
 
         Parameters
         ----------
         timepts : array_like
             Time grid.
+        U : array_like, optional
+            The system's inputs (python-control's ``U``, or ``inputs=``);
+            default zero.
         **kwargs
             Passed to `ct.input_output_response` (with the case's
             ``params`` unless given).
@@ -72,6 +75,12 @@ class Case:
         -------
         TimeResponseData
         """
+        if 'inputs' in kwargs:      # python-control's other name for U
+            if not (np.isscalar(U) and U == 0.0):
+                raise TypeError("simulate() got the inputs twice (as U and "
+                                "as inputs)")
+            U = kwargs.pop('inputs')
         if self.params is not None:
             kwargs.setdefault('params', self.params)
-        return ct.input_output_response(self.sys, timepts, 0, self.X0, **kwargs)
+        return ct.input_output_response(self.sys, timepts, U, self.X0,
+                                        **kwargs)

@@ -2245,3 +2245,18 @@ def test_augments_input_limits_are_checked_before_they_are_read(limits,
         with pytest.raises(ct.ControlArgument, match=match):
             nac.augment(plant, model, lqr, [0.5, 0.0],
                         np.linspace(0, 1, 101), input_limits=limits)
+
+
+def test_a_case_takes_its_inputs_as_U_or_inputs():
+    # Case.simulate(T, inputs=U) had raised "multiple values for argument"
+    plant, model, lqr = spring_loop()
+    T = np.linspace(0, 1, 101)
+    U = [0.1 + 0 * T, 0 * T, 0.4 + 0 * T]
+    gain, _, _ = ct.lqr(model.linearize([0, 0], [0]), np.eye(2), 1.0)
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    loop = nac.augment(plant, model, ctrl, [0.0, 0.0], T, U)
+    case = loop.nominal_case([0.0, 0.0])
+    a, b = case.simulate(T, U), case.simulate(T, inputs=U)
+    assert np.array_equal(a.states, b.states) and np.any(a.states != 0)
+    with pytest.raises(TypeError, match="got the inputs twice"):
+        case.simulate(T, U, inputs=U)
