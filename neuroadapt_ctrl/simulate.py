@@ -18,8 +18,9 @@ from scipy.integrate import OdeSolver
 import control as ct
 from control.timeresp import TimeResponseData, TimeResponseList
 
-from ._validation import (_short, all_finite, as_finite_array, flag,
-                          known_keys, positive_float, time_points)
+from ._validation import (_short, all_finite, as_finite_array,
+                          check_block_params, flag, known_keys,
+                          positive_float, time_points)
 from .compiled import compiled_rates
 from .fused import FusedSystem, fuse
 from .drivers import interpolate
@@ -206,6 +207,10 @@ def simulate(sys, T=None, U=0.0, X0=0.0, params=None, method='RK4', step=None,
     if compiled is not None and not isinstance(compiled, (bool, np.bool_)):
         raise ct.ControlArgument(
             f"compiled: expected None, True or False, got {compiled!r}")
+    if isinstance(params, dict) and isinstance(sys, ct.InterconnectedSystem):
+        # a '<block>.<param>' key of no block (a nominal case's 'plant.mm')
+        # changes nothing: named here, as the adaptive loop names it
+        check_block_params(params, sys.syslist)
     if isinstance(sys, ct.InterconnectedSystem) and not isinstance(
             sys, FusedSystem):
         run = fuse(sys, compiled=compiled)

@@ -2260,3 +2260,26 @@ def test_a_case_takes_its_inputs_as_U_or_inputs():
     assert np.array_equal(a.states, b.states) and np.any(a.states != 0)
     with pytest.raises(TypeError, match="got the inputs twice"):
         case.simulate(T, U, inputs=U)
+
+
+def test_a_nominal_case_run_names_a_block_key_that_changes_nothing():
+    # nac.simulate of loop.nominal_case had taken 'plant.mm' silently
+    def rhs(t, x, u, p):
+        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
+    names = lambda s: [f'{s}[0]', f'{s}[1]']     # noqa: E731
+    model = ct.nlsys(rhs, None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model',
+                     params={'m': 1.0, 'k': 4.0})
+    plant = ct.nlsys(rhs, None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant',
+                     params={'m': 1.5, 'k': 4.0})
+    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    T = np.linspace(0, 1, 101)
+    case = nac.augment(plant, model, lqr, [0.5, 0.0], T).nominal_case(
+        [0.5, 0.0])
+    with pytest.raises(ct.ControlArgument, match=r"params: 'plant.mm' is no "
+                       r"parameter of plant; it declares \['k', 'm'\]"):
+        nac.simulate(case.sys, T, 0.0, case.X0, params={'plant.mm': 2.0})
+    heavier = nac.simulate(case.sys, T, 0.0, case.X0, params={'plant.m': 3.0})
+    assert not np.allclose(heavier.states,
+                           nac.simulate(case.sys, T, 0.0, case.X0).states)
