@@ -303,8 +303,11 @@ class FollowingReport:
                    else "   serves another" if i in self.serving
                    else "   does not follow"))
         if self.versus is not None:
-            lines.append("max |x-xn|  whole run    alone        final "
-                         "window alone (the baseline)")
+            lines.append("max |x - xn|: the loop's and the nominal "
+                         "controller's alone (the baseline), over the whole "
+                         "run and over the final window")
+            lines.append("channel     run          alone        final        "
+                         "alone")
             lines += [f"{f'x[{i}]':<12}{self.versus[0, i]:<11.3g}  "
                       f"{self.versus[1, i]:<11.3g}  "
                       f"{self.versus_final[0, i]:<11.3g}  "
