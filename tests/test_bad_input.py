@@ -2283,3 +2283,43 @@ def test_a_nominal_case_run_names_a_block_key_that_changes_nothing():
     heavier = nac.simulate(case.sys, T, 0.0, case.X0, params={'plant.m': 3.0})
     assert not np.allclose(heavier.states,
                            nac.simulate(case.sys, T, 0.0, case.X0).states)
+
+
+def test_the_ragged_list_hint_applied_builds_the_loop():
+    # the hint says to index the input: [x[1], -4 x[0] + u[0]] builds
+    plant, model, lqr = spring_loop(
+        model_rhs=lambda t, x, u, p: [x[1], -4.0 * x[0] - 0.5 * x[1] + u[0]])
+    loop = nac.augment(plant, model, lqr, [0.5, 0.0], np.linspace(0, 1, 101))
+    assert loop.design.K > 0
+
+
+def test_the_design_lines_params_given_to_simulate_reach_the_model():
+    # the design line says the loop's blocks keep their own values unless
+    # simulate is given them as '<block name>.<parameter>': so given, the
+    # model runs at them
+    def rhs(t, x, u, p):
+        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
+    names = lambda s: [f'{s}[0]', f'{s}[1]']     # noqa: E731
+    model = ct.nlsys(rhs, None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model',
+                     params={'m': 1.0, 'k': 4.0})
+    plant = ct.nlsys(rhs, None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant',
+                     params={'m': 1.5, 'k': 4.0})
+    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    T, x0 = np.linspace(0, 1, 101), [0.5, 0.0]
+    loop = nac.augment(plant, model, lqr, x0, T, params={'m': 2.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        runs = [nac.simulate(loop.sys, T, 0.0, loop.initial_state(x0),
+                             params=params)
+                for params in (None, {'nominal_model.m': 2.0})]
+    from neuroadapt_ctrl.region import nominal_run
+    nominal = nominal_run(model, lqr, x0, T, params={'m': 2.0})[1]
+    xn = [nac.signal(run, 'xn[0]') for run in runs]
+    assert not np.allclose(xn[0], xn[1], atol=1e-3)
+    # the nominal loop at m = 2 (augment's own RK45 run of it) against the
+    # loop's RK4: 5e-4, a thousandth of the 0.5 start, is far above both
+    # integration errors and far below the 1.0 -> 2.0 mass's difference
+    assert np.allclose(xn[1], np.interp(T, nominal.time, nominal.outputs[0]),
+                       atol=5e-4)
