@@ -2024,6 +2024,21 @@ def spring_loop(model_rhs=spring_rhs, plant_rhs=spring_rhs, controller=None):
     return plant, model, lqr
 
 
+def massed_spring():
+    """A mass on a spring with declared parameters ``m`` and ``k``: the
+    plant (``m = 1.5``), the model (``m = 1``) and an LQR on the model."""
+    def rhs(t, x, u, p):
+        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
+    names = lambda s: [f'{s}[0]', f'{s}[1]']     # noqa: E731
+    model = ct.nlsys(rhs, None, states=names('xn'), inputs=['un[0]'],
+                     outputs=names('xn'), name='nominal_model',
+                     params={'m': 1.0, 'k': 4.0})
+    plant = ct.nlsys(rhs, None, states=names('x'), inputs=['u[0]'],
+                     outputs=names('x'), name='plant',
+                     params={'m': 1.5, 'k': 4.0})
+    return plant, model, nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+
+
 @pytest.mark.parametrize("where, rhs, match", [
     # a NaN at x0 had stalled the nominal run's solver without a word
     ('model', lambda t, x, u, p: np.array([x[1], np.sqrt(x[0] - 1.0) + u[0]]),
@@ -2067,15 +2082,7 @@ def test_a_nominal_controller_that_fails_at_the_start_is_named(output, match):
 
 def test_augments_params_are_the_nominal_loops_by_name():
     # a key no block of the nominal loop reads had changed nothing, silently
-    def rhs(t, x, u, p):
-        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
-    model = ct.nlsys(rhs, None, states=['xn[0]', 'xn[1]'], inputs=['un[0]'],
-                     outputs=['xn[0]', 'xn[1]'], name='nominal_model',
-                     params={'m': 1.0, 'k': 4.0})
-    plant = ct.nlsys(rhs, None, states=['x[0]', 'x[1]'], inputs=['u[0]'],
-                     outputs=['x[0]', 'x[1]'], name='plant',
-                     params={'m': 1.5, 'k': 4.0})
-    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    plant, model, lqr = massed_spring()
     T = np.linspace(0, 1, 101)
     for key in ('mm', 'nominal_model.m'):
         with pytest.raises(ct.ControlArgument, match=rf"params: '{key}' is no "
@@ -2264,16 +2271,7 @@ def test_a_case_takes_its_inputs_as_U_or_inputs():
 
 def test_a_nominal_case_run_names_a_block_key_that_changes_nothing():
     # nac.simulate of loop.nominal_case had taken 'plant.mm' silently
-    def rhs(t, x, u, p):
-        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
-    names = lambda s: [f'{s}[0]', f'{s}[1]']     # noqa: E731
-    model = ct.nlsys(rhs, None, states=names('xn'), inputs=['un[0]'],
-                     outputs=names('xn'), name='nominal_model',
-                     params={'m': 1.0, 'k': 4.0})
-    plant = ct.nlsys(rhs, None, states=names('x'), inputs=['u[0]'],
-                     outputs=names('x'), name='plant',
-                     params={'m': 1.5, 'k': 4.0})
-    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    plant, model, lqr = massed_spring()
     T = np.linspace(0, 1, 101)
     case = nac.augment(plant, model, lqr, [0.5, 0.0], T).nominal_case(
         [0.5, 0.0])
@@ -2297,16 +2295,7 @@ def test_the_design_lines_params_given_to_simulate_reach_the_model():
     # the design line says the loop's blocks keep their own values unless
     # simulate is given them as '<block name>.<parameter>': so given, the
     # model runs at them
-    def rhs(t, x, u, p):
-        return np.array([x[1], (-p['k'] * x[0] + u[0]) / p['m']])
-    names = lambda s: [f'{s}[0]', f'{s}[1]']     # noqa: E731
-    model = ct.nlsys(rhs, None, states=names('xn'), inputs=['un[0]'],
-                     outputs=names('xn'), name='nominal_model',
-                     params={'m': 1.0, 'k': 4.0})
-    plant = ct.nlsys(rhs, None, states=names('x'), inputs=['u[0]'],
-                     outputs=names('x'), name='plant',
-                     params={'m': 1.5, 'k': 4.0})
-    lqr = nac.create_lqr_controller(model, Q=np.eye(2), R=1.0)
+    plant, model, lqr = massed_spring()
     T, x0 = np.linspace(0, 1, 101), [0.5, 0.0]
     loop = nac.augment(plant, model, lqr, x0, T, params={'m': 2.0})
     with warnings.catch_warnings():
