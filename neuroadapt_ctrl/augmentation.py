@@ -723,7 +723,9 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       ``z' = x_i - r_i`` of its linearisation, as
       ``create_statefbk_iosystem(..., integral_action=C)`` builds), so that
       the plant keeps the baseline's zero offset on held commands; all
-      states when it integrates none.
+      states when it integrates none, but those along the directions the
+      slack leaves to the plant (C spanning ``null(g0^T)``, below): they go
+      where the plant's physics puts them.
     - ``sigma = 0`` where the nominal controller integrates: the default
       sigma-modification leaks the weights towards zero and so leaves an
       offset of about ``sigma |W|`` on held commands (1.3e-8 g/L on a
@@ -866,6 +868,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
     lines.append(f"split: f0 + g0 U at the operating input U0 = "
                  f"{np.array2string(u0, precision=4)} (the region's centre)")
 
+    every = follow is None      # the default, unless the controller integrates
     if follow is None:
         follow = _integrated_states(nominal_model, nominal_controller,
                                     region, p)
@@ -876,6 +879,7 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
             f"follow: {state_names(range(n))}, every state (the nominal controller "
             f"integrates none)")
         integrated = bool(follow)
+        every = not integrated
         if follow and 'sigma' not in options:
             # sigma-modification leaks the weights towards zero, which
             # leaves an offset of about sigma |W| on a held command
@@ -1086,6 +1090,18 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                          f"{np.array2string(own.real, precision=3)}), so "
                          f"they are left to the plant and the reached "
                          f"channels follow uncoupled")
+            left = [i for i in range(n) if np.abs(N[i]).max() > 1e-9]
+            if every and len(left) < n:
+                # states along those directions go where the plant's
+                # physics puts them: asking them to follow would report a
+                # design that works as failing (a reactor's concentration)
+                follow = tuple(i for i in follow if i not in left)
+                at = next(k for k, line in enumerate(lines)
+                          if line.startswith("follow: "))
+                lines[at] = (f"follow: {state_names(follow)} (the nominal "
+                             f"controller integrates none; "
+                             f"{state_names(left)}, which no control acts "
+                             f"on, is left to the plant: see slack)")
         elif placed is not None:
             slack_poles, C = placed.slack_poles[0], placed.C
             lines.append(

@@ -219,6 +219,33 @@ def test_a_stable_unactuated_direction_is_left_to_the_plant():
     assert nac.following_report(resp, loop, warn=False).ok
 
 
+def test_by_default_a_state_no_control_acts_on_is_not_asked_to_follow():
+    # the coolant reaches T only and C_A settles by itself, so the slack
+    # spans null(g0^T) and leaves C_A to the plant: by default only T is
+    # asked to follow (asking C_A too reported a design that works as
+    # failing), and C_A strays less than under the LQR alone
+    plant, nominal, ctrl, xe, ue = cstr_case()
+    T = np.linspace(0, 10, 1001)                    # minutes
+    U = [np.full(T.size, 0.5), np.full(T.size, 350.0), np.full(T.size, 300.0)]
+    x0 = [0.6, 345.0]
+    loop = nac.augment(plant, nominal, ctrl, x0, T, U)
+    design = str(loop.design)
+    assert loop.design.follow == (1,)
+    assert 'slack: C spans null(g0^T)' in design
+    assert 'x[0], which no control acts on, is left to the plant' in design
+    resp = run(loop, x0, T, U, loop.design.step)
+    case = loop.nominal_case(x0)
+    alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+    report = nac.following_report(resp, loop, baseline=alone, warn=False)
+    assert report.ok, report.problems
+    assert not any('over the whole run it strays' in note
+                   for note in report.notes), report.notes
+    xn = nac.signals(resp, 'xn')
+    err = abs(nac.signals(resp, 'x') - xn)
+    base = abs(nac.signals(alone, 'x') - xn)
+    assert (err.max(axis=1) < 0.2 * base.max(axis=1)).all()
+
+
 def test_a_settled_error_is_not_called_slow_learning():
     # the CSTR with a slack matrix that couples T to C_A (design_slack's):
     # T settles off the model, and the report says it settled
