@@ -51,6 +51,9 @@ SLOW_OWN = 0.1
 #: A mode of the nominal loop sets K when its share in a followed state (in
 #: the region's units) is at least this share of its largest
 PARTICIPATION = 1e-3
+#: A zero is in the right half-plane when its real part is beyond this
+#: share of its modulus (an undamped pair's, numerically, is not)
+RIGHT_HALF_PLANE = 1e-6
 #: Above this many RK4 steps over the span, a mode of the nominal loop is
 #: too fast to integrate with it (a motor's electrical pole), and `augment`
 #: says which state to neglect
@@ -293,6 +296,20 @@ def _follow_slack(A, B, follow):
     zero_dynamics = A[np.ix_(rest, rest)] - B[rest] @ np.linalg.solve(
         Bf, A[np.ix_(f, rest)])
     return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
+
+
+def _right_half_plane_zero(A, B, follow):
+    """The smallest modulus of a right-half-plane zero of the followed
+    states as the outputs of ``(A, B)``: all at once where there are as
+    many as controls, each alone with one control (else None, as where
+    none is in the right half-plane)."""
+    n, m = B.shape
+    outputs = [list(follow)] if len(follow) == m else \
+        [[i] for i in follow] if m == 1 else []
+    found = [abs(z) for rows in outputs
+             for z in ct.ss(A, B, np.eye(n)[rows], 0).zeros()
+             if np.isfinite(z) and z.real > RIGHT_HALF_PLANE * abs(z)]
+    return min(found) if found else None
 
 
 def _following_gains(A, B, C, K, follow):
@@ -1008,6 +1025,23 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 f"dt = " + ("1/4, with the delay," if delayed else "1")
                 + " the sampled following error rings")
             K = bound
+        if rates is not None:
+            zero = _right_half_plane_zero(
+                state_jacobian(nominal_model, region.x_centre, u0, p,
+                               region.x_scale),
+                np.asarray(g0(0.0, region.x_centre, p), dtype=float), follow)
+            if zero is not None and K > zero / 2:
+                # a followed state that first goes the wrong way: pulled
+                # faster than half that zero, the loop fights it (a boost
+                # converter's voltage, zero at 1.2e4 1/s: at K = 1.44e4
+                # its duty ran away under the limits; at 6e3 it follows)
+                lines[-1] = (
+                    f"K = {zero / 2:.3g}: half the followed states' right-"
+                    f"half-plane zero at {zero:.3g} (the model's "
+                    f"linearisation at the region's centre), which a "
+                    f"faster pull fights (the nominal loop's fastest pole "
+                    f"rate would be {K:.3g})")
+                K = zero / 2
     else:
         lines.append(f"K = {positive_float(K, 'K'):.3g}: as given")
     K = positive_float(K, 'K')
