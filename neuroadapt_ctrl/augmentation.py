@@ -54,6 +54,9 @@ PARTICIPATION = 1e-3
 #: A zero is in the right half-plane when its real part is beyond this
 #: share of its modulus (an undamped pair's, numerically, is not)
 RIGHT_HALF_PLANE = 1e-6
+#: A zero this close to a pole of the model's linearisation (relative to
+#: its modulus) cancels it
+CANCELS = 1e-6
 #: Above this many RK4 steps over the span, a mode of the nominal loop is
 #: too fast to integrate with it (a motor's electrical pole), and `augment`
 #: says which state to neglect
@@ -306,9 +309,13 @@ def _right_half_plane_zero(A, B, follow):
     n, m = B.shape
     outputs = [list(follow)] if len(follow) == m else \
         [[i] for i in follow] if m == 1 else []
+    poles = np.linalg.eigvals(A)
+    # a zero on a pole of A cancels in the transfer function (a mode the
+    # outputs do not see, as a reactor's instability): it limits nothing
     found = [abs(z) for rows in outputs
              for z in ct.ss(A, B, np.eye(n)[rows], 0).zeros()
-             if np.isfinite(z) and z.real > RIGHT_HALF_PLANE * abs(z)]
+             if np.isfinite(z) and z.real > RIGHT_HALF_PLANE * abs(z)
+             and np.min(np.abs(poles - z)) > CANCELS * abs(z)]
     return min(found) if found else None
 
 
