@@ -726,7 +726,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       linearisation): the plant is pulled onto the model as fast as the
       model's followed states move (a slower pull lets the plant lag it),
       whatever the unit of time; a mode they do not show (a motor's
-      electrical pole under its angle) does not set it.  In a sampled loop
+      electrical pole under its angle) does not set it.  At most half the
+      followed states' smallest right-half-plane zero (`RIGHT_HALF_PLANE`)
+      at the region's centre, one that does not cancel a pole: such a
+      state first goes the wrong way, and a faster pull fights it (a boost
+      converter's voltage).  In a sampled loop
       at most ``1 / dt``, or ``1 / (4 dt)`` with a delay: beyond, the
       sampled following error rings (`sampled.following_rate_bound`).
     - The step: a tenth of ``1 / Ka``, and at most one time constant of the

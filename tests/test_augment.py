@@ -246,6 +246,72 @@ def test_by_default_a_state_no_control_acts_on_is_not_asked_to_follow():
     assert (err.max(axis=1) < 0.2 * base.max(axis=1)).all()
 
 
+def loaded_boost(load, resistance, power):
+    """An averaged boost converter (Vin 12 V, L 220 uH, C 470 uF): inductor
+    current (A) and output voltage (V) under the duty, a load of `load`
+    ohm and a constant-power load of `power` W, an inductor of
+    `resistance` ohm."""
+    def f(t, x, u, p):
+        current, voltage = x
+        return np.array([(12.0 - resistance * current
+                          - (1 - u[0]) * voltage) / 220e-6,
+                         ((1 - u[0]) * current - voltage / load
+                          - power / voltage) / 470e-6])
+    return f
+
+
+@pytest.mark.slow
+def test_K_stays_below_half_a_followed_states_right_half_plane_zero():
+    # a boost converter's voltage first falls when the duty rises (a zero
+    # at 1.2e4 1/s); its LQR's current pole is at 1.44e4.  At that K the
+    # duty ran away under the limits and the loop diverged; at half the
+    # zero it runs, and the report's advice, the voltage asked alone,
+    # follows better than the LQR alone (the current must leave the
+    # model: the heavier plant draws 46 W where the model draws 29)
+    names = lambda s: [f"{s}[0]", f"{s}[1]"]     # noqa: E731
+    model = ct.nlsys(loaded_boost(20.0, 0.05, 0.0), None, states=names('xn'),
+                     inputs=['un[0]'], outputs=names('xn'),
+                     name='nominal_model')
+    plant = ct.nlsys(loaded_boost(14.0, 0.15, 5.0), None, states=names('x'),
+                     inputs=['u[0]'], outputs=names('x'), name='plant')
+
+    def rest(v):        # the model's equilibrium at v volts
+        a = (12.0 + np.sqrt(144.0 - 4 * v ** 2 * 0.05 / 20.0)) / (2 * v)
+        return [v / (20.0 * a), v], 1 - a
+    xe, de = rest(24.0)
+    x0, _ = rest(20.0)
+    gain, _, _ = ct.lqr(model.linearize(xe, [de]), np.diag([1 / 9, 1 / 16]),
+                        np.array([[1 / 0.16]]))
+    ctrl, _ = ct.create_statefbk_iosystem(model, gain)
+    T = np.linspace(0, 0.02, 2001)
+    U = [np.full(T.size, v) for v in (*xe, de)]
+    limits = dict(input_limits=([0.0], [0.9]))
+    loop = nac.augment(plant, model, ctrl, x0, T, U, **limits)
+    region = loop.design.region
+    A = model.linearize(region.x_centre, region.u_centre).A
+    B = loop.split.g0(0.0, region.x_centre, {})
+    zero = max(ct.ss(A, B, [[0.0, 1.0]], 0).zeros().real)
+    assert zero > 1e4
+    assert loop.design.K == pytest.approx(zero / 2, rel=1e-6)
+    assert "right-half-plane zero" in str(loop.design)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', nac.CompiledPathWarning)
+        resp = run(loop, x0, T, U, loop.design.step)
+        case = loop.nominal_case(x0)
+        alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
+        report = nac.following_report(resp, loop, baseline=alone, warn=False)
+        assert any("augment(..., follow=[1])" in problem
+                   for problem in report.problems)
+        asked = nac.augment(plant, model, ctrl, x0, T, U, follow=[1],
+                            **limits)
+        resp = run(asked, x0, T, U, asked.design.step)
+    xn = nac.signal(resp, 'xn[1]')
+    err = abs(nac.signal(resp, 'x[1]') - xn)
+    base = abs(nac.signal(alone, 'x[1]') - xn)
+    assert err.max() < 0.5 * base.max()
+    assert err[-200:].max() < 1e-3 * base[-200:].max()
+
+
 def test_a_settled_error_is_not_called_slow_learning():
     # the CSTR with a slack matrix that couples T to C_A (design_slack's):
     # T settles off the model, and the report says it settled
