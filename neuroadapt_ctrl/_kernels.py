@@ -139,6 +139,41 @@ def primitive(loops):
     return register
 
 
+def _put_loops(out, start, v):
+    for i in range(v.size):
+        out[start + i] = v[i]
+
+
+@primitive(_put_loops)
+def put(out, start, v):
+    """``out[start:start + v.size] = v`` (compiled: without the check of
+    the shapes, whose message numba compiles anew in every process)."""
+    out[start:start + v.size] = v
+
+
+def _put_column_loops(M, j, v):
+    for i in range(v.size):
+        M[i, j] = v[i]
+
+
+@primitive(_put_column_loops)
+def put_column(M, j, v):
+    """``M[:, j] = v`` (compiled: as `put`)."""
+    M[:, j] = v
+
+
+def _put_columns_loops(M, j, V):
+    for i in range(V.shape[0]):
+        for k in range(V.shape[1]):
+            M[i, j + k] = V[i, k]
+
+
+@primitive(_put_columns_loops)
+def put_columns(M, j, V):
+    """``M[:, j:j + V.shape[1]] = V`` (compiled: as `put`)."""
+    M[:, j:j + V.shape[1]] = V
+
+
 def _matvec_loops(A, v):
     out = np.zeros(A.shape[0])
     for i in range(A.shape[0]):

@@ -17,6 +17,7 @@ import numpy as np
 import control as ct
 
 from . import _kernels
+from ._kernels import put
 from ._signals import labels, no_states, static_system
 from ._validation import _short, as_finite_array, callable_of, flag
 from .solver import ControlSolveError
@@ -130,7 +131,7 @@ def actuator_outputs(kernels, g0, m, nhedge, t, _, inputs, data):
         out[m + j] = u[j] - applied
         clipped = clipped or applied != u[j]
     if clipped and nhedge > 0:
-        out[2 * m:] = kernels.matvec(g0(t, x, params), out[m:2 * m])
+        put(out, 2 * m, kernels.matvec(g0(t, x, params), out[m:2 * m]))
     return out
 
 

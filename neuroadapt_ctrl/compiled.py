@@ -237,6 +237,15 @@ class _Literals(ast.NodeTransformer):
             int(value) if isinstance(value, (int, np.integer)) else float(value)
         return ast.copy_location(ast.Constant(value), node)
 
+    def visit_Call(self, node):
+        node = self.generic_visit(node)
+        if isinstance(node.func, ast.Attribute) and isinstance(
+                node.func.value, ast.Name) and node.func.value.id == 'kernels':
+            # a number passed to a kernel as a literal would compile the
+            # kernel again for that literal: one per kind of loop
+            node.args = [_typed(arg) for arg in node.args]
+        return node
+
     def visit_If(self, node):
         node = self.generic_visit(node)
         if not all(isinstance(part, _CONSTANT_TEST)
@@ -247,27 +256,22 @@ class _Literals(ast.NodeTransformer):
             else node.orelse
 
 
+def _typed(node):
+    """A literal int or bool as a typed value (``np.int64(4)``), which numba
+    types as int64 (or boolean), not as the literal; anything else as it is."""
+    if not isinstance(node, ast.Constant) or node.value is None or not \
+            isinstance(node.value, (bool, int)):
+        return node
+    kind = 'bool_' if isinstance(node.value, bool) else 'int64'
+    return ast.copy_location(ast.Call(
+        ast.Attribute(ast.Name('np', ast.Load()), kind, ast.Load()),
+        [node], []), node)
+
+
 #: What a test of literals alone is made of (`_Literals.visit_If`)
 _CONSTANT_TEST = (ast.Constant, ast.UnaryOp, ast.BoolOp, ast.Compare,
                   ast.BinOp, ast.unaryop, ast.boolop, ast.cmpop, ast.operator,
                   ast.expr_context)
-
-
-@functools.cache
-def _drivers():
-    """The drivers (`neuroadapt_ctrl.drivers`) with the module's own
-    ``rates`` written in, compiled."""
-    names = ('sample', 'run_rk4', 'initial_step', 'run_dopri', 'run_sampled')
-    texts = []
-    for name in names:
-        node, unparse = _written_in(getattr(drivers, name), 'rates', names)
-        texts.append(("@jit\n" if name.startswith('run_') else "@inline\n")
-                     + unparse(node))
-    helpers = [name for name in drivers.__dict__
-               if not name.startswith('_') and name not in names
-               and name not in ('np', 'RK45', 'helper', 'primitive')]
-    return (f"from neuroadapt_ctrl.drivers import {', '.join(helpers)}",
-            "\n\n\n".join(texts) + "\n")
 
 
 # --- wrappers and user functions ---------------------------------------------
@@ -703,6 +707,8 @@ class _Module:
     def __init__(self):
         self.header = ["import numpy as np",
                        "from neuroadapt_ctrl import _kernels as kernels",
+                       "from neuroadapt_ctrl._kernels import put, put_column, "
+                       "put_columns",
                        "from neuroadapt_ctrl.compilable import jit as user_jit"]
         self.lines, self.names, self.namespace = [], {}, {}
         self.files = {_kernels.__file__, drivers.__file__, __file__}
@@ -766,12 +772,11 @@ class _Module:
 
     def text(self, glue):
         how = 'cached' if self.cacheable else 'uncached'
-        imports, driven = _drivers()
         return "\n".join(
-            self.header + [imports, f"from neuroadapt_ctrl.compiled import "
+            self.header + [f"from neuroadapt_ctrl.compiled import "
                            f"jit_{how} as jit, inline_{how} as inline", "",
                            ""]
-            + ["\n\n".join(self.lines), "", glue, "", driven])
+            + ["\n\n".join(self.lines), "", glue])
 
 
 def _array_code(value):
@@ -804,8 +809,7 @@ def _gather_code(gather, var, name, namespace):
                      f"    out = np.empty({len(cols)})"]
             at = 0
             for first, last in runs:
-                lines.append(f"    out[{at}:{at + last - first}] = "
-                             f"{var}[{first}:{last}]")
+                lines.append(f"    kernels.put(out, {at}, {var}[{first}:{last}])")
                 at += last - first
             namespace.append("\n".join(lines + ["    return out", ""]))
             return f"{name}({var})"
@@ -854,23 +858,22 @@ def _glue(plan, module):
         return (f"{module.emit(found)}(t, x[{xs.start}:{xs.stop}], "
                 f"{inputs}, data[{k}]{fault})")
 
-    def assign(target, size, value, indent="    "):
+    def assign(target, at, size, value, indent="    "):
         # a result of the wrong size (a user block's) is a fault: the
         # Python path at the point names the block (numba would broadcast
         # one value, or fail naming none)
         return [f"{indent}v = {value}",
                 f"{indent}if np.size(v) == {size}:",
-                f"{indent}    {target} = v",
+                f"{indent}    kernels.put({target}, {at}, v)",
                 f"{indent}else:",
                 f"{indent}    fault[0] = 1.0"]
 
     lines = ["@inline", "def evaluate(t, x, u, data, fault):",
              f"    y = np.zeros({plan.size})"]
     for ys, xs in plan.state_outputs:
-        lines.append(f"    y[{ys.start}:{ys.stop}] = x[{xs.start}:{xs.stop}]")
+        lines.append(f"    kernels.put(y, {ys.start}, x[{xs.start}:{xs.stop}])")
     for entry in plan.sources:
-        lines += assign(f"y[{entry[2].start}:{entry[2].stop}]",
-                        entry[2].stop - entry[2].start,
+        lines += assign('y', entry[2].start, entry[2].stop - entry[2].start,
                         call(entry, 'out', f"np.zeros({entry[0].ninputs})"))
     for group, loops in plan.ordered:
         if loops:
@@ -879,8 +882,7 @@ def _glue(plan, module):
                 f"algebraic loop the Python path settles by iteration)")
         entry = group[0]
         inputs = _inputs_code(entry, len(forms), constants)
-        lines += assign(f"y[{entry[2].start}:{entry[2].stop}]",
-                        entry[2].stop - entry[2].start,
+        lines += assign('y', entry[2].start, entry[2].stop - entry[2].start,
                         call(entry, 'out', inputs))
     lines.append("    return y")
     lines += ["", "", "@jit", "def rates(t, x, u, data, fault, updates):",
@@ -890,7 +892,7 @@ def _glue(plan, module):
     for entry in plan.stateful:
         xs = entry[1]
         inputs = _inputs_code(entry, len(forms), constants)
-        lines += assign(f"dx[{xs.start}:{xs.stop}]", xs.stop - xs.start,
+        lines += assign('dx', xs.start, xs.stop - xs.start,
                         call(entry, 'upd', inputs), indent="        ")
     out = _gather_code(plan.output_map, 'y', 'OUT', constants)
     lines.append(f"    return dx, {out}")
@@ -984,10 +986,9 @@ class CompiledLoop:
 
     Attributes
     ----------
-    rates, run_rk4, run_dopri, run_sampled : numba dispatchers
+    rates : numba dispatcher
         ``rates(t, x, u, data, fault, updates) -> (dx, y)`` (``dx`` zero
-        unless `updates`: outputs only) and the RK4 driver (see its
-        docstring in the module's source).
+        unless `updates`: outputs only).
     source : str
         The module's text.
     """
@@ -1004,14 +1005,69 @@ class CompiledLoop:
         loaded = load_module(self.source, module)
         self.functions = module.functions
         self.rates = loaded.rates
-        self.run_rk4 = loaded.run_rk4
-        self.run_dopri = loaded.run_dopri
-        self.run_sampled = loaded.run_sampled
+        self.pointers = {}      # numba type of the data -> `_RatesPointer`
 
     def pack(self):
         """Every form's data, from its block's current parameters."""
         return tuple(found.pack(block._current_params)
                      for found, block in self.forms)
+
+    def run_rk4(self, T, U, x0, t_eval, h, data, fault):
+        """`drivers.run_rk4` compiled, on this loop's rates."""
+        return self._drive('run_rk4', T, U, x0, t_eval, h, data, fault)
+
+    def run_dopri(self, T, U, x0, t_eval, rtol, atol, data, fault):
+        """`drivers.run_dopri` compiled, on this loop's rates."""
+        return self._drive('run_dopri', T, U, x0, t_eval, rtol, atol, data,
+                           fault)
+
+    def run_sampled(self, T, U, x0, data, fault):
+        """`drivers.run_sampled` compiled, on this loop's rates."""
+        return self._drive('run_sampled', T, U, x0, data, fault)
+
+    def _drive(self, name, *args):
+        data = args[-2]
+        kind = numba.typeof(data)
+        pointer = self.pointers.get(kind)
+        driver = getattr(drivers.compiled, name)
+        if pointer is None:
+            pointer = self.pointers[kind] = _RatesPointer(self.rates, kind)
+        if (name, kind) in pointer.driven:
+            return driver(pointer, *args)
+        with warnings.catch_warnings():
+            # numba calls its first-class functions experimental; they are
+            # what keeps a loop's code out of the drivers' own
+            warnings.simplefilter('ignore', NumbaExperimentalFeatureWarning)
+            found = driver(pointer, *args)
+        pointer.driven.add((name, kind))
+        return found
+
+
+if numba is not None:
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+    from numba.experimental.function_type import _get_wrapper_address
+
+    class _RatesPointer(numba.types.WrapperAddressProtocol):
+        """A loop's compiled ``rates`` for data of numba type `kind`, as a
+        function pointer: a driver (`drivers.compiled`) typed with it is
+        compiled once per kind of data and calls the loop's code without
+        linking it in.  (numba's `_get_wrapper_address`, of its first-class
+        functions, is the one private name used here.)"""
+
+        def __init__(self, rates, kind):
+            vector = numba.types.float64[::1]
+            args = (numba.types.float64, vector, vector, kind, vector,
+                    numba.types.boolean)
+            self.rates = rates
+            rates.compile(args)     # from numba's cache where it is there
+            self.sig = rates.overloads[args].signature
+            self.driven = set()     # the drivers typed with it so far
+
+        def __wrapper_address__(self):
+            return _get_wrapper_address(self.rates, self.sig)
+
+        def signature(self):
+            return self.sig
 
 
 def _refusals(blocks):

@@ -10,16 +10,22 @@ x_fail)`` (the Python path decides there: it raises, warns or goes on as
 it would); 2 the method's own failure after ``t_fail`` (RK4: a non-finite
 stage; Dormand-Prince: a step below scipy's minimum).
 
-`neuroadapt_ctrl.compiled` writes each driver into the loop's generated
-module with ``rates`` bound to the loop's own (numba cannot cache code
-that is handed a function); run as they are, with a Python ``rates``, the
-same functions are the reference the tests hold the compiled ones to.
+Run as they are, with a Python ``rates``, they are the reference the
+tests hold the compiled ones to.  `compiled` holds the same functions
+compiled by numba, calling each other's twins: a loop hands them its
+compiled ``rates`` as a function pointer (numba's first-class functions,
+see `neuroadapt_ctrl.compiled`), so they are compiled once per machine and
+kind of loop data, and never link a loop's code into their own (which
+had cost a new loop a second optimisation of all of it).
 """
+
+import types
 
 import numpy as np
 from scipy.integrate._ivp.rk import RK45, SAFETY, MIN_FACTOR, MAX_FACTOR
 
-from ._kernels import kernel as _kernel, finite, matvec, primitive
+from ._kernels import (kernel as _kernel, finite, matvec, numba, primitive,
+                       put, put_column)
 
 __all__ = []
 
@@ -76,6 +82,18 @@ def rk4_stage(out, y, a, k):
     """``out = y + a k``, an RK4 stage's state; whether it is finite."""
     np.add(y, a * k, out=out)
     return finite(out)
+
+
+@helper
+def reached(t_eval, first, t):
+    """``np.searchsorted(t_eval, t, side='right')`` for sorted `t_eval`
+    whose entries before `first` are at most `t`: the samples a step to
+    `t` has passed (a loop, not numpy's, which numba compiles anew in
+    every process)."""
+    last = first
+    while last < t_eval.size and t_eval[last] <= t:
+        last += 1
+    return last
 
 
 @helper
@@ -136,8 +154,8 @@ def run_sampled(rates, T, U, x0, data, fault):
     for k in range(nt):
         if k:
             x_next, out = rates(T[k], x, U[:, k].copy(), data, fault, full)
-        states[:, k] = x
-        outputs[:, k] = out
+        put_column(states, k, x)
+        put_column(outputs, k, out)
         if fault[0] != 0.0 or not finite(x_next):
             return states, outputs, k, 1, T[k], x
         x = x_next
@@ -146,8 +164,9 @@ def run_sampled(rates, T, U, x0, data, fault):
 
 def sample(rates, T, U, states, outputs, i, t, x, data, fault, only):
     """Sample `i` of a run: the state `x` at `t` and the outputs there."""
-    states[:, i] = x
-    _, outputs[:, i] = rates(t, x, interpolate(T, U, t), data, fault, only)
+    put_column(states, i, x)
+    _, out = rates(t, x, interpolate(T, U, t), data, fault, only)
+    put_column(outputs, i, out)
 
 
 def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
@@ -176,7 +195,7 @@ def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
                 return states, outputs, first, 2, t, y
             kj, _ = rates(t + a, stage, interpolate(T, U, t + a), data, fault,
                           full)
-            k[j] = kj
+            put(k[j], 0, kj)
             if fault[0] != 0.0 or not finite(kj):
                 return states, outputs, first, 1, t + a, stage.copy()
         y_new = rk4_combine(y, step, f, k[0], k[1], k[2])
@@ -186,11 +205,11 @@ def run_rk4(rates, T, U, x0, t_eval, h, data, fault):
                            full)
         if fault[0] != 0.0 or not finite(f_new):
             return states, outputs, first, 1, t_new, y_new
-        last = np.searchsorted(t_eval, t_new, side='right')
+        last = reached(t_eval, first, t_new)
         for i in range(first, last):
             if t_eval[i] == t_new:
-                states[:, i] = y_new
-                outputs[:, i] = out
+                put_column(states, i, y_new)
+                put_column(outputs, i, out)
                 continue
             sample(rates, T, U, states, outputs, i, t_eval[i],
                    hermite(y, f, y_new, f_new, step, (t_eval[i] - t) / step),
@@ -297,13 +316,13 @@ def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
             t_new = min(t + h_abs, t_bound)
             h = t_new - t
             h_abs = abs(h)
-            K[0] = f
+            put(K[0], 0, f)
             for s in range(1, STAGES):
                 stage = y + stages(K, A[s], s) * h
                 k, _ = rates(t + C[s] * h, stage,
                              interpolate(T, U, t + C[s] * h), data, fault,
                              full)
-                K[s] = k
+                put(K[s], 0, k)
                 if fault[0] != 0.0 or not finite(K[s]):
                     return states, outputs, first, 1, t + C[s] * h, stage
             y_new = y + h * stages(K, B, STAGES)
@@ -311,7 +330,7 @@ def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
                              fault, full)
             if fault[0] != 0.0 or not finite(f_new):
                 return states, outputs, first, 1, t + h, y_new
-            K[STAGES] = f_new
+            put(K[STAGES], 0, f_new)
             scale = error_scale(y, y_new, rtol, atol)
             error = rms(stages(K, E, STAGES + 1) * h, scale)
             if error < 1:
@@ -324,10 +343,36 @@ def run_dopri(rates, T, U, x0, t_eval, rtol, atol, data, fault):
             else:
                 h_abs *= max(MIN_FACTOR, SAFETY * error ** EXPONENT)
                 rejected = True
-        last = np.searchsorted(t_eval, t_new, side='right')
+        last = reached(t_eval, first, t_new)
         for i in range(first, last):
             sample(rates, T, U, states, outputs, i, t_eval[i],
                    dense(K, P, h, y, (t_eval[i] - t) / h), data, fault, only)
         first = last
         t, y, f = t_new, y_new, f_new
     return states, outputs, first, 0, t, y
+
+
+#: The drivers, each calling the others
+DRIVERS = ('sample', 'run_rk4', 'initial_step', 'run_dopri', 'run_sampled')
+
+
+def _compiled():
+    """The drivers compiled by numba, each calling the others' compiled
+    twins (None without numba)."""
+    if numba is None:
+        return None
+    namespace = dict(globals())
+    for name in DRIVERS:
+        fun = globals()[name]
+        # the helpers inlined: each compiled apart would be typed again
+        # with the loop's data, for every kind of loop
+        inline = 'never' if name.startswith('run_') else 'always'
+        namespace[name] = numba.njit(cache=True, inline=inline)(
+            types.FunctionType(fun.__code__, namespace, name,
+                               fun.__defaults__))
+    return types.SimpleNamespace(**{name: namespace[name]
+                                    for name in DRIVERS})
+
+
+#: The compiled drivers (None without numba)
+compiled = _compiled()

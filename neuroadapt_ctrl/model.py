@@ -15,6 +15,7 @@ from ._validation import (_short, as_finite_array, callable_of, instance_of,
                           model_with_states, positive_float, positive_int)
 from ._memo import once_per_params
 from . import _kernels
+from ._kernels import put_column, put_columns
 from .solver import MAX_CONDITION, invert_control_map
 
 __all__ = ['ModelSplit', 'split_model', 'control_case']
@@ -296,8 +297,8 @@ def control_map(g0, slack, n, m, ns, t, x, data):
     if not ns:
         return g0(t, x, data[0])
     G = np.empty((n, m + ns))
-    G[:, :m] = g0(t, x, data[0])
-    G[:, m:] = slack(t, x, data[1])
+    put_columns(G, 0, g0(t, x, data[0]))
+    put_columns(G, m, slack(t, x, data[1]))
     return G
 
 
@@ -534,8 +535,8 @@ def central_difference(model, t, x, data):
     params, u0, steps, eps = data
     g0 = np.empty((x.size, steps.shape[0]))
     for j in range(steps.shape[0]):
-        g0[:, j] = (model(t, x, u0 + steps[j], params)
-                    - model(t, x, u0 - steps[j], params)) / (2 * eps)
+        put_column(g0, j, (model(t, x, u0 + steps[j], params)
+                           - model(t, x, u0 - steps[j], params)) / (2 * eps))
     return g0
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import control as ct
 
 from . import _kernels
+from ._kernels import put, put_column
 from ._signals import labels, static_system
 from ._validation import (_short, as_finite_array, callable_of,
                           check_state_output, gain_matrix, positive_float,
@@ -407,11 +408,11 @@ def inverted_outputs(kernels, rows, inverse, n, m, t, _, inputs, data):
     q = rows(t, x, u_zero, p)
     B = np.empty((q.size, m))
     for k in range(m):
-        B[:, k] = (rows(t, x, probes[k], p) - q) / probe
+        put_column(B, k, (rows(t, x, probes[k], p) - q) / probe)
     w, clipped = kernels.affine_inverse(q, B, desired, limit, MAX_CONDITION)
     u = inverse(w)
     out = np.empty(m + 2)
-    out[:m] = u
+    put(out, 0, u)
     out[m] = clipped
     out[m + 1] = np.max(np.abs(rows(t, x, u, p) - desired))
     return out

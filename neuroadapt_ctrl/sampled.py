@@ -46,6 +46,7 @@ from ._signals import no_states
 from ._validation import (_short, instance_of, nonnegative_int,
                           positive_float, positive_int)
 from . import _kernels
+from ._kernels import put
 from .drivers import held_rk4
 from .networks import ChannelNetworks
 
@@ -253,8 +254,8 @@ def stored_step(step, nw, t, state, u, data, fault):
     The block's one function: the Python block calls it, the compiled loop
     writes it in."""
     out = np.empty(state.size)
-    out[:nw] = step(t, state, u, data, fault)
-    out[nw:] = u
+    put(out, 0, step(t, state, u, data, fault))
+    put(out, nw, u)
     return out
 
 
