@@ -198,21 +198,34 @@ def compare_loop(name, module, yardsticks, tfinal, repeat):
     return base, results
 
 
-def first_call(module_name, tfinal):
-    """Seconds of the first compiled simulation in a new process, with an
-    empty compile cache (it compiles) and again with it filled (it loads)."""
-    code = (f"import time; t = time.perf_counter(); import neuroadapt_ctrl as "
+def _first_run_code(module_name, tfinal):
+    """A script printing the seconds of a paper loop's first compiled
+    simulation in its process, import included."""
+    return (f"import time; t = time.perf_counter(); import neuroadapt_ctrl as "
             f"nac; from neuroadapt_ctrl.systems import {module_name} as m; "
             f"ex = m.paper_example(tfinal={tfinal}); nac.simulate("
             f"ex.adaptive.sys, ex.timepts, 0, ex.adaptive.X0, compiled=True); "
             f"print(time.perf_counter() - t)")
-    with tempfile.TemporaryDirectory() as cache:
+
+
+def first_call(module_name, tfinal, other):
+    """Seconds of the first compiled simulation in a new process: with an
+    empty compile cache (it compiles the kernels and the loop), with it
+    filled (it loads), and as a new kind of loop (the cache filled by the
+    `other` paper loop: the kernels there, this loop's code not)."""
+    def run(code, cache):
         env = dict(os.environ, NEUROADAPT_CACHE_DIR=cache,
                    NUMBA_CACHE_DIR=cache)
-        return [float(subprocess.run(
+        return float(subprocess.run(
             [sys.executable, '-c', code], env=env, check=True,
             capture_output=True, text=True).stdout.split()[-1])
-            for _ in ('cold', 'warm')]
+    code = _first_run_code(module_name, tfinal)
+    with tempfile.TemporaryDirectory() as cache:
+        cold, warm = run(code, cache), run(code, cache)
+    with tempfile.TemporaryDirectory() as cache:
+        run(_first_run_code(*other), cache)
+        new = run(code, cache)
+    return cold, warm, new
 
 
 def solve_cost(repeat):
@@ -389,11 +402,12 @@ def main():
     if _kernels.available() and not args.no_first_call:
         print("\nfirst compiled simulation in a new process (s), import "
               "included:")
-        for module_name, tfinal in (('van_der_pol', 15.0),
-                                    ('double_pendulum', 30.0)):
-            cold, warm = first_call(module_name, tfinal)
+        loops = (('van_der_pol', 15.0), ('double_pendulum', 30.0))
+        for (module_name, tfinal), other in zip(loops, loops[::-1]):
+            cold, warm, new = first_call(module_name, tfinal, other)
             print(f"  {module_name:16s} empty cache (compiles) {cold:6.1f}"
-                  f"   filled cache (loads) {warm:5.2f}")
+                  f"   filled cache (loads) {warm:5.2f}   a new kind of "
+                  f"loop (the other's kernels cached) {new:5.1f}")
     if args.loops_only:
         return
     solve_cost(args.repeat)

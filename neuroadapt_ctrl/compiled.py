@@ -709,6 +709,7 @@ class _Module:
                        "from neuroadapt_ctrl import _kernels as kernels",
                        "from neuroadapt_ctrl._kernels import put, put_column, "
                        "put_columns",
+                       _held_sample_imports(),
                        "from neuroadapt_ctrl.compilable import jit as user_jit"]
         self.lines, self.names, self.namespace = [], {}, {}
         self.files = {_kernels.__file__, drivers.__file__, __file__}
@@ -777,6 +778,14 @@ class _Module:
                            f"jit_{how} as jit, inline_{how} as inline", "",
                            ""]
             + ["\n\n".join(self.lines), "", glue])
+
+
+def _held_sample_imports():
+    """The import of what a held sample (`drivers.held_rk4`, written into
+    a module) calls."""
+    names = [name for name in drivers.held_rk4.__code__.co_names
+             if callable(getattr(drivers, name, None))]
+    return f"from neuroadapt_ctrl.drivers import {', '.join(names)}"
 
 
 def _array_code(value):

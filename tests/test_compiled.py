@@ -10,7 +10,7 @@ import pytest
 import control as ct
 
 import neuroadapt_ctrl as nac
-from neuroadapt_ctrl import _kernels, compiled
+from neuroadapt_ctrl import _kernels, compiled, drivers
 from neuroadapt_ctrl.systems import double_pendulum, van_der_pol
 
 needs_numba = pytest.mark.skipif(not _kernels.available(),
@@ -275,8 +275,9 @@ def test_the_generated_module_runs_as_plain_python_too():
     exec(compile(text, "<plain loop>", 'exec'), loaded)
     fused._update_params({})
     data = tuple(found.pack(block._current_params) for found, block in forms)
-    states, outputs, count, code, _, _ = loaded['run_rk4'](
-        T, np.zeros((0, T.size)), X0, T, 0.01, data, np.zeros(1))
+    states, outputs, count, code, _, _ = drivers.run_rk4(
+        loaded['rates'], T, np.zeros((0, T.size)), X0, T, 0.01, data,
+        np.zeros(1))
     ref = block_diagram(loop.diagram, T, X0)
     assert code == 0 and count == T.size
     np.testing.assert_allclose(states, ref.states, rtol=0, atol=1e-9)
