@@ -2,8 +2,11 @@
 
 `fuse` orders a loop's blocks once; here that order becomes the source of
 a module: each block's *compiled form*, ``evaluate(t, x, u, data,
-fault)`` calling them in that order, ``rates`` and a fixed-step RK4 driver
-(`simulate`).  The module is written to a cache directory under the hash
+fault)`` calling them in that order, and ``rates``.  The integrators
+(`drivers.compiled`: RK4, RK45, the sampled loop's steps) are compiled once
+per machine and kind of loop data, and call ``rates`` through a function
+pointer (`CompiledLoop.run_rk4`): linked in, the loop's code was optimised
+a second time inside each.  The module is written to a cache directory under the hash
 of its text, of the library's files it calls and of what numba compiles
 of the user's functions (`fingerprint`), and imported, so numba
 caches its compiled code on disk: a second process (a sweep's worker, the
