@@ -303,17 +303,18 @@ def _follow_slack(A, B, follow):
 
 def _right_half_plane_zero(A, B, follow):
     """The smallest modulus of a right-half-plane zero of the followed
-    states as the outputs of ``(A, B)``: all at once where there are as
-    many as controls, each alone with one control (else None, as where
-    none is in the right half-plane)."""
+    states as the outputs of ``(A, B)``, where there are as many as
+    controls (the control holds exactly those); None where none is in the
+    right half-plane, or more states are followed (the slack design then
+    places the zeros of what the control holds: a car's lateral velocity,
+    capped at its zero beside its yaw rate, followed twice as badly)."""
     n, m = B.shape
-    outputs = [list(follow)] if len(follow) == m else \
-        [[i] for i in follow] if m == 1 else []
+    if len(follow) != m:
+        return None
     poles = np.linalg.eigvals(A)
     # a zero on a pole of A cancels in the transfer function (a mode the
     # outputs do not see, as a reactor's instability): it limits nothing
-    found = [abs(z) for rows in outputs
-             for z in ct.ss(A, B, np.eye(n)[rows], 0).zeros()
+    found = [abs(z) for z in ct.ss(A, B, np.eye(n)[list(follow)], 0).zeros()
              if np.isfinite(z) and z.real > RIGHT_HALF_PLANE * abs(z)
              and np.min(np.abs(poles - z)) > CANCELS * abs(z)]
     return min(found) if found else None
@@ -726,11 +727,11 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
       linearisation): the plant is pulled onto the model as fast as the
       model's followed states move (a slower pull lets the plant lag it),
       whatever the unit of time; a mode they do not show (a motor's
-      electrical pole under its angle) does not set it.  At most half the
-      followed states' smallest right-half-plane zero (`RIGHT_HALF_PLANE`)
-      at the region's centre, one that does not cancel a pole: such a
-      state first goes the wrong way, and a faster pull fights it (a boost
-      converter's voltage).  In a sampled loop
+      electrical pole under its angle) does not set it.  With as many
+      followed states as controls, at most half their smallest
+      right-half-plane zero (`RIGHT_HALF_PLANE`) at the region's centre,
+      one that does not cancel a pole: such a state first goes the wrong
+      way, and a faster pull fights it (a boost converter's voltage).  In a sampled loop
       at most ``1 / dt``, or ``1 / (4 dt)`` with a delay: beyond, the
       sampled following error rings (`sampled.following_rate_bound`).
     - The step: a tenth of ``1 / Ka``, and at most one time constant of the

@@ -263,11 +263,12 @@ def loaded_boost(load, resistance, power):
 @pytest.mark.slow
 def test_K_stays_below_half_a_followed_states_right_half_plane_zero():
     # a boost converter's voltage first falls when the duty rises (a zero
-    # at 1.2e4 1/s); its LQR's current pole is at 1.44e4.  At that K the
-    # duty ran away under the limits and the loop diverged; at half the
-    # zero it runs, and the report's advice, the voltage asked alone,
-    # follows better than the LQR alone (the current must leave the
-    # model: the heavier plant draws 46 W where the model draws 29)
+    # at 1.2e4 1/s); its LQR's current pole is at 1.44e4.  Followed alone,
+    # at that K the duty ran away under the limits and the loop diverged;
+    # at half the zero the voltage follows better than under the LQR alone
+    # (the current must leave the model: the heavier plant draws 46 W
+    # where the model draws 29).  Both states followed, no state's zero
+    # caps K (the slack design places what the control holds)
     names = lambda s: [f"{s}[0]", f"{s}[1]"]     # noqa: E731
     model = ct.nlsys(loaded_boost(20.0, 0.05, 0.0), None, states=names('xn'),
                      inputs=['un[0]'], outputs=names('xn'),
@@ -286,12 +287,14 @@ def test_K_stays_below_half_a_followed_states_right_half_plane_zero():
     T = np.linspace(0, 0.02, 2001)
     U = [np.full(T.size, v) for v in (*xe, de)]
     limits = dict(input_limits=([0.0], [0.9]))
-    loop = nac.augment(plant, model, ctrl, x0, T, U, **limits)
+    both = nac.augment(plant, model, ctrl, x0, T, U, **limits)
+    assert "right-half-plane zero" not in str(both.design)
+    loop = nac.augment(plant, model, ctrl, x0, T, U, follow=[1], **limits)
     region = loop.design.region
     A = model.linearize(region.x_centre, region.u_centre).A
     B = loop.split.g0(0.0, region.x_centre, {})
     zero = max(ct.ss(A, B, [[0.0, 1.0]], 0).zeros().real)
-    assert zero > 1e4
+    assert zero > 1e4 and both.design.K > zero
     assert loop.design.K == pytest.approx(zero / 2, rel=1e-6)
     assert "right-half-plane zero" in str(loop.design)
     with warnings.catch_warnings():
@@ -299,12 +302,6 @@ def test_K_stays_below_half_a_followed_states_right_half_plane_zero():
         resp = run(loop, x0, T, U, loop.design.step)
         case = loop.nominal_case(x0)
         alone = nac.simulate(case.sys, T, U, case.X0, step=loop.design.step)
-        report = nac.following_report(resp, loop, baseline=alone, warn=False)
-        assert any("augment(..., follow=[1])" in problem
-                   for problem in report.problems)
-        asked = nac.augment(plant, model, ctrl, x0, T, U, follow=[1],
-                            **limits)
-        resp = run(asked, x0, T, U, asked.design.step)
     xn = nac.signal(resp, 'xn[1]')
     err = abs(nac.signal(resp, 'x[1]') - xn)
     base = abs(nac.signal(alone, 'x[1]') - xn)

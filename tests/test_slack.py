@@ -714,16 +714,14 @@ def boost_loop(R):
 @pytest.mark.slow
 def test_a_nominal_loop_far_beyond_its_limits_is_named_and_a_calmer_one_runs():
     # R = 1 asks the converter for a duty of 4.9: the warning says the
-    # hedged loop can diverge, and at the LQR's own pace (K = 1.1e5, its
-    # fastest pole rate) it does; R = 1000 keeps the duty within [0, 1] on
-    # the model: no warning, and the loop runs to the end.  (The default K
-    # stays below the voltage's right-half-plane zero, and runs.)
+    # hedged loop can diverge, and it does; R = 1000 keeps the duty within
+    # [0, 1] on the model: no warning, and the loop runs to the end
     model, plant, lqr, x0, T = boost_loop(1.0)
     limits = dict(input_limits=([0.0], [1.0]))
     with pytest.warns(UserWarning, match=r"from 0.35\d+ to 4.9\d+, beyond the"
                       r" limits .*a calmer design, as an LQR with a larger "
                       r"R\) avoids it"):
-        loop = nac.augment(plant, model, lqr, x0, T, K=1.1e5, **limits)
+        loop = nac.augment(plant, model, lqr, x0, T, **limits)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', nac.CompiledPathWarning)
         with pytest.raises(nac.ControlSolveError, match="diverged"):
