@@ -98,7 +98,10 @@ class FallbackReport:
 
     def __str__(self):
         if not self.count:
-            return "the control solve converged at every sample"
+            # a fallback between two samples is in no sample: the run's
+            # FallbackWarning may have named one all the same
+            return ("the control solve converged at every sample (an event "
+                    "between two samples is not seen here)")
         low, high = self.fraction_bounds
         # samples too sparse to time the events: say how far they bound it
         bounds = "" if high - low <= COARSE else (

@@ -147,7 +147,8 @@ def test_a_report_of_a_clean_run():
     resp = run(vdp_loop(), tfinal=1.0)
     report = nac.fallback_report(resp)
     assert report.count == 0 and report.fraction == 0.0
-    assert str(report) == "the control solve converged at every sample"
+    assert str(report) == ("the control solve converged at every sample (an "
+                           "event between two samples is not seen here)")
     with pytest.raises(ct.ControlArgument, match="no solver_status output"):
         nac.fallback_report(ct.input_output_response(
             ct.rss(2, 1, 1), np.linspace(0, 1, 11), 0))
