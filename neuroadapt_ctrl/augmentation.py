@@ -301,6 +301,17 @@ def _follow_slack(A, B, follow):
     return np.eye(n)[:, rest], np.linalg.eigvals(zero_dynamics)
 
 
+def _left_to_plant(lines, follow, left, where):
+    """`follow` without the states `left` to the plant, and the design's
+    follow line (in `lines`) saying so: they are `where`."""
+    follow = tuple(i for i in follow if i not in left)
+    at = next(k for k, line in enumerate(lines) if line.startswith("follow: "))
+    lines[at] = (f"follow: {state_names(follow)} (the nominal controller "
+                 f"integrates none; {state_names(left)}, {where}, is left to "
+                 f"the plant: see slack)")
+    return follow
+
+
 def _right_half_plane_zero(A, B, follow):
     """The smallest modulus of a right-half-plane zero of the followed
     states as the outputs of ``(A, B)``, where there are as many as
@@ -1141,13 +1152,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 # states along those directions go where the plant's
                 # physics puts them: asking them to follow would report a
                 # design that works as failing (a reactor's concentration)
-                follow = tuple(i for i in follow if i not in left)
-                at = next(k for k, line in enumerate(lines)
-                          if line.startswith("follow: "))
-                lines[at] = (f"follow: {state_names(follow)} (the nominal "
-                             f"controller integrates none; "
-                             f"{state_names(left)}, which no control acts "
-                             f"on, is left to the plant: see slack)")
+                follow = _left_to_plant(lines, follow, left,
+                                        "which no control acts on")
         elif placed is not None:
             slack_poles, C = placed.slack_poles[0], placed.C
             lines.append(
@@ -1168,13 +1174,8 @@ def augment(plant, nominal_model, nominal_controller, x0, timepts, U=0.0, *,
                 C, slack_poles = kept
                 chain, behind = behind
                 off = [i for i in range(n) if np.abs(behind[i]).max() > 1e-9]
-                follow = tuple(i for i in follow if i not in off)
-                at = next(k for k, line in enumerate(lines)
-                          if line.startswith("follow: "))
-                lines[at] = (f"follow: {state_names(follow)} (the nominal "
-                             f"controller integrates none; {state_names(off)}, "
-                             f"behind the control's chain, is left to the "
-                             f"plant: see slack)")
+                follow = _left_to_plant(lines, follow, off,
+                                        "behind the control's chain")
                 lines.append(
                     f"slack: at a steady state the control's chain "
                     f"{state_names(chain)} follows exactly and {state_names(off)} "
