@@ -438,7 +438,9 @@ def score_slack(model, C=None, x0=0.0, u0=0.0, region=None, g0=None,
     >>> report.ok, report.slack_poles[0].round(6)
     (False, array([1.]))
     """
-    known = _Known(model, g0, eps, params)
+    # g0 at the operating input: a model undefined at U = 0 (a turbine's
+    # head (q / G)^2) is scored where it works
+    known = _Known(model, g0, eps, params, u0)
     if C is None:
         if known.slack is None:
             raise ct.ControlArgument(

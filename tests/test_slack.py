@@ -924,3 +924,18 @@ def test_an_error_that_still_decays_slowly_is_not_read_as_settled():
     assert "it still decays, slowly" in text and "the run ends before it " \
         "settles" in text and "settled (" not in text
     assert report(240).ok
+
+
+def test_score_slack_takes_g0_at_the_operating_input():
+    # a hydro turbine's penstock: the head (q / G)^2 is undefined at a
+    # closed gate, G = 0; the slack is scored at the gate where it works
+    def penstock(t, x, u, p):
+        head = (x[0] / u[0]) ** 2
+        return np.array([(1.0 - head) / 1.5,
+                         (1.1 * head * (x[0] - 0.05) - 0.7 - x[1]) / 8.0])
+    model = ct.nlsys(penstock, None, states=2, inputs=1, name='model')
+    x0, u0 = [0.6864, 0.0], [0.6864]
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', RuntimeWarning)
+        score = nac.score_slack(model, [[0.0], [1.0]], x0=x0, u0=u0)
+    assert np.all(np.isfinite(score.slack_poles[0]))
