@@ -295,7 +295,9 @@ def test_K_stays_below_half_a_followed_states_right_half_plane_zero():
     B = loop.split.g0(0.0, region.x_centre, {})
     zero = max(ct.ss(A, B, [[0.0, 1.0]], 0).zeros().real)
     assert zero > 1e4 and both.design.K > zero
-    assert loop.design.K == pytest.approx(zero / 2, rel=1e-6)
+    # the zero from python-control's linearisation, K from augment's own
+    # (other steps): they agree to the differences' truncation
+    assert loop.design.K == pytest.approx(zero / 2, rel=1e-3)
     assert "right-half-plane zero" in str(loop.design)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', nac.CompiledPathWarning)
